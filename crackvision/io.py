@@ -1,0 +1,323 @@
+"""Reading and writing mosaics: GeoJSON, compact JSON and npz; atomic file writes.
+
+- **GeoJSON** (``.geojson``): a FeatureCollection that QGIS and geopandas open,
+  with one Polygon feature per cell (``role: "cell"``, its node ids and per-cell
+  metrics as properties), one Point per node (``role: "node"``, its junction
+  type), one LineString per edge (``role: "edge"``) and the domain
+  (``role: "domain"``). Coordinates are the mosaic's own (pixels with y = row
+  for photos). A FeatureCollection of bare polygons, traced by hand, is read
+  too: the cells are then noded by :meth:`Mosaic.from_polygons`.
+- **JSON** (``.json``): the arrays of the mosaic, compact.
+- **npz** (``.npz``): the same arrays in numpy's format.
+
+Each round trip is lossless: floats are written with the shortest repr that
+reads back to the same double.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+from shapely.geometry import Polygon, shape
+
+from .errors import InputFileError, MosaicError
+from .mosaic import Mosaic
+
+__all__ = ["atomic_write", "write_mosaic", "read_mosaic", "mosaic_to_geojson", "mosaic_from_geojson",
+           "mosaic_to_dict", "mosaic_from_dict", "FORMAT", "FORMAT_VERSION"]
+
+FORMAT = "crackvision.mosaic"
+FORMAT_VERSION = 1
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode: str = "w", **kwargs):
+    """Open a temporary file beside `path`; on success it replaces `path`, on error it vanishes.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "out.txt")
+    >>> with atomic_write(p) as f:
+    ...     _ = f.write("done")
+    >>> open(p).read()
+    'done'
+    """
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        raise InputFileError(f"cannot write {path}: the folder {directory} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, mode, **kwargs) as f:
+            yield f
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+# ---------------------------------------------------------------------------
+# dict / JSON
+
+
+def _domain_to_lists(domain: Polygon) -> dict:
+    return {
+        "exterior": np.asarray(domain.exterior.coords).tolist(),
+        "holes": [np.asarray(r.coords).tolist() for r in domain.interiors],
+    }
+
+
+def mosaic_to_dict(mosaic: Mosaic) -> dict:
+    """The mosaic's arrays as a JSON-ready dict (the compact ``.json`` format)."""
+    return {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "units": mosaic.units,
+        "nodes": mosaic.nodes.tolist(),
+        "cell_nodes": mosaic.cell_nodes.tolist(),
+        "cell_offsets": mosaic.cell_offsets.tolist(),
+        "interior": mosaic.interior.tolist(),
+        "interior_explicit": bool(mosaic._explicit_interior),
+        "domain": _domain_to_lists(mosaic.domain),
+    }
+
+
+def mosaic_from_dict(d: dict) -> Mosaic:
+    """Inverse of :func:`mosaic_to_dict`."""
+    try:
+        if d.get("format") != FORMAT:
+            raise InputFileError(f"not a crackvision mosaic (format is {d.get('format')!r}, expected {FORMAT!r})")
+        domain = Polygon(d["domain"]["exterior"], d["domain"].get("holes") or None)
+        interior = d["interior"] if d.get("interior_explicit") else None
+        return Mosaic(np.asarray(d["nodes"], dtype=float).reshape(-1, 2), np.asarray(d["cell_nodes"], dtype=np.int64),
+                      np.asarray(d["cell_offsets"], dtype=np.int64), domain=domain, units=d.get("units", "1"),
+                      interior=interior)
+    except (KeyError, TypeError, ValueError) as exc:
+        if isinstance(exc, MosaicError):
+            raise
+        raise InputFileError(f"corrupt crackvision mosaic: {exc.__class__.__name__}: {exc}") from None
+
+
+# ---------------------------------------------------------------------------
+# GeoJSON
+
+
+def _ring(coords: np.ndarray) -> list:
+    c = np.asarray(coords)
+    return np.vstack([c, c[:1]]).tolist()
+
+
+def mosaic_to_geojson(mosaic: Mosaic, *, tau: float | None = None, cell_properties: dict | None = None) -> dict:
+    """A GeoJSON FeatureCollection of the mosaic's cells, nodes, edges and domain.
+
+    Parameters
+    ----------
+    mosaic : Mosaic
+    tau : float, optional
+        Corner tolerance (degrees) for the per-cell and per-node metrics written
+        as properties; default that of :mod:`crackvision.metrics`.
+    cell_properties : dict of (F,) arrays, optional
+        Extra per-cell columns.
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> fc = mosaic_to_geojson(square_lattice(2, 2))
+    >>> sorted({f["properties"]["role"] for f in fc["features"]})
+    ['cell', 'domain', 'edge', 'node']
+    """
+    from . import metrics
+
+    tau = metrics.DEFAULT_TAU if tau is None else tau
+    cells = metrics.cell_table(mosaic, tau=tau)
+    if cell_properties:
+        cells.update({k: np.asarray(v) for k, v in cell_properties.items()})
+    nodes = metrics.node_table(mosaic, tau=tau)
+    features = []
+    offsets = mosaic.cell_offsets
+    cols = {k: np.asarray(v).tolist() for k, v in cells.items()}
+    for f in range(mosaic.n_cells):
+        ring = mosaic.cell(f)
+        props = {"role": "cell", "id": f, "nodes": ring.tolist()}
+        props.update({k: v[f] for k, v in cols.items() if k != "cell"})
+        features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [_ring(mosaic.nodes[ring])]},
+                         "properties": props})
+    ncols = {k: np.asarray(v).tolist() for k, v in nodes.items()}
+    for u in range(mosaic.n_nodes):
+        props = {"role": "node", "id": u}
+        props.update({k: v[u] for k, v in ncols.items() if k not in ("node", "x", "y")})
+        features.append({"type": "Feature", "geometry": {"type": "Point", "coordinates": mosaic.nodes[u].tolist()},
+                         "properties": props})
+    ec = mosaic.edge_cells.tolist()
+    lengths = mosaic.edge_lengths.tolist()
+    for e, (a, b) in enumerate(mosaic.edges.tolist()):
+        features.append({"type": "Feature",
+                         "geometry": {"type": "LineString", "coordinates": [mosaic.nodes[a].tolist(), mosaic.nodes[b].tolist()]},
+                         "properties": {"role": "edge", "id": e, "u": a, "v": b, "cells": ec[e], "length": lengths[e]}})
+    dom = _domain_to_lists(mosaic.domain)
+    features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [dom["exterior"], *dom["holes"]]},
+                     "properties": {"role": "domain"}})
+    return {
+        "type": "FeatureCollection",
+        "crackvision": {"format": FORMAT, "version": FORMAT_VERSION, "units": mosaic.units, "tau_deg": float(tau),
+                        "interior_explicit": bool(mosaic._explicit_interior),
+                        "n_cells": mosaic.n_cells, "n_nodes": mosaic.n_nodes},
+        "features": features,
+    }
+
+
+def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
+    """A mosaic from a GeoJSON FeatureCollection.
+
+    A collection written by :func:`mosaic_to_geojson` is rebuilt exactly (node ids
+    and interior flags included). Any other collection of Polygon features is
+    taken as hand-traced cells: a feature whose property ``role`` is
+    ``"domain"`` gives the domain, else the outline of the union of the cells;
+    vertices are merged and noded by :meth:`Mosaic.from_polygons`.
+    """
+    if not isinstance(fc, dict) or fc.get("type") != "FeatureCollection":
+        raise InputFileError("a GeoJSON mosaic must be a FeatureCollection of cell polygons")
+    meta = fc.get("crackvision") or {}
+    feats = fc.get("features")
+    if not isinstance(feats, list):
+        raise InputFileError("GeoJSON FeatureCollection has no 'features' list")
+    units = units or meta.get("units") or "1"
+    cells, domain, node_xy = [], None, {}
+    for k, feat in enumerate(feats):
+        try:
+            props = feat.get("properties") or {}
+            geom = feat.get("geometry")
+            role = props.get("role", "cell")
+            if geom is None:
+                continue
+            if role == "domain":
+                domain = shape(geom)
+            elif role == "node":
+                node_xy[int(props["id"])] = geom["coordinates"]
+            elif role == "cell" and geom.get("type") in ("Polygon", "MultiPolygon"):
+                g = shape(geom)
+                if g.geom_type == "MultiPolygon":
+                    if len(g.geoms) != 1:
+                        raise InputFileError(f"feature {k} is a MultiPolygon of {len(g.geoms)} parts; one cell per feature")
+                    g = g.geoms[0]
+                cells.append((g, props))
+        except InputFileError:
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise InputFileError(f"GeoJSON feature {k} is malformed: {exc}") from None
+    if not cells:
+        raise InputFileError("the GeoJSON has no cell polygon; a mosaic needs at least one Polygon feature")
+    exact = meta.get("format") == FORMAT and node_xy and all("nodes" in p for _, p in cells)
+    if exact:
+        n_nodes = max(node_xy) + 1
+        if sorted(node_xy) != list(range(n_nodes)):
+            raise InputFileError("GeoJSON node ids are not 0..V-1; the file is corrupt")
+        nodes = np.array([node_xy[u] for u in range(n_nodes)], dtype=float)
+        order = sorted(range(len(cells)), key=lambda i: cells[i][1].get("id", i))
+        rings = [np.asarray(cells[i][1]["nodes"], dtype=np.int64) for i in order]
+        sizes = [len(r) for r in rings]
+        interior = [bool(cells[i][1].get("interior")) for i in order] if meta.get("interior_explicit") else None
+        return Mosaic(nodes, np.concatenate(rings), np.concatenate([[0], np.cumsum(sizes)]),
+                      domain=domain if domain is not None else _union_outline([c for c, _ in cells]),
+                      units=units, interior=interior)
+    return Mosaic.from_polygons([c for c, _ in cells], domain=domain, units=units)
+
+
+def _union_outline(polys):
+    import shapely
+
+    u = shapely.union_all(polys)
+    if not isinstance(u, Polygon):
+        raise InputFileError("the cells do not form one connected region; add a feature with role 'domain'")
+    return u
+
+
+# ---------------------------------------------------------------------------
+# files
+
+
+def write_mosaic(mosaic: Mosaic, path, *, tau: float | None = None, cell_properties: dict | None = None) -> Path:
+    """Write a mosaic atomically; the format follows the extension (.geojson, .json, .npz).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from crackvision.synth import hexagon_lattice
+    >>> p = os.path.join(tempfile.mkdtemp(), "m.npz")
+    >>> m = hexagon_lattice(3, 3)
+    >>> bool((read_mosaic(write_mosaic(m, p)).nodes == m.nodes).all())
+    True
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext == ".geojson":
+        data = mosaic_to_geojson(mosaic, tau=tau, cell_properties=cell_properties)
+        with atomic_write(path) as f:
+            f.write(json.dumps(data, allow_nan=False))
+    elif ext == ".json":
+        with atomic_write(path) as f:
+            f.write(json.dumps(mosaic_to_dict(mosaic), allow_nan=False))
+    elif ext == ".npz":
+        d = mosaic_to_dict(mosaic)
+        holes = [np.asarray(h, dtype=float) for h in d["domain"]["holes"]]
+        with atomic_write(path, "wb") as f:
+            np.savez_compressed(
+                f, format=np.array(FORMAT), version=np.array(FORMAT_VERSION), units=np.array(mosaic.units),
+                nodes=mosaic.nodes, cell_nodes=mosaic.cell_nodes, cell_offsets=mosaic.cell_offsets,
+                interior=mosaic.interior, interior_explicit=np.array(mosaic._explicit_interior),
+                domain_exterior=np.asarray(d["domain"]["exterior"], dtype=float),
+                domain_holes=np.concatenate(holes) if holes else np.zeros((0, 2)),
+                domain_hole_sizes=np.array([len(h) for h in holes], dtype=np.int64),
+            )
+    else:
+        raise InputFileError(f"cannot write {path}: use a .geojson, .json or .npz file name")
+    return path
+
+
+def read_mosaic(path, *, units: str | None = None) -> Mosaic:
+    """Read a mosaic written by :func:`write_mosaic`, or a GeoJSON of hand-traced cell polygons."""
+    path = Path(path)
+    if not path.exists():
+        raise InputFileError(f"{path}: no such file")
+    if not path.is_file():
+        raise InputFileError(f"{path}: not a file")
+    ext = path.suffix.lower()
+    if ext == ".npz":
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                if str(z["format"]) != FORMAT:
+                    raise InputFileError(f"{path}: not a crackvision mosaic")
+                sizes = z["domain_hole_sizes"]
+                holes = np.split(z["domain_holes"], np.cumsum(sizes)[:-1]) if len(sizes) else []
+                domain = Polygon(z["domain_exterior"], [h for h in holes] or None)
+                interior = z["interior"] if bool(z["interior_explicit"]) else None
+                return Mosaic(z["nodes"], z["cell_nodes"], z["cell_offsets"], domain=domain,
+                              units=units or str(z["units"]), interior=interior)
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            if isinstance(exc, (InputFileError, MosaicError)):
+                raise
+            raise InputFileError(f"{path}: corrupt npz mosaic ({exc.__class__.__name__})") from None
+    if ext in (".json", ".geojson"):
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputFileError(f"{path}: not valid JSON ({exc})") from None
+        try:
+            if isinstance(data, dict) and data.get("type") == "FeatureCollection":
+                return mosaic_from_geojson(data, units=units)
+            if isinstance(data, dict) and data.get("format") == FORMAT:
+                m = mosaic_from_dict(data)
+                return m if units is None else Mosaic(m.nodes, m.cell_nodes, m.cell_offsets, domain=m.domain,
+                                                      units=units, interior=m.interior if m._explicit_interior else None)
+        except (InputFileError, MosaicError) as exc:
+            raise type(exc)(f"{path}: {exc}") from None
+        raise InputFileError(f"{path}: neither a GeoJSON FeatureCollection nor a crackvision mosaic JSON")
+    raise InputFileError(f"{path}: unknown mosaic file type {ext!r}; use .geojson, .json or .npz")

@@ -1,0 +1,1070 @@
+"""The metrics of a crack mosaic, the same for photos and simulations.
+
+Definitions (``docs/metrics.md``): corners with tolerance τ; the node and cell
+corner degrees and the topology–geometry tuple (n, v, D, λ); the Delaunay
+emptiness p of the centroid triangulation; the Hausdorff distance d_H between
+the crack network and the centroidal Voronoi diagram; T/Y/X junctions and the
+junction-angle histogram; the crack energy E = γΣA + ηL and the geometrical
+energy ε; bootstrap confidence intervals.
+
+All cell statistics are over interior cells, all node statistics over interior
+nodes (:attr:`Mosaic.interior`, :attr:`Mosaic.interior_nodes`).
+
+:func:`compute_metrics` computes everything and returns a :class:`MosaicMetrics`;
+the functions it calls are public for those who need one quantity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import shapely
+from scipy.spatial import Delaunay, cKDTree
+
+from .errors import MosaicError, NoInteriorCellsError, ParameterError
+from .mosaic import Mosaic
+
+__all__ = [
+    "DEFAULT_TAU",
+    "compute_metrics",
+    "MosaicMetrics",
+    "corner_mask",
+    "node_corner_degree",
+    "cell_corner_degree",
+    "cell_regularity",
+    "cell_roundness",
+    "junction_types",
+    "junction_angles",
+    "junction_angle_histogram",
+    "delaunay_emptiness",
+    "DelaunayEmptiness",
+    "hausdorff_to_voronoi",
+    "HausdorffResult",
+    "segment_hausdorff",
+    "crack_length",
+    "crack_energy",
+    "geometric_energy",
+    "hexagon_energy_constant",
+    "fit_energy_power_law",
+    "PowerLawFit",
+    "bootstrap_ci",
+    "cell_table",
+    "node_table",
+]
+
+DEFAULT_TAU = 10.0  # degrees
+DEFAULT_DELTA_REL = 0.005  # d_H subdivision, times sqrt(mean interior-cell area)
+INSIDE_RTOL = 1e-9  # a centroid is inside a circumcircle when closer than r (1 - INSIDE_RTOL)
+DEFAULT_ANGLE_BIN = 5.0  # degrees
+
+
+def _tau_rad(tau: float) -> float:
+    if not (np.isfinite(tau) and 0 <= tau < 180):
+        raise ParameterError(f"tau must be an angle in degrees in [0, 180), got {tau}")
+    return np.deg2rad(float(tau))
+
+
+def _require_interior(mosaic: Mosaic) -> None:
+    if not mosaic.interior.any():
+        raise NoInteriorCellsError(
+            f"the mosaic has no interior cell (all {mosaic.n_cells} cells touch the domain boundary); "
+            "use a larger region, or a photo showing whole cells"
+        )
+
+
+# ---------------------------------------------------------------------------
+# corners and (n, v, D, λ)
+
+
+def corner_mask(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
+    """Whether each ring entry is a corner of its cell: interior angle < 180° − τ.
+
+    Parameters
+    ----------
+    mosaic : Mosaic
+    tau : float
+        Tolerance in degrees (default 10).
+
+    Returns
+    -------
+    (K,) bool, aligned with ``mosaic.cell_nodes``.
+
+    Examples
+    --------
+    >>> from crackvision.synth import brick_wall
+    >>> m = brick_wall(4, 3)
+    >>> int(corner_mask(m)[m.cell_offsets[5]:m.cell_offsets[6]].sum())   # an interior brick
+    4
+    """
+    return mosaic.corner_angles < np.pi - _tau_rad(tau)
+
+
+def node_corner_degree(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
+    """(V,) int: for each node, the number of incident cells of which it is a corner (n_k)."""
+    corner = corner_mask(mosaic, tau=tau)
+    return np.bincount(mosaic.cell_nodes[corner], minlength=mosaic.n_nodes)
+
+
+def cell_corner_degree(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
+    """(F,) int: for each cell, its number of corners (v_N)."""
+    corner = corner_mask(mosaic, tau=tau).astype(np.int64)
+    return np.add.reduceat(corner, mosaic.cell_offsets[:-1])
+
+
+def cell_regularity(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
+    """(F,) D_N = 1 / (1 + Σ |θ_i − (v_N − 2)π / v_N|) over the cell's corners.
+
+    1 for a regular polygon. A cell with no corner (possible only for a degenerate
+    sliver at large τ) gets D_N = 1 / (1 + 0) = 1 rather than NaN.
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> m = hexagon_lattice(3, 3)
+    >>> np.allclose(cell_regularity(m), 1.0)
+    True
+    """
+    corner = corner_mask(mosaic, tau=tau)
+    v = np.add.reduceat(corner.astype(np.int64), mosaic.cell_offsets[:-1])
+    ideal = np.where(v > 0, (v - 2) * np.pi / np.maximum(v, 1), 0.0)
+    dev = np.where(corner, np.abs(mosaic.corner_angles - ideal[mosaic.corner_cell]), 0.0)
+    return 1.0 / (1.0 + np.add.reduceat(dev, mosaic.cell_offsets[:-1]))
+
+
+def cell_roundness(mosaic: Mosaic) -> np.ndarray:
+    """(F,) λ_N = 4π A / l² of each cell's chord polygon (1 for a circle, π/4 for a square)."""
+    return 4.0 * np.pi * mosaic.cell_areas / mosaic.cell_perimeters**2
+
+
+def junction_types(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
+    """(V,) str: ``'X'`` (four or more cells), ``'Y'`` (n_k = 3), ``'T'``, or ``''`` (fewer than three cells).
+
+    Examples
+    --------
+    >>> from crackvision.synth import brick_wall, square_lattice
+    >>> m = brick_wall(4, 3)
+    >>> sorted(set(junction_types(m)[m.interior_nodes]))
+    ['T']
+    >>> sorted(set(junction_types(square_lattice(4, 4))[square_lattice(4, 4).interior_nodes]))
+    ['X']
+    """
+    nk = node_corner_degree(mosaic, tau=tau)
+    k = mosaic.node_cell_counts
+    out = np.full(mosaic.n_nodes, "", dtype="<U1")
+    out[k >= 3] = "T"
+    out[(k == 3) & (nk == 3)] = "Y"
+    out[k >= 4] = "X"
+    return out
+
+
+def junction_angles(mosaic: Mosaic) -> np.ndarray:
+    """(J,) degrees: the angles of the incident cells at every interior node.
+
+    A T-junction contributes 90°, 90° and 180° (for a perfect T); a Y three
+    angles near 120°.
+    """
+    entries = mosaic.interior_nodes[mosaic.cell_nodes]
+    return np.rad2deg(mosaic.corner_angles[entries])
+
+
+def junction_angle_histogram(mosaic: Mosaic, *, bin_width: float = DEFAULT_ANGLE_BIN) -> tuple[np.ndarray, np.ndarray]:
+    """Histogram of :func:`junction_angles` on [0°, 360°].
+
+    Returns
+    -------
+    counts : (B,) int
+    bin_edges : (B + 1,) float, degrees
+
+    Examples
+    --------
+    >>> from crackvision.synth import brick_wall
+    >>> counts, edges = junction_angle_histogram(brick_wall(6, 6), bin_width=10)
+    >>> [float(edges[i]) for i in np.flatnonzero(counts)]
+    [90.0, 180.0]
+    """
+    if not (np.isfinite(bin_width) and 0 < bin_width <= 360):
+        raise ParameterError(f"bin_width must be in (0, 360] degrees, got {bin_width}")
+    edges = np.arange(0.0, 360.0 + bin_width / 2, bin_width)
+    counts, edges = np.histogram(junction_angles(mosaic), bins=edges)
+    return counts, edges
+
+
+# ---------------------------------------------------------------------------
+# p: emptiness of the centroid triangles
+
+
+@dataclass(frozen=True)
+class DelaunayEmptiness:
+    """The centroid triangles of the interior nodes and whether their circumcircles are empty.
+
+    Attributes
+    ----------
+    p : float
+        Fraction of non-empty triangles (NaN if there is no triangle).
+    triangles : (T, 3) int
+        Cell indices of each triangle's vertices (counter-clockwise around the node).
+    nodes : (T,) int
+        The node each triangle belongs to.
+    centers : (T, 2) float
+        Circumcentres, in mosaic coordinates.
+    radii : (T,) float
+    nonempty : (T,) bool
+        Whether another interior cell's centroid lies strictly inside.
+    """
+
+    p: float
+    triangles: np.ndarray
+    nodes: np.ndarray
+    centers: np.ndarray
+    radii: np.ndarray
+    nonempty: np.ndarray
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.triangles)
+
+
+def _frame(mosaic: Mosaic) -> tuple[np.ndarray, float]:
+    """Origin and length scale for numerically stable work: the interior centroids' mean, sqrt(mean area)."""
+    _require_interior(mosaic)
+    inner = mosaic.interior
+    origin = mosaic.cell_centroids[inner].mean(axis=0)
+    scale = float(np.sqrt(mosaic.cell_areas[inner].mean()))
+    if not scale > 0:
+        raise MosaicError("the interior cells have zero total area")
+    return origin, scale
+
+
+def delaunay_emptiness(mosaic: Mosaic) -> DelaunayEmptiness:
+    """p: the fraction of centroid triangles whose circumcircle holds another interior centroid.
+
+    Each interior node gives the triangle(s) of its incident cells' centroids in
+    cyclic order (a node of k > 3 cells is fan-triangulated into k − 2
+    triangles). A triangle is non-empty when some interior cell's centroid lies
+    at distance < r (1 − 1e-9) from its circumcentre, so cocircular centroids
+    (the square grid) are not inside. A degenerate triangle (collinear
+    centroids, circumcircle a half-plane) counts as non-empty.
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice, brick_wall
+    >>> delaunay_emptiness(hexagon_lattice(6, 6)).p
+    0.0
+    >>> delaunay_emptiness(brick_wall(6, 6, width=3, height=1)).p > 0
+    True
+    """
+    origin, scale = _frame(mosaic)
+    order, offsets = mosaic.node_corner_order
+    nodes = np.flatnonzero(mosaic.interior_nodes)
+    k = mosaic.node_cell_counts[nodes]
+    n_tri = k - 2
+    tri_node = np.repeat(nodes, n_tri)
+    first = np.repeat(offsets[nodes], n_tri)
+    i = np.arange(len(tri_node)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+    cells = mosaic.corner_cell[order[np.column_stack([first, first + 1 + i, first + 2 + i])]]
+    c = (mosaic.cell_centroids - origin) / scale
+    a, b, d = c[cells[:, 0]], c[cells[:, 1]] - c[cells[:, 0]], c[cells[:, 2]] - c[cells[:, 0]]
+    den = 2.0 * (b[:, 0] * d[:, 1] - b[:, 1] * d[:, 0])
+    bb, dd = (b * b).sum(axis=1), (d * d).sum(axis=1)
+    degenerate = np.abs(den) <= 1e-12 * np.sqrt(bb * dd)
+    den = np.where(degenerate, 1.0, den)
+    ux = (d[:, 1] * bb - b[:, 1] * dd) / den
+    uy = (b[:, 0] * dd - d[:, 0] * bb) / den
+    r = np.hypot(ux, uy)
+    centers = a + np.column_stack([ux, uy])
+    inner = c[mosaic.interior]
+    nonempty = degenerate.copy()
+    ok = ~degenerate
+    if ok.any():
+        counts = cKDTree(inner).query_ball_point(centers[ok], r[ok] * (1 - INSIDE_RTOL), return_length=True)
+        nonempty[ok] = counts > 0
+    if len(inner) <= 3:
+        nonempty[degenerate] = False
+    p = float(nonempty.mean()) if len(nonempty) else float("nan")
+    return DelaunayEmptiness(
+        p=p,
+        triangles=cells,
+        nodes=tri_node,
+        centers=centers * scale + origin,
+        radii=np.where(degenerate, np.inf, r * scale),
+        nonempty=nonempty,
+    )
+
+
+# ---------------------------------------------------------------------------
+# d_H: Hausdorff distance between two sets of segments
+
+
+def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    L2 = (ab * ab).sum(axis=1)
+    t = np.where(L2 > 0, ((p - a) * ab).sum(axis=1) / np.where(L2 > 0, L2, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    q = a + t[:, None] * ab
+    return np.hypot(*(p - q).T)
+
+
+def _unique_rows(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique rows of an (M, 2) float array and the inverse map (faster than np.unique(axis=0))."""
+    order = np.lexsort((x[:, 1], x[:, 0]))
+    xs = x[order]
+    new = np.ones(len(x), dtype=bool)
+    new[1:] = (xs[1:] != xs[:-1]).any(axis=1)
+    label = np.cumsum(new) - 1
+    inverse = np.empty(len(x), dtype=np.int64)
+    inverse[order] = label
+    return xs[new], inverse
+
+
+class _NearestSegment:
+    """Exact nearest segment of a set Q for many query points.
+
+    Q is cut into pieces no longer than its median segment length; a k-d tree
+    holds the pieces' midpoints. For a point x, the k nearest midpoints give an
+    upper bound u of the distance; any piece that could be closer has its
+    midpoint within u + h of x (h: the longest half-piece), so when the k-th
+    midpoint is farther than that, the answer is exact; otherwise k grows.
+    """
+
+    def __init__(self, Q: np.ndarray):
+        self.Q = Q
+        length = np.hypot(*(Q[:, 1] - Q[:, 0]).T)
+        piece = max(float(np.median(length)), 1e-300)
+        n = np.maximum(1, np.ceil(length / piece).astype(np.int64))
+        seg = np.repeat(np.arange(len(Q)), n)
+        k = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n)
+        t0 = (k / n[seg])[:, None]
+        t1 = ((k + 1) / n[seg])[:, None]
+        a = Q[seg, 0] + t0 * (Q[seg, 1] - Q[seg, 0])
+        b = Q[seg, 0] + t1 * (Q[seg, 1] - Q[seg, 0])
+        self.piece_seg, self.pa, self.pb = seg, a, b
+        self.half = 0.5 * float(np.hypot(*(b - a).T).max())
+        self.tree = cKDTree(0.5 * (a + b))
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest segment index and exact distance for each point of x (M, 2)."""
+        best_q = np.empty(len(x), dtype=np.int64)
+        best_d = np.empty(len(x))
+        todo = np.arange(len(x))
+        k = min(6, len(self.pa))
+        while len(todo):
+            r, j = self.tree.query(x[todo], k=k, workers=-1)
+            r, j = r.reshape(len(todo), -1), j.reshape(len(todo), -1)
+            pts = np.repeat(x[todo], j.shape[1], axis=0)
+            d = _point_segment_distance(pts, self.pa[j.ravel()], self.pb[j.ravel()]).reshape(j.shape)
+            arg = d.argmin(axis=1)
+            rows = np.arange(len(todo))
+            u = d[rows, arg]
+            exact = (r[:, -1] - self.half >= u) | (k >= len(self.pa))
+            best_q[todo[exact]] = self.piece_seg[j[rows, arg][exact]]
+            best_d[todo[exact]] = u[exact]
+            todo = todo[~exact]
+            k = min(4 * k, len(self.pa))
+        return best_q, best_d
+
+
+def _directed_hausdorff(P: np.ndarray, Q: np.ndarray, tol: float):
+    """sup over the segments P of the distance to the segments Q, within `tol`.
+
+    Distances from points to Q are exact (:class:`_NearestSegment`). The sup
+    along each segment of P is bounded from above on every interval of it: by
+    the 1-Lipschitz bound (f0 + f1 + h) / 2, and by the distance to either end's
+    nearest segment of Q, which is convex along the interval so its maximum is
+    at an end. Intervals whose bound exceeds the best value found plus `tol` are
+    bisected until none does.
+
+    Returns (value, error_bound, point_on_P, nearest_point_on_Q).
+    """
+    nearest = _NearestSegment(Q)
+
+    # intervals [t0, t1] of segment s
+    seg = np.arange(len(P))
+    t0, t1 = np.zeros(len(P)), np.ones(len(P))
+    p0, p1 = P[:, 0], P[:, 1]
+    ends, inverse = _unique_rows(P.reshape(-1, 2))  # segments share their ends: query each once
+    qe, fe = nearest(ends)
+    inverse = inverse.reshape(-1, 2)
+    q0, f0, q1, f1 = qe[inverse[:, 0]], fe[inverse[:, 0]], qe[inverse[:, 1]], fe[inverse[:, 1]]
+    best = max(f0.max(), f1.max())
+    arg = (p0[np.argmax(f0)], "start") if f0.max() >= f1.max() else (p1[np.argmax(f1)], "end")
+    best_point = arg[0]
+    final_bound = best
+    for _ in range(64):
+        h = np.hypot(*(p1 - p0).T)
+        lip = 0.5 * (f0 + f1 + h)
+        via0 = np.maximum(f0, _point_segment_distance(p1, Q[q0, 0], Q[q0, 1]))
+        via1 = np.maximum(f1, _point_segment_distance(p0, Q[q1, 0], Q[q1, 1]))
+        upper = np.minimum(lip, np.minimum(via0, via1))
+        active = upper > best + tol
+        done_bound = upper[~active].max() if (~active).any() else best
+        final_bound = max(final_bound, done_bound)
+        if not active.any():
+            break
+        seg, t0, t1, p0, p1, q0, q1, f0, f1 = (x[active] for x in (seg, t0, t1, p0, p1, q0, q1, f0, f1))
+        tm = 0.5 * (t0 + t1)
+        pm = 0.5 * (p0 + p1)
+        qm, fm = nearest(pm)
+        if fm.max() > best:
+            best = float(fm.max())
+            best_point = pm[np.argmax(fm)]
+        seg = np.concatenate([seg, seg])
+        t0, t1 = np.concatenate([t0, tm]), np.concatenate([tm, t1])
+        p0, p1 = np.concatenate([p0, pm]), np.concatenate([pm, p1])
+        q0, q1 = np.concatenate([q0, qm]), np.concatenate([qm, q1])
+        f0, f1 = np.concatenate([f0, fm]), np.concatenate([fm, f1])
+    qb, _ = nearest(np.asarray(best_point, dtype=float)[None, :])
+    a, b = Q[qb[0], 0], Q[qb[0], 1]
+    ab = b - a
+    t = np.clip(np.dot(best_point - a, ab) / max(np.dot(ab, ab), 1e-300), 0, 1)
+    return float(best), float(max(final_bound - best, 0.0)), best_point, a + t * ab
+
+
+def segment_hausdorff(A, B, *, tol: float) -> tuple[float, float]:
+    """Hausdorff distance between two sets of segments, within `tol`.
+
+    Parameters
+    ----------
+    A, B : (S, 2, 2) array_like
+        Segments ``[[x0, y0], [x1, y1]]``.
+    tol : float
+        Accuracy: the result is at most `tol` below the true distance and never above it.
+
+    Returns
+    -------
+    d : float
+        A lower bound of the Hausdorff distance, within `tol` of it.
+    error : float
+        The achieved bound on (true − d), ≤ `tol`.
+
+    Examples
+    --------
+    Two parallel unit segments 0.3 apart, one shifted along by 0.4:
+
+    >>> d, err = segment_hausdorff([[[0, 0], [1, 0]]], [[[0.4, 0.3], [1.4, 0.3]]], tol=1e-6)
+    >>> round(d, 6)
+    0.5
+    """
+    A = np.asarray(A, dtype=float).reshape(-1, 2, 2)
+    B = np.asarray(B, dtype=float).reshape(-1, 2, 2)
+    if len(A) == 0 or len(B) == 0:
+        raise ParameterError("segment_hausdorff needs two non-empty sets of segments")
+    if not (tol > 0):
+        raise ParameterError(f"tol must be positive, got {tol}")
+    dab, eab, _, _ = _directed_hausdorff(A, B, tol)
+    dba, eba, _, _ = _directed_hausdorff(B, A, tol)
+    if dab >= dba:
+        return dab, max(eab, dba + eba - dab, 0.0)
+    return dba, max(eba, dab + eab - dba, 0.0)
+
+
+@dataclass(frozen=True)
+class HausdorffResult:
+    """d_H between the core crack network and the core of the centroidal Voronoi diagram.
+
+    Attributes
+    ----------
+    d_H : float
+        In mosaic units (a lower bound within `error_bound` of the exact value).
+    d_H_rel : float
+        d_H / sqrt(mean interior-cell area).
+    error_bound : float
+        The true d_H lies in [d_H, d_H + error_bound]; at most delta / 2.
+    delta : float
+        The requested accuracy parameter (mosaic units); error ≤ δ/2 as for a
+        subdivision at spacing δ.
+    crack_segments : (S, 2, 2) float
+        The core crack edges (shared by two interior cells, both ends interior nodes).
+    voronoi_segments : (R, 2, 2) float
+        The core Voronoi edges (between two interior centroids, both ends defined
+        by interior centroids only).
+    location : (2, 2) float
+        The pair of points (on one set, nearest on the other) where d_H is attained.
+    """
+
+    d_H: float
+    d_H_rel: float
+    error_bound: float
+    delta: float
+    crack_segments: np.ndarray
+    voronoi_segments: np.ndarray
+    location: np.ndarray
+
+
+def _core_voronoi_segments(c: np.ndarray, interior: np.ndarray) -> np.ndarray:
+    """Core Voronoi edges of the points c (normalised coordinates), from their Delaunay triangulation."""
+    if len(c) < 3:
+        return np.zeros((0, 2, 2))
+    tri = Delaunay(c)
+    s = tri.simplices
+    A, B, C = c[s[:, 0]], c[s[:, 1]], c[s[:, 2]]
+    b, d = B - A, C - A
+    den = 2.0 * (b[:, 0] * d[:, 1] - b[:, 1] * d[:, 0])
+    bb, dd = (b * b).sum(1), (d * d).sum(1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cc = A + np.column_stack([(d[:, 1] * bb - b[:, 1] * dd) / den, (b[:, 0] * dd - d[:, 0] * bb) / den])
+    vertex_ok = interior[s].all(axis=1) & np.isfinite(cc).all(axis=1)
+    segs = []
+    for k in range(3):
+        nb = tri.neighbors[:, k]
+        i, j = s[:, (k + 1) % 3], s[:, (k + 2) % 3]
+        own = np.arange(len(s))
+        keep = (nb > own) & interior[i] & interior[j] & vertex_ok
+        keep[keep] &= vertex_ok[nb[keep]]
+        segs.append(np.stack([cc[own[keep]], cc[nb[keep]]], axis=1))
+    out = np.concatenate(segs)
+    length = np.hypot(*(out[:, 1] - out[:, 0]).T)
+    return out[length > 1e-12]
+
+
+def hausdorff_to_voronoi(mosaic: Mosaic, *, delta: float | None = None) -> HausdorffResult:
+    """d_H between the mosaic's core cracks and the Voronoi diagram of its cell centroids.
+
+    Parameters
+    ----------
+    mosaic : Mosaic
+    delta : float, optional
+        Accuracy in mosaic units (default 0.005 · sqrt(mean interior-cell area)):
+        the result is within δ/2 of the exact Hausdorff distance, as for a
+        subdivision of both sets at spacing δ. Here the distances from points to
+        segments are exact and the sup along each segment is bounded adaptively,
+        so far fewer points are needed than a uniform subdivision would take.
+
+    Raises
+    ------
+    NoInteriorCellsError
+        If there is no interior cell.
+    MosaicError
+        If the mosaic has no core crack edge or no core Voronoi edge (too few
+        interior cells to compare).
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> r = hausdorff_to_voronoi(hexagon_lattice(8, 8))
+    >>> r.d_H <= r.delta / 2
+    True
+    """
+    origin, scale = _frame(mosaic)
+    if delta is None:
+        delta = DEFAULT_DELTA_REL * scale
+    if not (np.isfinite(delta) and delta > 0):
+        raise ParameterError(f"delta must be a positive length, got {delta}")
+    inner = mosaic.interior
+    ec = mosaic.edge_cells
+    e = mosaic.edges
+    core = (ec >= 0).all(axis=1)
+    core[core] &= inner[ec[core]].all(axis=1)
+    core &= mosaic.interior_nodes[e].all(axis=1)
+    x = (mosaic.nodes - origin) / scale
+    A = np.stack([x[e[core, 0]], x[e[core, 1]]], axis=1)
+    c = (mosaic.cell_centroids - origin) / scale
+    B = _core_voronoi_segments(c, inner)
+    if len(A) == 0 or len(B) == 0:
+        raise MosaicError(
+            "d_H needs a core of interior cells: no crack edge lies between two interior cells "
+            "with interior ends (or no Voronoi edge does); use a larger region"
+        )
+    tol = 0.5 * delta / scale
+    dab, eab, pa, qa = _directed_hausdorff(A, B, tol)
+    dba, eba, pb, qb = _directed_hausdorff(B, A, tol)
+    if dab >= dba:
+        d, err, loc = dab, max(eab, dba + eba - dab, 0.0), np.stack([pa, qa])
+    else:
+        d, err, loc = dba, max(eba, dab + eab - dba, 0.0), np.stack([qb, pb])
+    return HausdorffResult(
+        d_H=d * scale,
+        d_H_rel=d,
+        error_bound=err * scale,
+        delta=float(delta),
+        crack_segments=A * scale + origin,
+        voronoi_segments=B * scale + origin,
+        location=loc * scale + origin,
+    )
+
+
+# ---------------------------------------------------------------------------
+# energies
+
+
+def crack_length(mosaic: Mosaic) -> float:
+    """Total length L of the cracks: edges between two cells (the domain boundary is not a crack)."""
+    inside = (mosaic.edge_cells >= 0).all(axis=1)
+    return float(mosaic.edge_lengths[inside].sum())
+
+
+def crack_energy(mosaic: Mosaic, *, gamma: float = 1.0, eta: float = 1.0) -> float:
+    """E = γ Σ A_i + η L over all cells of the domain (per unit height).
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> crack_energy(square_lattice(3, 3), gamma=1.0, eta=2.0)   # 9 + 2 * 12
+    33.0
+    """
+    return float(gamma * mosaic.cell_areas.sum() + eta * crack_length(mosaic))
+
+
+_GAUSS_T, _GAUSS_W = np.polynomial.legendre.leggauss(64)
+_GAUSS_T = 0.5 * (_GAUSS_T + 1.0)
+_GAUSS_W = 0.5 * _GAUSS_W
+
+
+def _rho_moments(rho) -> tuple[np.ndarray, str]:
+    """(M1, M2, M3) = ∫₀¹ ρ(t) t^k dt for k = 1, 2, 3, and a name for ρ."""
+    if isinstance(rho, str):
+        if rho == "constant":
+            return np.array([1 / 2, 1 / 3, 1 / 4]), rho
+        if rho == "linear":  # ρ = 1 − t
+            return np.array([1 / 6, 1 / 12, 1 / 20]), rho
+        raise ParameterError(f"rho must be 'constant', 'linear' or a function of t in [0, 1], got {rho!r}")
+    if not callable(rho):
+        raise ParameterError("rho must be 'constant', 'linear' or a function of t in [0, 1]")
+    vals = np.asarray(rho(_GAUSS_T), dtype=float)
+    if vals.shape != _GAUSS_T.shape or not np.isfinite(vals).all() or (vals < 0).any():
+        raise ParameterError("rho(t) must return finite non-negative values for an array of t in [0, 1]")
+    return np.array([np.sum(_GAUSS_W * vals * _GAUSS_T**k) for k in (1, 2, 3)]), getattr(rho, "__name__", "user")
+
+
+def geometric_energy(mosaic: Mosaic, *, rho="constant") -> np.ndarray:
+    """(F,) ε_i = ∫_{Ω_i} ρ(x) ‖x_i − x‖² dx for every cell, x_i the ρ-weighted centroid.
+
+    ρ is a function of the ray coordinate t ∈ [0, 1] from the cell's area
+    centroid (t = 0) to its boundary (t = 1), so it is integrated exactly on the
+    triangles of the centroid fan: only ∫ρ t dt, ∫ρ t² dt and ∫ρ t³ dt enter.
+
+    Parameters
+    ----------
+    rho : 'constant', 'linear' or callable
+        ``'constant'``: ρ = 1. ``'linear'``: ρ = 1 − t. A callable ρ(t) taking an
+        array is integrated by 64-point Gauss–Legendre quadrature (exact for
+        polynomials up to degree 124).
+
+    Examples
+    --------
+    A unit square has polar moment 1/6 about its centroid:
+
+    >>> from crackvision.synth import square_lattice
+    >>> float(geometric_energy(square_lattice(1, 1))[0]) == 1 / 6
+    True
+    """
+    M1, M2, M3 = _rho_moments(rho)[0]
+    c = mosaic.cell_centroids[mosaic.corner_cell]
+    p = mosaic.nodes[mosaic.cell_nodes] - c
+    q = p[mosaic._ring_next]
+    a2 = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]  # twice the signed fan-triangle area
+    starts = mosaic.cell_offsets[:-1]
+    mass = np.add.reduceat(a2 * M1, starts)
+    first = np.add.reduceat(a2[:, None] * M2 * 0.5 * (p + q), starts)
+    second = np.add.reduceat(a2 * M3 * ((p * p).sum(1) + (p * q).sum(1) + (q * q).sum(1)) / 3.0, starts)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift2 = np.where(mass > 0, (first * first).sum(1) / mass, 0.0)
+    return second - shift2
+
+
+def hexagon_energy_constant(rho="constant") -> float:
+    """G_hex(ρ) = ε / A² of a regular hexagon (5 / (18√3) ≈ 0.16038 for constant ρ).
+
+    Examples
+    --------
+    >>> round(hexagon_energy_constant(), 6) == round(5 / (18 * 3 ** 0.5), 6)
+    True
+    """
+    from .synth import hexagon_lattice
+
+    hexagon = hexagon_lattice(1, 1)
+    return float(geometric_energy(hexagon, rho=rho)[0] / hexagon.cell_areas[0] ** 2)
+
+
+@dataclass(frozen=True)
+class PowerLawFit:
+    """E = α λ^(−β), fitted by least squares on log E against log λ."""
+
+    alpha: float
+    beta: float
+    r2: float
+    n_points: int
+
+    def to_dict(self) -> dict:
+        return {"alpha": self.alpha, "beta": self.beta, "r2": self.r2, "n_points": self.n_points}
+
+
+def fit_energy_power_law(lambdas, energies) -> PowerLawFit:
+    """Fit E = α λ^(−β) over a sequence of mosaics (a trajectory).
+
+    Examples
+    --------
+    >>> lam = np.linspace(0.5, 0.8, 10)
+    >>> fit = fit_energy_power_law(lam, 3.0 * lam ** -1.13)
+    >>> round(fit.alpha, 9), round(fit.beta, 9), round(fit.r2, 9)
+    (3.0, 1.13, 1.0)
+    """
+    lam = np.asarray(lambdas, dtype=float).ravel()
+    E = np.asarray(energies, dtype=float).ravel()
+    if lam.shape != E.shape:
+        raise ParameterError("lambdas and energies must have the same length")
+    ok = np.isfinite(lam) & np.isfinite(E) & (lam > 0) & (E > 0)
+    if ok.sum() < 2 or np.ptp(np.log(lam[ok])) == 0:
+        raise ParameterError("the power-law fit needs at least two positive points with different λ")
+    x, y = np.log(lam[ok]), np.log(E[ok])
+    slope, intercept = np.polyfit(x, y, 1)
+    resid = y - (slope * x + intercept)
+    ss_tot = float(((y - y.mean()) ** 2).sum())
+    r2 = 1.0 - float((resid**2).sum()) / ss_tot if ss_tot > 0 else 1.0
+    return PowerLawFit(alpha=float(np.exp(intercept)), beta=float(-slope), r2=r2, n_points=int(ok.sum()))
+
+
+# ---------------------------------------------------------------------------
+# uncertainties
+
+
+BOOTSTRAP_MAX_WORK = 5e7  # items × resamples above which 'auto' uses the normal limit for continuous values
+DISCRETE_MAX_VALUES = 64  # columns with at most this many distinct values are resampled by value counts
+
+
+def bootstrap_ci(samples, *, n_boot: int = 1000, level: float = 0.95, rng=None, method: str = "auto",
+                 max_work: float = BOOTSTRAP_MAX_WORK) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """Confidence intervals of the means of one or more per-item quantities.
+
+    Parameters
+    ----------
+    samples : (N,) or (N, Q) array_like
+        Per-item values (cells or nodes), one column per quantity.
+    n_boot : int
+        Number of bootstrap resamples.
+    level : float
+        Confidence level.
+    rng : None, int or numpy.random.Generator
+    method : {'auto', 'bootstrap', 'normal'}
+        ``'bootstrap'``: percentile bootstrap, resampling the N items with
+        replacement. A column with at most 64 distinct values (corner degrees)
+        is resampled through multinomial counts of its values, which has
+        exactly the same distribution at a cost independent of N.
+        ``'normal'``: mean ± z·s/√N, the large-N limit of the bootstrap.
+        ``'auto'``: the bootstrap, except for a continuous column with
+        N · n_boot > `max_work`, which takes the normal limit (at N = 10⁵ the
+        two intervals agree to a few per cent of their width: see
+        ``docs/performance.md``).
+    max_work : float
+        The work bound of ``'auto'``.
+
+    Returns
+    -------
+    low, high : (Q,) float
+        The interval of each column.
+    se : (Q,) float
+        Standard error of each mean (bootstrap or analytic).
+    methods : list of str
+        The method used for each column.
+
+    Examples
+    --------
+    >>> lo, hi, se, how = bootstrap_ci(np.arange(100.0), rng=0)
+    >>> bool(lo[0] < 49.5 < hi[0]), how
+    (True, ['bootstrap'])
+    """
+    from scipy.special import ndtri
+
+    x = np.asarray(samples, dtype=float)
+    if x.ndim == 1:
+        x = x[:, None]
+    n = len(x)
+    if n == 0:
+        raise ParameterError("bootstrap_ci needs at least one sample")
+    if int(n_boot) < 2:
+        raise ParameterError(f"n_boot must be at least 2, got {n_boot}")
+    if not (0 < level < 1):
+        raise ParameterError(f"level must be in (0, 1), got {level}")
+    if method not in ("auto", "bootstrap", "normal"):
+        raise ParameterError(f"method must be 'auto', 'bootstrap' or 'normal', got {method!r}")
+    B = int(n_boot)
+    g = np.random.default_rng(rng)
+    alpha = (1 - level) / 2
+    low, high, se = np.empty(x.shape[1]), np.empty(x.shape[1]), np.empty(x.shape[1])
+    methods: list[str] = []
+    gather = []
+    for q in range(x.shape[1]):
+        col = x[:, q]
+        values, counts = np.unique(col, return_counts=True)
+        discrete = len(values) <= DISCRETE_MAX_VALUES
+        if method == "normal" or (method == "auto" and not discrete and n * B > max_work):
+            s = col.std(ddof=1) / np.sqrt(n) if n > 1 else 0.0
+            z = ndtri(1 - alpha)
+            low[q], high[q], se[q] = col.mean() - z * s, col.mean() + z * s, s
+            methods.append("normal")
+        elif discrete:
+            draws = g.multinomial(n, counts / n, size=B)
+            means = draws @ values / n
+            low[q], high[q] = np.quantile(means, [alpha, 1 - alpha])
+            se[q] = means.std(ddof=1)
+            methods.append("bootstrap")
+        else:
+            gather.append(q)
+            methods.append("bootstrap")
+    if gather:
+        cols = x[:, gather]
+        means = np.empty((B, len(gather)))
+        itemtype = np.int32 if n < 2**31 else np.int64
+        step = max(1, int(4e6 // n))
+        for s0 in range(0, B, step):
+            m = min(step, B - s0)
+            idx = g.integers(0, n, size=(m, n), dtype=itemtype)
+            for k in range(len(gather)):
+                means[s0 : s0 + m, k] = cols[:, k][idx].mean(axis=1)
+        lo, hi = np.quantile(means, [alpha, 1 - alpha], axis=0)
+        low[gather], high[gather], se[gather] = lo, hi, means.std(axis=0, ddof=1)
+    return low, high, se, methods
+
+
+# ---------------------------------------------------------------------------
+# tables
+
+
+def cell_table(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, rho="constant") -> dict[str, np.ndarray]:
+    """One row per cell: id, interior, area, perimeter, centroid, v_N, D_N, λ_N, neighbours, ε.
+
+    Returns a dict of equal-length arrays (e.g. ``pandas.DataFrame(cell_table(m))``).
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> t = cell_table(square_lattice(3, 3))
+    >>> t["v_N"].tolist()
+    [4, 4, 4, 4, 4, 4, 4, 4, 4]
+    """
+    return {
+        "cell": np.arange(mosaic.n_cells),
+        "interior": np.asarray(mosaic.interior),
+        "area": np.asarray(mosaic.cell_areas),
+        "perimeter": np.asarray(mosaic.cell_perimeters),
+        "centroid_x": np.asarray(mosaic.cell_centroids[:, 0]),
+        "centroid_y": np.asarray(mosaic.cell_centroids[:, 1]),
+        "n_sides": np.asarray(mosaic.cell_sizes),
+        "neighbours": np.diff(mosaic.cell_adjacency.indptr),
+        "v_N": cell_corner_degree(mosaic, tau=tau),
+        "D_N": cell_regularity(mosaic, tau=tau),
+        "lambda_N": cell_roundness(mosaic),
+        "epsilon": geometric_energy(mosaic, rho=rho),
+    }
+
+
+def node_table(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> dict[str, np.ndarray]:
+    """One row per node: id, x, y, incident cells, n_k, junction type, interior, on the domain boundary.
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> t = node_table(hexagon_lattice(4, 4))
+    >>> sorted(set(t["type"][t["interior"]]))
+    ['Y']
+    """
+    return {
+        "node": np.arange(mosaic.n_nodes),
+        "x": np.asarray(mosaic.nodes[:, 0]),
+        "y": np.asarray(mosaic.nodes[:, 1]),
+        "cells": np.asarray(mosaic.node_cell_counts),
+        "n_k": node_corner_degree(mosaic, tau=tau),
+        "type": junction_types(mosaic, tau=tau),
+        "interior": np.asarray(mosaic.interior_nodes),
+        "on_boundary": np.asarray(mosaic.node_on_boundary),
+    }
+
+
+# ---------------------------------------------------------------------------
+# everything at once
+
+
+@dataclass(frozen=True)
+class MosaicMetrics:
+    """All metrics of one mosaic, with the parameters that produced them.
+
+    Use :meth:`to_dict` for a JSON-ready dict whose first keys are ``n``, ``v``,
+    ``D``, ``lambda``, ``p``, ``d_H``, ``d_H_rel`` and ``cells``.
+    """
+
+    n: float
+    v: float
+    D: float
+    lambda_: float
+    p: float
+    d_H: float
+    d_H_rel: float
+    d_H_error: float
+    cells: int
+    nodes: int
+    junctions: dict
+    crack_length: float
+    E: float
+    epsilon: float
+    epsilon_hat: float
+    angle_counts: np.ndarray
+    angle_bin_edges: np.ndarray
+    ci: dict
+    se: dict
+    params: dict
+    units: str
+    total_cells: int
+    triangles: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """A JSON-ready dict (plain floats, ints, lists)."""
+        f = _json_float
+        out = {
+            "n": f(self.n),
+            "v": f(self.v),
+            "D": f(self.D),
+            "lambda": f(self.lambda_),
+            "p": f(self.p),
+            "d_H": f(self.d_H),
+            "d_H_rel": f(self.d_H_rel),
+            "cells": int(self.cells),
+            "d_H_error_bound": f(self.d_H_error),
+            "interior_nodes": int(self.nodes),
+            "total_cells": int(self.total_cells),
+            "triangles": int(self.triangles),
+            "junctions": {k: int(v) for k, v in self.junctions.items()},
+            "junction_fractions": {
+                k: (f(v / self.nodes) if self.nodes else None) for k, v in self.junctions.items()
+            },
+            "crack_length": f(self.crack_length),
+            "E": f(self.E),
+            "epsilon": f(self.epsilon),
+            "epsilon_hat": f(self.epsilon_hat),
+            "angle_histogram": {
+                "bin_edges_deg": [float(x) for x in self.angle_bin_edges],
+                "counts": [int(x) for x in self.angle_counts],
+            },
+            "ci": {k: [f(a), f(b)] for k, (a, b) in self.ci.items()},
+            "se": {k: f(v) for k, v in self.se.items()},
+            "units": self.units,
+            "params": dict(self.params),
+        }
+        out.update(self.extra)
+        return out
+
+
+def _seed_int(rng) -> int:
+    """An integer seed derived from `rng`, so that each quantity gets its own reproducible stream."""
+    if rng is None:
+        return int(np.random.default_rng().integers(2**63))
+    if isinstance(rng, np.random.Generator):
+        return int(rng.integers(2**63))
+    return int(rng)
+
+
+def _json_float(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, delta: float | None = None, n_boot: int = 1000,
+                    ci_level: float = 0.95, rng=0, gamma: float = 1.0, eta: float = 1.0, rho="constant",
+                    angle_bin: float = DEFAULT_ANGLE_BIN, hausdorff: bool = True,
+                    ci_method: str = "auto") -> MosaicMetrics:
+    """Every metric of ``docs/metrics.md`` for one mosaic.
+
+    Parameters
+    ----------
+    mosaic : Mosaic
+    tau : float
+        Corner tolerance in degrees (default 10).
+    delta : float, optional
+        d_H accuracy in mosaic units; default 0.005 · sqrt(mean interior-cell area).
+    n_boot : int
+        Bootstrap resamples for the confidence intervals of n, v, D, λ (0 skips them).
+    ci_level : float
+        Confidence level (default 0.95).
+    rng : None, int or numpy.random.Generator
+        Randomness of the bootstrap (default 0, so results are reproducible).
+    gamma, eta : float
+        Coefficients of E = γ Σ A + η L.
+    rho : 'constant', 'linear' or callable
+        Density of the geometrical energy ε.
+    angle_bin : float
+        Junction-angle histogram bin width, degrees.
+    hausdorff : bool
+        Compute d_H (the costliest metric); False reports it as NaN.
+    ci_method : {'auto', 'bootstrap', 'normal'}
+        How the intervals are computed (:func:`bootstrap_ci`).
+
+    Raises
+    ------
+    NoInteriorCellsError
+        If no cell is interior.
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> r = compute_metrics(hexagon_lattice(10, 10), n_boot=100).to_dict()
+    >>> r["n"], r["v"], round(r["D"], 12), round(r["lambda"], 4), r["p"]
+    (3.0, 6.0, 1.0, 0.9069, 0.0)
+    """
+    _require_interior(mosaic)
+    inner = mosaic.interior
+    inner_nodes = mosaic.interior_nodes
+    nk = node_corner_degree(mosaic, tau=tau)
+    vN = cell_corner_degree(mosaic, tau=tau)
+    DN = cell_regularity(mosaic, tau=tau)
+    lamN = cell_roundness(mosaic)
+    n = float(nk[inner_nodes].mean()) if inner_nodes.any() else float("nan")
+    v, D, lam = float(vN[inner].mean()), float(DN[inner].mean()), float(lamN[inner].mean())
+    if inner_nodes.any():
+        emptiness = delaunay_emptiness(mosaic)
+        p, n_tri = emptiness.p, emptiness.n_triangles
+    else:
+        p, n_tri = float("nan"), 0
+    scale = float(np.sqrt(mosaic.cell_areas[inner].mean()))
+    d_H = d_H_rel = d_err = float("nan")
+    delta_used = DEFAULT_DELTA_REL * scale if delta is None else float(delta)
+    if hausdorff:
+        try:
+            h = hausdorff_to_voronoi(mosaic, delta=delta)
+            d_H, d_H_rel, d_err = h.d_H, h.d_H_rel, h.error_bound
+        except NoInteriorCellsError:
+            raise
+        except MosaicError:
+            pass  # too few interior cells for a core: d_H undefined, reported as null
+    types = junction_types(mosaic, tau=tau)[inner_nodes]
+    junctions = {t: int((types == t).sum()) for t in ("T", "Y", "X")}
+    eps = geometric_energy(mosaic, rho=rho)
+    rho_name = _rho_moments(rho)[1]
+    g_hex = hexagon_energy_constant(rho)
+    eps_in = float(eps[inner].sum())
+    eps_hat = eps_in / float(g_hex * (mosaic.cell_areas[inner] ** 2).sum())
+    counts, edges = junction_angle_histogram(mosaic, bin_width=angle_bin)
+    ci: dict = {}
+    se: dict = {}
+    ci_methods: dict = {}
+    if n_boot:
+        cols = {"v": vN[inner], "D": DN[inner], "lambda": lamN[inner]}
+        if inner_nodes.any():
+            cols = {"n": nk[inner_nodes], **cols}
+        for k, vals in cols.items():
+            lo, hi, s, how = bootstrap_ci(vals, n_boot=n_boot, level=ci_level, rng=np.random.default_rng(
+                [_seed_int(rng), ord(k[0])]), method=ci_method)
+            ci[k], se[k], ci_methods[k] = (lo[0], hi[0]), s[0], how[0]
+    params = {
+        "tau_deg": float(tau),
+        "delta": float(delta_used),
+        "delta_rel": float(delta_used / scale),
+        "n_boot": int(n_boot),
+        "ci_level": float(ci_level),
+        "ci_method": ci_methods,
+        "ci_over": "interior cells (v, D, lambda), interior nodes (n)",
+        "rng": rng if isinstance(rng, (int, type(None))) else "Generator",
+        "gamma": float(gamma),
+        "eta": float(eta),
+        "rho": rho_name,
+        "G_hex": g_hex,
+        "angle_bin_deg": float(angle_bin),
+        "inside_rtol": INSIDE_RTOL,
+    }
+    return MosaicMetrics(
+        n=n, v=v, D=D, lambda_=lam, p=p, d_H=d_H, d_H_rel=d_H_rel, d_H_error=d_err,
+        cells=int(inner.sum()), nodes=int(inner_nodes.sum()), junctions=junctions,
+        crack_length=crack_length(mosaic), E=crack_energy(mosaic, gamma=gamma, eta=eta),
+        epsilon=eps_in, epsilon_hat=eps_hat, angle_counts=counts, angle_bin_edges=edges,
+        ci=ci, se=se, params=params, units=mosaic.units, total_cells=mosaic.n_cells, triangles=n_tri,
+    )

@@ -1,0 +1,885 @@
+"""The `Mosaic` type: a planar graph of polygonal cells inside a domain.
+
+A mosaic is stored as a struct of arrays (see ``docs/mosaic.md``):
+
+- ``nodes``: ``(V, 2)`` float64 positions, x = column and y = row for photos;
+- ``cell_nodes`` and ``cell_offsets``: the cells as counter-clockwise rings of node
+  indices, flat, cell ``f`` being ``cell_nodes[cell_offsets[f]:cell_offsets[f + 1]]``;
+- ``domain``: a shapely polygon (the image frame, a region of interest, the
+  simulation box) that the cells tile;
+- ``units``: the length unit of the coordinates (``"px"`` for photos);
+- ``interior``: ``(F,)`` bool, whether a cell's boundary stays clear of the domain
+  boundary.
+
+Edges are the straight chords between consecutive nodes of a cell ring and are
+derived from the cells. A mosaic is immutable: its arrays are read-only, derived
+values are cached, and changes return a new mosaic (:meth:`Mosaic.with_nodes`).
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from typing import Iterable, Sequence
+
+import numpy as np
+import shapely
+import shapely.affinity
+import shapely.errors
+from scipy import sparse
+from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
+from shapely.geometry import Polygon, box
+
+from .errors import MosaicError
+
+__all__ = ["Mosaic", "as_domain"]
+
+# Relative tolerance (times the domain's size) under which two points are one.
+SNAP_RTOL = 1e-9
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.flags.writeable = False
+    return a
+
+
+def as_domain(domain) -> Polygon:
+    """Return `domain` as a valid shapely polygon.
+
+    Parameters
+    ----------
+    domain : shapely.Polygon, (K, 2) array_like or (xmin, ymin, xmax, ymax)
+        A polygon, the vertices of its outer ring, or the bounds of a box.
+
+    Examples
+    --------
+    >>> as_domain((0, 0, 2, 1)).area
+    2.0
+    """
+    if isinstance(domain, Polygon):
+        poly = domain
+    else:
+        arr = np.asarray(domain, dtype=float)
+        if arr.shape == (4,):
+            if not (arr[2] > arr[0] and arr[3] > arr[1]):
+                raise MosaicError(f"domain bounds {tuple(arr)} must satisfy xmin < xmax and ymin < ymax")
+            poly = box(*arr)
+        elif arr.ndim == 2 and arr.shape[1] == 2 and len(arr) >= 3:
+            poly = Polygon(arr)
+        else:
+            raise MosaicError(
+                "domain must be a shapely Polygon, a (K, 2) ring of vertices or (xmin, ymin, xmax, ymax)"
+            )
+    if poly.is_empty or not np.isfinite(poly.bounds).all():
+        raise MosaicError("domain is empty or not finite: give a polygon of positive area")
+    if not poly.is_valid:
+        raise MosaicError(f"domain polygon is invalid ({shapely.is_valid_reason(poly)}); fix or simplify it")
+    if poly.area <= 0:
+        raise MosaicError("domain has zero area: give a polygon of positive area")
+    return poly
+
+
+class Mosaic:
+    """A planar mosaic of polygonal cells.
+
+    Parameters
+    ----------
+    nodes : (V, 2) array_like of float
+        Node positions.
+    cell_nodes : (K,) array_like of int
+        Node indices of all cell rings, concatenated. Rings are counter-clockwise
+        (positive area) and not closed (the first node is not repeated).
+    cell_offsets : (F + 1,) array_like of int
+        Start of each ring in `cell_nodes`; ``cell_offsets[-1] == len(cell_nodes)``.
+    domain : shapely.Polygon, (K, 2) array_like or bounds
+        The region the cells tile.
+    units : str, optional
+        Length unit of the coordinates, e.g. ``"px"``, ``"mm"``. Default ``"1"``.
+    interior : (F,) array_like of bool, optional
+        Which cells are interior. By default a cell is interior when none of its
+        nodes lies on the domain boundary (within 1e-9 of the domain's size).
+
+    Raises
+    ------
+    MosaicError
+        If the arrays are malformed: wrong shapes, non-finite coordinates,
+        indices out of range, a ring with fewer than three nodes, no cell at all.
+        The geometric invariants are checked by :meth:`validate`.
+
+    Examples
+    --------
+    A 2 x 1 block of unit squares:
+
+    >>> m = Mosaic([[0, 0], [1, 0], [2, 0], [2, 1], [1, 1], [0, 1]],
+    ...            [0, 1, 4, 5, 1, 2, 3, 4], [0, 4, 8], domain=(0, 0, 2, 1))
+    >>> m.n_cells, m.n_edges, m.cell_areas.tolist()
+    (2, 7, [1.0, 1.0])
+    """
+
+    def __init__(self, nodes, cell_nodes, cell_offsets, *, domain, units: str = "1", interior=None):
+        nodes = np.array(nodes, dtype=np.float64)  # a copy: the caller's array is never frozen or changed
+        if nodes.size == 0 and nodes.ndim < 2:
+            nodes = nodes.reshape(0, 2)
+        if nodes.ndim != 2 or nodes.shape[1] != 2:
+            raise MosaicError(f"nodes must have shape (V, 2), got {nodes.shape}")
+        if not np.isfinite(nodes).all():
+            bad = np.flatnonzero(~np.isfinite(nodes).all(axis=1))
+            raise MosaicError(
+                f"{len(bad)} node(s) have non-finite coordinates (first: node {bad[0]}); "
+                "remove NaN/inf points before building a mosaic"
+            )
+        cell_nodes = np.asarray(cell_nodes)
+        cell_offsets = np.asarray(cell_offsets)
+        if cell_nodes.size == 0 or cell_offsets.size < 2:
+            raise MosaicError("the mosaic is empty: it has no cell; give at least one polygon")
+        if not (np.issubdtype(cell_nodes.dtype, np.integer) and np.issubdtype(cell_offsets.dtype, np.integer)):
+            raise MosaicError("cell_nodes and cell_offsets must be integer arrays")
+        cell_nodes = cell_nodes.astype(np.int64).ravel()
+        cell_offsets = cell_offsets.astype(np.int64).ravel()
+        if cell_offsets[0] != 0 or cell_offsets[-1] != len(cell_nodes):
+            raise MosaicError("cell_offsets must start at 0 and end at len(cell_nodes)")
+        sizes = np.diff(cell_offsets)
+        if (sizes < 3).any():
+            f = int(np.flatnonzero(sizes < 3)[0])
+            raise MosaicError(f"cell {f} has {sizes[f]} node(s); every cell needs at least 3")
+        if cell_nodes.min() < 0 or cell_nodes.max() >= len(nodes):
+            raise MosaicError(f"cell_nodes refer to nodes outside 0..{len(nodes) - 1}")
+        self._nodes = _readonly(nodes)
+        self._cell_nodes = _readonly(cell_nodes)
+        self._cell_offsets = _readonly(cell_offsets)
+        self._domain = as_domain(domain)
+        self._units = str(units)
+        if interior is not None:
+            interior = np.array(interior, dtype=bool).ravel()
+            if interior.shape != (len(sizes),):
+                raise MosaicError(f"interior must have one flag per cell ({len(sizes)}), got {interior.shape}")
+            self.__dict__["interior"] = _readonly(interior)
+        self._explicit_interior = interior is not None
+
+    # ------------------------------------------------------------------ basics
+    @property
+    def nodes(self) -> np.ndarray:
+        """(V, 2) float64 node positions (read-only)."""
+        return self._nodes
+
+    @property
+    def cell_nodes(self) -> np.ndarray:
+        """(K,) int64 node indices of all cell rings, concatenated (read-only)."""
+        return self._cell_nodes
+
+    @property
+    def cell_offsets(self) -> np.ndarray:
+        """(F + 1,) int64 start of each ring in :attr:`cell_nodes` (read-only)."""
+        return self._cell_offsets
+
+    @property
+    def domain(self) -> Polygon:
+        """The shapely polygon the cells tile."""
+        return self._domain
+
+    @property
+    def units(self) -> str:
+        """Length unit of the coordinates."""
+        return self._units
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self._nodes)
+
+    @property
+    def n_cells(self) -> int:
+        return len(self._cell_offsets) - 1
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.edges)
+
+    def __repr__(self) -> str:
+        return (
+            f"Mosaic({self.n_cells} cells, {int(self.interior.sum())} interior, {self.n_nodes} nodes, "
+            f"{self.n_edges} edges, units={self.units!r})"
+        )
+
+    def cell(self, f: int) -> np.ndarray:
+        """Node indices of cell `f`, counter-clockwise."""
+        return self._cell_nodes[self._cell_offsets[f] : self._cell_offsets[f + 1]]
+
+    # --------------------------------------------------------- flat cell rings
+    @cached_property
+    def cell_sizes(self) -> np.ndarray:
+        """(F,) number of nodes of each cell ring."""
+        return _readonly(np.diff(self._cell_offsets))
+
+    @cached_property
+    def corner_cell(self) -> np.ndarray:
+        """(K,) the cell of each entry of :attr:`cell_nodes`."""
+        return _readonly(np.repeat(np.arange(self.n_cells), self.cell_sizes))
+
+    @cached_property
+    def _ring_next(self) -> np.ndarray:
+        """(K,) flat index of the next entry of the same ring."""
+        k = np.arange(len(self._cell_nodes))
+        nxt = k + 1
+        ends = self._cell_offsets[1:] - 1
+        nxt[ends] = self._cell_offsets[:-1]
+        return _readonly(nxt)
+
+    @cached_property
+    def _ring_prev(self) -> np.ndarray:
+        """(K,) flat index of the previous entry of the same ring."""
+        prv = np.empty(len(self._cell_nodes), dtype=np.int64)
+        prv[self._ring_next] = np.arange(len(self._cell_nodes))
+        return _readonly(prv)
+
+    @cached_property
+    def _ring_local(self) -> np.ndarray:
+        """(K,) float64 node positions of each ring entry relative to the ring's first node.
+
+        Working relative to a node of the cell keeps areas and centroids exact to
+        rounding however far the mosaic is from the origin.
+        """
+        xy = self._nodes[self._cell_nodes]
+        first = self._nodes[self._cell_nodes[self._cell_offsets[:-1]]]
+        return _readonly(xy - np.repeat(first, self.cell_sizes, axis=0))
+
+    # --------------------------------------------------------- cell geometry
+    @cached_property
+    def cell_signed_areas(self) -> np.ndarray:
+        """(F,) signed area of each ring: positive for counter-clockwise."""
+        p = self._ring_local
+        q = p[self._ring_next]
+        cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
+        return _readonly(0.5 * np.add.reduceat(cross, self._cell_offsets[:-1]))
+
+    @cached_property
+    def cell_areas(self) -> np.ndarray:
+        """(F,) area of each cell's chord polygon, in units²."""
+        return _readonly(np.abs(self.cell_signed_areas))
+
+    @cached_property
+    def edge_vectors(self) -> np.ndarray:
+        """(K,) vector from each ring entry to the next node of its ring."""
+        return _readonly(self._ring_local[self._ring_next] - self._ring_local)
+
+    @cached_property
+    def cell_perimeters(self) -> np.ndarray:
+        """(F,) perimeter of each cell's chord polygon, in units."""
+        seg = np.hypot(self.edge_vectors[:, 0], self.edge_vectors[:, 1])
+        return _readonly(np.add.reduceat(seg, self._cell_offsets[:-1]))
+
+    @cached_property
+    def cell_centroids(self) -> np.ndarray:
+        """(F, 2) area centroid of each cell."""
+        p = self._ring_local
+        q = p[self._ring_next]
+        cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
+        starts = self._cell_offsets[:-1]
+        a6 = 3.0 * np.add.reduceat(cross, starts)
+        cx = np.add.reduceat((p[:, 0] + q[:, 0]) * cross, starts)
+        cy = np.add.reduceat((p[:, 1] + q[:, 1]) * cross, starts)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            local = np.column_stack([cx / a6, cy / a6])
+        # a zero-area cell (degenerate) falls back to the mean of its nodes
+        bad = ~np.isfinite(local).all(axis=1)
+        if bad.any():
+            mean = np.add.reduceat(p, starts) / self.cell_sizes[:, None]
+            local[bad] = mean[bad]
+        first = self._nodes[self._cell_nodes[starts]]
+        return _readonly(first + local)
+
+    @cached_property
+    def corner_angles(self) -> np.ndarray:
+        """(K,) interior angle (radians, in [0, 2π)) of each cell at each of its nodes.
+
+        For a counter-clockwise ring the interior angle at node u turns
+        counter-clockwise from the direction to the next node to the direction to
+        the previous node. A node on a straight side has angle π exactly when its
+        neighbours are exactly collinear with it.
+        """
+        a = self.edge_vectors
+        b = -self.edge_vectors[self._ring_prev]
+        cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        dot = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
+        theta = np.arctan2(cross, dot)
+        return _readonly(np.mod(theta, 2 * np.pi))
+
+    # --------------------------------------------------------- edges
+    @cached_property
+    def _edge_index(self) -> tuple[np.ndarray, np.ndarray]:
+        u = self._cell_nodes
+        v = self._cell_nodes[self._ring_next]
+        lo = np.minimum(u, v)
+        hi = np.maximum(u, v)
+        key = lo * np.int64(self.n_nodes) + hi
+        uniq, inverse = np.unique(key, return_inverse=True)
+        edges = np.column_stack([uniq // self.n_nodes, uniq % self.n_nodes])
+        return edges, inverse
+
+    @cached_property
+    def edges(self) -> np.ndarray:
+        """(E, 2) int64 node pairs (lower index first) of the straight edges."""
+        return _readonly(self._edge_index[0])
+
+    @cached_property
+    def corner_edge(self) -> np.ndarray:
+        """(K,) the edge from each ring entry to the next node of its ring."""
+        return _readonly(self._edge_index[1])
+
+    @cached_property
+    def edge_cells(self) -> np.ndarray:
+        """(E, 2) the cells on the two sides of each edge; -1 where there is none.
+
+        Column 0 is the cell that traverses the edge from its lower to its higher
+        node index (the cell on the left of that direction).
+        """
+        e = self.corner_edge
+        u = self._cell_nodes
+        forward = u == self.edges[e, 0]
+        out = np.full((self.n_edges, 2), -1, dtype=np.int64)
+        out[e[forward], 0] = self.corner_cell[forward]
+        out[e[~forward], 1] = self.corner_cell[~forward]
+        return _readonly(out)
+
+    @cached_property
+    def edge_lengths(self) -> np.ndarray:
+        """(E,) length of each edge."""
+        d = self._nodes[self.edges[:, 1]] - self._nodes[self.edges[:, 0]]
+        return _readonly(np.hypot(d[:, 0], d[:, 1]))
+
+    # --------------------------------------------------------- around nodes
+    @cached_property
+    def node_corner_order(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ring entries grouped by node, in counter-clockwise order around it.
+
+        Returns
+        -------
+        order : (K,) int64
+            Flat indices into :attr:`cell_nodes`; the entries of node ``u`` are
+            ``order[offsets[u]:offsets[u + 1]]``, sorted by the direction of
+            their ring's next node, i.e. the incident cells counter-clockwise.
+        offsets : (V + 1,) int64
+        """
+        a = self.edge_vectors
+        ang = np.arctan2(a[:, 1], a[:, 0])
+        order = np.lexsort((ang, self._cell_nodes))
+        counts = np.bincount(self._cell_nodes, minlength=self.n_nodes)
+        offsets = np.concatenate([[0], np.cumsum(counts)])
+        return _readonly(order), _readonly(offsets)
+
+    @cached_property
+    def node_cell_counts(self) -> np.ndarray:
+        """(V,) number of cells incident on each node."""
+        return _readonly(np.bincount(self._cell_nodes, minlength=self.n_nodes))
+
+    @cached_property
+    def node_on_boundary(self) -> np.ndarray:
+        """(V,) whether a node lies on the domain boundary (within 1e-9 of its size)."""
+        tol = SNAP_RTOL * np.sqrt(self._domain.area)
+        pts = shapely.points(self._nodes)
+        return _readonly(shapely.dwithin(pts, self._domain.boundary, tol))
+
+    @cached_property
+    def interior(self) -> np.ndarray:
+        """(F,) whether each cell is interior (its boundary does not touch the domain boundary)."""
+        touch = self.node_on_boundary[self._cell_nodes].astype(np.int64)
+        return _readonly(np.add.reduceat(touch, self._cell_offsets[:-1]) == 0)
+
+    @cached_property
+    def interior_nodes(self) -> np.ndarray:
+        """(V,) whether each node is interior: three or more incident cells, all interior."""
+        border = (~self.interior[self.corner_cell]).astype(np.int64)
+        n_border = np.bincount(self._cell_nodes, weights=border, minlength=self.n_nodes)
+        return _readonly((self.node_cell_counts >= 3) & (n_border == 0))
+
+    @cached_property
+    def cell_adjacency(self) -> sparse.csr_matrix:
+        """(F, F) sparse symmetric matrix: 1 where two cells share an edge."""
+        ec = self.edge_cells
+        both = (ec >= 0).all(axis=1)
+        i, j = ec[both, 0], ec[both, 1]
+        data = np.ones(2 * len(i))
+        adj = sparse.coo_matrix((data, (np.r_[i, j], np.r_[j, i])), shape=(self.n_cells,) * 2).tocsr()
+        adj.data[:] = 1.0
+        return adj
+
+    # --------------------------------------------------------- changes
+    def with_nodes(self, nodes) -> "Mosaic":
+        """A mosaic with the same cells and new node positions.
+
+        The interior flags are kept when they were given explicitly, and
+        recomputed from the domain otherwise.
+        """
+        interior = self.interior if self._explicit_interior else None
+        return Mosaic(nodes, self._cell_nodes, self._cell_offsets, domain=self._domain, units=self._units,
+                      interior=interior)
+
+    def with_interior(self, interior) -> "Mosaic":
+        """A mosaic with the given interior flags."""
+        return Mosaic(self._nodes, self._cell_nodes, self._cell_offsets, domain=self._domain,
+                      units=self._units, interior=interior)
+
+    def with_domain(self, domain) -> "Mosaic":
+        """A mosaic with a new domain (interior flags recomputed)."""
+        return Mosaic(self._nodes, self._cell_nodes, self._cell_offsets, domain=domain, units=self._units)
+
+    def transformed(self, matrix=None, offset=(0.0, 0.0), *, units: str | None = None) -> "Mosaic":
+        """Apply ``x -> matrix @ x + offset`` to nodes and domain.
+
+        Parameters
+        ----------
+        matrix : (2, 2) array_like, optional
+            A linear map; its determinant must be positive (orientation kept).
+        offset : (2,) array_like
+        units : str, optional
+            New units (for example after scaling pixels to millimetres).
+
+        Examples
+        --------
+        >>> from crackvision.synth import square_lattice
+        >>> m = square_lattice(3, 3)
+        >>> float(m.transformed(2 * np.eye(2)).cell_areas.sum())
+        36.0
+        """
+        A = np.eye(2) if matrix is None else np.asarray(matrix, dtype=float)
+        if np.linalg.det(A) <= 0:
+            raise MosaicError("transformed() needs a matrix with a positive determinant")
+        b = np.asarray(offset, dtype=float)
+        nodes = self._nodes @ A.T + b
+        dom = shapely.affinity.affine_transform(self._domain, [A[0, 0], A[0, 1], A[1, 0], A[1, 1], b[0], b[1]])
+        interior = self.interior if self._explicit_interior else None
+        return Mosaic(nodes, self._cell_nodes, self._cell_offsets, domain=dom,
+                      units=self._units if units is None else units, interior=interior)
+
+    def to_polygons(self) -> np.ndarray:
+        """(F,) array of shapely polygons, one per cell."""
+        ring_xy = self._nodes[self._cell_nodes]
+        return shapely.polygons(shapely.linearrings(ring_xy, indices=self.corner_cell))
+
+    # --------------------------------------------------------- invariants
+    def validate(self) -> "Mosaic":
+        """Check the invariants of a planar mosaic; return self or raise.
+
+        Checks: every cell counter-clockwise with positive area; no repeated node
+        in a ring; every edge bounds one or two cells, and an edge with a single
+        cell lies on the domain boundary; no two edges cross or overlap; the cell
+        areas sum to the domain area; Euler's formula V - E + F = 1 holds for the
+        connected mosaic.
+
+        Raises
+        ------
+        MosaicError
+            Listing every broken invariant and how to fix it.
+
+        Examples
+        --------
+        >>> from crackvision.synth import hexagon_lattice
+        >>> hexagon_lattice(4, 4).validate().n_cells
+        16
+        """
+        problems: list[str] = []
+        scale = np.sqrt(self._domain.area)
+        tol = SNAP_RTOL * scale
+        sa = self.cell_signed_areas
+        bad = np.flatnonzero(sa <= 0)
+        if len(bad):
+            problems.append(
+                f"{len(bad)} cell(s) are clockwise or have zero area (first: cell {bad[0]}); "
+                "rings must be counter-clockwise with positive area"
+            )
+        order = np.lexsort((self._cell_nodes, self.corner_cell))
+        sc = self._cell_nodes[order]
+        dup = (sc[1:] == sc[:-1]) & (self.corner_cell[order][1:] == self.corner_cell[order][:-1])
+        if dup.any():
+            problems.append("a cell ring visits the same node twice; split it into simple polygons")
+        ec = self.edge_cells
+        counts = np.bincount(self.corner_edge, minlength=self.n_edges)
+        if (counts > 2).any():
+            problems.append(f"{int((counts > 2).sum())} edge(s) are used by more than two cells; cells overlap")
+        single = np.flatnonzero((ec < 0).any(axis=1))
+        if len(single):
+            on_bd = self.node_on_boundary[self.edges[single]].all(axis=1)
+            if len(single) and not on_bd.all():
+                mid = 0.5 * (self._nodes[self.edges[single, 0]] + self._nodes[self.edges[single, 1]])
+                ok = shapely.dwithin(shapely.points(mid), self._domain.boundary, tol)
+                n_bad = int((~ok).sum())
+                if n_bad:
+                    problems.append(
+                        f"{n_bad} edge(s) bound only one cell but are not on the domain boundary: "
+                        "the cells leave gaps or a node lies on a neighbour's side without being in its ring"
+                    )
+        total = float(self.cell_areas.sum())
+        if not np.isclose(total, self._domain.area, rtol=1e-7, atol=0):
+            problems.append(
+                f"cell areas sum to {total:.9g} but the domain area is {self._domain.area:.9g}: "
+                "cells overlap, leave gaps or do not fill the domain"
+            )
+        crossing = self._crossing_edges(tol)
+        if crossing:
+            problems.append(
+                f"{crossing} pair(s) of edges cross or overlap away from a shared node; "
+                "node the segments at their intersections (Mosaic.from_segments does this)"
+            )
+        n_comp = csgraph.connected_components(self._node_graph, directed=False)[0]
+        euler = self.n_nodes - self.n_edges + self.n_cells
+        used = np.zeros(self.n_nodes, bool)
+        used[self._cell_nodes] = True
+        if not used.all():
+            problems.append(f"{int((~used).sum())} node(s) belong to no cell; drop them")
+        elif euler != n_comp:
+            problems.append(f"Euler's formula fails: V - E + F = {euler}, expected {n_comp}")
+        if problems:
+            raise MosaicError("invalid mosaic: " + "; ".join(problems))
+        return self
+
+    @cached_property
+    def _node_graph(self) -> sparse.csr_matrix:
+        e = self.edges
+        return sparse.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(self.n_nodes,) * 2).tocsr()
+
+    def _crossing_edges(self, tol: float) -> int:
+        """Number of edge pairs that cross, touch away from a shared node, or overlap."""
+        e = self.edges
+        lines = shapely.linestrings(self._nodes[e.ravel()], indices=np.repeat(np.arange(self.n_edges), 2))
+        i, j = shapely.STRtree(lines).query(lines, predicate="intersects")
+        keep = i < j
+        i, j = i[keep], j[keep]
+        a0, a1, b0, b1 = e[i, 0], e[i, 1], e[j, 0], e[j, 1]
+        shared = np.where((a0 == b0) | (a0 == b1), a0, np.where((a1 == b0) | (a1 == b1), a1, -1))
+        bad = int((shared < 0).sum())
+        # two edges that share a node touch there; they overlap only if they leave it in one direction
+        s = shared >= 0
+        u = shared[s]
+        pa = np.where(a0[s] == u, a1[s], a0[s])
+        pb = np.where(b0[s] == u, b1[s], b0[s])
+        da = self._nodes[pa] - self._nodes[u]
+        db = self._nodes[pb] - self._nodes[u]
+        cross = da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]
+        dot = (da * db).sum(axis=1)
+        norm = np.hypot(*da.T) * np.hypot(*db.T)
+        bad += int(((np.abs(cross) <= 1e-12 * norm) & (dot > 0)).sum())
+        return bad
+
+    # --------------------------------------------------------- constructors
+    @classmethod
+    def from_polygons(cls, polygons: Iterable, *, domain=None, units: str = "1", interior=None,
+                      snap: float | None = None) -> "Mosaic":
+        """Build a mosaic from polygons that tile a region.
+
+        Vertices closer than `snap` are merged into one node, and a node lying on
+        another polygon's side is inserted into that polygon's ring, so polygons
+        whose neighbours meet them in T-junctions (bricks) are handled.
+
+        Parameters
+        ----------
+        polygons : iterable of shapely.Polygon or (k, 2) array_like
+            The cells. Holes are not allowed.
+        domain : optional
+            The region tiled; by default the union of the polygons.
+        units : str
+        interior : (F,) bool, optional
+            Interior flags; by default computed from the domain.
+        snap : float, optional
+            Merge distance; default 1e-9 times the square root of the total area.
+
+        Examples
+        --------
+        >>> from shapely.geometry import box
+        >>> m = Mosaic.from_polygons([box(0, 0, 2, 1), box(0, 1, 1, 2), box(1, 1, 2, 2)])
+        >>> m.cell_sizes.tolist()   # the lower box gains the node (1, 1)
+        [5, 4, 4]
+        """
+        rings = []
+        for k, poly in enumerate(polygons):
+            if isinstance(poly, Polygon):
+                if poly.is_empty:
+                    continue
+                if len(poly.interiors):
+                    raise MosaicError(f"polygon {k} has a hole; a cell must be a simple polygon")
+                xy = np.asarray(poly.exterior.coords, dtype=float)[:-1]
+            else:
+                xy = np.asarray(poly, dtype=float)
+                if xy.ndim != 2 or xy.shape[1] != 2:
+                    raise MosaicError(f"polygon {k} must be a shapely Polygon or a (k, 2) array")
+                if len(xy) > 1 and np.array_equal(xy[0], xy[-1]):
+                    xy = xy[:-1]
+            rings.append(xy)
+        if not rings:
+            raise MosaicError("the mosaic is empty: no polygon was given")
+        sizes = np.array([len(r) for r in rings])
+        pts = np.concatenate(rings)
+        if not np.isfinite(pts).all():
+            raise MosaicError("a polygon has non-finite coordinates; remove NaN/inf vertices")
+        if snap is None:
+            extent = np.ptp(pts, axis=0).max() if domain is None else np.sqrt(as_domain(domain).area)
+            snap = SNAP_RTOL * extent
+        nodes, index = _snap_points(pts, snap)
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        ring_lists = [index[offsets[k] : offsets[k + 1]] for k in range(len(rings))]
+        ring_lists = _insert_hanging_nodes(nodes, ring_lists, snap)
+        cell_nodes, cell_offsets = _clean_rings(nodes, ring_lists)
+        if domain is None:
+            ring_of = np.repeat(np.arange(len(cell_offsets) - 1), np.diff(cell_offsets))
+            cells = shapely.polygons(shapely.linearrings(nodes[cell_nodes], indices=ring_of))
+            try:
+                union = shapely.coverage_union_all(cells)
+            except shapely.errors.GEOSException:
+                union = shapely.union_all(cells)
+            if not isinstance(union, Polygon):
+                raise MosaicError("the polygons do not form one connected region; pass domain= explicitly")
+            domain = union
+        domain = as_domain(domain)
+        return cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
+
+    @classmethod
+    def from_segments(cls, segments, *, domain, units: str = "1", interior=None,
+                      snap: float | None = None) -> "Mosaic":
+        """Build a mosaic from crack segments by noding them and walking the faces.
+
+        The segments are clipped to the domain and noded together with the domain
+        boundary (every intersection becomes a node, so crossing segments make an
+        X); dead-end segments (spurs) are removed, since they bound no cell; the
+        faces are then found by a half-edge walk.
+
+        Parameters
+        ----------
+        segments : (S, 2, 2) array_like
+            Segment end points ``[[x0, y0], [x1, y1]]``.
+        domain : shapely.Polygon, (K, 2) array_like or bounds
+        units : str
+        interior : (F,) bool, optional
+        snap : float, optional
+            Merge distance for nodes; default 1e-9 times the domain's size.
+
+        Examples
+        --------
+        A box cut by a full-width crack and a half crack ending on it (a T):
+
+        >>> m = Mosaic.from_segments([[[0, 1], [2, 1]], [[1, 1], [1, 2]]], domain=(0, 0, 2, 2))
+        >>> sorted(m.cell_areas.tolist())
+        [1.0, 1.0, 2.0]
+        """
+        domain = as_domain(domain)
+        seg = np.asarray(segments, dtype=float)
+        if seg.size == 0:
+            seg = seg.reshape(0, 2, 2)
+        if seg.ndim != 3 or seg.shape[1:] != (2, 2):
+            raise MosaicError(f"segments must have shape (S, 2, 2), got {seg.shape}")
+        if not np.isfinite(seg).all():
+            raise MosaicError("a segment has non-finite coordinates; remove NaN/inf segments")
+        if snap is None:
+            snap = SNAP_RTOL * np.sqrt(domain.area)
+        lines = shapely.linestrings(seg.reshape(-1, 2), indices=np.repeat(np.arange(len(seg)), 2))
+        lines = lines[shapely.length(lines) > snap]
+        boundary = domain.boundary
+        clipped = shapely.intersection(lines, domain) if len(lines) else lines
+        noded = shapely.union_all(np.concatenate([clipped, [boundary]]))
+        parts = shapely.get_parts(noded)
+        coords, idx = shapely.get_coordinates(parts, return_index=True)
+        # every noded part is a polyline; take its consecutive pairs as edges
+        same = idx[1:] == idx[:-1]
+        a = coords[:-1][same]
+        b = coords[1:][same]
+        pts = np.concatenate([a, b])
+        nodes, index = _snap_points(pts, snap)
+        ea, eb = index[: len(a)], index[len(a) :]
+        keep = ea != eb
+        edges = np.unique(np.sort(np.column_stack([ea[keep], eb[keep]]), axis=1), axis=0)
+        nodes, edges = _prune_dangling(nodes, edges)
+        if len(edges) == 0:
+            raise MosaicError("the segments and the domain boundary enclose no cell")
+        cell_nodes, cell_offsets = _walk_faces(nodes, edges)
+        return cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
+
+
+# ---------------------------------------------------------------------------
+# construction helpers
+
+
+def _snap_points(pts: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Merge points closer than `tol`; return unique points and each input's index."""
+    uniq, inverse = np.unique(pts, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    if len(uniq) > 1 and tol > 0:
+        pairs = cKDTree(uniq).query_pairs(tol, output_type="ndarray")
+        if len(pairs):
+            g = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(uniq),) * 2)
+            _, label = csgraph.connected_components(g, directed=False)
+            first = np.full(label.max() + 1, -1)
+            order = np.arange(len(uniq))[::-1]
+            first[label[order]] = order
+            rep = first[label]
+            keep, new = np.unique(rep, return_inverse=True)
+            uniq = uniq[keep]
+            inverse = new.ravel()[inverse]
+    return uniq, inverse
+
+
+def _insert_hanging_nodes(nodes: np.ndarray, rings: list[np.ndarray], tol: float) -> list[np.ndarray]:
+    """Insert into each ring the nodes that lie on its sides (T-junctions of neighbours)."""
+    u = np.concatenate(rings)
+    sizes = np.array([len(r) for r in rings])
+    starts = np.concatenate([[0], np.cumsum(sizes)])[:-1]
+    nxt = np.arange(len(u)) + 1
+    nxt[starts + sizes - 1] = starts
+    v = u[nxt]
+    key = np.minimum(u, v) * len(nodes) + np.maximum(u, v)
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    cand = np.flatnonzero(cnt[inv.ravel()] == 1)  # sides used once: boundary, or a hanging node
+    if len(cand) == 0:
+        return rings
+    lines = shapely.linestrings(np.stack([nodes[u[cand]], nodes[v[cand]]], axis=1).reshape(-1, 2),
+                                indices=np.repeat(np.arange(len(cand)), 2))
+    tree = shapely.STRtree(shapely.points(nodes))
+    li, ni = tree.query(lines, predicate="dwithin", distance=tol)
+    side = cand[li]
+    ok = (ni != u[side]) & (ni != v[side])
+    side, ni = side[ok], ni[ok]
+    if len(side) == 0:
+        return rings
+    p, q = nodes[u[side]], nodes[v[side]]
+    d = q - p
+    t = ((nodes[ni] - p) * d).sum(axis=1) / (d * d).sum(axis=1)
+    inner = (t > 0) & (t < 1)
+    side, ni, t = side[inner], ni[inner], t[inner]
+    order = np.lexsort((t, side))
+    side, ni = side[order], ni[order]
+    ring_of = np.repeat(np.arange(len(rings)), sizes)
+    out = [r.copy() for r in rings]
+    inserts: dict[int, dict[int, list[int]]] = {}
+    for s, n in zip(side.tolist(), ni.tolist()):
+        inserts.setdefault(int(ring_of[s]), {}).setdefault(s - int(starts[ring_of[s]]), []).append(n)
+    for r, by_pos in inserts.items():
+        new = []
+        for pos, node in enumerate(rings[r].tolist()):
+            new.append(node)
+            new.extend(by_pos.get(pos, []))
+        out[r] = np.asarray(new, dtype=np.int64)
+    return out
+
+
+def _clean_rings(nodes: np.ndarray, rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Drop repeated consecutive nodes, orient rings counter-clockwise, flatten.
+
+    Rings that collapse to fewer than three nodes or to zero area are dropped.
+    """
+    if not len(rings):
+        raise MosaicError("the mosaic is empty: no polygon was given")
+    sizes = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
+    flat = np.concatenate([np.asarray(r, dtype=np.int64) for r in rings])
+    return _clean_flat(nodes, flat, sizes)
+
+
+def _clean_flat(nodes: np.ndarray, flat: np.ndarray, sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised :func:`_clean_rings` on flat rings given by their sizes."""
+    ring = np.repeat(np.arange(len(sizes)), sizes)
+    starts = np.concatenate([[0], np.cumsum(sizes)])[:-1]
+    prev = np.arange(len(flat)) - 1
+    prev[starts] = starts + sizes - 1
+    keep = flat != flat[prev]
+    flat, ring = flat[keep], ring[keep]
+    sizes = np.bincount(ring, minlength=len(sizes))
+    starts = np.concatenate([[0], np.cumsum(sizes)])[:-1]
+    nxt = np.arange(len(flat)) + 1
+    nz = sizes > 0
+    nxt[(starts + sizes - 1)[nz]] = starts[nz]
+    rel = nodes[flat] - nodes[flat[np.repeat(starts, sizes)]]
+    q = rel[nxt]
+    cross = rel[:, 0] * q[:, 1] - rel[:, 1] * q[:, 0]
+    area = np.bincount(ring, weights=cross, minlength=len(sizes))
+    good = (sizes >= 3) & (area != 0)
+    if not good.any():
+        raise MosaicError("the mosaic is empty: every polygon collapsed to zero area")
+    # reverse clockwise rings in place: position k of a ring maps to size-1-k
+    pos = np.arange(len(flat)) - np.repeat(starts, sizes)
+    rev = np.repeat(area < 0, sizes)
+    src = np.where(rev, np.repeat(starts + sizes - 1, sizes) - pos, np.arange(len(flat)))
+    flat = flat[src]
+    sel = np.repeat(good, sizes)
+    flat = flat[sel]
+    sizes = sizes[good]
+    return flat, np.concatenate([[0], np.cumsum(sizes)])
+
+
+def _prune_dangling(nodes: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Remove dead-end edges repeatedly, then unused nodes."""
+    while len(edges):
+        deg = np.bincount(edges.ravel(), minlength=len(nodes))
+        dead = deg[edges].min(axis=1) <= 1
+        if not dead.any():
+            break
+        edges = edges[~dead]
+    used = np.zeros(len(nodes), bool)
+    used[edges.ravel()] = True
+    remap = np.cumsum(used) - 1
+    return nodes[used], remap[edges]
+
+
+def _walk_faces(nodes: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Faces of a planar straight-line graph by a half-edge walk.
+
+    Half-edge 2e goes edges[e, 0] -> edges[e, 1], 2e + 1 the other way. The face
+    on the left of a half-edge a -> b continues with the half-edge leaving b
+    just clockwise of b -> a. Bounded faces come out counter-clockwise (positive
+    area); the unbounded face of each component is clockwise and dropped.
+    """
+    E = len(edges)
+    org = np.empty(2 * E, np.int64)
+    dst = np.empty(2 * E, np.int64)
+    org[0::2], dst[0::2] = edges[:, 0], edges[:, 1]
+    org[1::2], dst[1::2] = edges[:, 1], edges[:, 0]
+    twin = np.arange(2 * E) ^ 1
+    d = nodes[dst] - nodes[org]
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    order = np.lexsort((ang, org))  # outgoing half-edges, counter-clockwise around each node
+    pos = np.empty(2 * E, np.int64)
+    pos[order] = np.arange(2 * E)
+    counts = np.bincount(org, minlength=len(nodes))
+    start = np.concatenate([[0], np.cumsum(counts)])[:-1]
+    t = twin
+    local = pos[t] - start[org[t]]
+    prev_ccw = order[start[org[t]] + (local - 1) % counts[org[t]]]
+    nxt = prev_ccw
+    # label the cycles of the permutation nxt, then rank each half-edge in its cycle
+    g = sparse.coo_matrix((np.ones(2 * E), (np.arange(2 * E), nxt)), shape=(2 * E, 2 * E))
+    n_faces, label = csgraph.connected_components(g, directed=True, connection="weak")
+    root = np.full(n_faces, 2 * E)
+    np.minimum.at(root, label, np.arange(2 * E))
+    rank = _cycle_rank(nxt, root[label])
+    face_order = np.lexsort((rank, label))
+    sizes = np.bincount(label, minlength=n_faces)
+    # signed areas of the faces, relative to each face's first node
+    o = org[face_order]
+    lab = label[face_order]
+    first = np.repeat(o[np.concatenate([[0], np.cumsum(sizes)])[:-1]], sizes)
+    p = nodes[o] - nodes[first]
+    q = nodes[dst[face_order]] - nodes[first]
+    cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
+    area = np.bincount(lab, weights=cross, minlength=n_faces)
+    keep_face = area > 0
+    keep = keep_face[lab]
+    cell_nodes = o[keep]
+    cell_offsets = np.concatenate([[0], np.cumsum(sizes[keep_face])])
+    return cell_nodes, cell_offsets
+
+
+def _cycle_rank(nxt: np.ndarray, root: np.ndarray) -> np.ndarray:
+    """Position of each element along its cycle of `nxt`, counted from the cycle's root.
+
+    Pointer jumping: O(H log L) for H elements in cycles of length at most L.
+    """
+    H = len(nxt)
+    idx = np.arange(H)
+    is_root = idx == root
+    # distance to the root going forward; roots are at distance 0
+    dist = np.where(is_root, 0, 1)
+    ptr = np.where(is_root, idx, nxt)
+    while True:
+        done = is_root[ptr]
+        if done.all():
+            break
+        dist = dist + np.where(done, 0, dist[ptr])
+        ptr = np.where(done, ptr, ptr[ptr])
+    # dist is the number of steps from an element to its root; rank = cycle length - dist
+    length = np.bincount(root, minlength=H)[root]
+    return np.where(is_root, 0, length - dist)
