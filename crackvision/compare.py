@@ -1,0 +1,464 @@
+"""Compare mosaics with each other and with simulated trajectories.
+
+How mature is the crack mosaic in a field photo, and does the wetting–drying
+model explain it? :func:`compare` takes photos, saved mosaics and simulation run
+directories and compares every pair:
+
+- **observation vs run** (a photo or mosaic against a ``crackvision simulate``
+  run): the cycle whose (n, v, D, λ) is nearest to the observation, each metric
+  scaled by its standard error, gives an estimated maturity; the range of cycles
+  within Δχ² = 3.84 of the best (a 95 % interval for one parameter), the
+  per-metric differences, and whether the observation is consistent with the
+  trajectory at all (χ² of the best cycle against 3 degrees of freedom);
+- **observation vs observation**, **run vs run** (the final mosaics of the runs):
+  per-metric differences with confidence intervals, and two-sample
+  Kolmogorov–Smirnov tests of the per-cell distributions (λ_N, v_N, D_N) and of
+  the junction angles.
+
+Dimensionless metrics are compared across any units. Metrics with a unit (d_H,
+the mean cell area) are compared only between sources in the same units; two
+sources in different physical units (``px`` and ``mm``) are an error unless a
+scale converts the photos.
+
+See ``docs/compare.md`` for the statistics and their limits.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from .errors import InputFileError, ParameterError
+from .mosaic import Mosaic
+
+__all__ = ["compare", "Comparison", "Observation", "Trajectory", "load_source", "place_on_trajectory",
+           "compare_observations", "PLACEMENT_METRICS"]
+
+#: Metrics of the (n, v, D, λ) domain used to place an observation on a trajectory.
+PLACEMENT_METRICS = ("n", "v", "D", "lambda")
+#: Dimensionless metrics compared between any two sources.
+DIMENSIONLESS = ("n", "v", "D", "lambda", "p", "d_H_rel", "epsilon_hat")
+#: Per-cell or per-node distributions tested between two mosaics.
+DISTRIBUTIONS = ("lambda_N", "v_N", "D_N", "junction_angles")
+DELTA_CHI2_95 = 3.841458820694124  # chi-square quantile 0.95, one degree of freedom
+PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+MOSAIC_SUFFIXES = (".geojson", ".json", ".npz")
+DIMENSIONLESS_UNITS = ("1", "")
+
+
+# ---------------------------------------------------------------------------
+# what is compared
+
+
+@dataclass
+class Observation:
+    """One measured mosaic: a photo, a mosaic file, or a run's final mosaic.
+
+    Attributes
+    ----------
+    name, kind : str
+        ``kind`` is ``"photo"``, ``"mosaic"`` or ``"run-final"``.
+    units : str
+    values : dict
+        The metrics (``n``, ``v``, ``D``, ``lambda``, ``p``, ``d_H``, ``d_H_rel``, ...).
+    se : dict
+        Standard errors of n, v, D, λ (bootstrap).
+    ci : dict
+        Their confidence intervals.
+    samples : dict of arrays
+        Per-cell λ_N, v_N, D_N of interior cells and the junction angles (degrees).
+    mosaic : Mosaic
+    """
+
+    name: str
+    kind: str
+    units: str
+    values: dict
+    se: dict
+    ci: dict
+    samples: dict
+    mosaic: Mosaic = field(repr=False, default=None)
+
+
+@dataclass
+class Trajectory:
+    """A simulation run read from its directory.
+
+    Attributes
+    ----------
+    name : str
+    cycles : (T,) int
+    table : dict of (T,) arrays
+        The per-cycle metrics of ``trajectory.csv``.
+    angle_counts : (T, B) int
+    angle_bin_edges : (B + 1,) float, degrees
+    run : dict
+        ``run.json``.
+    snapshots : dict {cycle: Path}
+        The mosaics saved with the run (initial, snapshots, final).
+    final : Observation
+        The final mosaic, measured (its standard errors stand for the run's).
+    """
+
+    name: str
+    cycles: np.ndarray
+    table: dict
+    angle_counts: np.ndarray
+    angle_bin_edges: np.ndarray
+    run: dict
+    snapshots: dict
+    final: Observation = field(repr=False, default=None)
+
+    @property
+    def units(self) -> str:
+        return self.final.units if self.final is not None else "1"
+
+    def nearest_snapshot(self, cycle: int) -> tuple[int, Path]:
+        """The saved mosaic nearest to `cycle` (cycle, path)."""
+        c = min(self.snapshots, key=lambda k: (abs(k - cycle), k))
+        return c, self.snapshots[c]
+
+
+def _observation(name: str, kind: str, mosaic: Mosaic, metrics) -> Observation:
+    from . import metrics as M
+
+    d = metrics.to_dict()
+    inner = mosaic.interior
+    samples = {
+        "lambda_N": np.asarray(M.cell_roundness(mosaic)[inner]),
+        "v_N": np.asarray(M.cell_corner_degree(mosaic, tau=d["params"]["tau_deg"])[inner], dtype=float),
+        "D_N": np.asarray(M.cell_regularity(mosaic, tau=d["params"]["tau_deg"])[inner]),
+        "junction_angles": np.asarray(M.junction_angles(mosaic)),
+    }
+    values = {k: d[k] for k in ("n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "epsilon_hat", "cells")}
+    values["mean_cell_area"] = float(mosaic.cell_areas[inner].mean())
+    return Observation(name=name, kind=kind, units=mosaic.units, values=values, se=dict(d.get("se", {})),
+                       ci={k: tuple(v) for k, v in d.get("ci", {}).items()}, samples=samples, mosaic=mosaic)
+
+
+def _read_trajectory(path: Path) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:
+    csv_path = path / "trajectory.csv"
+    if not csv_path.is_file():
+        raise InputFileError(f"{path}: run directory has no trajectory.csv; run 'crackvision simulate' again")
+    try:
+        with open(csv_path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{csv_path}: cannot be read ({exc.__class__.__name__})") from None
+    if len(rows) < 2:
+        raise InputFileError(f"{csv_path}: the trajectory has no cycle; the run directory is corrupt")
+    header, body = rows[0], rows[1:]
+    missing = [k for k in ("cycle",) + PLACEMENT_METRICS if k not in header]
+    if missing:
+        raise InputFileError(f"{csv_path}: missing column(s) {', '.join(missing)}; the run directory is corrupt")
+    try:
+        data = np.array([[float(x) if x != "" else np.nan for x in r] for r in body], dtype=float)
+    except ValueError:
+        raise InputFileError(f"{csv_path}: a value is not a number; the run directory is corrupt") from None
+    if data.ndim != 2 or data.shape[1] != len(header):
+        raise InputFileError(f"{csv_path}: rows of unequal length; the run directory is corrupt")
+    table = {k: data[:, i] for i, k in enumerate(header) if not k.startswith("angle_")}
+    angle_cols = [i for i, k in enumerate(header) if k.startswith("angle_")]
+    edges = []
+    for i in angle_cols:
+        lo, hi = header[i].split("_")[1:3]
+        edges.append((float(lo), float(hi)))
+    bin_edges = np.array([e[0] for e in edges] + ([edges[-1][1]] if edges else []))
+    counts = data[:, angle_cols].astype(np.int64) if angle_cols else np.zeros((len(data), 0), np.int64)
+    if not np.isfinite(table["lambda"]).any():
+        raise InputFileError(f"{csv_path}: no cycle has metrics; run the simulation with metrics on")
+    return table["cycle"].astype(np.int64), table, counts, bin_edges
+
+
+def load_source(arg, *, measure_kwargs: dict | None = None):
+    """An :class:`Observation` or a :class:`Trajectory` from a photo, mosaic file, run directory or Mosaic.
+
+    Raises
+    ------
+    InputFileError
+        If `arg` is none of the accepted kinds, is missing or is corrupt.
+    """
+    from .measure import measure
+
+    kw = dict(measure_kwargs or {})
+    if isinstance(arg, Mosaic):
+        r = measure(arg, **kw)
+        return _observation("<mosaic>", "mosaic", r.mosaic, r.metrics)
+    path = Path(os.fspath(arg))
+    if path.is_dir():
+        if not (path / "run.json").is_file() and not (path / "trajectory.csv").is_file():
+            raise InputFileError(f"{path}: a directory, but not a simulation run (no run.json or trajectory.csv)")
+        cycles, table, counts, edges = _read_trajectory(path)
+        try:
+            run = json.loads((path / "run.json").read_text(encoding="utf-8")) if (path / "run.json").is_file() else {}
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise InputFileError(f"{path / 'run.json'}: not valid JSON; the run directory is corrupt") from None
+        snaps = {}
+        if (path / "initial.geojson").is_file():
+            snaps[int(cycles[0])] = path / "initial.geojson"
+        for p in sorted((path / "snapshots").glob("cycle_*.geojson")) if (path / "snapshots").is_dir() else []:
+            try:
+                snaps[int(p.stem.split("_")[1])] = p
+            except (IndexError, ValueError):
+                continue
+        if not (path / "final.geojson").is_file():
+            raise InputFileError(f"{path}: run directory has no final.geojson; run 'crackvision simulate' again")
+        snaps[int(cycles[-1])] = path / "final.geojson"
+        kw_final = {k: v for k, v in kw.items() if k in ("tau", "delta", "n_boot", "rng")}
+        r = measure(path / "final.geojson", **kw_final)
+        final = _observation(f"{path} (final)", "run-final", r.mosaic, r.metrics)
+        return Trajectory(name=str(path), cycles=cycles, table=table, angle_counts=counts, angle_bin_edges=edges,
+                          run=run, snapshots=snaps, final=final)
+    suffix = path.suffix.lower()
+    if suffix in PHOTO_SUFFIXES or suffix in MOSAIC_SUFFIXES:
+        if not path.exists():
+            raise InputFileError(f"{path}: no such file")
+        r = measure(path, **(kw if suffix in PHOTO_SUFFIXES else
+                             {k: v for k, v in kw.items() if k in ("tau", "delta", "n_boot", "rng", "scale")}))
+        return _observation(str(path), r.kind, r.mosaic, r.metrics)
+    if not path.exists():
+        raise InputFileError(f"{path}: no such file or directory")
+    raise InputFileError(
+        f"{path}: not a photo ({', '.join(PHOTO_SUFFIXES)}), a mosaic ({', '.join(MOSAIC_SUFFIXES)}) "
+        "or a simulation run directory"
+    )
+
+
+# ---------------------------------------------------------------------------
+# comparisons
+
+
+def _finite(x) -> bool:
+    return x is not None and np.isfinite(x)
+
+
+def _num(x):
+    return float(x) if _finite(x) else None
+
+
+def place_on_trajectory(obs: Observation, traj: Trajectory) -> dict:
+    """Place an observation on a trajectory in the (n, v, D, λ) domain.
+
+    χ²(t) = Σ_k (x_k − m_k(t))² / (σ_obs,k² + σ_run,k²) over k ∈ {n, v, D, λ},
+    σ_obs the observation's bootstrap standard error and σ_run that of the
+    run's final mosaic (the run's own sampling error, taken as the same at every
+    cycle). The nearest cycle minimises χ²; the consistent range is where
+    χ²(t) ≤ χ²_min + 3.84; the observation is consistent with the trajectory
+    when χ²_min is below the 95 % quantile of χ² with 3 degrees of freedom.
+    Correlations between the metrics (v ≈ 2n) are ignored, which makes the
+    test conservative in the direction of declaring consistency less often.
+
+    Returns a JSON-ready dict.
+    """
+    keys = [k for k in PLACEMENT_METRICS if _finite(obs.values.get(k))]
+    if not keys:
+        raise ParameterError(f"{obs.name}: no metric of (n, v, D, lambda) to place on the trajectory")
+    sig2 = []
+    for k in keys:
+        so = obs.se.get(k)
+        sr = traj.final.se.get(k) if traj.final is not None else None
+        if not _finite(so) or not _finite(sr):
+            raise ParameterError(
+                f"{obs.name}: no standard error for {k}; measure with n_boot > 0 (e.g. --n-boot 1000)"
+            )
+        sig2.append(max(so**2 + sr**2, 1e-30))
+    sig2 = np.array(sig2)
+    M = np.column_stack([traj.table[k] for k in keys])
+    x = np.array([obs.values[k] for k in keys])
+    ok = np.isfinite(M).all(axis=1)
+    if not ok.any():
+        raise InputFileError(f"{traj.name}: no cycle of the trajectory has all of {', '.join(keys)}")
+    chi2 = np.where(ok, (((M - x) ** 2) / sig2).sum(axis=1), np.inf)
+    best = int(np.argmin(chi2))
+    within = np.flatnonzero(chi2 <= chi2[best] + DELTA_CHI2_95)
+    dof = max(len(keys) - 1, 1)
+    p_value = float(stats.chi2.sf(chi2[best], dof))
+    last = int(np.flatnonzero(ok)[-1])
+    first = int(np.flatnonzero(ok)[0])
+    position = "within"
+    if best == last:
+        step = M[last] - M[max(first, last - 5)]
+        position = "beyond end" if float(np.dot((x - M[last]) / np.sqrt(sig2), step / np.sqrt(sig2))) > 0 else "at end"
+    elif best == first:
+        step = M[min(last, first + 5)] - M[first]
+        position = "before start" if float(np.dot((x - M[first]) / np.sqrt(sig2), step / np.sqrt(sig2))) < 0 \
+            else "at start"
+    return {
+        "observation": obs.name,
+        "run": traj.name,
+        "metrics": keys,
+        "nearest_cycle": int(traj.cycles[best]),
+        "cycle_range": [int(traj.cycles[within.min()]), int(traj.cycles[within.max()])],
+        "run_cycles": [int(traj.cycles[first]), int(traj.cycles[last])],
+        "position": position,
+        "chi2": float(chi2[best]),
+        "dof": dof,
+        "p_value": p_value,
+        "consistent": bool(p_value >= 0.05),
+        "differences": {
+            k: {"observation": float(x[i]), "run": float(M[best, i]), "difference": float(x[i] - M[best, i]),
+                "sigma": float(np.sqrt(sig2[i])), "z": float((x[i] - M[best, i]) / np.sqrt(sig2[i]))}
+            for i, k in enumerate(keys)
+        },
+    }
+
+
+def compare_observations(a: Observation, b: Observation, *, level: float = 0.95) -> dict:
+    """Differences a − b with confidence intervals, and KS tests of the per-cell distributions.
+
+    The interval of a difference is ±z·sqrt(se_a² + se_b²) (n, v, D, λ).
+    Distributions are compared with the two-sample Kolmogorov–Smirnov test
+    (exact or asymptotic as scipy chooses; for the integer v_N it is
+    conservative). ``consistent`` holds when no test rejects at 5 % after a
+    Bonferroni correction for the four tests.
+    """
+    z = float(stats.norm.ppf(0.5 + level / 2))
+    same_units = a.units == b.units
+    physical = [u for u in (a.units, b.units) if u not in DIMENSIONLESS_UNITS]
+    if not same_units and len(physical) == 2:
+        raise ParameterError(
+            f"{a.name} is in {a.units} but {b.name} in {b.units}: give --scale so that both are in the same units"
+        )
+    diffs = {}
+    keys = list(DIMENSIONLESS) + (["d_H", "mean_cell_area"] if same_units else [])
+    for k in keys:
+        va, vb = a.values.get(k), b.values.get(k)
+        if not (_finite(va) and _finite(vb)):
+            continue
+        entry = {"a": float(va), "b": float(vb), "difference": float(va - vb)}
+        sa, sb = a.se.get(k), b.se.get(k)
+        if _finite(sa) and _finite(sb):
+            s = math.hypot(sa, sb)
+            entry["ci"] = [float(va - vb - z * s), float(va - vb + z * s)]
+            entry["z"] = float((va - vb) / s) if s > 0 else (0.0 if va == vb else math.inf)
+        diffs[k] = entry
+    tests = {}
+    for k in DISTRIBUTIONS:
+        xa, xb = a.samples.get(k), b.samples.get(k)
+        if xa is None or xb is None or len(xa) < 2 or len(xb) < 2:
+            continue
+        res = stats.ks_2samp(xa, xb)
+        tests[k] = {"test": "Kolmogorov-Smirnov two-sample", "statistic": float(res.statistic),
+                    "p_value": float(res.pvalue), "n_a": int(len(xa)), "n_b": int(len(xb))}
+    alpha = 0.05 / max(len(tests), 1)
+    return {
+        "a": a.name,
+        "b": b.name,
+        "units": [a.units, b.units],
+        "differences": diffs,
+        "tests": tests,
+        "alpha_bonferroni": alpha,
+        "consistent": bool(all(t["p_value"] >= alpha for t in tests.values())),
+    }
+
+
+@dataclass
+class Comparison:
+    """The result of :func:`compare`: every source and every pairwise comparison."""
+
+    sources: list
+    placements: list
+    pairs: list
+    params: dict
+
+    def to_dict(self) -> dict:
+        out = {"sources": [], "placements": self.placements, "comparisons": self.pairs, "params": self.params}
+        for s in self.sources:
+            if isinstance(s, Trajectory):
+                out["sources"].append({"name": s.name, "kind": "run", "cycles": [int(s.cycles[0]), int(s.cycles[-1])],
+                                       "converged": s.run.get("converged"), "final": _obs_dict(s.final)})
+            else:
+                out["sources"].append(_obs_dict(s))
+        return out
+
+    def format(self) -> str:
+        """A plain-text table of the comparison."""
+        lines = []
+        for p in self.placements:
+            lines.append(f"{p['observation']}  vs run  {p['run']}")
+            lines.append(f"  nearest cycle {p['nearest_cycle']} (consistent range {p['cycle_range'][0]}-"
+                         f"{p['cycle_range'][1]} of {p['run_cycles'][0]}-{p['run_cycles'][1]}; {p['position']})")
+            lines.append(f"  chi2 = {p['chi2']:.2f} on {p['dof']} dof, p = {p['p_value']:.3g}: "
+                         f"{'consistent' if p['consistent'] else 'NOT consistent'} with the trajectory")
+            lines.append(f"  {'metric':<8} {'photo':>9} {'run':>9} {'diff':>9} {'z':>7}")
+            for k, d in p["differences"].items():
+                lines.append(f"  {k:<8} {d['observation']:>9.4f} {d['run']:>9.4f} {d['difference']:>+9.4f} "
+                             f"{d['z']:>+7.2f}")
+        for c in self.pairs:
+            lines.append(f"{c['a']}  vs  {c['b']}")
+            lines.append(f"  {'metric':<14} {'a':>9} {'b':>9} {'a - b':>9}   95% CI")
+            for k, d in c["differences"].items():
+                ci = f"[{d['ci'][0]:+.4f}, {d['ci'][1]:+.4f}]" if "ci" in d else ""
+                lines.append(f"  {k:<14} {d['a']:>9.4g} {d['b']:>9.4g} {d['difference']:>+9.4g}   {ci}")
+            for k, t in c["tests"].items():
+                lines.append(f"  KS {k:<15} D = {t['statistic']:.3f}  p = {t['p_value']:.3g}")
+            lines.append(f"  {'consistent' if c['consistent'] else 'different'} "
+                         f"(Bonferroni alpha = {c['alpha_bonferroni']:.3g})")
+        return "\n".join(lines)
+
+
+def _obs_dict(o: Observation) -> dict:
+    return {"name": o.name, "kind": o.kind, "units": o.units,
+            "values": {k: _num(v) for k, v in o.values.items()},
+            "ci": {k: [_num(a), _num(b)] for k, (a, b) in o.ci.items()},
+            "se": {k: _num(v) for k, v in o.se.items()}}
+
+
+def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95) -> Comparison:
+    """Compare photos, mosaics and simulation runs, every pair.
+
+    Parameters
+    ----------
+    *sources : str, os.PathLike or Mosaic
+        At least two: photos, mosaic files (GeoJSON / JSON / npz), run directories.
+    measure_kwargs : dict, optional
+        Options for :func:`crackvision.measure.measure` (preset, cracks, scale,
+        roi, tau, n_boot, ...). n_boot must be positive: the comparison needs
+        standard errors.
+    level : float
+        Confidence level of the difference intervals.
+
+    Returns
+    -------
+    Comparison
+        ``.to_dict()`` for JSON, ``.format()`` for a table.
+
+    Examples
+    --------
+    A honeycomb against a Poisson–Voronoi mosaic:
+
+    >>> from crackvision.synth import hexagon_lattice, poisson_voronoi
+    >>> c = compare(hexagon_lattice(12, 12), poisson_voronoi(150, size=12.0, rng=1),
+    ...             measure_kwargs={"n_boot": 200})
+    >>> pair = c.to_dict()["comparisons"][0]
+    >>> pair["consistent"], pair["tests"]["lambda_N"]["p_value"] < 1e-6
+    (False, True)
+    """
+    if len(sources) < 2:
+        raise ParameterError("compare needs at least two sources (photos, mosaics or run directories)")
+    kw = {"n_boot": 1000}
+    kw.update(measure_kwargs or {})
+    if int(kw["n_boot"]) < 2:
+        raise ParameterError("compare needs standard errors: n_boot must be at least 2")
+    loaded = [load_source(s, measure_kwargs=kw) for s in sources]
+    placements, pairs = [], []
+    for i in range(len(loaded)):
+        for j in range(i + 1, len(loaded)):
+            a, b = loaded[i], loaded[j]
+            if isinstance(a, Trajectory) and isinstance(b, Trajectory):
+                pairs.append(compare_observations(a.final, b.final, level=level))
+            elif isinstance(a, Trajectory) or isinstance(b, Trajectory):
+                obs, traj = (b, a) if isinstance(a, Trajectory) else (a, b)
+                placements.append(place_on_trajectory(obs, traj))
+            else:
+                pairs.append(compare_observations(a, b, level=level))
+    params = {"level": level, "delta_chi2": DELTA_CHI2_95, "placement_metrics": list(PLACEMENT_METRICS),
+              "measure": {k: (v if isinstance(v, (int, float, str, type(None))) else str(v)) for k, v in kw.items()}}
+    return Comparison(sources=loaded, placements=placements, pairs=pairs, params=params)

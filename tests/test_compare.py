@@ -1,0 +1,123 @@
+"""crackvision compare: placement on a trajectory, pairwise tests, bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from crackvision import InputFileError, ParameterError
+from crackvision.cli import main
+from crackvision.compare import compare
+from crackvision.io import write_mosaic
+from crackvision.synth import hexagon_lattice
+from sim import gilbert_tessellation, run_simulation
+from sim.output import write_run
+
+KW = {"n_boot": 300}
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cmp") / "run"
+    r = run_simulation(n_seeds=300, size=100.0, rng=5, snapshot_every=3, max_cycles=60, hausdorff=False)
+    write_run(r, out, figures=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("mosaics")
+    hexagons = write_mosaic(hexagon_lattice(domain=(0, 0, 100, 100), side=3.5), d / "hex.geojson")
+    gilbert = write_mosaic(gilbert_tessellation(300, size=100.0, rng=123), d / "gilbert.geojson")
+    return {"hex": hexagons, "gilbert": gilbert}
+
+
+def test_run_against_its_own_snapshot_finds_that_cycle(run_dir):
+    for k in (3, 9):
+        snap = run_dir / "snapshots" / f"cycle_{k:05d}.geojson"
+        p = compare(snap, run_dir, measure_kwargs=KW).placements[0]
+        assert p["nearest_cycle"] == k
+        assert p["chi2"] == pytest.approx(0.0, abs=1e-18)
+        assert p["cycle_range"][0] <= k <= p["cycle_range"][1] and p["consistent"]
+
+
+def test_honeycomb_is_mature_and_gilbert_is_young(run_dir, files):
+    c = compare(files["hex"], files["gilbert"], run_dir, measure_kwargs=KW)
+    hexp, gilp = c.placements
+    last = gilp["run_cycles"][1]
+    assert hexp["nearest_cycle"] == last and hexp["position"] in ("at end", "beyond end")
+    assert gilp["nearest_cycle"] == 0 and gilp["position"] in ("at start", "before start")
+    pair = c.pairs[0]
+    assert not pair["consistent"]
+    assert all(t["p_value"] < 1e-10 for t in pair["tests"].values())
+    assert pair["differences"]["lambda"]["ci"][0] > 0  # honeycomb λ above Gilbert's, significantly
+
+
+def test_two_renderings_of_one_mosaic_are_consistent(tmp_path):
+    from crackvision.render import render_mosaic
+    import cv2
+
+    truth = hexagon_lattice(domain=(0, 0, 300, 300), side=14.0, rotation=8.0)
+    paths = []
+    for seed in (1, 2):
+        img, _ = render_mosaic(truth, crack_width=4, blur=1.0, noise=0.04, rng=seed)
+        p = tmp_path / f"r{seed}.png"
+        cv2.imwrite(str(p), np.clip(img * 255 if img.max() <= 1 else img, 0, 255).astype(np.uint8))
+        paths.append(p)
+    pair = compare(*paths, measure_kwargs=KW).pairs[0]
+    assert pair["consistent"], pair
+    for k in ("n", "v", "lambda"):
+        lo, hi = pair["differences"][k]["ci"]
+        assert lo <= 0 <= hi or abs(pair["differences"][k]["difference"]) < 1e-3
+
+
+def test_runs_are_compared_by_their_final_mosaics(run_dir):
+    c = compare(run_dir, run_dir, measure_kwargs=KW)
+    pair = c.pairs[0]
+    assert pair["consistent"] and all(d["difference"] == 0 for d in pair["differences"].values())
+
+
+def test_cli_json_and_plot(run_dir, files, tmp_path, capsys):
+    plot = tmp_path / "map.png"
+    assert main(["compare", str(files["hex"]), str(run_dir), "--json", "--n-boot", "200", "--plot", str(plot)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["placements"][0]["position"] in ("at end", "beyond end")
+    assert plot.stat().st_size > 10_000
+
+
+def test_units_must_match(files, tmp_path):
+    mm = write_mosaic(hexagon_lattice(domain=(0, 0, 100, 100), side=3.5, units="mm"), tmp_path / "mm.geojson")
+    px = write_mosaic(hexagon_lattice(domain=(0, 0, 100, 100), side=3.5, units="px"), tmp_path / "px.geojson")
+    with pytest.raises(ParameterError, match="--scale"):
+        compare(mm, px, measure_kwargs=KW)
+    # a scale converts the pixels (and is applied to the mosaic files too)
+    pair = compare(px, px, measure_kwargs={**KW, "scale": "0.5mm"}).pairs[0]
+    assert pair["units"] == ["mm", "mm"]
+
+
+@pytest.mark.parametrize("case", ["missing-trajectory", "corrupt-trajectory", "not-a-run", "no-kind", "missing"])
+def test_bad_input_is_one_line(case, run_dir, files, tmp_path, capsys):
+    bad = tmp_path / case
+    if case == "missing-trajectory":
+        bad.mkdir()
+        (bad / "run.json").write_text("{}")
+    elif case == "corrupt-trajectory":
+        bad.mkdir()
+        (bad / "trajectory.csv").write_text("cycle,n,v,D,lambda\n0,2,4,x,0.5\n")
+        (bad / "final.geojson").write_text("{}")
+    elif case == "not-a-run":
+        bad.mkdir()
+    elif case == "no-kind":
+        bad = tmp_path / "notes.txt"
+        bad.write_text("hello")
+    code = main(["compare", str(files["hex"]), str(bad)])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert err.startswith("crackvision: error: ") and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_needs_two_sources(files):
+    with pytest.raises(ParameterError, match="at least two"):
+        compare(files["hex"])
+    with pytest.raises(InputFileError):
+        compare(files["hex"], "/no/such/path.png")
