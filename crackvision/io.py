@@ -46,7 +46,8 @@ def atomic_write(path, mode: str = "w", **kwargs):
     >>> p = os.path.join(tempfile.mkdtemp(), "out.txt")
     >>> with atomic_write(p) as f:
     ...     _ = f.write("done")
-    >>> open(p).read()
+    >>> from pathlib import Path
+    >>> Path(p).read_text()
     'done'
     """
     path = Path(path)

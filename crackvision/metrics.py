@@ -48,6 +48,7 @@ __all__ = [
     "geometric_energy",
     "hexagon_energy_constant",
     "fit_energy_power_law",
+    "fit_energy",
     "PowerLawFit",
     "bootstrap_ci",
     "cell_table",
@@ -144,10 +145,11 @@ def junction_types(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
     Examples
     --------
     >>> from crackvision.synth import brick_wall, square_lattice
-    >>> m = brick_wall(4, 3)
-    >>> sorted(set(junction_types(m)[m.interior_nodes]))
+    >>> m = brick_wall(6, 6)
+    >>> sorted(set(junction_types(m)[m.interior_nodes].tolist()))
     ['T']
-    >>> sorted(set(junction_types(square_lattice(4, 4))[square_lattice(4, 4).interior_nodes]))
+    >>> s = square_lattice(4, 4)
+    >>> sorted(set(junction_types(s)[s.interior_nodes].tolist()))
     ['X']
     """
     nk = node_corner_degree(mosaic, tau=tau)
@@ -715,6 +717,22 @@ def fit_energy_power_law(lambdas, energies) -> PowerLawFit:
     return PowerLawFit(alpha=float(np.exp(intercept)), beta=float(-slope), r2=r2, n_points=int(ok.sum()))
 
 
+def fit_energy(mosaics, *, gamma: float = 1.0, eta: float = 1.0) -> PowerLawFit:
+    """Fit E = α λ^(−β) over a sequence of mosaics (E of :func:`crack_energy`, λ the mean over interior cells).
+
+    Examples
+    --------
+    >>> from crackvision.synth import brick_wall
+    >>> walls = [brick_wall(8, 8, width=w, height=1.0) for w in (1.5, 2.0, 3.0, 4.0)]
+    >>> fit_energy(walls).n_points
+    4
+    """
+    mosaics = list(mosaics)
+    lam = [float(cell_roundness(m)[m.interior].mean()) if m.interior.any() else np.nan for m in mosaics]
+    E = [crack_energy(m, gamma=gamma, eta=eta) for m in mosaics]
+    return fit_energy_power_law(lam, E)
+
+
 # ---------------------------------------------------------------------------
 # uncertainties
 
@@ -856,7 +874,7 @@ def node_table(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> dict[str, np.ndar
     --------
     >>> from crackvision.synth import hexagon_lattice
     >>> t = node_table(hexagon_lattice(4, 4))
-    >>> sorted(set(t["type"][t["interior"]]))
+    >>> sorted(set(t["type"][t["interior"]].tolist()))
     ['Y']
     """
     return {
