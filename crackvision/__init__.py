@@ -21,10 +21,16 @@ Examples
 (3.0, 6.0)
 """
 
-from importlib import import_module
-
 from .errors import CrackvisionError, InputFileError, MosaicError, NoInteriorCellsError, ParameterError
 from .mosaic import Mosaic
+from . import synth
+from .io import read_mosaic, write_mosaic
+from .metrics import compute_metrics
+
+# The functions shadow their modules' names on the package; inside crackvision,
+# import from the modules (`from .measure import measure`), never `from . import measure`.
+from .measure import measure
+from .compare import compare
 
 __version__ = "0.1.0"
 
@@ -43,27 +49,3 @@ __all__ = [
     "InputFileError",
     "__version__",
 ]
-
-# Imported on first use, so that `import crackvision` (and the CLI's start-up) stays light.
-_LAZY = {
-    "compute_metrics": ("metrics", "compute_metrics"),
-    "measure": ("measure", "measure"),
-    "compare": ("compare", "compare"),
-    "read_mosaic": ("io", "read_mosaic"),
-    "write_mosaic": ("io", "write_mosaic"),
-    "synth": ("synth", None),
-}
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        module, attr = _LAZY[name]
-        mod = import_module(f".{module}", __name__)
-        value = mod if attr is None else getattr(mod, attr)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'crackvision' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))

@@ -33,7 +33,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from .errors import InputFileError, ParameterError
 from .mosaic import Mosaic
@@ -257,6 +256,8 @@ def place_on_trajectory(obs: Observation, traj: Trajectory) -> dict:
 
     Returns a JSON-ready dict.
     """
+    from scipy import stats
+
     keys = [k for k in PLACEMENT_METRICS if _finite(obs.values.get(k))]
     if not keys:
         raise ParameterError(f"{obs.name}: no metric of (n, v, D, lambda) to place on the trajectory")
@@ -319,6 +320,8 @@ def compare_observations(a: Observation, b: Observation, *, level: float = 0.95)
     conservative). ``consistent`` holds when no test rejects at 5 % after a
     Bonferroni correction for the four tests.
     """
+    from scipy import stats
+
     z = float(stats.norm.ppf(0.5 + level / 2))
     same_units = a.units == b.units
     physical = [u for u in (a.units, b.units) if u not in DIMENSIONLESS_UNITS]
