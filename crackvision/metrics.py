@@ -17,6 +17,7 @@ the functions it calls are public for those who need one quantity.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 from typing import Callable
 
 import numpy as np
@@ -332,6 +333,10 @@ class _NearestSegment:
 
     def __init__(self, Q: np.ndarray):
         self.Q = Q
+
+    @cached_property
+    def _pieces(self):
+        Q = self.Q
         length = np.hypot(*(Q[:, 1] - Q[:, 0]).T)
         piece = max(float(np.median(length)), 1e-300)
         n = np.maximum(1, np.ceil(length / piece).astype(np.int64))
@@ -341,29 +346,30 @@ class _NearestSegment:
         t1 = ((k + 1) / n[seg])[:, None]
         a = Q[seg, 0] + t0 * (Q[seg, 1] - Q[seg, 0])
         b = Q[seg, 0] + t1 * (Q[seg, 1] - Q[seg, 0])
-        self.piece_seg, self.pa, self.pb = seg, a, b
-        self.half = 0.5 * float(np.hypot(*(b - a).T).max())
-        self.tree = cKDTree(0.5 * (a + b))
+        half = 0.5 * float(np.hypot(*(b - a).T).max())
+        return seg, a, b, half, cKDTree(0.5 * (a + b))
 
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest segment index and exact distance for each point of x (M, 2)."""
+        piece_seg, pa, pb, half, tree = self._pieces
         best_q = np.empty(len(x), dtype=np.int64)
         best_d = np.empty(len(x))
         todo = np.arange(len(x))
-        k = min(6, len(self.pa))
+        k = min(6, len(pa))
         while len(todo):
-            r, j = self.tree.query(x[todo], k=k, workers=-1)
+            # threads pay off only for large queries (and the machine may be shared)
+            r, j = tree.query(x[todo], k=k, workers=-1 if len(todo) > 20000 else 1)
             r, j = r.reshape(len(todo), -1), j.reshape(len(todo), -1)
             pts = np.repeat(x[todo], j.shape[1], axis=0)
-            d = _point_segment_distance(pts, self.pa[j.ravel()], self.pb[j.ravel()]).reshape(j.shape)
+            d = _point_segment_distance(pts, pa[j.ravel()], pb[j.ravel()]).reshape(j.shape)
             arg = d.argmin(axis=1)
             rows = np.arange(len(todo))
             u = d[rows, arg]
-            exact = (r[:, -1] - self.half >= u) | (k >= len(self.pa))
-            best_q[todo[exact]] = self.piece_seg[j[rows, arg][exact]]
+            exact = (r[:, -1] - half >= u) | (k >= len(pa))
+            best_q[todo[exact]] = piece_seg[j[rows, arg][exact]]
             best_d[todo[exact]] = u[exact]
             todo = todo[~exact]
-            k = min(4 * k, len(self.pa))
+            k = min(4 * k, len(pa))
         return best_q, best_d
 
 
@@ -375,24 +381,21 @@ def _directed_hausdorff(P: np.ndarray, Q: np.ndarray, tol: float):
     the 1-Lipschitz bound (f0 + f1 + h) / 2, and by the distance to either end's
     nearest segment of Q, which is convex along the interval so its maximum is
     at an end. Intervals whose bound exceeds the best value found plus `tol` are
-    bisected until none does.
+    cut into four until none does.
 
     Returns (value, error_bound, point_on_P, nearest_point_on_Q).
     """
     nearest = _NearestSegment(Q)
-
-    # intervals [t0, t1] of segment s
-    seg = np.arange(len(P))
-    t0, t1 = np.zeros(len(P)), np.ones(len(P))
+    # intervals [p0, p1] along the segments of P, with the nearest segment of Q and the distance at each end
     p0, p1 = P[:, 0], P[:, 1]
     ends, inverse = _unique_rows(P.reshape(-1, 2))  # segments share their ends: query each once
     qe, fe = nearest(ends)
     inverse = inverse.reshape(-1, 2)
     q0, f0, q1, f1 = qe[inverse[:, 0]], fe[inverse[:, 0]], qe[inverse[:, 1]], fe[inverse[:, 1]]
-    best = max(f0.max(), f1.max())
-    arg = (p0[np.argmax(f0)], "start") if f0.max() >= f1.max() else (p1[np.argmax(f1)], "end")
-    best_point = arg[0]
+    k = int(np.argmax(fe))
+    best, best_point = float(fe[k]), ends[k]
     final_bound = best
+    split = np.array([0.25, 0.5, 0.75])  # each refinement cuts an interval in four: fewer rounds
     for _ in range(64):
         h = np.hypot(*(p1 - p0).T)
         lip = 0.5 * (f0 + f1 + h)
@@ -400,22 +403,23 @@ def _directed_hausdorff(P: np.ndarray, Q: np.ndarray, tol: float):
         via1 = np.maximum(f1, _point_segment_distance(p0, Q[q1, 0], Q[q1, 1]))
         upper = np.minimum(lip, np.minimum(via0, via1))
         active = upper > best + tol
-        done_bound = upper[~active].max() if (~active).any() else best
-        final_bound = max(final_bound, done_bound)
+        if (~active).any():
+            final_bound = max(final_bound, float(upper[~active].max()))
         if not active.any():
             break
-        seg, t0, t1, p0, p1, q0, q1, f0, f1 = (x[active] for x in (seg, t0, t1, p0, p1, q0, q1, f0, f1))
-        tm = 0.5 * (t0 + t1)
-        pm = 0.5 * (p0 + p1)
+        p0, p1, q0, q1, f0, f1 = (x[active] for x in (p0, p1, q0, q1, f0, f1))
+        n = len(p0)
+        pm = (p0[:, None, :] + split[None, :, None] * (p1 - p0)[:, None, :]).reshape(-1, 2)
         qm, fm = nearest(pm)
         if fm.max() > best:
-            best = float(fm.max())
-            best_point = pm[np.argmax(fm)]
-        seg = np.concatenate([seg, seg])
-        t0, t1 = np.concatenate([t0, tm]), np.concatenate([tm, t1])
-        p0, p1 = np.concatenate([p0, pm]), np.concatenate([pm, p1])
-        q0, q1 = np.concatenate([q0, qm]), np.concatenate([qm, q1])
-        f0, f1 = np.concatenate([f0, fm]), np.concatenate([fm, f1])
+            k = int(np.argmax(fm))
+            best, best_point = float(fm[k]), pm[k]
+        pts = np.concatenate([p0[:, None], pm.reshape(n, 3, 2), p1[:, None]], axis=1)  # (n, 5, 2)
+        qs = np.column_stack([q0, qm.reshape(n, 3), q1])
+        fs = np.column_stack([f0, fm.reshape(n, 3), f1])
+        p0, p1 = pts[:, :-1].reshape(-1, 2), pts[:, 1:].reshape(-1, 2)
+        q0, q1 = qs[:, :-1].ravel(), qs[:, 1:].ravel()
+        f0, f1 = fs[:, :-1].ravel(), fs[:, 1:].ravel()
     qb, _ = nearest(np.asarray(best_point, dtype=float)[None, :])
     a, b = Q[qb[0], 0], Q[qb[0], 1]
     ab = b - a
@@ -665,6 +669,14 @@ def geometric_energy(mosaic: Mosaic, *, rho="constant") -> np.ndarray:
     return second - shift2
 
 
+@lru_cache(maxsize=8)
+def _hexagon_energy_named(rho: str) -> float:
+    from .synth import hexagon_lattice
+
+    hexagon = hexagon_lattice(1, 1)
+    return float(geometric_energy(hexagon, rho=rho)[0] / hexagon.cell_areas[0] ** 2)
+
+
 def hexagon_energy_constant(rho="constant") -> float:
     """G_hex(ρ) = ε / A² of a regular hexagon (5 / (18√3) ≈ 0.16038 for constant ρ).
 
@@ -673,6 +685,8 @@ def hexagon_energy_constant(rho="constant") -> float:
     >>> round(hexagon_energy_constant(), 6) == round(5 / (18 * 3 ** 0.5), 6)
     True
     """
+    if isinstance(rho, str):
+        return _hexagon_energy_named(rho)
     from .synth import hexagon_lattice
 
     hexagon = hexagon_lattice(1, 1)

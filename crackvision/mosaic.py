@@ -37,6 +37,10 @@ __all__ = ["Mosaic", "as_domain"]
 # Relative tolerance (times the domain's size) under which two points are one.
 SNAP_RTOL = 1e-9
 
+# Cached values that depend on the rings alone, not on node positions (shared by with_nodes).
+_TOPOLOGY_CACHE = ("cell_sizes", "corner_cell", "_ring_next", "_ring_prev", "_ring_first", "_edge_index", "edges",
+                   "corner_edge", "edge_cells", "node_cell_counts", "cell_adjacency", "_node_graph")
+
 
 def _readonly(a: np.ndarray) -> np.ndarray:
     a = np.ascontiguousarray(a)
@@ -234,23 +238,33 @@ class Mosaic:
 
     @cached_property
     def _ring_local(self) -> np.ndarray:
-        """(K,) float64 node positions of each ring entry relative to the ring's first node.
+        """(K, 2) float64 positions of the ring entries relative to the first node of their ring.
 
-        Working relative to a node of the cell keeps areas and centroids exact to
-        rounding however far the mosaic is from the origin.
+        Working relative to a node of the cell keeps areas and centroids accurate
+        to rounding however far the mosaic is from the coordinate origin, and for
+        slivers far smaller than the mosaic.
         """
-        xy = self._nodes[self._cell_nodes]
-        first = self._nodes[self._cell_nodes[self._cell_offsets[:-1]]]
-        return _readonly(xy - np.repeat(first, self.cell_sizes, axis=0))
+        return _readonly(self._nodes[self._cell_nodes] - self._nodes[self._ring_first])
+
+    @cached_property
+    def _ring_first(self) -> np.ndarray:
+        """(K,) the first node of each entry's ring."""
+        return _readonly(np.repeat(self._cell_nodes[self._cell_offsets[:-1]], self.cell_sizes))
+
+    @cached_property
+    def _shoelace(self) -> np.ndarray:
+        """(F, 3) per-cell sums of the shoelace terms: 2A, 6A·cx, 6A·cy (relative to the ring's first node)."""
+        p = self._ring_local
+        q = p[self._ring_next]
+        cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
+        terms = np.column_stack([cross, (p[:, 0] + q[:, 0]) * cross, (p[:, 1] + q[:, 1]) * cross])
+        return np.add.reduceat(terms, self._cell_offsets[:-1], axis=0)
 
     # --------------------------------------------------------- cell geometry
     @cached_property
     def cell_signed_areas(self) -> np.ndarray:
         """(F,) signed area of each ring: positive for counter-clockwise."""
-        p = self._ring_local
-        q = p[self._ring_next]
-        cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
-        return _readonly(0.5 * np.add.reduceat(cross, self._cell_offsets[:-1]))
+        return _readonly(0.5 * self._shoelace[:, 0])
 
     @cached_property
     def cell_areas(self) -> np.ndarray:
@@ -271,22 +285,15 @@ class Mosaic:
     @cached_property
     def cell_centroids(self) -> np.ndarray:
         """(F, 2) area centroid of each cell."""
-        p = self._ring_local
-        q = p[self._ring_next]
-        cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
-        starts = self._cell_offsets[:-1]
-        a6 = 3.0 * np.add.reduceat(cross, starts)
-        cx = np.add.reduceat((p[:, 0] + q[:, 0]) * cross, starts)
-        cy = np.add.reduceat((p[:, 1] + q[:, 1]) * cross, starts)
+        sums = self._shoelace
         with np.errstate(divide="ignore", invalid="ignore"):
-            local = np.column_stack([cx / a6, cy / a6])
+            local = sums[:, 1:] / (3.0 * sums[:, :1])
         # a zero-area cell (degenerate) falls back to the mean of its nodes
         bad = ~np.isfinite(local).all(axis=1)
         if bad.any():
-            mean = np.add.reduceat(p, starts) / self.cell_sizes[:, None]
+            mean = np.add.reduceat(self._ring_local, self._cell_offsets[:-1], axis=0) / self.cell_sizes[:, None]
             local[bad] = mean[bad]
-        first = self._nodes[self._cell_nodes[starts]]
-        return _readonly(first + local)
+        return _readonly(self._nodes[self._cell_nodes[self._cell_offsets[:-1]]] + local)
 
     @cached_property
     def corner_angles(self) -> np.ndarray:
@@ -411,8 +418,13 @@ class Mosaic:
         recomputed from the domain otherwise.
         """
         interior = self.interior if self._explicit_interior else None
-        return Mosaic(nodes, self._cell_nodes, self._cell_offsets, domain=self._domain, units=self._units,
-                      interior=interior)
+        out = Mosaic(nodes, self._cell_nodes, self._cell_offsets, domain=self._domain, units=self._units,
+                     interior=interior)
+        if out.n_nodes == self.n_nodes:  # same rings: the values that depend on topology alone carry over
+            for name in _TOPOLOGY_CACHE:
+                if name in self.__dict__:
+                    out.__dict__[name] = self.__dict__[name]
+        return out
 
     def with_interior(self, interior) -> "Mosaic":
         """A mosaic with the given interior flags."""
