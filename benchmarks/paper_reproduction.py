@@ -1,0 +1,277 @@
+"""The paper's findings at its parameters, averaged over seeds; the effect of a, b and N.
+
+Run: ``python benchmarks/paper_reproduction.py`` (about a minute on two cores).
+Prints the tables quoted in docs/simulation.md and writes the figures
+``docs/img/sim_paper_trajectories.png``, ``docs/img/sim_angles.png`` and
+``docs/img/sim_parameters.png``.
+
+Setup (Haque et al., arXiv 2305.01991): a = 0.05, b = 1.2, N = 25, κ = 1,
+a 100 × 100 box, M = 120 Gilbert seeds, tol = 1e-3. Metrics as in
+docs/metrics.md (τ = 10°); E = γ ΣA + η L with γ = η = 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from crackvision.metrics import fit_energy_power_law  # noqa: E402
+from sim.run import run_simulation  # noqa: E402
+from sim.springs import SpringParameters  # noqa: E402
+
+STRAIGHT = 170.0  # angles at or above this are the straight side of a T, left out of the peak
+
+
+def angle_peak(counts: np.ndarray, edges: np.ndarray) -> float:
+    """Mode of the corner-angle histogram (angles below STRAIGHT degrees), smoothed over three bins (15°)."""
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    keep = edges[1:] <= STRAIGHT
+    c = counts[keep].astype(float)
+    smooth = np.convolve(c, np.ones(3), mode="same")
+    return float(centres[keep][np.argmax(smooth)])
+
+
+def corner_angle_mean(counts: np.ndarray, edges: np.ndarray) -> float:
+    """Mean of the junction angles below STRAIGHT degrees (bin centres)."""
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    keep = edges[1:] <= STRAIGHT
+    return float((counts[keep] * centres[keep]).sum() / max(counts[keep].sum(), 1))
+
+
+def straight_fraction(counts: np.ndarray, edges: np.ndarray) -> float:
+    """Fraction of junction angles within 10° of 180° (the T's straight sides)."""
+    near = (edges[:-1] >= 170.0) & (edges[1:] <= 190.0)
+    return float(counts[near].sum() / max(counts.sum(), 1))
+
+
+def padded(series: list[np.ndarray], length: int) -> np.ndarray:
+    """Stack trajectories, each extended with its last value (a converged run stays at its fixed point)."""
+    out = np.empty((len(series), length))
+    for i, s in enumerate(series):
+        out[i, : len(s)] = s
+        out[i, len(s):] = s[-1]
+    return out
+
+
+def fmt(values, digits=3) -> str:
+    v = np.asarray(values, dtype=float)
+    return f"{v.mean():.{digits}f} ± {v.std(ddof=1):.{digits}f}"
+
+
+def figure(w, h):
+    fig = Figure(figsize=(w, h), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def paper_setup(n_valid: int, max_seed: int):
+    runs, failed = [], []
+    for seed in range(max_seed):
+        r = run_simulation(rng=seed, raise_on_inversion=False)
+        if r.stop_reason == "inverted":
+            failed.append((seed, r.n_cycles + 1, r.error.split(": ")[0] if r.error else ""))
+            continue
+        runs.append((seed, r))
+        if len(runs) == n_valid:
+            break
+    return runs, failed
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=12, help="valid runs to average (default 12)")
+    ap.add_argument("--img", default=str(ROOT / "docs" / "img"), help="where to write the figures")
+    args = ap.parse_args(argv)
+    img = Path(args.img)
+    img.mkdir(parents=True, exist_ok=True)
+
+    runs, failed = paper_setup(args.seeds, 4 * args.seeds)
+    seeds = [s for s, _ in runs]
+    print(f"command: python benchmarks/paper_reproduction.py --seeds {args.seeds}")
+    print(f"paper setup: seeds {seeds} ({len(runs)} runs); runs stopped by a cell that turned inside out or "
+          f"self-intersected: {[(s, c) for s, c, _ in failed]} (seed, cycle)\n")
+
+    keys = ("lambda", "n", "v", "D", "p", "d_H_rel")
+    init = {k: [r.trajectory[k][0] for _, r in runs] for k in keys}
+    final = {k: [r.trajectory[k][-1] for _, r in runs] for k in keys}
+    peaks0 = [angle_peak(r.angle_counts[0], r.angle_bin_edges) for _, r in runs]
+    peaks1 = [angle_peak(r.angle_counts[-1], r.angle_bin_edges) for _, r in runs]
+    mean0 = [corner_angle_mean(r.angle_counts[0], r.angle_bin_edges) for _, r in runs]
+    mean1 = [corner_angle_mean(r.angle_counts[-1], r.angle_bin_edges) for _, r in runs]
+    straight0 = [straight_fraction(r.angle_counts[0], r.angle_bin_edges) for _, r in runs]
+    straight1 = [straight_fraction(r.angle_counts[-1], r.angle_bin_edges) for _, r in runs]
+    cycles = [r.n_cycles for _, r in runs]
+    beta_E = [r.energy_fit["beta"] for _, r in runs]
+    r2_E = [r.energy_fit["r2"] for _, r in runs]
+    beta_L = [r.crack_length_fit["beta"] for _, r in runs]
+    r2_L = [r.crack_length_fit["r2"] for _, r in runs]
+    # the crack energy per unit crack length, fitted on all runs at once
+    lam_all = np.concatenate([r.trajectory["lambda"] for _, r in runs])
+    L_all = np.concatenate([r.trajectory["crack_length"] for _, r in runs])
+    E_all = np.concatenate([r.trajectory["E"] for _, r in runs])
+    pooled_E = fit_energy_power_law(lam_all, E_all)
+    pooled_L = fit_energy_power_law(lam_all, L_all)
+
+    # the same seeds run on to the fixed point itself (metrics every 50 cycles only)
+    tight = [run_simulation(rng=s, tol=1e-9, max_cycles=20000, metrics_every=50, hausdorff=False) for s in seeds]
+    fixed = {k: [r.trajectory[k][-1] for r in tight] for k in ("lambda", "n", "v", "D", "p")}
+    fixed_cycles = [r.n_cycles for r in tight]
+    print(f"| quantity | paper | initial (mean ± sd over {len(runs)} seeds) | final (stopping rule, tol 1e-3) | "
+          "fixed point (tol 1e-9) |")
+    print("|---|---|---|---|---|")
+    paper = {"lambda": "≈ 0.45 → ≈ 0.83", "n": "2 → towards 3", "v": "4 → towards 6", "D": "–",
+             "p": "falls", "d_H_rel": "falls"}
+    for k in keys:
+        fp = fmt(fixed[k]) if k in fixed else "–"
+        print(f"| {k} | {paper[k]} | {fmt(init[k])} | {fmt(final[k])} | {fp} |")
+    print(f"| junction-angle peak (deg; mode of the angles < 170°, 15° smoothing) | 90 → 120 | {fmt(peaks0, 1)} | "
+          f"{fmt(peaks1, 1)} | – |")
+    print(f"| mean junction angle below 170° (deg) | – | {fmt(mean0, 1)} | {fmt(mean1, 1)} | – |")
+    print(f"| fraction of straight angles (170-190°) | – | {fmt(straight0)} | {fmt(straight1)} | – |")
+    print(f"| cycles | – | – | {statistics.median(cycles):.0f} (range {min(cycles)}–{max(cycles)}) | "
+          f"{statistics.median(fixed_cycles):.0f} (range {min(fixed_cycles)}–{max(fixed_cycles)}) |")
+    print(f"| v / n | 2 | {fmt(np.divide(init['v'], init['n']))} | {fmt(np.divide(final['v'], final['n']))} | "
+          f"{fmt(np.divide(fixed['v'], fixed['n']))} |")
+    print()
+    print("| energy fit over each trajectory | paper β | β (mean ± sd) | R² (mean) | pooled β (R²) |")
+    print("|---|---|---|---|---|")
+    print(f"| E = ΣA + L (γ = η = 1) | 1.13 | {fmt(beta_E)} | {np.mean(r2_E):.3f} | "
+          f"{pooled_E.beta:.3f} ({pooled_E.r2:.3f}) |")
+    print(f"| L alone (γ = 0, η = 1) | 1.13 | {fmt(beta_L)} | {np.mean(r2_L):.3f} | "
+          f"{pooled_L.beta:.3f} ({pooled_L.r2:.3f}) |")
+    print()
+
+    # figure: mean trajectories with spread
+    T = max(len(r.trajectory["cycle"]) for _, r in runs)
+    fig = figure(10, 7)
+    axes = fig.subplots(2, 3).ravel()
+    for ax, k, label in zip(axes, ("lambda", "n", "v", "p", "d_H_rel", "peak"),
+                            ("λ", "n", "v", "p", "d_H / √⟨A⟩", "junction-angle peak (deg)")):
+        if k == "peak":
+            data = padded([np.array([angle_peak(c, r.angle_bin_edges) for c in r.angle_counts]) for _, r in runs], T)
+        else:
+            data = padded([r.trajectory[k] for _, r in runs], T)
+        mean, sd = data.mean(axis=0), data.std(axis=0, ddof=1)
+        x = np.arange(T)
+        ax.fill_between(x, mean - sd, mean + sd, color="#4c72b0", alpha=0.25, lw=0)
+        ax.plot(x, mean, color="#4c72b0", lw=1.5)
+        ax.set_xscale("symlog", linthresh=1)
+        ax.set_xlabel("cycle")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].axhline(0.83, color="#c44e52", ls=":", lw=1, label="paper, final ≈ 0.83")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Paper setup, mean ± sd over {len(runs)} seeds (runs that converged are held at their fixed point)")
+    fig.savefig(img / "sim_paper_trajectories.png")
+
+    # figure: angle histograms pooled over seeds
+    fig = figure(7, 4)
+    ax = fig.subplots()
+    edges = runs[0][1].angle_bin_edges
+    width = np.diff(edges)
+    for row, name, color in ((0, "initial (Gilbert)", "#c44e52"), (-1, "final", "#4c72b0")):
+        counts = np.sum([r.angle_counts[row] for _, r in runs], axis=0)
+        ax.bar(edges[:-1], counts / counts.sum() / width, width=width, align="edge", alpha=0.55, color=color,
+               label=name)
+    for ref in (90, 120, 180):
+        ax.axvline(ref, color="0.5", lw=0.6, ls=":")
+    ax.set_xlim(0, 200)
+    ax.set_xlabel("junction angle (degrees)")
+    ax.set_ylabel("density (1/degree)")
+    ax.legend()
+    ax.set_title(f"Angles at interior nodes, {len(runs)} seeds pooled")
+    fig.savefig(img / "sim_angles.png")
+
+    # figure 5 analogue: a, b, N against maturation speed
+    variants = {
+        "a": [0.01, 0.025, 0.05, 0.07],
+        "b": [1.15, 1.2, 1.3, 1.5],
+        "N": [1, 3, 10, 25],
+    }
+    n_seeds = 5
+    fig = figure(12, 6.5)
+    axes = fig.subplots(2, 3)
+    print(f"Maturation speed (λ, mean over seeds 0-{n_seeds - 1}; others at the paper's values; kappa = 1)")
+    print("| varied | value | gain κ c₃ per cycle | cycles to λ ≥ 0.75 (mean) | final λ | κ bound |")
+    print("|---|---|---|---|---|---|")
+    for col, (name, values) in enumerate(variants.items()):
+        ax, ax_rescaled = axes[0, col], axes[1, col]
+        for value in values:
+            p = {"a": 0.05, "b": 1.2, "N": 25, name: value}
+            params = SpringParameters(**p)
+            gain = float(params.gain(3))
+            lams, reach = [], []
+            # a fixed number of cycles, not the stopping rule: with a small gain the displacements change
+            # little from one cycle to the next, so max |dx_t - dx_(t-1)| <= tol would stop the run at once
+            max_cycles = min(400, int(30 / gain) + 1)
+            for seed in range(n_seeds):
+                r = run_simulation(rng=seed, hausdorff=False, tol=0.0, max_cycles=max_cycles,
+                                   raise_on_inversion=False, **p)
+                lams.append(r.trajectory["lambda"])
+                hit = np.flatnonzero(r.trajectory["lambda"] >= 0.75)
+                reach.append(hit[0] if len(hit) else np.nan)
+            T = max(len(s) for s in lams)
+            mean = padded(lams, T).mean(axis=0)
+            x = np.arange(T)
+            ax.plot(x, mean, label=f"{name} = {value:g}")
+            ax_rescaled.plot(x * gain, mean, label=f"{name} = {value:g}")
+            print(f"| {name} | {value:g} | {gain:.4f} | {np.nanmean(reach):.1f} | {mean[-1]:.3f} | "
+                  f"{params.kappa_bound(3):.3f} |")
+        ax.set_xscale("symlog", linthresh=1)
+        ax.set_xlabel("cycle")
+        ax.set_ylabel("λ")
+        ax.set_title(f"varying {name}")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        ax_rescaled.set_xscale("symlog", linthresh=0.1)
+        ax_rescaled.set_xlabel("cycle × κ c₃ (gain per cycle)")
+        ax_rescaled.set_ylabel("λ")
+        ax_rescaled.grid(alpha=0.3)
+    fig.suptitle("Effect of a, b and N on how fast the mosaic matures (top); against cycles times the gain, "
+                 "the curves collapse (bottom)")
+    fig.savefig(img / "sim_parameters.png")
+
+    # where does kappa break in practice? bisection per seed on "the first 200 cycles stay planar"
+    p0 = SpringParameters()
+    print(f"\nStability in kappa at the paper's a, b, N (stable bound {p0.kappa_bound(3):.3f}, no-overshoot bound "
+          f"{p0.kappa_bound_monotone(3):.3f}): the largest kappa for which 200 cycles from the Gilbert "
+          "tessellation stay planar")
+    print("| seed | kappa threshold | cycle of the first failure just above it |")
+    print("|---|---|---|")
+    thresholds = []
+    for seed in range(10):
+        lo, hi, fail_cycle = 0.25, p0.kappa_bound(3) * 0.999, None
+        ok_hi = run_simulation(rng=seed, kappa=hi, tol=0.0, max_cycles=200, metrics=False,
+                               raise_on_inversion=False)
+        if ok_hi.stop_reason != "inverted":
+            thresholds.append(hi)
+            print(f"| {seed} | ≥ {hi:.3f} (no failure below the stable bound) | – |")
+            continue
+        fail_cycle = ok_hi.n_cycles + 1
+        for _ in range(9):
+            mid = 0.5 * (lo + hi)
+            r = run_simulation(rng=seed, kappa=mid, tol=0.0, max_cycles=200, metrics=False,
+                               raise_on_inversion=False)
+            if r.stop_reason == "inverted":
+                hi, fail_cycle = mid, r.n_cycles + 1
+            else:
+                lo = mid
+        thresholds.append(lo)
+        print(f"| {seed} | {lo:.3f} | {fail_cycle} |")
+    print(f"median threshold {statistics.median(thresholds):.3f}, min {min(thresholds):.3f}, "
+          f"max {max(thresholds):.3f}")
+    print(f"\nfigures written to {img}")
+
+
+if __name__ == "__main__":
+    main()

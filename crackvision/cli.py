@@ -1,0 +1,235 @@
+"""The ``crackvision`` command line: a thin layer over the library.
+
+Each command parses its options, calls one library function and writes the
+result. Errors of the package's own types become one line on stderr and a
+non-zero exit code, never a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .errors import CrackvisionError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Measure, simulate and compare polygonal crack mosaics.",
+)
+
+# Exit codes: 1 bad input or parameters (a CrackvisionError), 2 usage errors.
+EXIT_BAD_INPUT = 1
+
+
+def fail(message: str) -> None:
+    """Print one line to stderr and exit with EXIT_BAD_INPUT (for use inside commands)."""
+    raise SystemExit(_report(message))
+
+
+@app.callback()
+def _root() -> None:
+    """Measure, simulate and compare polygonal crack mosaics."""
+
+
+_PHOTO_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
+
+
+@app.command()
+def simulate(
+    out: Path = typer.Option(..., "--out", help="Run directory to create (must not exist, or be empty)."),
+    a: float = typer.Option(0.05, "--a", help="Shrinkage amplitude a (0 < a < b)."),
+    b: float = typer.Option(1.2, "--b", help="Decay base b of the drying steps (b > 1)."),
+    N: int = typer.Option(25, "--N", help="Drying steps per cycle (N >= 1)."),
+    kappa: float = typer.Option(1.0, "--kappa", help="Spring constant kappa (> 0, below the stable bound)."),
+    seeds: int = typer.Option(120, "--seeds", help="Gilbert seeds M (>= 2), without --from."),
+    size: float = typer.Option(100.0, "--size", help="Side L of the Gilbert square, without --from."),
+    rng_seed: Optional[int] = typer.Option(None, "--rng-seed", help="Seed of the Gilbert tessellation; "
+                                           "drawn and recorded in run.json when not given."),
+    tol: float = typer.Option(1e-3, "--tol", help="Stop when max |dx_t - dx_(t-1)| <= tol (mosaic units)."),
+    max_cycles: int = typer.Option(1000, "--max-cycles", help="Stop after this many cycles at most."),
+    from_file: Optional[Path] = typer.Option(None, "--from", help="Start from a mosaic file (.geojson, .json, "
+                                             ".npz written by crackvision) or a photo (.png, .jpg, .tif, .bmp)."),
+    snapshot_every: int = typer.Option(0, "--snapshot-every", help="Also write the mosaic every k cycles."),
+    animate: bool = typer.Option(False, "--animate", help="Write evolution.gif (snapshots every cycle "
+                                 "unless --snapshot-every is given)."),
+    tau: float = typer.Option(10.0, "--tau", help="Corner tolerance tau of the metrics, degrees."),
+    hausdorff: bool = typer.Option(True, "--hausdorff/--no-hausdorff", help="Record d_H every cycle (the "
+                                   "costliest metric)."),
+    metrics_every: int = typer.Option(1, "--metrics-every", help="Record the metrics every k cycles."),
+    hausdorff_every: int = typer.Option(1, "--hausdorff-every", help="Compute d_H only every k cycles."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Run the wetting-drying spring model and write a run directory.
+
+    Starts from a Gilbert tessellation, or --from a mosaic file or a photo.
+
+    Writes trajectory.csv, run.json, initial.geojson, final.geojson and plots (docs/simulation.md).
+    """
+    from sim.output import check_run_directory, write_run
+    from sim.run import load_initial_mosaic, run_simulation
+    from sim.springs import InstabilityError
+
+    check_run_directory(out)
+    initial = source = None
+    if from_file is not None:
+        if from_file.suffix.lower() in _PHOTO_SUFFIXES:
+            from .image import extract_mosaic
+
+            initial, _info = extract_mosaic(str(from_file))
+            source = f"{from_file} (photo, measured with the default preset)"
+        else:
+            initial = load_initial_mosaic(from_file)
+            source = str(from_file)
+    show = not quiet and sys.stderr.isatty()
+
+    def progress(cycle: int, disp: float, change: float) -> None:
+        print(f"\rcycle {cycle}/{max_cycles}  max displacement {disp:.3e}  change {change:.3e} ",
+              end="", file=sys.stderr, flush=True)
+
+    opts = dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size, rng=rng_seed, tol=tol,
+                max_cycles=max_cycles, tau=tau, hausdorff=hausdorff, metrics_every=metrics_every,
+                hausdorff_every=hausdorff_every,
+                snapshot_every=snapshot_every or (1 if animate else 0), callback=progress if show else None,
+                source=source)
+    try:
+        result = run_simulation(initial, **opts)
+    except InstabilityError as exc:
+        if show:
+            print(file=sys.stderr)
+        partial = getattr(exc, "result", None)
+        if partial is None:
+            raise
+        write_run(partial, out, animate=animate)
+        raise InstabilityError(f"{exc}; the run up to cycle {partial.n_cycles} was written to {out}") from None
+    if show:
+        print(file=sys.stderr)
+    write_run(result, out, animate=animate)
+    t = result.trajectory
+    how = f"converged after {result.n_cycles} cycles" if result.converged else \
+        f"not converged after {result.n_cycles} cycles (max_cycles)"
+    print(f"{how}: lambda {t['lambda'][0]:.3f} -> {t['lambda'][-1]:.3f}, n {t['n'][0]:.2f} -> {t['n'][-1]:.2f}, "
+          f"v {t['v'][0]:.2f} -> {t['v'][-1]:.2f}; wrote {out}")
+
+
+@app.command()
+def measure(
+    photos: list[Path] = typer.Argument(..., help="Photos (PNG, JPEG, TIFF, BMP) or GeoJSON cell polygons."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object per photo (a list when several)."),
+    geojson: Optional[Path] = typer.Option(None, "--geojson", help="Write cells, nodes and edges as GeoJSON."),
+    csv_out: Optional[Path] = typer.Option(None, "--csv", help="Write one row per cell as CSV."),
+    overlay: Optional[Path] = typer.Option(None, "--overlay", help="Write the photo with the network drawn (PNG)."),
+    preset: str = typer.Option("balanced", "--preset", help="fast | balanced | accurate."),
+    cracks: str = typer.Option("auto", "--cracks", help="Crack polarity: auto | dark | light."),
+    scale: Optional[str] = typer.Option(None, "--scale", help="Units per pixel, e.g. 0.05mm."),
+    roi: Optional[Path] = typer.Option(None, "--roi", help="Region of interest: mask image or GeoJSON polygon."),
+    tau: float = typer.Option(10.0, "--tau", help="Corner tolerance, degrees."),
+    n_boot: int = typer.Option(1000, "--n-boot", help="Bootstrap resamples for the CIs (0: none)."),
+    max_pixels: int = typer.Option(100_000_000, "--max-pixels", help="Refuse larger images."),
+) -> None:
+    """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells)."""
+    import importlib
+    import json as _json
+
+    from .io import write_mosaic
+
+    _m = importlib.import_module("crackvision.measure")  # the module (the package's `measure` is the function)
+
+    several = len(photos) > 1
+    show = sys.stderr.isatty() and not (json_out and not sys.stdout.isatty())
+    results = []
+    for k, photo in enumerate(photos):
+        if show:
+            print(f"\rcrackvision measure: [{k + 1}/{len(photos)}] {photo.name} ...", end="", file=sys.stderr,
+                  flush=True)
+        try:
+            results.append(_m.measure(photo, preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau,
+                                      n_boot=n_boot, max_pixels=max_pixels, keep_image=overlay is not None))
+        except CrackvisionError:
+            if show:
+                print(file=sys.stderr)
+            raise
+        except (ValueError, OSError, RuntimeError, IndexError) as exc:  # never a traceback for a bad photo
+            if show:
+                print(file=sys.stderr)
+            raise CrackvisionError(f"{photo}: cannot measure this image ({type(exc).__name__}: {exc})") from None
+    if show:
+        print("\r" + " " * 60 + "\r", end="", file=sys.stderr, flush=True)
+    # every photo succeeded: now write the outputs (each atomically)
+    for r in results:
+        if geojson is not None:
+            write_mosaic(r.mosaic, _m.output_path(geojson, r.source, several), tau=tau)
+        if overlay is not None:
+            from .overlay import write_overlay
+
+            write_overlay(r, _m.output_path(overlay, r.source, several))
+    if csv_out is not None:
+        _m.write_cells_csv(results, csv_out, tau=tau)
+    if json_out:
+        data = [r.to_dict() for r in results]
+        print(_json.dumps(data if several else data[0], allow_nan=False))
+    else:
+        print("\n\n".join(_m.format_summary(r) for r in results))
+
+
+@app.command()
+def compare(
+    sources: list[Path] = typer.Argument(..., help="Two or more photos, mosaic files (.geojson, .json, .npz) "
+                                         "or run directories of 'crackvision simulate'."),
+    json_out: bool = typer.Option(False, "--json", help="Print the comparison as JSON."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write the (n, v, D, lambda) map (PNG, PDF, SVG)."),
+    preset: str = typer.Option("balanced", "--preset", help="Image preset for photos: fast | balanced | accurate."),
+    cracks: str = typer.Option("auto", "--cracks", help="Crack polarity of photos: auto | dark | light."),
+    scale: Optional[str] = typer.Option(None, "--scale", help="Units per pixel of photos, e.g. 0.05mm."),
+    tau: float = typer.Option(10.0, "--tau", help="Corner tolerance, degrees."),
+    n_boot: int = typer.Option(1000, "--n-boot", help="Bootstrap resamples for the standard errors (>= 2)."),
+) -> None:
+    """Place photos on simulated trajectories, and compare photos or runs with each other."""
+    import json as _json
+
+    from .compare import compare as compare_sources
+
+    show = sys.stderr.isatty() and not (json_out and not sys.stdout.isatty())
+    if show:
+        print(f"crackvision compare: measuring {len(sources)} sources ...", file=sys.stderr, flush=True)
+    result = compare_sources(*sources, measure_kwargs={"preset": preset, "cracks": cracks, "scale": scale, "tau": tau,
+                                                  "n_boot": n_boot})
+    if plot is not None:
+        from .plots import figure_comparison, save_figure
+
+        save_figure(figure_comparison(result), plot)
+    if json_out:
+        print(_json.dumps(result.to_dict(), allow_nan=False))
+    else:
+        print(result.format())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; return the exit code (used by the console script)."""
+    try:
+        app(args=argv, prog_name="crackvision")
+    except SystemExit as exc:  # typer exits with the command's code, or 2 for a usage error
+        code = exc.code
+        return code if isinstance(code, int) else (0 if code is None else 1)
+    except CrackvisionError as exc:
+        return _report(str(exc))
+    except KeyboardInterrupt:
+        print("crackvision: interrupted", file=sys.stderr)
+        return 130
+    except MemoryError:
+        return _report("out of memory: try --preset fast, or a smaller image")
+    return 0
+
+
+def _report(message: str) -> int:
+    line = " ".join(str(message).split())
+    print(f"crackvision: error: {line}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

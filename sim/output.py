@@ -1,0 +1,158 @@
+"""Writing a simulation run to a directory, atomically.
+
+:func:`write_run` writes everything into a temporary directory beside the
+target and renames it into place at the end, so a run directory is either
+complete or absent:
+
+- ``trajectory.csv``: one row per cycle (row 0 is the initial mosaic), the
+  columns of :data:`sim.run.TRAJECTORY_COLUMNS` then the junction-angle
+  histogram counts, one column per bin (``angle_90_95`` counts angles in
+  [90°, 95°));
+- ``run.json``: the parameters (with the RNG seed and the package version),
+  whether the run converged and why it stopped, the fits of E = α λ^(−β) and of
+  L = α λ^(−β), the first and last rows;
+- ``initial.geojson``, ``final.geojson`` and ``snapshots/cycle_NNNNN.geojson``;
+- ``mosaics.png``, ``angles.png``, ``metrics.png``, ``trajectory.png``,
+  ``energy.png`` and, when asked, ``evolution.gif``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from crackvision.errors import InputFileError
+from crackvision.io import write_mosaic
+
+from . import plots
+from .run import TRAJECTORY_COLUMNS, SimulationResult
+
+__all__ = ["write_run", "check_run_directory", "write_trajectory_csv", "write_animation"]
+
+MAX_GIF_FRAMES = 100
+
+
+def _angle_columns(edges: np.ndarray) -> list[str]:
+    return [f"angle_{lo:g}_{hi:g}" for lo, hi in zip(edges[:-1], edges[1:])]
+
+
+def write_trajectory_csv(result: SimulationResult, path) -> Path:
+    """Write the trajectory, one row per cycle, with the angle histogram as trailing columns."""
+    path = Path(path)
+    t = result.trajectory
+    header = list(TRAJECTORY_COLUMNS) + _angle_columns(result.angle_bin_edges)
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for i in range(len(t["cycle"])):
+            row = []
+            for k in TRAJECTORY_COLUMNS:
+                x = t[k][i]
+                row.append(int(x) if k == "cycle" else ("" if not np.isfinite(x) else repr(float(x))))
+            if result.angle_counts.shape[1]:
+                row.extend(int(c) for c in result.angle_counts[i])
+            w.writerow(row)
+    return path
+
+
+def write_animation(result: SimulationResult, path, *, max_frames: int = MAX_GIF_FRAMES, fps: int = 8) -> Path:
+    """Write a GIF of the snapshots (at most `max_frames`, evenly spaced; the last is always shown)."""
+    from matplotlib.animation import PillowWriter
+
+    path = Path(path)
+    frames = result.snapshots
+    if len(frames) > max_frames:
+        pick = np.unique(np.linspace(0, len(frames) - 1, max_frames).round().astype(int))
+        frames = [frames[i] for i in pick]
+    fig = plots._figure(5, 5)
+    ax = fig.subplots()
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, str(path), dpi=80):
+        for cycle, m in frames:
+            ax.clear()
+            plots.draw_mosaic(ax, m, interior_fill=False)
+            ax.set_title(f"cycle {cycle}", fontsize=10)
+            writer.grab_frame()
+    return path
+
+
+def check_run_directory(out_dir) -> Path:
+    """Raise :class:`InputFileError` unless `out_dir` can be created (absent or empty, parent present)."""
+    out = Path(out_dir)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise InputFileError(f"{out} already exists and is not empty: choose another --out or remove it")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputFileError(f"cannot write {out}: the folder {parent} does not exist")
+    return out
+
+
+def write_run(result: SimulationResult, out_dir, *, animate: bool = False, snapshots: bool = True,
+              figures: bool = True) -> Path:
+    """Write a run directory atomically (see the module notes for its contents).
+
+    Parameters
+    ----------
+    result : SimulationResult
+    out_dir : str or Path
+        The directory to create. It must not exist, or be empty.
+    animate : bool
+        Also write ``evolution.gif`` from the snapshots.
+    snapshots : bool
+        Write ``snapshots/cycle_NNNNN.geojson`` for the intermediate snapshots.
+    figures : bool
+        Write the PNG figures.
+
+    Returns
+    -------
+    Path of the directory.
+
+    Raises
+    ------
+    InputFileError
+        If `out_dir` exists and is not an empty directory, or its parent does not exist.
+    """
+    out = check_run_directory(out_dir)
+    parent = out.parent if str(out.parent) else Path(".")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+    try:
+        files = ["trajectory.csv", "initial.geojson", "final.geojson"]
+        write_trajectory_csv(result, tmp / "trajectory.csv")
+        write_mosaic(result.initial, tmp / "initial.geojson")
+        write_mosaic(result.final, tmp / "final.geojson")
+        inner = [(c, m) for c, m in result.snapshots if 0 < c < result.n_cycles]
+        if snapshots and inner:
+            (tmp / "snapshots").mkdir()
+            for c, m in inner:
+                write_mosaic(m, tmp / "snapshots" / f"cycle_{c:05d}.geojson")
+            files.append("snapshots/")
+        if figures:
+            for name, make in (("mosaics.png", plots.figure_mosaics), ("angles.png", plots.figure_angle_histograms),
+                               ("metrics.png", plots.figure_metrics), ("trajectory.png", plots.figure_trajectory),
+                               ("energy.png", plots.figure_energy)):
+                make(result).savefig(tmp / name)
+                files.append(name)
+        if animate:
+            write_animation(result, tmp / "evolution.gif")
+            files.append("evolution.gif")
+        summary = result.summary()
+        summary["files"] = ["run.json"] + files
+        summary["energy_definition"] = (
+            "E = gamma * sum of cell areas + eta * crack length (crackvision.metrics.crack_energy); "
+            "crack_length_fit fits the crack length L alone"
+        )
+        with open(tmp / "run.json", "w", encoding="utf-8") as f:
+            json.dump(summary, f, indent=2, allow_nan=False)
+        if out.exists():
+            out.rmdir()  # empty, checked above
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out

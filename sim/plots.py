@@ -1,0 +1,144 @@
+"""Figures of a simulation run (matplotlib, no display needed).
+
+Each function takes a :class:`~sim.run.SimulationResult` and returns a
+``matplotlib.figure.Figure``; :mod:`sim.output` saves them into a run directory.
+Figures are built with the object API on the Agg canvas, so nothing here
+touches pyplot's global state or needs a display.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+
+from crackvision.mosaic import Mosaic
+
+__all__ = [
+    "draw_mosaic",
+    "figure_mosaics",
+    "figure_angle_histograms",
+    "figure_metrics",
+    "figure_trajectory",
+    "figure_energy",
+]
+
+
+def _figure(w: float, h: float) -> Figure:
+    fig = Figure(figsize=(w, h), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def draw_mosaic(ax, mosaic: Mosaic, *, color: str = "k", linewidth: float = 0.8, interior_fill: bool = True):
+    """Draw a mosaic's edges on `ax` (interior cells lightly filled when `interior_fill`)."""
+    if interior_fill:
+        from matplotlib.collections import PolyCollection
+
+        polys = [mosaic.nodes[mosaic.cell(f)] for f in np.flatnonzero(mosaic.interior)]
+        ax.add_collection(PolyCollection(polys, facecolors="#dde8f3", edgecolors="none"))
+    segs = mosaic.nodes[mosaic.edges]
+    ax.add_collection(LineCollection(segs, colors=color, linewidths=linewidth))
+    x0, y0, x1, y1 = mosaic.domain.bounds
+    pad = 0.01 * max(x1 - x0, y1 - y0)
+    ax.set_xlim(x0 - pad, x1 + pad)
+    ax.set_ylim(y0 - pad, y1 + pad)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def figure_mosaics(result) -> Figure:
+    """The initial and the final mosaic side by side."""
+    fig = _figure(10, 5.2)
+    axes = fig.subplots(1, 2)
+    t = result.trajectory
+    for ax, m, row, name in ((axes[0], result.initial, 0, "initial"), (axes[1], result.final, -1, "final")):
+        draw_mosaic(ax, m)
+        lam = t["lambda"][row]
+        label = f"{name} (cycle {int(t['cycle'][row])})"
+        if np.isfinite(lam):
+            label += f": n = {t['n'][row]:.2f}, v = {t['v'][row]:.2f}, λ = {lam:.3f}"
+        ax.set_title(label, fontsize=10)
+    return fig
+
+
+def figure_angle_histograms(result) -> Figure:
+    """Junction-angle histograms of the initial and the final mosaic (the 90° → 120° shift)."""
+    fig = _figure(7, 4)
+    ax = fig.subplots()
+    edges = result.angle_bin_edges
+    if len(edges) and len(result.angle_counts):
+        width = np.diff(edges)
+        for row, name, color in ((0, "initial", "#c44e52"), (-1, "final", "#4c72b0")):
+            counts = result.angle_counts[row]
+            total = counts.sum()
+            if total:
+                ax.bar(edges[:-1], counts / total / width, width=width, align="edge", alpha=0.55, color=color,
+                       label=f"{name} (cycle {int(result.trajectory['cycle'][row])})")
+        for ref in (90, 120, 180):
+            ax.axvline(ref, color="0.5", lw=0.6, ls=":")
+        ax.set_xlim(0, 200)
+        ax.legend()
+    ax.set_xlabel("junction angle (degrees)")
+    ax.set_ylabel("density (1/degree)")
+    ax.set_title("Angles of the cells at interior nodes")
+    return fig
+
+
+def figure_metrics(result) -> Figure:
+    """λ, p, d_H_rel, n and v against cycle."""
+    fig = _figure(7, 9)
+    names = (("lambda", "λ"), ("p", "p"), ("d_H_rel", "d_H / √⟨A⟩"), ("n", "n"), ("v", "v"))
+    axes = fig.subplots(len(names), 1, sharex=True)
+    t = result.trajectory
+    for ax, (key, label) in zip(axes, names):
+        ok = np.isfinite(t[key])
+        ax.plot(t["cycle"][ok], t[key][ok], "-", color="#4c72b0", lw=1.2)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("cycle")
+    return fig
+
+
+def figure_trajectory(result) -> Figure:
+    """The run in the (n, v, D, λ) domain: the (n, v) plane and the (D, λ) plane, coloured by cycle."""
+    fig = _figure(10, 4.6)
+    ax_nv, ax_dl = fig.subplots(1, 2)
+    t = result.trajectory
+    ok = np.isfinite(t["n"]) & np.isfinite(t["v"]) & np.isfinite(t["D"]) & np.isfinite(t["lambda"])
+    c = t["cycle"][ok]
+    ax_nv.plot([2, 3.2], [4, 6.4], color="0.6", lw=0.8, ls="--", label="v = 2n")
+    for (n, v), name in (((2, 4), "Gilbert"), ((3, 6), "Voronoi / honeycomb"), ((4, 4), "squares")):
+        ax_nv.plot(n, v, "s", color="0.3", ms=5)
+        ax_nv.annotate(name, (n, v), textcoords="offset points", xytext=(4, -10), fontsize=8)
+    sc = ax_nv.scatter(t["n"][ok], t["v"][ok], c=c, s=10, cmap="viridis")
+    ax_nv.set_xlabel("n (mean node corner degree)")
+    ax_nv.set_ylabel("v (mean cell corner degree)")
+    ax_nv.legend(loc="upper left", fontsize=8)
+    ax_dl.scatter(t["lambda"][ok], t["D"][ok], c=c, s=10, cmap="viridis")
+    ax_dl.set_xlabel("λ (mean roundness)")
+    ax_dl.set_ylabel("D (mean regularity)")
+    fig.colorbar(sc, ax=[ax_nv, ax_dl], label="cycle")
+    return fig
+
+
+def figure_energy(result) -> Figure:
+    """E against λ on log–log axes with the fit E = α λ^(−β)."""
+    fig = _figure(6, 4.5)
+    ax = fig.subplots()
+    t = result.trajectory
+    ok = np.isfinite(t["lambda"]) & np.isfinite(t["E"])
+    ax.loglog(t["lambda"][ok], t["E"][ok], "o", ms=3, color="#4c72b0", label="cycles")
+    fit = result.energy_fit
+    if fit:
+        lam = np.linspace(t["lambda"][ok].min(), t["lambda"][ok].max(), 50)
+        ax.loglog(lam, fit["alpha"] * lam ** -fit["beta"], "-", color="#c44e52",
+                  label=f"E = {fit['alpha']:.4g} λ^(−{fit['beta']:.3f}), R² = {fit['r2']:.3f}")
+    ax.set_xlabel("λ")
+    ax.set_ylabel("E = γ ΣA + η L")
+    ax.legend(fontsize=8)
+    ax.set_title(f"γ = {result.parameters.get('gamma', 1.0):g}, η = {result.parameters.get('eta', 1.0):g}",
+                 fontsize=9)
+    return fig

@@ -1,0 +1,415 @@
+"""A simulation run: wetting–drying cycles from an initial mosaic until the stopping rule.
+
+:func:`run_simulation` starts from a Gilbert tessellation (the default) or from
+any :class:`~crackvision.mosaic.Mosaic` (a photo's measured mosaic, a Voronoi, a
+lattice, a file written by crackvision), applies cycles of the spring model
+(:mod:`sim.springs`) and records the metrics of :mod:`crackvision.metrics` after
+every cycle. It stops when the largest change of a node's displacement between
+two cycles, ``max |Δx_t − Δx_{t−1}|``, is at most `tol` (with ``Δx_0 = 0``), or
+after `max_cycles`; the result says which.
+
+A run is reproducible from :attr:`SimulationResult.parameters`: every parameter,
+the integer RNG seed that grew the Gilbert tessellation and the package version
+are recorded (:func:`rerun` repeats a run from them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from crackvision.errors import NoInteriorCellsError, ParameterError
+from crackvision.metrics import compute_metrics, fit_energy_power_law
+from crackvision.mosaic import Mosaic
+
+from .gilbert import _check_size_and_seeds, gilbert_tessellation
+from .springs import InstabilityError, SpringModel, SpringParameters
+
+__all__ = ["run_simulation", "rerun", "SimulationResult", "load_initial_mosaic", "TRAJECTORY_COLUMNS"]
+
+#: Scalar columns of the trajectory, in order (the angle histogram is kept apart).
+TRAJECTORY_COLUMNS = (
+    "cycle", "max_displacement", "max_change", "n", "v", "D", "lambda", "p", "d_H", "d_H_rel",
+    "T_fraction", "Y_fraction", "X_fraction", "crack_length", "E", "epsilon", "epsilon_hat",
+    "interior_cells", "interior_nodes",
+)
+
+
+@dataclass
+class SimulationResult:
+    """The outcome of :func:`run_simulation`.
+
+    Attributes
+    ----------
+    initial, final : Mosaic
+        The mosaic before the first cycle and after the last one (always planar).
+    trajectory : dict of str to (T + 1,) ndarray
+        One entry per :data:`TRAJECTORY_COLUMNS`; row 0 is the initial mosaic
+        (cycle 0, zero displacement), row t the mosaic after cycle t. Metrics are
+        NaN when they were not computed (``metrics=False``, no interior cell).
+    angle_counts : (T + 1, B) int ndarray
+        Junction-angle histogram of every row (empty when metrics are off).
+    angle_bin_edges : (B + 1,) ndarray, degrees
+    snapshots : list of (int, Mosaic)
+        ``(cycle, mosaic)`` every `snapshot_every` cycles, with cycle 0 and the last.
+    converged : bool
+        Whether the stopping rule (not `max_cycles`) ended the run.
+    stop_reason : str
+        ``"converged"``, ``"max_cycles"`` or ``"inverted"`` (see :attr:`error`).
+    n_cycles : int
+    parameters : dict
+        Everything needed to repeat the run (:func:`rerun`).
+    energy_fit : dict or None
+        α, β, R² of E = α λ^(−β) over the trajectory (None without metrics).
+    crack_length_fit : dict or None
+        The same fit with the crack length L in place of E.
+    error : str or None
+        The instability message when ``stop_reason == "inverted"``.
+    kappa_bound : float
+        The stable bound on κ for this mosaic (:func:`sim.springs.stable_kappa_bound`).
+    """
+
+    initial: Mosaic
+    final: Mosaic
+    trajectory: dict
+    angle_counts: np.ndarray
+    angle_bin_edges: np.ndarray
+    snapshots: list
+    converged: bool
+    stop_reason: str
+    n_cycles: int
+    parameters: dict
+    energy_fit: dict | None = None
+    crack_length_fit: dict | None = None
+    error: str | None = None
+    kappa_bound: float = math.nan
+
+    def summary(self) -> dict:
+        """A JSON-ready dict: parameters, outcome, fits, and the first and last rows."""
+        def row(i):
+            return {k: _json(self.trajectory[k][i]) for k in TRAJECTORY_COLUMNS}
+
+        return {
+            "parameters": dict(self.parameters),
+            "converged": bool(self.converged),
+            "stop_reason": self.stop_reason,
+            "n_cycles": int(self.n_cycles),
+            "kappa_bound": _json(self.kappa_bound),
+            "energy_fit": self.energy_fit,
+            "crack_length_fit": self.crack_length_fit,
+            "error": self.error,
+            "initial": row(0),
+            "final": row(-1),
+        }
+
+
+def _json(x):
+    if isinstance(x, (np.integer, int)) and not isinstance(x, bool):
+        return int(x)
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _version() -> str:
+    try:
+        from crackvision import __version__
+    except ImportError:  # pragma: no cover
+        return "unknown"
+    return __version__
+
+
+def _count(name: str, value, low: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not float(value).is_integer() or int(value) < low:
+        raise ParameterError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def _check_tol(tol) -> float:
+    try:
+        tol = float(tol)
+    except (TypeError, ValueError):
+        raise ParameterError(f"tol must be a number (a length in mosaic units), got {tol!r}") from None
+    if not (math.isfinite(tol) and tol >= 0):
+        raise ParameterError(f"tol = {tol} must be a finite length >= 0 (the stopping threshold on node moves)")
+    return tol
+
+
+def load_initial_mosaic(path) -> Mosaic:
+    """Read a mosaic written by crackvision (GeoJSON, JSON or NPZ) to start a run from.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Raises
+    ------
+    InputFileError
+        If the file is missing, unreadable or of an unknown kind.
+    """
+    from crackvision.io import read_mosaic
+
+    return read_mosaic(Path(path))
+
+
+def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float = 1.2, N: int = 25,
+                   kappa: float = 1.0, n_seeds: int = 120, size: float = 100.0, rng=None, tol: float = 1e-3,
+                   max_cycles: int = 1000, metrics: bool = True, hausdorff: bool = True, metrics_every: int = 1,
+                   hausdorff_every: int = 1,
+                   tau: float = 10.0, delta: float | None = None, gamma: float = 1.0, eta: float = 1.0,
+                   snapshot_every: int = 0, raise_on_inversion: bool = True,
+                   callback: Callable[[int, float, float], None] | None = None,
+                   source: str | None = None) -> SimulationResult:
+    """Run the wetting–drying spring model until the stopping rule.
+
+    Parameters
+    ----------
+    initial : Mosaic, optional
+        The starting mosaic. By default a Gilbert tessellation of `n_seeds`
+        seeds in ``[0, size]²`` grown with `rng`.
+    a, b, N, kappa : float, float, int, float
+        Cycle parameters (:class:`~sim.springs.SpringParameters`).
+    n_seeds : int
+        Gilbert seeds M (only without `initial`).
+    size : float
+        Side L of the Gilbert square (only without `initial`).
+    rng : None, int or numpy.random.Generator
+        Randomness of the Gilbert tessellation. An integer seed is drawn from it
+        and recorded, so the run can be repeated.
+    tol : float
+        Stop when ``max |Δx_t − Δx_{t−1}| <= tol`` (mosaic units; default 1e-3 as
+        in the paper, for L = 100: scale it with L).
+    max_cycles : int
+        Stop after this many cycles at most.
+    metrics : bool
+        Record the metrics every `metrics_every` cycles (and for the first and last mosaic).
+    hausdorff : bool
+        Include d_H (the costliest metric) in them.
+    metrics_every : int
+    hausdorff_every : int
+        Compute d_H only every this many cycles (and for the first and last
+        mosaic); NaN in between. d_H costs several times the other metrics.
+    tau, delta, gamma, eta : float
+        Passed to :func:`crackvision.metrics.compute_metrics`.
+    snapshot_every : int
+        Keep the mosaic every this many cycles (0: only the initial and final).
+    raise_on_inversion : bool
+        If a cell turns inside out: raise :class:`~sim.springs.InstabilityError`
+        (default; the partial result is its ``result`` attribute), or return the
+        result so far with ``stop_reason == "inverted"``.
+    callback : callable, optional
+        Called as ``callback(cycle, max_displacement, max_change)`` after every cycle.
+    source : str, optional
+        A description of `initial` recorded in the parameters (e.g. a file name).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ParameterError
+        If a parameter is out of range.
+    InstabilityError
+        If κ is beyond the stable bound, or a cell turned inside out.
+
+    Examples
+    --------
+    >>> r = run_simulation(n_seeds=30, size=10.0, rng=2, tol=1e-4, hausdorff=False)
+    >>> r.converged, bool(r.trajectory["lambda"][-1] > r.trajectory["lambda"][0])
+    (True, True)
+    >>> r2 = rerun(r.parameters, hausdorff=False)
+    >>> bool(np.array_equal(r2.final.nodes, r.final.nodes))
+    True
+    """
+    params = SpringParameters(a=a, b=b, N=N, kappa=kappa)
+    tol = _check_tol(tol)
+    max_cycles = _count("max_cycles", max_cycles, 0)
+    snapshot_every = _count("snapshot_every", snapshot_every, 0)
+    metrics_every = _count("metrics_every", metrics_every, 1)
+    hausdorff_every = _count("hausdorff_every", hausdorff_every, 1)
+    record = {
+        **params.as_dict(),
+        "tol": tol,
+        "max_cycles": max_cycles,
+        "tau": float(tau),
+        "metrics_every": metrics_every,
+        "hausdorff": bool(hausdorff),
+        "hausdorff_every": hausdorff_every,
+        "delta": None if delta is None else float(delta),
+        "gamma": float(gamma),
+        "eta": float(eta),
+        "version": _version(),
+    }
+    if initial is None:
+        M, L = _check_size_and_seeds(n_seeds, size)
+        seed = _draw_seed(rng)
+        initial = gilbert_tessellation(M, size=L, rng=seed)
+        record.update(source="gilbert", n_seeds=M, size=L, rng_seed=seed)
+    else:
+        if not isinstance(initial, Mosaic):
+            raise ParameterError(f"initial must be a crackvision Mosaic, got {type(initial).__name__}")
+        record.update(source=source or "mosaic", n_seeds=None, size=None, rng_seed=None,
+                      cells=int(initial.n_cells))
+    # the topology is fixed, and so are the interior flags: keep them explicit so that each new
+    # mosaic does not recompute them from the domain
+    initial = initial.with_interior(initial.interior)
+    model = SpringModel(initial, params)
+
+    rows: list[dict] = []
+    hists: list[np.ndarray] = []
+    bin_edges = np.zeros(0)
+
+    def measure(m: Mosaic, cycle: int, disp: float, change: float, last: bool = True):
+        nonlocal bin_edges
+        row = dict.fromkeys(TRAJECTORY_COLUMNS, math.nan)
+        row.update(cycle=cycle, max_displacement=disp, max_change=change)
+        if metrics:
+            with_dh = hausdorff and (last or cycle % hausdorff_every == 0)
+            try:
+                r = compute_metrics(m, tau=tau, delta=delta, n_boot=0, gamma=gamma, eta=eta, hausdorff=with_dh)
+            except NoInteriorCellsError:
+                r = None
+            if r is not None:
+                row.update(n=r.n, v=r.v, D=r.D, p=r.p, d_H=r.d_H, d_H_rel=r.d_H_rel,
+                           crack_length=r.crack_length, E=r.E, epsilon=r.epsilon, epsilon_hat=r.epsilon_hat,
+                           interior_cells=r.cells, interior_nodes=r.nodes)
+                row["lambda"] = r.lambda_
+                for t in ("T", "Y", "X"):
+                    row[f"{t}_fraction"] = r.junctions[t] / r.nodes if r.nodes else math.nan
+                hists.append(np.asarray(r.angle_counts))
+                bin_edges = np.asarray(r.angle_bin_edges)
+            else:
+                hists.append(None)
+        rows.append(row)
+
+    measure(initial, 0, 0.0, 0.0)
+    snapshots = [(0, initial)]
+    current = initial
+    prev_dx = np.zeros_like(initial.nodes)
+    initial_areas = initial.cell_signed_areas
+    converged = False
+    stop_reason = "max_cycles"
+    error = None
+    cycle = 0
+    measured_last = True
+    for cycle in range(1, max_cycles + 1):
+        x = model.step(current.nodes, current.cell_centroids)
+        try:
+            if not np.isfinite(x).all():
+                raise InstabilityError(model._unstable_message(f": node positions became non-finite at cycle {cycle}"))
+            new = current.with_nodes(x)
+            model.check(current, new, cycle=cycle, initial_areas=initial_areas)
+        except InstabilityError as exc:
+            error = str(exc)
+            stop_reason = "inverted"
+            cycle -= 1
+            if raise_on_inversion:
+                result = _finish(initial, current, rows, hists, bin_edges, snapshots, False, stop_reason, cycle,
+                                 record, model, error, measured_last, measure, metrics)
+                exc.result = result
+                raise
+            break
+        dx = x - current.nodes
+        disp = float(np.hypot(dx[:, 0], dx[:, 1]).max())
+        change = float(np.hypot(*(dx - prev_dx).T).max())
+        prev_dx = dx
+        current = new
+        done = change <= tol
+        measured_last = metrics and (cycle % metrics_every == 0 or done or cycle == max_cycles)
+        if measured_last:
+            measure(current, cycle, disp, change, last=done or cycle == max_cycles)
+        else:
+            rows.append({**dict.fromkeys(TRAJECTORY_COLUMNS, math.nan), "cycle": cycle, "max_displacement": disp,
+                         "max_change": change})
+            if metrics:
+                hists.append(None)
+        if snapshot_every and cycle % snapshot_every == 0:
+            # a fresh mosaic holds only the node array, not the current one's cached geometry
+            snapshots.append((cycle, initial.with_nodes(current.nodes)))
+        if callback is not None:
+            callback(cycle, disp, change)
+        if done:
+            converged = True
+            stop_reason = "converged"
+            break
+    else:
+        cycle = max_cycles
+    return _finish(initial, current, rows, hists, bin_edges, snapshots, converged, stop_reason, cycle, record,
+                   model, error, measured_last, measure, metrics)
+
+
+def _draw_seed(rng) -> int:
+    """An integer seed: `rng` itself if it is one, else drawn from it (or from fresh entropy)."""
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        if rng < 0:
+            raise ParameterError(f"rng seed must be a non-negative integer, got {rng}")
+        return int(rng)
+    gen = np.random.default_rng(rng)
+    return int(gen.integers(0, 2**63 - 1))
+
+
+def _finish(initial, final, rows, hists, bin_edges, snapshots, converged, stop_reason, n_cycles, record, model,
+            error, measured_last, measure, metrics) -> SimulationResult:
+    if metrics and not measured_last and rows:
+        # the last row must carry metrics: measure the final mosaic in place of the bare row
+        last = rows.pop()
+        hists.pop()
+        measure(final, last["cycle"], last["max_displacement"], last["max_change"])
+    if not snapshots or snapshots[-1][0] != n_cycles:
+        snapshots.append((n_cycles, final))
+    traj = {k: np.array([r[k] for r in rows], dtype=float) for k in TRAJECTORY_COLUMNS}
+    traj["cycle"] = traj["cycle"].astype(np.int64)
+    B = len(bin_edges) - 1 if len(bin_edges) else 0
+    counts = np.zeros((len(rows), max(B, 0)), dtype=np.int64)
+    for i, h in enumerate(hists):
+        if h is not None and B:
+            counts[i] = h
+    energy_fit = length_fit = None
+    if metrics:
+        ok = np.isfinite(traj["lambda"]) & np.isfinite(traj["E"])
+        try:
+            energy_fit = fit_energy_power_law(traj["lambda"][ok], traj["E"][ok]).to_dict()
+            length_fit = fit_energy_power_law(traj["lambda"][ok], traj["crack_length"][ok]).to_dict()
+        except ParameterError:
+            pass  # fewer than two distinct λ (e.g. a run that did not move)
+    return SimulationResult(
+        initial=initial, final=final, trajectory=traj, angle_counts=counts, angle_bin_edges=np.asarray(bin_edges),
+        snapshots=snapshots, converged=converged, stop_reason=stop_reason, n_cycles=n_cycles, parameters=record,
+        energy_fit=energy_fit, crack_length_fit=length_fit, error=error, kappa_bound=model.kappa_bound,
+    )
+
+
+def rerun(parameters: dict, initial: Mosaic | None = None, **overrides) -> SimulationResult:
+    """Repeat a run from its recorded :attr:`SimulationResult.parameters`.
+
+    Parameters
+    ----------
+    parameters : dict
+        As recorded (``run.json["parameters"]``).
+    initial : Mosaic, optional
+        The starting mosaic, needed when the run did not start from a Gilbert
+        tessellation (then ``parameters["source"]`` names it).
+    **overrides
+        Options of :func:`run_simulation` to change (e.g. ``hausdorff=False``).
+
+    Raises
+    ------
+    ParameterError
+        If the run started from a mosaic and `initial` is not given.
+    """
+    keys = ("a", "b", "N", "kappa", "tol", "max_cycles", "tau", "delta", "gamma", "eta", "metrics_every",
+            "hausdorff", "hausdorff_every")
+    opts = {k: parameters[k] for k in keys if k in parameters}
+    if parameters.get("source") == "gilbert" and initial is None:
+        opts.update(n_seeds=parameters["n_seeds"], size=parameters["size"], rng=parameters["rng_seed"])
+    elif initial is None:
+        raise ParameterError(
+            f"the run started from {parameters.get('source')!r}, not a Gilbert tessellation: pass initial= "
+            "(e.g. the run's initial.geojson read with crackvision.io.read_mosaic)"
+        )
+    opts.update(overrides)
+    return run_simulation(initial, source=parameters.get("source") if initial is not None else None, **opts)

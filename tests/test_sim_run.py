@@ -1,0 +1,201 @@
+"""Runs: the fixed point, conservation, the stopping rule, reproducibility, and the extremes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+from crackvision.errors import ParameterError
+from crackvision.synth import hexagon_lattice
+from sim.gilbert import gilbert_tessellation
+from sim.run import TRAJECTORY_COLUMNS, rerun, run_simulation
+from sim.springs import InstabilityError, SpringParameters, stable_kappa_bound
+
+SCALE_FREE = ("n", "v", "D", "lambda", "p", "d_H_rel", "T_fraction", "Y_fraction", "X_fraction", "epsilon_hat")
+
+
+def _mean_of_cell_centroids(m):
+    """Each node's mean of its cells' centroids, with centroids from shapely (an independent computation)."""
+    cent = np.array([[p.centroid.x, p.centroid.y] for p in m.to_polygons()])
+    total = np.zeros((m.n_nodes, 2))
+    count = np.zeros(m.n_nodes)
+    for f in range(m.n_cells):
+        for u in m.cell(f):
+            total[u] += cent[f]
+            count[u] += 1
+    return total / count[:, None]
+
+
+def _converged(kappa, **kw):
+    return run_simulation(n_seeds=30, size=10.0, rng=5, kappa=kappa, tol=1e-12, max_cycles=20000, metrics=False,
+                          **kw)
+
+
+def test_fixed_point_is_the_mean_of_cell_centroids_and_does_not_depend_on_kappa():
+    slow, fast = _converged(0.5), _converged(1.4)
+    assert slow.converged and fast.converged
+    for r in (slow, fast):
+        m = r.final
+        pull = _mean_of_cell_centroids(m) - m.nodes
+        free = ~m.node_on_boundary
+        assert np.abs(pull[free]).max() < 1e-9
+        # nodes on a side have no pull along it (x on the bottom and top, y on the left and right)
+        x0, y0, x1, y1 = m.domain.bounds
+        on_h = np.isclose(m.nodes[:, 1], y0) | np.isclose(m.nodes[:, 1], y1)
+        on_v = np.isclose(m.nodes[:, 0], x0) | np.isclose(m.nodes[:, 0], x1)
+        assert np.abs(pull[on_h & ~on_v, 0]).max() < 1e-9
+        assert np.abs(pull[on_v & ~on_h, 1]).max() < 1e-9
+    np.testing.assert_allclose(slow.final.nodes, fast.final.nodes, rtol=0, atol=1e-8)
+
+
+def test_area_is_conserved_and_the_box_kept_every_cycle():
+    r = run_simulation(n_seeds=120, size=100.0, rng=1, max_cycles=40, tol=0.0, metrics=False, snapshot_every=1)
+    assert len(r.snapshots) == 41
+    box = shapely.box(0, 0, 100, 100)
+    for cycle, m in r.snapshots:
+        assert math.isclose(m.cell_areas.sum(), 1e4, rel_tol=1e-12), cycle
+        assert (m.cell_signed_areas > 0).all()
+        assert shapely.contains_properly(box.buffer(1e-9), shapely.points(m.nodes)).all()
+        corners = np.isin(m.nodes, [0.0, 100.0]).all(axis=1)
+        assert corners.sum() == 4
+    r.final.validate()
+
+
+def test_a_honeycomb_does_not_move():
+    m = hexagon_lattice(10, 10)
+    r = run_simulation(m, hausdorff=False)
+    assert r.converged and r.n_cycles == 1
+    np.testing.assert_allclose(r.final.nodes, m.nodes, rtol=0, atol=1e-12)
+    assert r.trajectory["max_displacement"][-1] < 1e-12
+    assert r.trajectory["n"][-1] == 3.0 and r.trajectory["v"][-1] == 6.0
+
+
+def test_trajectory_matures_towards_a_centroidal_voronoi():
+    r = run_simulation(rng=3)  # the paper's setup: a = 0.05, b = 1.2, N = 25, kappa = 1, L = 100, M = 120
+    t = r.trajectory
+    assert r.converged and r.stop_reason == "converged"
+    assert set(TRAJECTORY_COLUMNS) <= set(t) and len(t["cycle"]) == r.n_cycles + 1
+    assert np.array_equal(t["cycle"], np.arange(r.n_cycles + 1))
+    assert t["lambda"][-1] > t["lambda"][0] + 0.25
+    assert t["n"][0] < 2.05 and t["n"][-1] > 2.6
+    assert t["p"][-1] < t["p"][0] and t["d_H_rel"][-1] < t["d_H_rel"][0]
+    assert abs(t["v"][-1] - 2 * t["n"][-1]) < 0.3  # fixed topology: every node keeps three edges
+    assert r.angle_counts.shape == (r.n_cycles + 1, len(r.angle_bin_edges) - 1)
+    assert (r.angle_counts.sum(axis=1) == 3 * t["interior_nodes"]).all()
+    assert r.energy_fit is not None and r.energy_fit["n_points"] == r.n_cycles + 1
+
+
+def test_stopping_rule_and_max_cycles():
+    r = run_simulation(n_seeds=40, size=20.0, rng=2, max_cycles=5, tol=0.0, hausdorff=False)
+    assert not r.converged and r.stop_reason == "max_cycles" and r.n_cycles == 5
+    change = r.trajectory["max_change"]
+    r2 = run_simulation(n_seeds=40, size=20.0, rng=2, tol=0.05, hausdorff=False)
+    c2 = r2.trajectory["max_change"]
+    assert r2.converged and c2[-1] <= 0.05 and (c2[1:-1] > 0.05).all()
+    np.testing.assert_array_equal(change[1:], c2[1:6])  # the same cycles, whatever the stopping rule
+    # the change is |dx_t - dx_{t-1}|, with dx_0 = 0: the first change is the first displacement
+    assert change[1] == r.trajectory["max_displacement"][1]
+
+
+def test_reproducible_from_recorded_parameters():
+    r = run_simulation(n_seeds=50, size=10.0, rng=None, max_cycles=30, hausdorff=False)
+    seed = r.parameters["rng_seed"]
+    assert isinstance(seed, int)
+    again = rerun(r.parameters, hausdorff=False)
+    assert np.array_equal(again.final.nodes, r.final.nodes)
+    for k in TRAJECTORY_COLUMNS:
+        np.testing.assert_array_equal(again.trajectory[k], r.trajectory[k])
+    # a run from a mosaic needs the mosaic
+    start = gilbert_tessellation(30, size=5.0, rng=1)
+    r3 = run_simulation(start, max_cycles=3, metrics=False, source="test")
+    with pytest.raises(ParameterError, match="pass initial="):
+        rerun(r3.parameters)
+    assert np.array_equal(rerun(r3.parameters, start).final.nodes, r3.final.nodes)
+
+
+def test_initial_mosaic_is_not_modified():
+    start = gilbert_tessellation(30, size=5.0, rng=1)
+    before = np.array(start.nodes)
+    run_simulation(start, max_cycles=3, metrics=False)
+    assert np.array_equal(start.nodes, before)
+
+
+@pytest.mark.parametrize("L", [1e-3, 1e6])
+def test_domain_size_gives_the_same_dimensionless_trajectory(L):
+    ref = run_simulation(n_seeds=80, size=1.0, rng=4, max_cycles=25, tol=0.0)
+    r = run_simulation(n_seeds=80, size=L, rng=4, max_cycles=25, tol=0.0)
+    for k in SCALE_FREE:
+        np.testing.assert_allclose(r.trajectory[k], ref.trajectory[k], rtol=1e-9, atol=1e-12, err_msg=k)
+    np.testing.assert_allclose(r.trajectory["max_displacement"] / L, ref.trajectory["max_displacement"], rtol=1e-8)
+    np.testing.assert_allclose(r.final.nodes / L, ref.final.nodes, rtol=0, atol=1e-10)
+
+
+@pytest.fixture(scope="module")
+def reference_fixed_point():
+    return run_simulation(n_seeds=25, size=10.0, rng=8, tol=1e-11, max_cycles=20000, metrics=False).final
+
+
+@pytest.mark.parametrize(
+    "a, b, N, kappa",
+    [(0.05, 1.0001, 25, 0.5), (1.2 * (1 - 1e-9), 1.2, 25, 0.3), (0.05, 1.2, 1, 4.0), (0.05, 1.2, 10_000, 1.0)],
+    ids=["b->1", "a->b", "N=1", "N=1e4"],
+)
+def test_extreme_parameters_reach_the_same_fixed_point(a, b, N, kappa, reference_fixed_point):
+    assert kappa < stable_kappa_bound(a, b, N, k_max=3)
+    r = run_simulation(n_seeds=25, size=10.0, rng=8, a=a, b=b, N=N, kappa=kappa, tol=1e-11, max_cycles=20000,
+                       metrics=False)
+    assert r.converged and np.isfinite(r.final.nodes).all()
+    np.testing.assert_allclose(r.final.nodes, reference_fixed_point.nodes, rtol=0, atol=1e-7)
+
+
+def test_tiny_a_moves_by_the_first_order_amount():
+    # a = 1e-9: every move is kappa c_k times the pull, c_k = s - r (1 - k kappa s), s = a (1 - b^-N)/(b - 1)
+    a, b, N = 1e-9, 1.2, 25
+    start = gilbert_tessellation(60, size=10.0, rng=2)
+    r = run_simulation(start, a=a, b=b, N=N, max_cycles=1, tol=0.0, metrics=False)
+    s, rr = a * (1 - b**-N) / (b - 1), a / b
+    moved = r.final.nodes - start.nodes
+    free = ~start.node_on_boundary
+    pull = _mean_of_cell_centroids(start) - start.nodes  # = sum_f (C_f - x) / 3 for the T nodes
+    expected = (s - rr * (1 - 3 * s)) * 3 * pull[free]
+    np.testing.assert_allclose(moved[free], expected, rtol=1e-6, atol=1e-14)  # positions ~10: rounding 1e-15
+    assert 0 < np.abs(moved).max() < 1e-7
+
+
+def test_kappa_beyond_the_bound_never_returns_nan_or_a_non_planar_mosaic():
+    bound = SpringParameters().kappa_bound(3)
+    with pytest.raises(InstabilityError, match=rf"kappa = 2\.7 is beyond the stable bound kappa < {bound:.4g}"):
+        run_simulation(kappa=2.7, rng=1)
+    with pytest.raises(InstabilityError, match=r"kappa = 2\.2 .*turned inside out") as info:
+        run_simulation(kappa=2.2, rng=1)
+    partial = info.value.result
+    assert partial.stop_reason == "inverted" and not partial.converged
+    assert np.isfinite(partial.final.nodes).all()
+    partial.final.validate()
+    r = run_simulation(kappa=2.2, rng=1, raise_on_inversion=False, hausdorff=False)
+    assert r.stop_reason == "inverted" and "turned inside out" in r.error
+    r.final.validate()
+
+
+def test_a_collapsing_cell_is_reported_as_such():
+    # seed 116 at the paper's setup: a thin border cell shrinks steadily and self-intersects at cycle 8
+    r = run_simulation(rng=116, raise_on_inversion=False, metrics=False)
+    assert r.stop_reason == "inverted" and r.n_cycles == 7
+    assert "collapsing in the fixed-topology model, not a kappa instability" in r.error
+    r.final.validate()
+
+
+@pytest.mark.parametrize(
+    "kwargs, pattern",
+    [({"tol": -1.0}, r"^tol = -1\.0 must be"), ({"max_cycles": -1}, r"^max_cycles must be an integer >= 0"),
+     ({"n_seeds": 1}, r"^seeds \(M\) must be at least 2"), ({"size": 0.0}, r"^size \(L\) must be"),
+     ({"a": 2.0}, r"^a = 2\.0 must be smaller than b = 1\.2"), ({"b": 1.0}, r"^b = 1\.0 must be greater than 1"),
+     ({"N": 0}, r"^N = 0 must be at least 1"), ({"kappa": -1.0}, r"^kappa = -1\.0 must be positive"),
+     ({"snapshot_every": 1.5}, r"^snapshot_every must be an integer")],
+)
+def test_invalid_run_parameters_are_named(kwargs, pattern):
+    with pytest.raises(ParameterError, match=pattern):
+        run_simulation(**{"n_seeds": 10, "size": 1.0, "max_cycles": 2, **kwargs})
