@@ -373,7 +373,7 @@ class _NearestSegment:
         return best_q, best_d
 
 
-def _directed_hausdorff(P: np.ndarray, Q: np.ndarray, tol: float):
+def _directed_hausdorff(P: np.ndarray, Q: np.ndarray, tol: float, ends=None):
     """sup over the segments P of the distance to the segments Q, within `tol`.
 
     Distances from points to Q are exact (:class:`_NearestSegment`). The sup
@@ -383,12 +383,20 @@ def _directed_hausdorff(P: np.ndarray, Q: np.ndarray, tol: float):
     at an end. Intervals whose bound exceeds the best value found plus `tol` are
     cut into four until none does.
 
+    `ends`, optional, is ``(points, index)`` with ``P == points[index]``: the
+    segments' end points given once each, so that each is queried once.
+
     Returns (value, error_bound, point_on_P, nearest_point_on_Q).
     """
     nearest = _NearestSegment(Q)
     # intervals [p0, p1] along the segments of P, with the nearest segment of Q and the distance at each end
     p0, p1 = P[:, 0], P[:, 1]
-    ends, inverse = _unique_rows(P.reshape(-1, 2))  # segments share their ends: query each once
+    if ends is None:
+        ends, inverse = _unique_rows(P.reshape(-1, 2))  # segments share their ends: query each once
+    else:
+        points, index = ends
+        used, inverse = np.unique(index, return_inverse=True)
+        ends = points[used]
     qe, fe = nearest(ends)
     inverse = inverse.reshape(-1, 2)
     q0, f0, q1, f1 = qe[inverse[:, 0]], fe[inverse[:, 0]], qe[inverse[:, 1]], fe[inverse[:, 1]]
@@ -498,10 +506,15 @@ class HausdorffResult:
     location: np.ndarray
 
 
-def _core_voronoi_segments(c: np.ndarray, interior: np.ndarray) -> np.ndarray:
-    """Core Voronoi edges of the points c (normalised coordinates), from their Delaunay triangulation."""
+def _core_voronoi_segments(c: np.ndarray, interior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Core Voronoi edges of the points c (normalised coordinates), from their Delaunay triangulation.
+
+    Returns the Voronoi vertices (the triangles' circumcentres) and the (R, 2)
+    vertex pairs of the core edges: between two interior points, both vertices
+    defined by interior points only; zero-length edges (cocircular points) dropped.
+    """
     if len(c) < 3:
-        return np.zeros((0, 2, 2))
+        return np.zeros((0, 2)), np.zeros((0, 2), dtype=np.int64)
     tri = Delaunay(c)
     s = tri.simplices
     A, B, C = c[s[:, 0]], c[s[:, 1]], c[s[:, 2]]
@@ -511,17 +524,17 @@ def _core_voronoi_segments(c: np.ndarray, interior: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         cc = A + np.column_stack([(d[:, 1] * bb - b[:, 1] * dd) / den, (b[:, 0] * dd - d[:, 0] * bb) / den])
     vertex_ok = interior[s].all(axis=1) & np.isfinite(cc).all(axis=1)
-    segs = []
+    own = np.arange(len(s))
+    pairs = []
     for k in range(3):
-        nb = tri.neighbors[:, k]
+        nb = tri.neighbors[:, k]  # the triangle across the edge opposite vertex k
         i, j = s[:, (k + 1) % 3], s[:, (k + 2) % 3]
-        own = np.arange(len(s))
         keep = (nb > own) & interior[i] & interior[j] & vertex_ok
         keep[keep] &= vertex_ok[nb[keep]]
-        segs.append(np.stack([cc[own[keep]], cc[nb[keep]]], axis=1))
-    out = np.concatenate(segs)
-    length = np.hypot(*(out[:, 1] - out[:, 0]).T)
-    return out[length > 1e-12]
+        pairs.append(np.column_stack([own[keep], nb[keep]]))
+    pairs = np.concatenate(pairs)
+    length = np.hypot(*(cc[pairs[:, 1]] - cc[pairs[:, 0]]).T)
+    return cc, pairs[length > 1e-12]
 
 
 def hausdorff_to_voronoi(mosaic: Mosaic, *, delta: float | None = None) -> HausdorffResult:
@@ -564,17 +577,18 @@ def hausdorff_to_voronoi(mosaic: Mosaic, *, delta: float | None = None) -> Hausd
     core[core] &= inner[ec[core]].all(axis=1)
     core &= mosaic.interior_nodes[e].all(axis=1)
     x = (mosaic.nodes - origin) / scale
-    A = np.stack([x[e[core, 0]], x[e[core, 1]]], axis=1)
+    A = x[e[core]]
     c = (mosaic.cell_centroids - origin) / scale
-    B = _core_voronoi_segments(c, inner)
+    vertices, pairs = _core_voronoi_segments(c, inner)
+    B = vertices[pairs]
     if len(A) == 0 or len(B) == 0:
         raise MosaicError(
             "d_H needs a core of interior cells: no crack edge lies between two interior cells "
             "with interior ends (or no Voronoi edge does); use a larger region"
         )
     tol = 0.5 * delta / scale
-    dab, eab, pa, qa = _directed_hausdorff(A, B, tol)
-    dba, eba, pb, qb = _directed_hausdorff(B, A, tol)
+    dab, eab, pa, qa = _directed_hausdorff(A, B, tol, ends=(x, e[core]))
+    dba, eba, pb, qb = _directed_hausdorff(B, A, tol, ends=(vertices, pairs))
     if dab >= dba:
         d, err, loc = dab, max(eab, dba + eba - dab, 0.0), np.stack([pa, qa])
     else:
