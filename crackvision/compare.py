@@ -281,14 +281,14 @@ def place_on_trajectory(obs: Observation, traj: Trajectory) -> dict:
     within = np.flatnonzero(chi2 <= chi2[best] + DELTA_CHI2_95)
     dof = max(len(keys) - 1, 1)
     p_value = float(stats.chi2.sf(chi2[best], dof))
-    last = int(np.flatnonzero(ok)[-1])
-    first = int(np.flatnonzero(ok)[0])
+    rows = np.flatnonzero(ok)  # cycles with metrics (a run may record them every k cycles)
+    first, last = int(rows[0]), int(rows[-1])
     position = "within"
-    if best == last:
-        step = M[last] - M[max(first, last - 5)]
+    if best == last:  # beyond the end if the photo lies further along the last direction of travel
+        step = M[last] - M[rows[max(0, len(rows) - 6)]]
         position = "beyond end" if float(np.dot((x - M[last]) / np.sqrt(sig2), step / np.sqrt(sig2))) > 0 else "at end"
     elif best == first:
-        step = M[min(last, first + 5)] - M[first]
+        step = M[rows[min(len(rows) - 1, 5)]] - M[first]
         position = "before start" if float(np.dot((x - M[first]) / np.sqrt(sig2), step / np.sqrt(sig2))) < 0 \
             else "at start"
     return {

@@ -227,12 +227,20 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
         nodes = np.array([node_xy[u] for u in range(n_nodes)], dtype=float)
         order = sorted(range(len(cells)), key=lambda i: cells[i][1].get("id", i))
         rings = [np.asarray(cells[i][1]["nodes"], dtype=np.int64) for i in order]
+        # cells edited after writing (in QGIS, say) no longer match the node list: rebuild from the polygons
+        edited = any(
+            len(r) != len(cells[i][0].exterior.coords) - 1 or r.max(initial=-1) >= n_nodes or r.min(initial=0) < 0
+            or not np.array_equal(nodes[r], np.asarray(cells[i][0].exterior.coords)[:-1])
+            for i, r in zip(order, rings)
+        )
+        exact = not edited
+    if exact:
         sizes = [len(r) for r in rings]
         interior = [bool(cells[i][1].get("interior")) for i in order] if meta.get("interior_explicit") else None
         return Mosaic(nodes, np.concatenate(rings), np.concatenate([[0], np.cumsum(sizes)]),
                       domain=domain if domain is not None else _union_outline([c for c, _ in cells]),
                       units=units, interior=interior)
-    return Mosaic.from_polygons([c for c, _ in cells], domain=domain, units=units)
+    return Mosaic.from_polygons([c for c, _ in cells], domain=domain, units=units).to_junctions()
 
 
 def _union_outline(polys):

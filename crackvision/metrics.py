@@ -22,6 +22,8 @@ from typing import Callable
 
 import numpy as np
 import shapely
+from scipy import sparse
+from scipy.sparse import csgraph
 from scipy.spatial import Delaunay, cKDTree
 
 from .errors import MosaicError, NoInteriorCellsError, ParameterError
@@ -190,6 +192,8 @@ def junction_angle_histogram(mosaic: Mosaic, *, bin_width: float = DEFAULT_ANGLE
     if not (np.isfinite(bin_width) and 0 < bin_width <= 360):
         raise ParameterError(f"bin_width must be in (0, 360] degrees, got {bin_width}")
     edges = np.arange(0.0, 360.0 + bin_width / 2, bin_width)
+    if edges[-1] < 360.0:  # a width that does not divide 360: the last bin is narrower
+        edges = np.append(edges, 360.0)
     counts, edges = np.histogram(junction_angles(mosaic), bins=edges)
     return counts, edges
 
@@ -245,7 +249,8 @@ def delaunay_emptiness(mosaic: Mosaic) -> DelaunayEmptiness:
 
     Each interior node gives the triangle(s) of its incident cells' centroids in
     cyclic order (a node of k > 3 cells is fan-triangulated into k − 2
-    triangles). A triangle is non-empty when some interior cell's centroid lies
+    triangles from its lowest-numbered cell, so that p does not depend on the
+    mosaic's orientation). A triangle is non-empty when some interior cell's centroid lies
     at distance < r (1 − 1e-9) from its circumcentre, so cocircular centroids
     (the square grid) are not inside. A degenerate triangle (collinear
     centroids, circumcircle a half-plane) counts as non-empty.
@@ -264,9 +269,22 @@ def delaunay_emptiness(mosaic: Mosaic) -> DelaunayEmptiness:
     k = mosaic.node_cell_counts[nodes]
     n_tri = k - 2
     tri_node = np.repeat(nodes, n_tri)
+    # the fan of a node with k > 3 cells starts at its lowest-numbered cell, so that the
+    # triangles do not depend on how the mosaic is rotated or shifted
+    ring_cells = mosaic.corner_cell[order]
+    entry_node = np.repeat(np.arange(mosaic.n_nodes), np.diff(offsets))
+    pos = np.arange(len(order)) - offsets[entry_node]
+    lowest = np.full(mosaic.n_nodes, np.iinfo(np.int64).max)
+    np.minimum.at(lowest, entry_node, ring_cells)
+    anchor = np.zeros(mosaic.n_nodes, dtype=np.int64)
+    is_low = ring_cells == lowest[entry_node]
+    anchor[entry_node[is_low]] = pos[is_low]
     first = np.repeat(offsets[nodes], n_tri)
+    kk = np.repeat(k, n_tri)
+    a0 = np.repeat(anchor[nodes], n_tri)
     i = np.arange(len(tri_node)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
-    cells = mosaic.corner_cell[order[np.column_stack([first, first + 1 + i, first + 2 + i])]]
+    local = np.column_stack([a0, a0 + 1 + i, a0 + 2 + i]) % kk[:, None]
+    cells = ring_cells[first[:, None] + local]
     c = (mosaic.cell_centroids - origin) / scale
     a, b, d = c[cells[:, 0]], c[cells[:, 1]] - c[cells[:, 0]], c[cells[:, 2]] - c[cells[:, 0]]
     den = 2.0 * (b[:, 0] * d[:, 1] - b[:, 1] * d[:, 0])
@@ -283,8 +301,6 @@ def delaunay_emptiness(mosaic: Mosaic) -> DelaunayEmptiness:
     if ok.any():
         counts = cKDTree(inner).query_ball_point(centers[ok], r[ok] * (1 - INSIDE_RTOL), return_length=True)
         nonempty[ok] = counts > 0
-    if len(inner) <= 3:
-        nonempty[degenerate] = False
     p = float(nonempty.mean()) if len(nonempty) else float("nan")
     return DelaunayEmptiness(
         p=p,
@@ -324,7 +340,9 @@ def _unique_rows(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class _NearestSegment:
     """Exact nearest segment of a set Q for many query points.
 
-    Q is cut into pieces no longer than its median segment length; a k-d tree
+    Q is cut into pieces no longer than its median segment length (and at least
+    a quarter of the mean, so that a few long segments among many short ones do
+    not make millions of pieces); a k-d tree
     holds the pieces' midpoints. For a point x, the k nearest midpoints give an
     upper bound u of the distance; any piece that could be closer has its
     midpoint within u + h of x (h: the longest half-piece), so when the k-th
@@ -338,7 +356,9 @@ class _NearestSegment:
     def _pieces(self):
         Q = self.Q
         length = np.hypot(*(Q[:, 1] - Q[:, 0]).T)
-        piece = max(float(np.median(length)), 1e-300)
+        positive = length[length > 0]
+        # pieces about as long as a typical segment, but never so short that they multiply
+        piece = max(float(np.median(positive)) if len(positive) else 1.0, float(length.sum()) / (4 * len(Q)), 1e-300)
         n = np.maximum(1, np.ceil(length / piece).astype(np.int64))
         seg = np.repeat(np.arange(len(Q)), n)
         k = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n)
@@ -524,6 +544,15 @@ def _core_voronoi_segments(c: np.ndarray, interior: np.ndarray) -> tuple[np.ndar
     with np.errstate(divide="ignore", invalid="ignore"):
         cc = A + np.column_stack([(d[:, 1] * bb - b[:, 1] * dd) / den, (b[:, 0] * dd - d[:, 0] * bb) / den])
     vertex_ok = interior[s].all(axis=1) & np.isfinite(cc).all(axis=1)
+    # Four or more cocircular points make one Voronoi vertex out of several triangles, whichever way
+    # qhull split them: the vertex is defined by interior points only if all those triangles are.
+    finite = np.flatnonzero(np.isfinite(cc).all(axis=1))
+    same = cKDTree(cc[finite]).query_pairs(1e-9, output_type="ndarray")
+    if len(same):
+        g = sparse.coo_matrix((np.ones(len(same)), (same[:, 0], same[:, 1])), shape=(len(finite),) * 2)
+        _, group = csgraph.connected_components(g, directed=False)
+        bad = np.bincount(group, weights=~vertex_ok[finite], minlength=group.max() + 1) > 0
+        vertex_ok[finite] &= ~bad[group]
     own = np.arange(len(s))
     pairs = []
     for k in range(3):

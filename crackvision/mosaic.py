@@ -48,6 +48,12 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _readonly_csr(m: sparse.csr_matrix) -> sparse.csr_matrix:
+    for a in (m.data, m.indices, m.indptr):
+        a.flags.writeable = False
+    return m
+
+
 def as_domain(domain) -> Polygon:
     """Return `domain` as a valid shapely polygon.
 
@@ -408,7 +414,7 @@ class Mosaic:
         data = np.ones(2 * len(i))
         adj = sparse.coo_matrix((data, (np.r_[i, j], np.r_[j, i])), shape=(self.n_cells,) * 2).tocsr()
         adj.data[:] = 1.0
-        return adj
+        return _readonly_csr(adj)
 
     # --------------------------------------------------------- changes
     def with_nodes(self, nodes) -> "Mosaic":
@@ -463,6 +469,45 @@ class Mosaic:
         return Mosaic(nodes, self._cell_nodes, self._cell_offsets, domain=dom,
                       units=self._units if units is None else units, interior=interior)
 
+    def to_junctions(self) -> "Mosaic":
+        """The mosaic whose edges are the straight chords between consecutive junctions.
+
+        Nodes inside the domain where fewer than three cells meet (the vertices
+        of a crack traced as a curve, by hand or by a tracer) are dropped from
+        every ring, so that each cell becomes the chord polygon of the spec.
+        Nodes on the domain boundary stay (the domain is not a crack), and so do
+        the nodes of a cell that would otherwise keep fewer than three nodes.
+
+        Examples
+        --------
+        A unit-square grid traced with a bent vertex in the middle of a side:
+
+        >>> m = Mosaic.from_polygons([[[0, 0], [1, 0], [1.1, 0.5], [1, 1], [0, 1]],
+        ...                           [[1, 0], [2, 0], [2, 1], [1, 1], [1.1, 0.5]]])
+        >>> m.n_nodes, m.to_junctions().n_nodes   # the bent vertex goes, the box corners stay
+        (7, 6)
+        >>> m.to_junctions().cell_areas.tolist()
+        [1.0, 1.0]
+        """
+        drop = (self.node_cell_counts < 3) & ~self.node_on_boundary
+        if not drop.any():
+            return self
+        for _ in range(2):
+            left = np.add.reduceat((~drop[self._cell_nodes]).astype(np.int64), self._cell_offsets[:-1])
+            short = np.flatnonzero(left < 3)
+            if not len(short):
+                break
+            keep_nodes = self._cell_nodes[np.isin(self.corner_cell, short)]
+            drop[keep_nodes] = False
+        keep = ~drop[self._cell_nodes]
+        sizes = np.bincount(self.corner_cell[keep], minlength=self.n_cells)
+        used = np.zeros(self.n_nodes, bool)
+        used[self._cell_nodes[keep]] = True
+        remap = np.cumsum(used) - 1
+        interior = self.interior if self._explicit_interior else None
+        return Mosaic(self._nodes[used], remap[self._cell_nodes[keep]], np.concatenate([[0], np.cumsum(sizes)]),
+                      domain=self._domain, units=self._units, interior=interior)
+
     def to_polygons(self) -> np.ndarray:
         """(F,) array of shapely polygons, one per cell."""
         ring_xy = self._nodes[self._cell_nodes]
@@ -476,7 +521,7 @@ class Mosaic:
         in a ring; every edge bounds one or two cells, and an edge with a single
         cell lies on the domain boundary; no two edges cross or overlap; the cell
         areas sum to the domain area; Euler's formula V - E + F = 1 holds for the
-        connected mosaic.
+        connected mosaic (1 − h for a domain with h holes).
 
         Raises
         ------
@@ -538,8 +583,9 @@ class Mosaic:
         used[self._cell_nodes] = True
         if not used.all():
             problems.append(f"{int((~used).sum())} node(s) belong to no cell; drop them")
-        elif euler != n_comp:
-            problems.append(f"Euler's formula fails: V - E + F = {euler}, expected {n_comp}")
+        elif euler != n_comp - len(self._domain.interiors):  # each hole of the domain is a face, not a cell
+            problems.append(f"Euler's formula fails: V - E + F = {euler}, "
+                            f"expected {n_comp - len(self._domain.interiors)}")
         if problems:
             raise MosaicError("invalid mosaic: " + "; ".join(problems))
         return self
@@ -547,7 +593,8 @@ class Mosaic:
     @cached_property
     def _node_graph(self) -> sparse.csr_matrix:
         e = self.edges
-        return sparse.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(self.n_nodes,) * 2).tocsr()
+        g = sparse.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(self.n_nodes,) * 2).tocsr()
+        return _readonly_csr(g)
 
     def _crossing_edges(self, tol: float) -> int:
         """Number of edge pairs that cross, touch away from a shared node, or overlap."""
@@ -650,8 +697,9 @@ class Mosaic:
 
         The segments are clipped to the domain and noded together with the domain
         boundary (every intersection becomes a node, so crossing segments make an
-        X); dead-end segments (spurs) are removed, since they bound no cell; the
-        faces are then found by a half-edge walk.
+        X); dead-end segments (spurs) and bridges (a crack with the same cell on
+        both sides) are removed, since they bound no cell; the faces are then
+        found by a half-edge walk. Faces in a hole of the domain are not cells.
 
         Parameters
         ----------
@@ -697,10 +745,7 @@ class Mosaic:
         ea, eb = index[: len(a)], index[len(a) :]
         keep = ea != eb
         edges = np.unique(np.sort(np.column_stack([ea[keep], eb[keep]]), axis=1), axis=0)
-        nodes, edges = _prune_dangling(nodes, edges)
-        if len(edges) == 0:
-            raise MosaicError("the segments and the domain boundary enclose no cell")
-        cell_nodes, cell_offsets = _walk_faces(nodes, edges)
+        cell_nodes, cell_offsets, nodes = _cells_of_graph(nodes, edges, domain)
         return cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
 
 
@@ -827,13 +872,69 @@ def _prune_dangling(nodes: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, n
     return nodes[used], remap[edges]
 
 
-def _walk_faces(nodes: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _cells_of_graph(nodes: np.ndarray, edges: np.ndarray, domain: Polygon):
+    """The cells of a noded planar graph: prune spurs and bridges, walk the faces, keep those in the domain.
+
+    Returns (cell_nodes, cell_offsets, nodes) with unused nodes dropped.
+
+    A bridge (a crack with the same face on both sides) joins two parts of the
+    network by a single crack; once it is removed the far part lies inside one
+    cell, which would then have a hole. Cells are simple polygons, so that is an
+    error, as is a part that touches nothing at all.
+
+    Raises
+    ------
+    MosaicError
+        If no cell is enclosed, or a part of the network (a closed crack loop, a
+        hole of the domain) is joined to the rest by at most one crack.
+    """
+    while True:
+        nodes, edges = _prune_dangling(nodes, edges)
+        if len(edges) == 0:
+            raise MosaicError("the segments and the domain boundary enclose no cell")
+        label, flat, offsets, area = _walk_faces(nodes, edges)
+        bridge = label[0::2] == label[1::2]  # the same face on both sides: bounds no cell
+        if not bridge.any():
+            break
+        edges = edges[~bridge]
+    outer = area <= 0  # the unbounded face of each connected part is clockwise
+    if outer.sum() > 1:
+        raise MosaicError(
+            f"{int(outer.sum()) - 1} part(s) of the crack network (a closed crack loop, or a hole of the "
+            "domain) are joined to the rest by at most one crack, so a cell would surround them like a hole; "
+            "connect them by two or more cracks, or remove them"
+        )
+    ring_of = np.repeat(np.arange(len(area)), np.diff(offsets))
+    keep = ~outer
+    if len(domain.interiors):  # faces that fill a hole of the domain are not cells
+        polys = shapely.polygons(shapely.linearrings(nodes[flat], indices=ring_of))
+        inside = shapely.within(shapely.point_on_surface(polys), domain)
+        keep &= inside
+    sel = keep[ring_of]
+    cell_nodes = flat[sel]
+    cell_offsets = np.concatenate([[0], np.cumsum(np.diff(offsets)[keep])])
+    used = np.zeros(len(nodes), bool)
+    used[cell_nodes] = True
+    remap = np.cumsum(used) - 1
+    return remap[cell_nodes], cell_offsets, nodes[used]
+
+
+def _walk_faces(nodes: np.ndarray, edges: np.ndarray):
     """Faces of a planar straight-line graph by a half-edge walk.
 
     Half-edge 2e goes edges[e, 0] -> edges[e, 1], 2e + 1 the other way. The face
     on the left of a half-edge a -> b continues with the half-edge leaving b
     just clockwise of b -> a. Bounded faces come out counter-clockwise (positive
-    area); the unbounded face of each component is clockwise and dropped.
+    area); the unbounded face of each connected component is clockwise.
+
+    Returns
+    -------
+    label : (2E,) int
+        The face of each half-edge.
+    flat, offsets : int arrays
+        The faces as rings of node indices (flat, with offsets).
+    area : (faces,) float
+        Twice the signed area of each face.
     """
     E = len(edges)
     org = np.empty(2 * E, np.int64)
@@ -850,8 +951,7 @@ def _walk_faces(nodes: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.nd
     start = np.concatenate([[0], np.cumsum(counts)])[:-1]
     t = twin
     local = pos[t] - start[org[t]]
-    prev_ccw = order[start[org[t]] + (local - 1) % counts[org[t]]]
-    nxt = prev_ccw
+    nxt = order[start[org[t]] + (local - 1) % counts[org[t]]]
     # label the cycles of the permutation nxt, then rank each half-edge in its cycle
     g = sparse.coo_matrix((np.ones(2 * E), (np.arange(2 * E), nxt)), shape=(2 * E, 2 * E))
     n_faces, label = csgraph.connected_components(g, directed=True, connection="weak")
@@ -868,11 +968,7 @@ def _walk_faces(nodes: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.nd
     q = nodes[dst[face_order]] - nodes[first]
     cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
     area = np.bincount(lab, weights=cross, minlength=n_faces)
-    keep_face = area > 0
-    keep = keep_face[lab]
-    cell_nodes = o[keep]
-    cell_offsets = np.concatenate([[0], np.cumsum(sizes[keep_face])])
-    return cell_nodes, cell_offsets
+    return label, o, np.concatenate([[0], np.cumsum(sizes)]), area
 
 
 def _cycle_rank(nxt: np.ndarray, root: np.ndarray) -> np.ndarray:

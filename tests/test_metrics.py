@@ -361,3 +361,67 @@ def test_too_small_for_d_h_is_reported_as_missing():
     assert d["cells"] == 1 and d["d_H"] is None
     with pytest.raises(MosaicError, match="core"):
         M.hausdorff_to_voronoi(m)
+
+
+# ---------------------------------------------------------------------------
+# regressions found in review
+
+
+def _independent_core_voronoi(m):
+    """Core Voronoi edges by scipy.spatial.Voronoi region ownership (an independent construction)."""
+    from scipy.spatial import Voronoi
+
+    c = m.cell_centroids
+    vor = Voronoi(c)
+    owners = [[] for _ in vor.vertices]
+    for i, r in enumerate(vor.point_region):
+        for v in vor.regions[r]:
+            if v >= 0:
+                owners[v].append(i)
+    ok = np.array([all(m.interior[o]) for o in owners])
+    segs = []
+    for (i, j), (a, b) in zip(vor.ridge_points, vor.ridge_vertices):
+        if a >= 0 and b >= 0 and m.interior[i] and m.interior[j] and ok[a] and ok[b]:
+            if np.hypot(*(vor.vertices[a] - vor.vertices[b])) > 1e-9:
+                segs.append([vor.vertices[a], vor.vertices[b]])
+    return np.array(segs)
+
+
+@pytest.mark.parametrize("rotation, offset", [(0, (0, 0)), (30, (0.3, 0.1)), (90, (5.0, -2.0))])
+def test_core_voronoi_with_cocircular_centroids_follows_the_definition(rotation, offset):
+    # bricks 2 × 1: four centroids on one circle at every T
+    m = synth.brick_wall(10, 10).transformed(
+        [[np.cos(np.deg2rad(rotation)), -np.sin(np.deg2rad(rotation))],
+         [np.sin(np.deg2rad(rotation)), np.cos(np.deg2rad(rotation))]], offset)
+    h = M.hausdorff_to_voronoi(m)
+    ref = _independent_core_voronoi(m)
+    assert len(h.voronoi_segments) == len(ref)
+    d_ref, _ = M.segment_hausdorff(h.crack_segments, ref, tol=1e-9)
+    assert abs(h.d_H - d_ref) <= h.delta / 2
+
+
+def test_p_of_four_cell_nodes_does_not_depend_on_rotation():
+    m = synth.square_lattice(10, 10)
+    rng = np.random.default_rng(0)
+    x = m.nodes.copy()
+    x[m.interior_nodes] += rng.normal(0, 0.15, (int(m.interior_nodes.sum()), 2))
+    m = m.with_nodes(x)
+    ps = set()
+    for deg in (0, 45, 90, 135, 180, 270):
+        t = np.deg2rad(deg)
+        ps.add(M.delaunay_emptiness(m.transformed([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])).p)
+    assert len(ps) == 1
+
+
+def test_nearest_segment_with_very_unequal_lengths_is_fast_and_exact():
+    # two tiny segments, a unit one and a zero-length one: once cut into millions of pieces
+    Q = np.array([[[0, 0], [1e-7, 0]], [[0, 1], [1e-7, 1]], [[0, 2], [1, 2]], [[0, 3], [0, 3]]])
+    d, err = M.segment_hausdorff([[[0, 0], [1, 0]]], Q, tol=1e-9)
+    assert d == pytest.approx(3.0, abs=1e-9)  # the point (0, 3) is 3 from the segment [(0, 0), (1, 0)]
+
+
+def test_histogram_covers_every_angle_for_any_bin_width():
+    m = synth.poisson_voronoi(200, rng=4)
+    for width in (7.0, 50.0, 5.0):
+        counts, edges = M.junction_angle_histogram(m, bin_width=width)
+        assert edges[-1] == 360.0 and counts.sum() == len(M.junction_angles(m))

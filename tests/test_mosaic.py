@@ -190,3 +190,60 @@ def test_invalid_domain_is_rejected():
     bowtie = Polygon([(0, 0), (1, 1), (1, 0), (0, 1)])
     with pytest.raises(MosaicError, match="invalid"):
         Mosaic([[0, 0], [1, 0], [1, 1]], [0, 1, 2], [0, 3], domain=bowtie)
+
+
+# ---------------------------------------------------------------------------
+# networks with loops, holes and traced curves
+
+
+def loop(x0, y0, x1, y1):
+    return [[[x0, y0], [x1, y0]], [[x1, y0], [x1, y1]], [[x1, y1], [x0, y1]], [[x0, y1], [x0, y0]]]
+
+
+def test_from_segments_refuses_a_cell_with_a_hole():
+    # a closed crack loop touching nothing, or joined to the network by one crack only (a bridge)
+    with pytest.raises(MosaicError, match="at most one crack"):
+        Mosaic.from_segments(loop(1, 1, 2, 2) + [[[0, 3], [4, 3]]], domain=(0, 0, 4, 4))
+    with pytest.raises(MosaicError, match="at most one crack"):
+        Mosaic.from_segments(loop(1, 1, 2, 2) + [[[2, 1.5], [4, 1.5]]], domain=(0, 0, 4, 4))
+    # joined by two cracks, the loop is an ordinary cell
+    m = Mosaic.from_segments(loop(1, 1, 2, 2) + [[[2, 1.5], [4, 1.5]], [[1, 1.5], [0, 1.5]]],
+                             domain=(0, 0, 4, 4)).validate()
+    assert sorted(m.cell_areas.tolist()) == [1.0, 5.5, 9.5]
+
+
+def test_domain_with_a_hole():
+    dom = Polygon([(0, 0), (4, 0), (4, 4), (0, 4)], [[(1, 1), (2, 1), (2, 2), (1, 2)]])
+    # a crack through the hole cuts the region in two: the hole itself is not a cell
+    m = Mosaic.from_segments([[[0, 1.5], [4, 1.5]]], domain=dom).validate()
+    assert sorted(m.cell_areas.tolist()) == [5.5, 9.5] and m.cell_areas.sum() == dom.area
+    with pytest.raises(MosaicError, match="at most one crack"):
+        Mosaic.from_segments([[[0, 3], [4, 3]]], domain=dom)
+    # eight unit squares around a hole: Euler's formula counts the hole (V - E + F = 1 - 1)
+    ring = [box(x, y, x + 1, y + 1) for x in range(3) for y in range(3) if (x, y) != (1, 1)]
+    annulus = Mosaic.from_polygons(ring).validate()
+    assert len(annulus.domain.interiors) == 1 and annulus.n_nodes - annulus.n_edges + annulus.n_cells == 0
+
+
+def test_to_junctions_makes_chord_polygons_of_traced_cells():
+    # 4 × 4 unit squares, each vertical crack traced through a vertex bent by 0.2 at mid-height
+    cells = []
+    for x in range(4):
+        for y in range(4):
+            left = [[x, y + 1], [x + 0.2 if x else x, y + 0.5], [x, y]]
+            right = [[x + 1, y], [x + 1.2 if x < 3 else x + 1, y + 0.5], [x + 1, y + 1]]
+            cells.append(left[2:] + right + left[:1] + left[1:2])
+    m = Mosaic.from_polygons(cells).validate()
+    chords = m.to_junctions().validate()
+    inner = chords.interior
+    np.testing.assert_allclose(chords.cell_areas[inner], 1.0)  # chord polygons are unit squares
+    assert (chords.cell_sizes[inner] == 4).all() and chords.n_nodes < m.n_nodes
+
+
+def test_caches_are_read_only_and_shared_topology_is_safe():
+    m = synth.poisson_voronoi(50, rng=2)
+    with pytest.raises(ValueError):
+        m.cell_adjacency.data[:] = 7
+    moved = m.with_nodes(m.nodes + 0.01)
+    assert moved.edges is m.edges  # topology carried over
+    np.testing.assert_allclose(moved.cell_centroids, m.cell_centroids + 0.01)
