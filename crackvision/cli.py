@@ -135,7 +135,7 @@ def measure(
     import importlib
     import json as _json
 
-    from .io import write_mosaic
+    from .io import atomic_write, mosaic_to_geojson
 
     _m = importlib.import_module("crackvision.measure")  # the module (the package's `measure` is the function)
 
@@ -153,22 +153,29 @@ def measure(
             if show:
                 print(file=sys.stderr)
             raise
-        except (ValueError, OSError, RuntimeError, IndexError) as exc:  # never a traceback for a bad photo
+        except MemoryError:
+            raise
+        except Exception as exc:  # never a traceback for a bad photo (cv2.error, decoder errors, ...)
             if show:
                 print(file=sys.stderr)
             raise CrackvisionError(f"{photo}: cannot measure this image ({type(exc).__name__}: {exc})") from None
     if show:
         print("\r" + " " * 60 + "\r", end="", file=sys.stderr, flush=True)
-    # every photo succeeded: now write the outputs (each atomically)
+    # every photo succeeded: render every output in memory, then write each atomically
+    outputs: list[tuple[str, str, object]] = []
     for r in results:
         if geojson is not None:
-            write_mosaic(r.mosaic, _m.output_path(geojson, r.source, several), tau=tau)
+            outputs.append((_m.output_path(geojson, r.source, several), "w",
+                            _json.dumps(mosaic_to_geojson(r.mosaic, tau=tau), allow_nan=False)))
         if overlay is not None:
-            from .overlay import write_overlay
+            from .overlay import overlay_png
 
-            write_overlay(r, _m.output_path(overlay, r.source, several))
+            outputs.append((_m.output_path(overlay, r.source, several), "wb", overlay_png(r)))
     if csv_out is not None:
-        _m.write_cells_csv(results, csv_out, tau=tau)
+        outputs.append((str(csv_out), "w", _m.cells_csv_text(results, tau=tau)))
+    for path, mode, data in outputs:
+        with atomic_write(path, mode) as fh:
+            fh.write(data)
     if json_out:
         data = [r.to_dict() for r in results]
         print(_json.dumps(data if several else data[0], allow_nan=False))

@@ -1,0 +1,13 @@
+"""The image pipeline: photos of crack patterns → :class:`~crackvision.mosaic.Mosaic`.
+
+Stages, one module each: :mod:`~crackvision.image.load` (files → grey + ROI),
+:mod:`~crackvision.image.mask` (polarity, flattening, threshold, specks),
+:mod:`~crackvision.image.skeleton` (cells and the medial-axis boundaries between
+them), :mod:`~crackvision.image.graph` (junctions, rings, refinement, Mosaic), and
+:mod:`~crackvision.image.pipeline`, whose :func:`extract_mosaic` runs them all.
+"""
+
+from .load import MAX_PIXELS, LoadedImage, load_image
+from .pipeline import PRESETS, extract_mosaic
+
+__all__ = ["extract_mosaic", "load_image", "LoadedImage", "PRESETS", "MAX_PIXELS"]

@@ -1,0 +1,579 @@
+"""From the cell labels to the Mosaic: junctions, cell rings, sub-pixel refinement.
+
+Geometry is on the pixel-corner lattice: pixel (row r, column c) covers
+``[c, c+1] × [r, r+1]``, so the image is the box ``[0, W] × [0, H]`` with
+x = column and y = row (:func:`corner_xy` is the one place that converts).
+
+- A **junction** is a pixel corner where three or more labels meet (the region
+  outside the image or the ROI counts as a label, so cracks reaching the border
+  give border nodes). Adjacent junction corners are one cluster, one node.
+- Two nodes closer than the crack width that share a boundary (two Y's that are
+  one X) are merged, shortest first, never letting a merged group grow wider than
+  the crack width (no chaining).
+- Each cell's ring is its nodes in order along its boundary; consecutive nodes
+  must share a second label (the neighbour across the edge between them), which
+  is checked, with a contour trace as the fallback.
+- Refinement (optional): near each end of each edge, a straight line is fitted to
+  the medial-axis points (the mid-points of the pixel sides between the two
+  labels) between 0.75 w + 1 and half the edge from the node; each interior node
+  moves to the least-squares intersection of its lines.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import shapely
+from scipy.spatial import cKDTree
+from shapely.geometry import Polygon, box
+
+from ..errors import NoInteriorCellsError
+from ..mosaic import Mosaic
+
+__all__ = ["corner_xy", "junction_corners", "mosaic_from_labels", "GraphInfo"]
+
+
+def corner_xy(ij: np.ndarray) -> np.ndarray:
+    """(N, 2) pixel-corner indices (row i, column j) -> (x, y) = (j, i).
+
+    The only place where (row, column) turns into (x, y).
+
+    Examples
+    --------
+    >>> corner_xy(np.array([[2, 5]])).tolist()
+    [[5.0, 2.0]]
+    """
+    ij = np.asarray(ij, dtype=np.float64).reshape(-1, 2)
+    return ij[:, ::-1].copy()
+
+
+@dataclass
+class GraphInfo:
+    n_junction_corners: int = 0
+    n_nodes_merged: int = 0
+    n_cells_absorbed: int = 0
+    n_rings_traced: int = 0
+    n_nodes_refined: int = 0
+    stages: dict = field(default_factory=dict)
+
+
+def junction_corners(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel corners where three or more labels meet.
+
+    Parameters
+    ----------
+    labels : (H, W) int
+        0 is "outside"; the frame beyond the image is outside too.
+
+    Returns
+    -------
+    ij : (J, 2) int64
+        Corner indices (row i in 0..H, column j in 0..W).
+    corner_labels : (J, 4) int64
+        The labels of the four pixels around each corner (with repeats).
+
+    Examples
+    --------
+    >>> lab = np.array([[1, 1, 2], [1, 1, 2], [3, 3, 3]])
+    >>> ij, cl = junction_corners(lab)
+    >>> ij.tolist()   # inside at (2, 2); on the frame where each boundary meets it
+    [[0, 2], [2, 0], [2, 2], [2, 3]]
+    """
+    lp = np.pad(np.asarray(labels), 1).astype(np.int32, copy=False)
+    a, b, c, d = lp[:-1, :-1], lp[:-1, 1:], lp[1:, :-1], lp[1:, 1:]
+    cand = ((a != b) & (c != d)) | ((a != c) & (b != d))
+    ij = np.argwhere(cand)
+    if len(ij) == 0:
+        return ij.reshape(0, 2).astype(np.int64), np.zeros((0, 4), np.int64)
+    q = np.column_stack([a[cand], b[cand], c[cand], d[cand]]).astype(np.int64)
+    s = np.sort(q, axis=1)
+    distinct = 1 + (np.diff(s, axis=1) != 0).sum(axis=1)
+    keep = distinct >= 3
+    return ij[keep].astype(np.int64), q[keep]
+
+
+def _label_sets(corner_labels: np.ndarray, group: np.ndarray, n_groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unique (group, label) incidence pairs, sorted by group then label."""
+    g = np.repeat(group, 4)
+    lab = corner_labels.ravel()
+    key = np.unique(g * np.int64(2**31) + lab)
+    return key // np.int64(2**31), key % np.int64(2**31)
+
+
+def _boundary_points(labels: np.ndarray):
+    """Mid-points of the pixel sides between two different labels, with the label pair."""
+    L = labels
+    hz = L[:, :-1] != L[:, 1:]
+    i, j = np.nonzero(hz)
+    la, lb = L[i, j], L[i, j + 1]
+    xy_h = np.column_stack([j + 1.0, i + 0.5])
+    vt = L[:-1, :] != L[1:, :]
+    i2, j2 = np.nonzero(vt)
+    la2, lb2 = L[i2, j2], L[i2 + 1, j2]
+    xy_v = np.column_stack([j2 + 0.5, i2 + 1.0])
+    lo = np.concatenate([np.minimum(la, lb), np.minimum(la2, lb2)]).astype(np.int64)
+    hi = np.concatenate([np.maximum(la, lb), np.maximum(la2, lb2)]).astype(np.int64)
+    return np.concatenate([xy_h, xy_v]), lo, hi
+
+
+def _merge_close(pos: np.ndarray, sets: list[frozenset], radius: float) -> tuple[np.ndarray, int]:
+    """Greedy shortest-first merging of nodes closer than `radius` that share two labels.
+
+    A group is never allowed to become wider than `radius`, so chains of nearby
+    junctions are not merged transitively. Returns the group index of each node.
+    """
+    n = len(pos)
+    group = np.arange(n)
+    if n < 2 or radius <= 0:
+        return group, 0
+    pairs = cKDTree(pos).query_pairs(radius, output_type="ndarray")
+    if len(pairs) == 0:
+        return group, 0
+    d = np.hypot(*(pos[pairs[:, 0]] - pos[pairs[:, 1]]).T)
+    members = {k: [k] for k in range(n)}
+    merged = 0
+    for k in np.argsort(d, kind="stable"):
+        u, v = int(pairs[k, 0]), int(pairs[k, 1])
+        gu, gv = group[u], group[v]
+        if gu == gv:
+            continue
+        if len((sets[u] & sets[v]) - {0}) < 2 and len(sets[u] & sets[v]) < 2:
+            continue
+        mu, mv = members[gu], members[gv]
+        allp = pos[mu + mv]
+        if len(allp) > 2:
+            span = np.hypot(*(allp[:, None, :] - allp[None, :, :]).reshape(-1, 2).T).max()
+            if span > radius:
+                continue
+        for m in mv:
+            group[m] = gu
+        members[gu] = mu + mv
+        del members[gv]
+        merged += 1
+    _, group = np.unique(group, return_inverse=True)
+    return group.ravel(), merged
+
+
+def _nodes_from_labels(labels: np.ndarray, merge_radius: float):
+    """Junction nodes: positions (x, y), and sorted (node, label) incidence pairs."""
+    ij, cl = junction_corners(labels)
+    H, W = labels.shape
+    if len(ij) == 0:
+        return np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0
+    xy = corner_xy(ij)
+    # clusters of 8-adjacent junction corners
+    tree = cKDTree(xy)
+    pairs = tree.query_pairs(1.5, output_type="ndarray")
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(xy),) * 2)
+    n_cl, cl_id = connected_components(g, directed=False)
+    cnt = np.bincount(cl_id, minlength=n_cl)
+    pos = np.column_stack([np.bincount(cl_id, xy[:, 0], n_cl), np.bincount(cl_id, xy[:, 1], n_cl)]) / cnt[:, None]
+    node, lab = _label_sets(cl, cl_id, n_cl)
+    # merge close Y's into X's
+    starts = np.searchsorted(node, np.arange(n_cl + 1))
+    sets = [frozenset(lab[starts[k]:starts[k + 1]].tolist()) for k in range(n_cl)]
+    group, n_merged = _merge_close(pos, sets, merge_radius)
+    if n_merged:
+        n_g = int(group.max()) + 1
+        cnt_g = np.bincount(group, weights=cnt, minlength=n_g)
+        pos = np.column_stack([np.bincount(group, pos[:, 0] * cnt, n_g), np.bincount(group, pos[:, 1] * cnt, n_g)])
+        pos /= cnt_g[:, None]
+        key = np.unique(group[node] * np.int64(2**31) + lab)
+        node, lab = key // np.int64(2**31), key % np.int64(2**31)
+    # border nodes sit on the frame: snap them onto it exactly
+    on_border = np.zeros(len(pos), bool)
+    on_border[node[lab == 0]] = True
+    for k, val in ((0, 0.0), (0, float(W)), (1, 0.0), (1, float(H))):
+        near = on_border & (np.abs(pos[:, k] - val) < 1.0)
+        pos[near, k] = val
+    return pos, node, lab, len(ij), n_merged
+
+
+def _cell_centroids(labels: np.ndarray, n: int) -> np.ndarray:
+    H, W = labels.shape
+    cnt = np.bincount(labels.ravel(), minlength=n + 1).astype(np.float64)
+    cx = np.zeros(n + 1)
+    cy = np.zeros(n + 1)
+    # row by row sums keep memory small
+    cols = np.arange(W, dtype=np.float64) + 0.5
+    sx = np.bincount(labels.ravel(), weights=np.broadcast_to(cols, (H, W)).ravel(), minlength=n + 1)
+    rows = (np.arange(H, dtype=np.float64) + 0.5)[:, None]
+    sy = np.bincount(labels.ravel(), weights=np.broadcast_to(rows, (H, W)).ravel(), minlength=n + 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cx, cy = sx / cnt, sy / cnt
+    return np.column_stack([cx, cy])
+
+
+def _order_rings(pos, inc_node, inc_cell, node_sets, centroids, labels):
+    """Order each cell's nodes along its boundary; return flat rings and the traced count."""
+    d = pos[inc_node] - centroids[inc_cell]
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    order = np.lexsort((ang, inc_cell))
+    cell = inc_cell[order]
+    nodes = inc_node[order]
+    ucell, start, size = np.unique(cell, return_index=True, return_counts=True)
+    # check: consecutive nodes share a label other than the cell
+    nxt = np.arange(len(nodes)) + 1
+    ends = start + size - 1
+    nxt[ends] = start
+    bad_cells = []
+    a, b = nodes, nodes[nxt]
+    for k in range(len(nodes)):
+        common = node_sets[a[k]] & node_sets[b[k]]
+        if len(common) < 2:
+            bad_cells.append(cell[k])
+    bad = set(bad_cells)
+    rings = {}
+    traced = 0
+    for f in bad:
+        k = int(np.searchsorted(ucell, f))
+        members = nodes[start[k]:start[k] + size[k]]
+        ring = _trace_ring(labels, int(f), pos[members])
+        rings[int(f)] = members[ring] if ring is not None else members
+        traced += 1
+    out_cells, out_nodes, out_sizes = [], [], []
+    for k, f in enumerate(ucell.tolist()):
+        r = rings.get(f)
+        if r is None:
+            r = nodes[start[k]:start[k] + size[k]]
+        out_cells.append(f)
+        out_nodes.append(r)
+        out_sizes.append(len(r))
+    return np.asarray(out_cells), np.concatenate(out_nodes), np.asarray(out_sizes), traced
+
+
+def _trace_ring(labels: np.ndarray, f: int, node_xy: np.ndarray):
+    """Order the nodes of cell f along its traced outer contour."""
+    rows, cols = np.nonzero(labels == f)
+    if len(rows) == 0:
+        return None
+    r0, c0 = rows.min(), cols.min()
+    crop = np.zeros((rows.max() - r0 + 3, cols.max() - c0 + 3), np.uint8)
+    crop[rows - r0 + 1, cols - c0 + 1] = 1
+    contours, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    cnt = max(contours, key=len).reshape(-1, 2).astype(np.float64)
+    cnt += np.array([c0 - 1 + 0.5, r0 - 1 + 0.5])
+    _, idx = cKDTree(cnt).query(node_xy)
+    return np.argsort(idx, kind="stable")
+
+
+def _fit_lines(gid: np.ndarray, q: np.ndarray, m: int, wts: np.ndarray | None = None):
+    """Total-least-squares line per group: (centre x, y, direction angle, ok)."""
+    wts = np.ones(len(gid)) if wts is None else wts
+    n = np.bincount(gid, wts, minlength=m)
+    cnt = np.bincount(gid, minlength=m)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mx = np.bincount(gid, wts * q[:, 0], m) / n
+        my = np.bincount(gid, wts * q[:, 1], m) / n
+        dx, dy = q[:, 0] - mx[gid], q[:, 1] - my[gid]
+        sxx = np.bincount(gid, wts * dx * dx, m) / n
+        syy = np.bincount(gid, wts * dy * dy, m) / n
+        sxy = np.bincount(gid, wts * dx * dy, m) / n
+    theta = 0.5 * np.arctan2(2 * sxy, sxx - syy)
+    tr = sxx + syy
+    det = sxx * syy - sxy ** 2
+    disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0))
+    l1, l2 = tr / 2 + disc, tr / 2 - disc
+    ok = (cnt >= 4) & np.isfinite(theta) & (l1 > 4.0 * np.maximum(l2, 1e-12))
+    return mx, my, theta, ok
+
+
+def _centre_points(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, half: float) -> np.ndarray:
+    """Move points across the crack to the darkness-weighted centre of the crack profile."""
+    k = min(int(np.ceil(half * 2)), 16)   # samples every 0.5 px, at most 33 per profile
+    t = np.linspace(-half, half, 2 * k + 1)
+    sx = (q[:, 0:1] + normal[:, 0:1] * t[None, :] - 0.5).astype(np.float32)   # pixel centres sit at +0.5
+    sy = (q[:, 1:2] + normal[:, 1:2] * t[None, :] - 0.5).astype(np.float32)
+    if len(q) == 0:
+        return q, np.zeros(0)
+    chunk = 30000  # cv2.remap takes maps of fewer than 32767 rows
+    v = np.concatenate([cv2.remap(grey, sx[i:i + chunk], sy[i:i + chunk], cv2.INTER_LINEAR,
+                                  borderMode=cv2.BORDER_REPLICATE) for i in range(0, len(sx), chunk)])
+    v = v.astype(np.float64)
+    # ground level: the mean of the outer quarter of the profile on each side
+    # ground level: a straight line through the means of the outer quarters of
+    # the profile, so that shading across the crack does not pull the centre
+    q4 = max(1, len(t) // 4)
+    left, right = v[:, :q4].mean(axis=1), v[:, -q4:].mean(axis=1)
+    tl, tr = t[:q4].mean(), t[-q4:].mean()
+    base = left[:, None] + (right - left)[:, None] * ((t[None, :] - tl) / (tr - tl))
+    wt = np.maximum(base - v, 0.0)
+    tot = wt.sum(axis=1)
+    off = np.where(tot > 0, (wt * t[None, :]).sum(axis=1) / np.maximum(tot, 1e-12), 0.0)
+    return q + normal * off[:, None], tot
+
+
+def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, movable, grey=None):
+    """Move nodes to the intersection of lines fitted to the crack centre lines near them.
+
+    Each edge end gets a line fitted to the medial-axis points of the edge between
+    w + 4 and half the edge from the node; with `grey` (cracks dark), each point is
+    first moved across the crack to the darkness-weighted centre of the crack's
+    profile (w + 2 px each side, ground level a straight line through the
+    profile's outer quarters; twice, the second time centred on the first), which is sub-pixel.
+    """
+    pts, lo, hi = _boundary_points(labels)
+    key = lo * np.int64(2**31) + hi
+    o = np.argsort(key, kind="stable")
+    key_s, pts_s = key[o], pts[o]
+    if grey is not None:  # profiles are read from the image smoothed at a quarter crack width
+        grey = cv2.GaussianBlur(np.asarray(grey, np.float32), (0, 0), max(0.5, w / 4.0))
+    # edges (a, b, neighbour) from consecutive ring nodes
+    starts = np.concatenate([[0], np.cumsum(rings_sizes)])[:-1]
+    nxt = np.arange(len(rings_nodes)) + 1
+    nxt[starts + rings_sizes - 1] = starts
+    cells = np.repeat(rings_cell, rings_sizes)
+    ea, eb = rings_nodes, rings_nodes[nxt]
+    nb = np.full(len(ea), -1, np.int64)
+    for k in range(len(ea)):
+        common = (node_sets[ea[k]] & node_sets[eb[k]]) - {int(cells[k])}
+        if len(common) == 1:
+            nb[k] = next(iter(common))
+    ok = (nb > 0) & (cells < nb)  # each interior edge once
+    ea, eb, ekey = ea[ok], eb[ok], cells[ok] * np.int64(2**31) + nb[ok]
+    if len(ea) == 0:
+        return pos, 0
+    s0 = np.searchsorted(key_s, ekey, "left")
+    s1 = np.searchsorted(key_s, ekey, "right")
+    cnt = s1 - s0
+    edge_id = np.repeat(np.arange(len(ea)), cnt)
+    idx = np.repeat(s0 - np.concatenate([[0], np.cumsum(cnt)])[:-1], cnt) + np.arange(cnt.sum())
+    p = pts_s[idx]
+    elen = np.hypot(*(pos[eb] - pos[ea]).T)
+    half = w + 2.0                # crack profile half-length: the crack and w/2 + 2 px of ground each side
+    d0 = 0.75 * w + 1.0           # clear of the junction's own blob
+    d1 = np.maximum(d0 + 3.0, np.minimum(0.5 * elen, elen - d0))
+    new = pos.copy()
+    A = np.zeros((len(pos), 2, 2))
+    bvec = np.zeros((len(pos), 2))
+    nlines = np.zeros(len(pos), np.int64)
+    m = len(ea)
+    for end in (ea, eb):
+        dist = np.hypot(*(p - pos[end[edge_id]]).T)
+        sel = (dist >= d0) & (dist <= d1[edge_id])
+        gid, q = edge_id[sel], p[sel]
+        mx, my, theta, good = _fit_lines(gid, q, m)
+        if grey is not None and len(q):
+            normal = np.column_stack([-np.sin(theta), np.cos(theta)])[gid]
+            q2, tot = _centre_points(grey, q, normal, half)
+            q2, tot = _centre_points(grey, q2, normal, half)  # again, centred on the crack
+            okp = tot > 0
+            mx, my, theta, good2 = _fit_lines(gid[okp], q2[okp], m)
+            good &= good2
+        e_ok = np.flatnonzero(good)
+        u = end[e_ok]
+        nn = np.column_stack([-np.sin(theta[e_ok]), np.cos(theta[e_ok])])
+        c = np.column_stack([mx[e_ok], my[e_ok]])
+        np.add.at(A, u, nn[:, :, None] * nn[:, None, :])
+        np.add.at(bvec, u, nn * (nn * c).sum(axis=1)[:, None])
+        np.add.at(nlines, u, 1)
+    # a node may move up to its shortest edge (the tip of a thin wedge lies well
+    # beyond the last pixel of the wedge), at least one and at most 8 crack widths
+    reach = np.full(len(pos), np.inf)
+    np.minimum.at(reach, ea, elen)
+    np.minimum.at(reach, eb, elen)
+    reach = np.clip(reach, max(1.0, w), max(1.0, 8.0 * w))
+    cand = np.flatnonzero((nlines >= 2) & movable)
+    M = A[cand]
+    tr = M[:, 0, 0] + M[:, 1, 1]
+    det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
+    well = det >= 0.05 * tr * tr / 4   # the lines are not (nearly) parallel
+    cand, M, det, b = cand[well], M[well], det[well], bvec[cand[well]]
+    q = np.column_stack([M[:, 1, 1] * b[:, 0] - M[:, 0, 1] * b[:, 1],
+                         M[:, 0, 0] * b[:, 1] - M[:, 1, 0] * b[:, 0]]) / det[:, None]
+    near = np.hypot(*(q - pos[cand]).T) <= reach[cand]
+    new[cand[near]] = q[near]
+    return new, int(near.sum())
+
+
+def _contract_short(pos, r_cell, r_nodes, r_sizes, limit):
+    """Merge the two ends of every edge shorter than `limit` (after refinement)."""
+    starts = np.concatenate([[0], np.cumsum(r_sizes)])[:-1]
+    nxt = np.arange(len(r_nodes)) + 1
+    nxt[starts + r_sizes - 1] = starts
+    a, b = r_nodes, r_nodes[nxt]
+    short = np.hypot(*(pos[a] - pos[b]).T) < limit
+    if not short.any():
+        return r_nodes, r_sizes, r_cell, pos, 0
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(pos)
+    g = coo_matrix((np.ones(int(short.sum())), (a[short], b[short])), shape=(n, n))
+    _, comp = connected_components(g, directed=False)
+    cnt = np.bincount(comp)
+    newpos = np.column_stack([np.bincount(comp, pos[:, 0]), np.bincount(comp, pos[:, 1])]) / cnt[:, None]
+    flat = comp[r_nodes]
+    ring = np.repeat(np.arange(len(r_sizes)), r_sizes)
+    prev = np.arange(len(flat)) - 1
+    prev[starts] = starts + r_sizes - 1
+    keep = flat != flat[prev]
+    flat, ring = flat[keep], ring[keep]
+    sizes = np.bincount(ring, minlength=len(r_sizes))
+    good = sizes >= 3
+    sel = good[ring]
+    merged = int(n - len(cnt))
+    return flat[sel], sizes[good], r_cell[good], newpos, merged
+
+
+def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool = True, scale=1.0,
+                       units: str = "px", roi_used: bool = False, grey: np.ndarray | None = None) -> tuple[Mosaic, GraphInfo]:
+    """Build the chord-polygon Mosaic of a cell label image.
+
+    Parameters
+    ----------
+    labels : (H, W) int32
+        Cell labels 1..F, 0 outside the region of interest.
+    crack_width : float
+        Crack width w in pixels of `labels` (sets the merge radius and the fit window).
+    refine : bool
+        Sub-pixel refinement of interior nodes by line fits.
+    scale : float or (sx, sy)
+        Multiply coordinates by this (working scale back to the photo's pixels,
+        times units per pixel); two factors when the resized image's aspect ratio
+        differs slightly from the photo's.
+    units : str
+    roi_used : bool
+        If true the domain is the union of the cells, else the image box.
+    grey : (H, W) float, optional
+        The photo with cracks dark, for sub-pixel centre lines in the refinement.
+
+    Returns
+    -------
+    mosaic : Mosaic
+        Cells touching label 0 (the ROI edge or the frame) are not interior.
+    info : GraphInfo
+
+    Raises
+    ------
+    NoInteriorCellsError
+        If no cell has three or more junctions.
+
+    Examples
+    --------
+    >>> lab = np.ones((40, 40), np.int32); lab[:, 20:] = 2; lab[20:, :] = 3
+    >>> m, _ = mosaic_from_labels(lab, crack_width=2.0)
+    >>> m.n_cells, sorted(m.cell_areas.tolist())
+    (3, [400.0, 400.0, 800.0])
+    """
+    info = GraphInfo()
+    labels = np.ascontiguousarray(labels, dtype=np.int32)
+    H, W = labels.shape
+    w = float(crack_width)
+    for _ in range(4):
+        pos, node, lab, n_corners, n_merged = _nodes_from_labels(labels, merge_radius=w)
+        n_lab = int(labels.max())
+        inc = lab > 0
+        per_cell = np.bincount(lab[inc], minlength=n_lab + 1)
+        # image corners belong to the cell that covers them
+        corner_nodes = []
+        for (x, y), (r, c) in (((0, 0), (0, 0)), ((W, 0), (0, W - 1)), ((W, H), (H - 1, W - 1)),
+                               ((0, H), (H - 1, 0))):
+            f = int(labels[r, c])
+            if f > 0:
+                corner_nodes.append((x, y, f))
+                per_cell[f] += 1
+        present = np.bincount(labels.ravel(), minlength=n_lab + 1) > 0
+        few = np.flatnonzero(present & (per_cell < 3))
+        few = few[few > 0]
+        if len(few) == 0:
+            break
+        # absorb cells with fewer than three nodes (islands, lenses) into their main neighbour
+        _, lo, hi = _boundary_points(labels)
+        both = (lo > 0)
+        lo, hi = lo[both], hi[both]
+        remap = np.arange(n_lab + 1)
+        is_few = np.zeros(n_lab + 1, bool)
+        is_few[few] = True
+        a = np.concatenate([lo, hi])
+        b = np.concatenate([hi, lo])
+        sel = is_few[a] & ~is_few[b]
+        if sel.any():
+            keys, pc = np.unique(a[sel] * np.int64(n_lab + 1) + b[sel], return_counts=True)
+            pa, pb = keys // (n_lab + 1), keys % (n_lab + 1)
+            o = np.lexsort((-pc, pa))
+            pa, pb = pa[o], pb[o]
+            first = np.concatenate([[True], pa[1:] != pa[:-1]])
+            remap[pa[first]] = pb[first]
+        info.n_cells_absorbed += int((remap != np.arange(n_lab + 1)).sum())
+        if (remap == np.arange(n_lab + 1)).all():
+            break
+        labels = remap[labels].astype(np.int32)
+    info.n_junction_corners = n_corners
+    info.n_nodes_merged = n_merged
+    n_nodes = len(pos)
+    node_sets = [set() for _ in range(n_nodes)]
+    for u, l in zip(node.tolist(), lab.tolist()):
+        node_sets[u].add(l)
+    inc_node = [node[inc]]
+    inc_cell = [lab[inc]]
+    extra = []
+    for x, y, f in corner_nodes:
+        extra.append((x, y))
+        node_sets.append({f, 0})
+        inc_node.append(np.array([n_nodes + len(extra) - 1]))
+        inc_cell.append(np.array([f]))
+    if extra:
+        pos = np.concatenate([pos, np.asarray(extra, float)])
+    node_sets = [frozenset(s) for s in node_sets]
+    inc_node = np.concatenate(inc_node)
+    inc_cell = np.concatenate(inc_cell)
+    ok = np.bincount(inc_cell, minlength=int(labels.max()) + 1)[inc_cell] >= 3
+    inc_node, inc_cell = inc_node[ok], inc_cell[ok]
+    if len(inc_cell) == 0:
+        raise NoInteriorCellsError("no closed cell with three or more crack junctions was found")
+    centroids = _cell_centroids(labels, int(labels.max()))
+    r_cell, r_nodes, r_sizes, traced = _order_rings(pos, inc_node, inc_cell, node_sets, centroids, labels)
+    info.n_rings_traced = traced
+    if refine:
+        movable = np.array([0 not in s for s in node_sets])
+        pos, info.n_nodes_refined = _refine(pos, r_cell, r_nodes, r_sizes, node_sets, labels, w, movable, grey)
+        r_nodes, r_sizes, r_cell, pos, n_c = _contract_short(pos, r_cell, r_nodes, r_sizes, w)
+        info.n_nodes_merged += n_c
+    # cells touching label 0 (frame or ROI edge) are not interior
+    lp = np.pad(labels, 1)
+    border = np.zeros(int(labels.max()) + 1, bool)
+    edge0 = (lp[1:-1, :-2] == 0) | (lp[1:-1, 2:] == 0) | (lp[:-2, 1:-1] == 0) | (lp[2:, 1:-1] == 0)
+    border[np.unique(labels[edge0])] = True
+    interior = ~border[r_cell]
+    # orient rings counter-clockwise (positive area in x, y)
+    starts = np.concatenate([[0], np.cumsum(r_sizes)])
+    xy = pos[r_nodes]
+    nxt = np.arange(len(r_nodes)) + 1
+    nxt[starts[1:] - 1] = starts[:-1]
+    rel = xy - np.repeat(xy[starts[:-1]], r_sizes, axis=0)
+    cross = rel[:, 0] * rel[nxt, 1] - rel[:, 1] * rel[nxt, 0]
+    area = np.add.reduceat(cross, starts[:-1])
+    good = area > 0
+    rev = area < 0
+    flat = r_nodes.copy()
+    for k in np.flatnonzero(rev):
+        flat[starts[k]:starts[k + 1]] = flat[starts[k]:starts[k + 1]][::-1]
+    good |= rev
+    keep = np.repeat(good, r_sizes)
+    flat, sizes, interior = flat[keep], r_sizes[good], interior[good]
+    used = np.zeros(len(pos), bool)
+    used[flat] = True
+    remap = np.cumsum(used) - 1
+    sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
+    nodes = pos[used] * sxy
+    cell_nodes = remap[flat]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    if roi_used:
+        polys = shapely.polygons(shapely.linearrings(nodes[cell_nodes], indices=np.repeat(np.arange(len(sizes)), sizes)))
+        union = shapely.union_all(shapely.make_valid(polys))
+        if not isinstance(union, Polygon):
+            parts = [p for p in shapely.get_parts(union) if isinstance(p, Polygon)]
+            union = max(parts, key=lambda p: p.area)
+        domain = Polygon(union.exterior)
+    else:
+        domain = box(0.0, 0.0, W * sxy[0], H * sxy[1])
+    mosaic = Mosaic(nodes, cell_nodes, offsets, domain=domain, units=units, interior=interior)
+    return mosaic, info

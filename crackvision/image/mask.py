@@ -1,0 +1,343 @@
+"""The crack mask: polarity, background flattening, thresholding, speck removal.
+
+All lengths used here follow from the scene: the crack width is measured on a
+first mask (from its distance transform) and every later kernel (top-hat, denoise,
+speck size) is a multiple of it. Stages a scene does not need are skipped, and the
+decisions are returned in :attr:`CrackMask.stages`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from ..errors import InputFileError, ParameterError
+
+__all__ = ["CrackMask", "crack_mask", "detect_polarity", "crack_width", "bridge_gaps"]
+
+# Thresholds of the stage decisions (dimensionless, not lengths).
+FLAT_TOL = 0.08          # background variation (relative) below which flattening is skipped
+OTSU_CLEAN = 0.80        # Otsu effectiveness above which the scene is clean enough without a top-hat
+NOISE_TOL = 0.12         # noise / crack contrast above which the image is smoothed
+MIN_CONTRAST = 0.02      # below this the image is uniform
+
+
+@dataclass
+class CrackMask:
+    """Result of :func:`crack_mask`.
+
+    Attributes
+    ----------
+    mask : (H, W) bool
+        True on crack pixels.
+    polarity : str
+        ``"dark"`` (dark cracks on light ground) or ``"light"``.
+    crack_width : float
+        Measured mean crack width, pixels.
+    stages : dict
+        Stage name -> what was done (``"run ..."`` or ``"skipped: reason"``).
+    dark : (H, W) float32
+        The flattened (and smoothed) image with the cracks dark, for sub-pixel work.
+    """
+
+    mask: np.ndarray
+    polarity: str
+    crack_width: float
+    stages: dict = field(default_factory=dict)
+    dark: np.ndarray | None = None
+
+
+def _to_u8(g: np.ndarray) -> np.ndarray:
+    lo, hi = np.percentile(g[:: max(1, g.shape[0] // 256), :: max(1, g.shape[1] // 256)], (0.5, 99.5))
+    if hi - lo <= 0:
+        lo, hi = float(g.min()), float(g.max())
+    if hi - lo <= 0:
+        return np.zeros(g.shape, np.uint8)
+    return cv2.convertScaleAbs(g, alpha=255.0 / (hi - lo), beta=-255.0 * lo / (hi - lo))
+
+
+def _otsu(u8: np.ndarray, roi: np.ndarray | None) -> tuple[float, float]:
+    """Otsu threshold of an 8-bit image and its effectiveness η = σ_between² / σ_total²."""
+    vals = u8[roi] if roi is not None else u8
+    hist = np.bincount(vals.ravel(), minlength=256).astype(np.float64)
+    p = hist / max(hist.sum(), 1.0)
+    levels = np.arange(256, dtype=np.float64)
+    w0 = np.cumsum(p)
+    mu = np.cumsum(p * levels)
+    mt = mu[-1]
+    var_t = float((p * (levels - mt) ** 2).sum())
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sb = (mt * w0 - mu) ** 2 / (w0 * (1.0 - w0))
+    sb[~np.isfinite(sb)] = 0.0
+    t = int(np.argmax(sb))
+    eta = float(sb[t] / var_t) if var_t > 0 else 0.0
+    return t + 0.5, eta
+
+
+def _mean_thickness(mask: np.ndarray) -> float:
+    """Mean distance-transform value over a mask: a quarter of the width for strips."""
+    m = mask.astype(np.uint8)
+    if not m.any():
+        return 0.0
+    if m.all():  # no background at all: as thick as the image
+        return float(min(mask.shape)) / 2.0
+    dt = cv2.distanceTransform(m, cv2.DIST_L2, 3)
+    return float(dt[mask].mean(dtype=np.float64))
+
+
+def crack_width(mask: np.ndarray) -> float:
+    """Mean width (pixels) of the strips of a crack mask.
+
+    A strip of width w has distance-transform values spread evenly over (0, w/2],
+    whose discrete mean m gives ``w ≈ 4 m - 2`` (exact for integer widths).
+
+    Examples
+    --------
+    >>> m = np.zeros((40, 40), bool); m[:, 18:23] = True
+    >>> round(crack_width(m), 1)
+    5.0
+    """
+    return max(1.0, 4.0 * _mean_thickness(mask) - 2.0)
+
+
+def detect_polarity(grey: np.ndarray, roi: np.ndarray | None = None) -> str:
+    """``"dark"`` if the dark phase is the thinner one (cracks), else ``"light"``.
+
+    The cracks are the thin phase: the Otsu class whose distance-transform mean
+    is smaller.
+
+    Examples
+    --------
+    >>> g = np.ones((60, 60), np.float32); g[::15, :] = 0; g[:, ::15] = 0
+    >>> detect_polarity(g), detect_polarity(1 - g)
+    ('dark', 'light')
+    """
+    u8 = _to_u8(grey)
+    t, _ = _otsu(u8, roi)
+    dark = u8 < t
+    if roi is not None:
+        light = ~dark & roi
+        dark = dark & roi
+    else:
+        light = ~dark
+    td, tl = _mean_thickness(dark), _mean_thickness(light)
+    return "dark" if td <= tl else "light"
+
+
+def _background(g: np.ndarray, factor: int) -> np.ndarray:
+    """Smooth large-scale background: block means on a coarse grid, blurred, upsampled."""
+    h, w = g.shape
+    small = cv2.resize(g, (max(2, w // factor), max(2, h // factor)), interpolation=cv2.INTER_AREA)
+    small = cv2.GaussianBlur(small, (0, 0), 1.0)
+    return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def _hysteresis(img: np.ndarray, low: float, high: float) -> np.ndarray:
+    """Pixels above `low` connected (8-neighbours) to a pixel above `high`."""
+    weak = (img > low).astype(np.uint8)
+    n, lab = cv2.connectedComponents(weak, connectivity=8)
+    strong = np.zeros(n, bool)
+    strong[np.unique(lab[img > high])] = True
+    strong[0] = False
+    return strong[lab]
+
+
+def bridge_gaps(mask: np.ndarray, crack_width: float, *, reach: float = 3.5) -> tuple[np.ndarray, int]:
+    """Join crack ends to the crack they point at, if it is within `reach` crack widths.
+
+    Skeleton ends lie about w/2 inside the crack ends, so the default reach of
+    3.5 w joins gaps up to about 2.5 crack widths. The mask is skeletonised (at
+    1/⌊w/3⌋ of its size when the cracks are wider than 6 px, so that they stay
+    about 3 px wide there); end
+    points with more than 2.6 w skeleton pixels within 2w are not lone crack ends
+    (hairs of the skeleton in wide cracks and near junctions) and are skipped; at
+    each other end point the direction of its branch is the way from the mean of
+    the skeleton pixels within 2w to the end; the nearest skeleton pixel between w and ``reach · w`` away inside a
+    35° cone around that direction is joined by a straight stroke w/2 wide. A
+    dead end with no crack ahead (a spur) is left alone.
+
+    Returns the new mask and the number of bridges.
+
+    Examples
+    --------
+    >>> m = np.zeros((40, 60), bool); m[18:22, :25] = True; m[18:22, 31:] = True
+    >>> out, k = bridge_gaps(m, 4.0)
+    >>> k >= 1, bool(out[20, 28])
+    (True, True)
+    """
+    from scipy.spatial import cKDTree
+    from skimage.morphology import skeletonize
+
+    w_full = float(crack_width)
+    # wide cracks are skeletonised at a reduced scale where they are about 3 px wide
+    f = max(1, int(w_full // 3))
+    if f > 1:
+        small = cv2.resize(mask.astype(np.uint8), (max(1, mask.shape[1] // f), max(1, mask.shape[0] // f)),
+                           interpolation=cv2.INTER_AREA) > 0
+    else:
+        small = mask
+    w = w_full / f
+    sk = skeletonize(small)
+    nb = cv2.filter2D(sk.astype(np.uint8), -1, np.ones((3, 3), np.float32), borderType=cv2.BORDER_CONSTANT)
+    ends = np.argwhere(sk & (nb == 2))
+    pts = np.argwhere(sk)
+    if len(ends) == 0 or len(pts) < 2:
+        return mask, 0
+    tree = cKDTree(pts)
+    back = tree.query_ball_point(ends, 2.0 * w)
+    ahead = tree.query_ball_point(ends, reach * w)
+    out = mask.astype(np.uint8).copy()
+    thick = max(1, int(round(w_full / 2)))
+    cos_cone = np.cos(np.deg2rad(35.0))
+    bridges = 0
+    for e, b_idx, a_idx in zip(ends, back, ahead):
+        if len(b_idx) > 2.6 * w:
+            continue  # not a lone crack end: a hair of the skeleton near a junction or in a wide crack
+        d = e - pts[b_idx].mean(axis=0)
+        nd = np.hypot(*d)
+        if nd < 0.5:
+            continue
+        d /= nd
+        cand = pts[a_idx] - e
+        dist = np.hypot(cand[:, 0], cand[:, 1])
+        ok = (dist >= w) & ((cand @ d) >= cos_cone * dist)
+        if not ok.any():
+            continue
+        t = (cand[ok][np.argmin(dist[ok])] + e) * f + f // 2
+        e = e * f + f // 2
+        cv2.line(out, (int(e[1]), int(e[0])), (int(t[1]), int(t[0])), 1, thick)
+        bridges += 1
+    return out.astype(bool), bridges
+
+
+def _remove_small(mask: np.ndarray, min_area: float) -> tuple[np.ndarray, int]:
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    small = stats[:, cv2.CC_STAT_AREA] < min_area
+    small[0] = False
+    k = int(small[1:].sum())
+    if k:
+        mask = mask & ~small[lab]
+    return mask, k
+
+
+def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None = None,
+               tophat: bool | None = None) -> CrackMask:
+    """Segment the cracks of a grey photo.
+
+    Steps, each reported in ``stages``: polarity (auto: the thinner phase);
+    background flattening (divide by the block-mean background when it varies by
+    more than 8 %); a first Otsu mask and its crack width w; smoothing by a
+    Gaussian of σ = w/4 when the noise is above 12 % of the crack contrast; a
+    black top-hat of size 2w + 1 and a second Otsu threshold when the first was
+    not clean (Otsu effectiveness below 0.8); removal of specks smaller than
+    (2w)² pixels.
+
+    Parameters
+    ----------
+    grey : (H, W) float32
+        Intensities (any range).
+    cracks : {"auto", "dark", "light"}
+    roi : (H, W) bool, optional
+        Pixels to analyse.
+    tophat : bool, optional
+        Force the top-hat on or off (default: decided from the scene).
+
+    Returns
+    -------
+    CrackMask
+
+    Raises
+    ------
+    InputFileError
+        If the image is uniform or has no contrast.
+
+    Examples
+    --------
+    >>> g = np.ones((90, 90), np.float32); g[::30, :] = 0; g[:, ::30] = 0
+    >>> g = cv2.dilate(1 - g, np.ones((3, 3), np.uint8)); g = 1 - g
+    >>> res = crack_mask(g)
+    >>> res.polarity, round(res.crack_width)
+    ('dark', 3)
+    """
+    if cracks not in ("auto", "dark", "light"):
+        raise ParameterError(f"cracks must be 'auto', 'dark' or 'light', got {cracks!r}")
+    g = np.asarray(grey, dtype=np.float32)
+    stages: dict[str, str] = {}
+    vals = g[roi] if roi is not None else g
+    if vals.size == 0:
+        raise InputFileError("the region of interest is empty")
+    lo, hi = np.percentile(vals[:: max(1, vals.size // 200_000)], (1, 99))
+    if not (hi - lo > MIN_CONTRAST * max(abs(hi), abs(lo), 1e-6)) or hi - lo <= 1e-6:
+        raise InputFileError("the image is uniform (no contrast): there are no cracks to find")
+    polarity = detect_polarity(g, roi) if cracks == "auto" else cracks
+    stages["polarity"] = f"{polarity} ({'detected' if cracks == 'auto' else 'given'})"
+    if polarity == "light":
+        g = np.float32(hi + lo) - g
+    # background flattening on a grid of ~24 blocks across the image
+    g = g - np.float32(min(lo, hi + lo - hi)) + np.float32(0.05 * (hi - lo))
+    g = np.maximum(g, np.float32(1e-6))
+    factor = max(4, max(g.shape) // 24)
+    bg = _background(g, factor)
+    q5, q95 = np.percentile(bg[:: max(1, bg.shape[0] // 64), :: max(1, bg.shape[1] // 64)], (5, 95))
+    variation = float((q95 - q5) / max(q95, 1e-6))
+    if variation > FLAT_TOL:
+        g = g / np.maximum(bg, np.float32(1e-6))
+        stages["flatten"] = f"run (background varies by {100 * variation:.0f} %)"
+    else:
+        stages["flatten"] = f"skipped: background varies by {100 * variation:.0f} % only"
+    u8 = _to_u8(g)
+    t, eta = _otsu(u8, roi)
+    m0 = u8 < t
+    if roi is not None:
+        m0 &= roi
+    w0 = crack_width(m0)
+    m0, _ = _remove_small(m0, (2.0 * w0) ** 2)
+    w0 = crack_width(m0) if m0.any() else w0
+    # noise relative to the crack contrast
+    inside, outside = u8[m0], u8[~m0 if roi is None else (~m0 & roi)]
+    if inside.size == 0 or outside.size == 0:
+        raise InputFileError("no cracks found: the image has no thin dark or light lines")
+    contrast = max(float(np.median(outside)) - float(np.median(inside)), 1.0)
+    med = cv2.medianBlur(u8, 3)
+    step = max(1, u8.size // 500_000)
+    noise = 1.4826 * float(np.median(np.abs(u8.ravel()[::step].astype(np.int16) - med.ravel()[::step])))
+    if noise > NOISE_TOL * contrast:
+        sigma = max(0.6, w0 / 4.0)
+        g = cv2.GaussianBlur(g, (0, 0), sigma)
+        stages["denoise"] = f"run (noise {noise / contrast:.2f} of contrast; Gaussian σ = {sigma:.1f} px = w/4)"
+    else:
+        stages["denoise"] = f"skipped: noise {noise / contrast:.2f} of contrast"
+    use_tophat = (eta < OTSU_CLEAN) if tophat is None else bool(tophat)
+    if use_tophat:
+        k = 2 * int(np.ceil(w0)) + 1
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+        closed = cv2.morphologyEx(g, cv2.MORPH_CLOSE, kernel)
+        ridge = (closed - g) / np.maximum(closed, np.float32(1e-6))
+        ru8 = _to_u8(ridge)
+        t2, _ = _otsu(ru8, roi)
+        strong = ru8 > t2
+        mask = _hysteresis(ru8, 0.7 * t2, t2)
+        grown = float(mask.sum()) / max(float(strong.sum()), 1.0)
+        if grown > 1.5:  # the weak level floods texture: keep the Otsu mask
+            mask = strong
+        stages["tophat"] = (f"run (Otsu effectiveness {eta:.2f}; black top-hat {k} px = 2w + 1, "
+                            + ("hysteresis threshold at 0.7 and 1 x Otsu)" if grown <= 1.5 else
+                               f"Otsu threshold: hysteresis would grow the mask {grown:.1f}x)"))
+    else:
+        if "run" in stages["denoise"]:
+            u8 = _to_u8(g)
+            t, eta = _otsu(u8, roi)
+        mask = u8 < t
+        stages["tophat"] = f"skipped: Otsu effectiveness {eta:.2f} (clean bimodal scene)"
+    if roi is not None:
+        mask &= roi
+    w = crack_width(mask)
+    mask, n_specks = _remove_small(mask, (2.0 * w) ** 2)
+    stages["specks"] = f"run (removed {n_specks} specks < (2w)^2 = {(2 * w) ** 2:.0f} px)" if n_specks \
+        else "skipped: no specks"
+    if not mask.any():
+        raise InputFileError("no cracks found after removing specks")
+    w = crack_width(mask)
+    return CrackMask(mask, polarity, float(w), stages, g)

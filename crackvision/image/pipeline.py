@@ -1,0 +1,367 @@
+"""The photo → Mosaic pipeline: load, mask, cells, graph, in one call.
+
+:func:`extract_mosaic` runs the stages of :mod:`crackvision.image` with the
+lengths measured on the scene (crack width, cell size) and a preset that trades
+speed for accuracy:
+
+- fast: cells ≈ 24 px across (cracks kept ≥ 1.5 px), at most 2 MP; JPEGs above
+  8 MP are decoded at half size; pilot at 0.5 MP; no gap bridging (the closing
+  only) and no node refinement.
+- balanced (default): cells ≈ 48 px across (cracks kept ≥ 2.5 px); sub-pixel
+  node refinement by line fits.
+- accurate: full resolution; node refinement.
+
+The working scale (photos above 1.5 MP) comes from a pilot pass at about one
+megapixel that measures the cell size; smaller photos are always processed at
+full resolution.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+
+import cv2
+import numpy as np
+
+from ..errors import InputFileError, NoInteriorCellsError, ParameterError
+from .graph import mosaic_from_labels
+from .load import MAX_PIXELS, LoadedImage, load_image
+from .mask import crack_mask
+from .skeleton import count_closed_cells, partition_cells
+
+__all__ = ["extract_mosaic", "PRESETS", "parse_scale", "load_roi"]
+
+PRESETS = {
+    "fast": {"target_cell": 24.0, "min_crack": 1.5, "max_pixels": 2_000_000, "refine": False, "pilot": 500_000,
+             "bridge": False},
+    "balanced": {"target_cell": 48.0, "min_crack": 2.5, "max_pixels": None, "refine": True, "pilot": 1_000_000,
+                 "bridge": True},
+    "accurate": {"target_cell": None, "min_crack": None, "max_pixels": None, "refine": True, "pilot": 1_000_000,
+                 "bridge": True},
+}
+PILOT_PIXELS = 1_000_000
+SMALL_PIXELS = 1_500_000
+
+
+def parse_scale(scale) -> tuple[float, str]:
+    """Parse a scale: a number of units per pixel, or a string such as ``"0.05mm"``.
+
+    Examples
+    --------
+    >>> parse_scale("0.05 mm"), parse_scale(2), parse_scale(None)
+    ((0.05, 'mm'), (2.0, 'unit'), (1.0, 'px'))
+    """
+    if scale is None:
+        return 1.0, "px"
+    if isinstance(scale, (int, float)):
+        value, unit = float(scale), "unit"
+    else:
+        mt = re.fullmatch(r"\s*([0-9.eE+-]+)\s*([A-Za-zµ]*)\s*(/\s*px)?\s*", str(scale))
+        if not mt:
+            raise ParameterError(f"cannot read the scale {scale!r}; give units per pixel, e.g. 0.05mm")
+        try:
+            value = float(mt.group(1))
+        except ValueError:
+            raise ParameterError(f"cannot read the scale {scale!r}; give units per pixel, e.g. 0.05mm") from None
+        unit = mt.group(2) or "unit"
+    if not (np.isfinite(value) and value > 0):
+        raise ParameterError(f"the scale must be a positive number of units per pixel, got {scale!r}")
+    return value, unit
+
+
+def load_roi(roi, shape: tuple[int, int]) -> np.ndarray | None:
+    """A region of interest as an (H, W) bool mask.
+
+    Parameters
+    ----------
+    roi : None, (H, W) array_like, path to a mask image, path to a GeoJSON
+        polygon (pixel coordinates, x = column, y = row), or a shapely polygon.
+    shape : (H, W)
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> int(load_roi(box(0, 0, 5, 4), (10, 10)).sum())
+    20
+    """
+    if roi is None:
+        return None
+    from shapely.geometry import shape as to_shape
+    from shapely.geometry.base import BaseGeometry
+
+    geom = None
+    if isinstance(roi, BaseGeometry):
+        geom = roi
+    elif isinstance(roi, (str, os.PathLike)):
+        path = os.fspath(roi)
+        if path.lower().endswith((".geojson", ".json")):
+            import json
+
+            try:
+                with open(path) as fh:
+                    data = json.load(fh)
+            except FileNotFoundError:
+                raise InputFileError(f"{path}: no such ROI file") from None
+            except (OSError, ValueError) as exc:
+                raise InputFileError(f"{path}: cannot read the ROI GeoJSON ({exc})") from None
+            feats = data.get("features", [data]) if isinstance(data, dict) else []
+            geoms = []
+            for ft in feats:
+                g = ft.get("geometry", ft) if isinstance(ft, dict) else None
+                try:
+                    geoms.append(to_shape(g))
+                except Exception:
+                    continue
+            if not geoms:
+                raise InputFileError(f"{path}: the ROI GeoJSON holds no polygon")
+            import shapely
+
+            geom = shapely.union_all(geoms)
+        else:
+            im = load_image(path)
+            m = im.roi if im.roi is not None else im.grey > 0.5 * float(im.grey.max())
+            if m.shape != tuple(shape):
+                raise InputFileError(f"{path}: the ROI mask is {m.shape[1]}x{m.shape[0]}, the photo "
+                                     f"{shape[1]}x{shape[0]}; they must match")
+            return m
+    else:
+        m = np.asarray(roi).astype(bool)
+        if m.shape != tuple(shape):
+            raise ParameterError(f"the ROI mask has shape {m.shape}, the photo {tuple(shape)}")
+        return m
+    import shapely
+
+    # pixel (r, c) covers [c, c+1] x [r, r+1]: it is in the ROI when its centre is
+    mask = np.zeros(shape, bool)
+    x0, y0, x1, y1 = geom.bounds
+    c0, c1 = max(0, int(np.floor(x0))), min(shape[1], int(np.ceil(x1)))
+    r0, r1 = max(0, int(np.floor(y0))), min(shape[0], int(np.ceil(y1)))
+    if c1 > c0 and r1 > r0:
+        yy, xx = np.mgrid[r0:r1, c0:c1]
+        mask[r0:r1, c0:c1] = shapely.contains_xy(geom, xx + 0.5, yy + 0.5)
+    if not mask.any():
+        raise ParameterError("the ROI polygon does not cover any pixel of the photo")
+    return mask
+
+
+def _resize(im: LoadedImage, s: float) -> tuple[np.ndarray, np.ndarray | None]:
+    h, w = im.grey.shape
+    size = (max(8, int(round(w * s))), max(8, int(round(h * s))))
+    g = cv2.resize(im.grey, size, interpolation=cv2.INTER_AREA)
+    roi = None
+    if im.roi is not None:
+        roi = cv2.resize(im.roi.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
+    return g, roi
+
+
+def _jpeg_pixels(source) -> int:
+    """Pixels of a JPEG file from its header (0 for anything else)."""
+    if not isinstance(source, (str, os.PathLike)):
+        return 0
+    try:
+        with open(source, "rb") as fh:
+            if fh.read(3) != b"\xff\xd8\xff":
+                return 0
+        from PIL import Image
+
+        with Image.open(source) as img:
+            return int(img.size[0] * img.size[1])
+    except Exception:  # the loader reports bad files
+        return 0
+
+
+def _pilot(im: LoadedImage, pixels: int = PILOT_PIXELS):
+    """The image at about `pixels` (or itself if smaller), with its ROI and the scale factor."""
+    h, w = im.grey.shape
+    f0 = min(1.0, float(np.sqrt(pixels / (h * w))))
+    g, roi = _resize(im, f0) if f0 < 1.0 else (im.grey, im.roi)
+    return g, roi, f0
+
+
+def _choose_polarity(im: LoadedImage, pilot) -> tuple[str, str, dict]:
+    """Try both polarities (at about one megapixel) and keep the one whose closed cells cover more ground.
+
+    A real crack network closes cells that cover most of the image; the wrong
+    polarity takes the cracks (and dark or light specks) for cells, which cover
+    little. Returns the polarity, the reason, and the trial results for reuse.
+    """
+    g, roi, f0 = pilot
+    found, trials, errors = {}, {}, []
+    for pol in ("dark", "light"):
+        try:
+            cm = crack_mask(g, cracks=pol, roi=roi)
+            part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi, bridge=False)
+            found[pol] = count_closed_cells(part)
+            trials[pol] = (cm, part)
+        except (InputFileError, NoInteriorCellsError) as exc:
+            found[pol] = (0, 0.0)
+            errors.append(exc)
+    if len(errors) == 2 and isinstance(errors[0], InputFileError):
+        raise InputFileError(f"{im.source}: {errors[0]}")  # uniform, no contrast: either way
+    total = float(g.size if roi is None else roi.sum())
+    frac = {k: v[1] / total for k, v in found.items()}
+    if found["dark"][0] == found["light"][0] == 0:
+        from .mask import detect_polarity
+
+        pol = detect_polarity(g, roi)
+        return pol, f"{pol} (auto: no closed cell either way; the thinner phase is {pol})", trials
+    pol = "dark" if frac["dark"] >= frac["light"] else "light"
+    return pol, (f"{pol} (auto: closed cells cover {100 * frac['dark']:.0f} % as dark cracks "
+                 f"({found['dark'][0]} cells), {100 * frac['light']:.0f} % as light ({found['light'][0]}))"), trials
+
+
+def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -> tuple[float, str]:
+    h, w = im.grey.shape
+    if cfg["target_cell"] is None:
+        return 1.0, "full resolution (accurate preset)"
+    if h * w <= SMALL_PIXELS:
+        return 1.0, f"full resolution ({h * w / 1e6:.2f} MP is small)"
+    g, roi, f0 = pilot
+    if trial is None:
+        try:
+            cm = crack_mask(g, cracks=cracks, roi=roi)
+            part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi, bridge=False)
+        except (InputFileError, NoInteriorCellsError):
+            return 1.0, "full resolution (the pilot pass found no cells)"
+    else:
+        cm, part = trial
+    if part.n_cells < 10:
+        return 1.0, "full resolution (the pilot pass found fewer than 10 cells)"
+    cell = part.cell_size / f0
+    crack = cm.crack_width / f0
+    s = cfg["target_cell"] / cell
+    s = max(s, cfg["min_crack"] / crack)
+    if cfg["max_pixels"] is not None:
+        s = min(s, float(np.sqrt(cfg["max_pixels"] / (h * w))))
+    s = min(1.0, s)
+    return s, f"{s:.3f} (pilot: cells {cell:.0f} px, cracks {crack:.1f} px)"
+
+
+def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", scale=None, roi=None,
+                   max_pixels: int = MAX_PIXELS):
+    """Extract the polygonal crack mosaic of a photo.
+
+    Parameters
+    ----------
+    image : str, os.PathLike, array_like or LoadedImage
+        A photo file (PNG, JPEG, TIFF, BMP), an image array (grey, RGB, RGBA), or
+        a photo already read by :func:`~crackvision.image.load.load_image`.
+    preset : {"fast", "balanced", "accurate"}
+    cracks : {"auto", "dark", "light"}
+        Crack polarity; auto tries both (at about one megapixel) and keeps the one
+        whose closed cells cover more of the image.
+    scale : float or str, optional
+        Physical units per pixel (``0.05`` or ``"0.05mm"``); default pixels.
+    roi : optional
+        Region to analyse (mask array or image, GeoJSON polygon file, shapely
+        polygon); combined with the photo's alpha channel.
+    max_pixels : int
+        Refuse larger images (decompression-bomb guard).
+
+    Returns
+    -------
+    mosaic : Mosaic
+        Nodes in the photo's pixel coordinates (x = column, y = row; the image
+        covers ``[0, W] × [0, H]``) times `scale`. Cells touching the ROI edge or
+        the image border are not interior.
+    info : dict
+        ``polarity``, ``crack_width_px``, ``cell_size_px``, ``stages`` (run or
+        skipped, with the reason), ``preset``, ``image_size`` ``[W, H]``,
+        ``working_scale``, ``seconds`` per stage, ``source``.
+
+    Raises
+    ------
+    InputFileError, NoInteriorCellsError, ParameterError
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> from crackvision.render import render_mosaic
+    >>> img, truth = render_mosaic(hexagon_lattice(domain=(0, 0, 160, 140), side=16.0), crack_width=3)
+    >>> m, info = extract_mosaic(img)
+    >>> sorted(set(m.cell_sizes[m.interior].tolist())), info["polarity"], info["image_size"]
+    ([6], 'dark', [160, 140])
+    """
+    if preset not in PRESETS:
+        raise ParameterError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    if cracks not in ("auto", "dark", "light"):
+        raise ParameterError(f"cracks must be 'auto', 'dark' or 'light', got {cracks!r}")
+    factor, units = parse_scale(scale)
+    cfg = PRESETS[preset]
+    seconds = {}
+    t0 = time.perf_counter()
+    if isinstance(image, LoadedImage):
+        im = image
+    else:
+        # the fast preset decodes large JPEGs at half size directly (it works below 2 MP anyway)
+        reduce = 2 if preset == "fast" and roi is None and _jpeg_pixels(image) > 4 * cfg["max_pixels"] else 1
+        im = load_image(image, max_pixels=max_pixels, reduce=reduce)
+    H, W = im.grey.shape
+    FW, FH = im.file_size
+    user_roi = load_roi(roi, (H, W))
+    if user_roi is not None:
+        combined = user_roi if im.roi is None else (user_roi & im.roi)
+        im = LoadedImage(im.grey, combined, im.source, im.mode, im.full_size)
+    if im.roi is not None and not im.roi.any():
+        raise InputFileError(f"{im.source}: the region of interest is empty (fully transparent or blank mask)")
+    seconds["load"] = time.perf_counter() - t0
+    t = time.perf_counter()
+    polarity_note, trial = None, None
+    pilot = _pilot(im, cfg["pilot"])
+    if cracks == "auto":
+        cracks, polarity_note, trials = _choose_polarity(im, pilot)
+        trial = trials.get(cracks)
+    s, why = _working_scale(im, cracks, cfg, pilot, trial)
+    if s < 1.0:
+        g, roi_w = _resize(im, s)
+    else:
+        g, roi_w = im.grey, im.roi
+    seconds["pilot"] = time.perf_counter() - t  # polarity trial and working-scale pilot
+    t = time.perf_counter()
+    try:
+        cm = crack_mask(g, cracks=cracks, roi=roi_w)
+        seconds["mask"] = time.perf_counter() - t
+        t = time.perf_counter()
+        part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi_w, bridge=cfg["bridge"])
+    except (InputFileError, NoInteriorCellsError) as exc:
+        if str(exc).startswith(im.source):
+            raise
+        raise type(exc)(f"{im.source}: {exc}") from None
+    if not cfg["bridge"]:
+        part.stages["bridge_gaps"] = "skipped: fast preset (the closing alone joins gaps up to ~1.5 w)"
+    seconds["cells"] = time.perf_counter() - t
+    t = time.perf_counter()
+    hs, ws = g.shape
+    sx, sy = FW / ws, FH / hs
+    mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=cm.crack_width, refine=cfg["refine"],
+                                       scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None,
+                                       grey=cm.dark)
+    seconds["graph"] = time.perf_counter() - t
+    if not mosaic.interior.any():
+        raise NoInteriorCellsError(
+            f"{im.source}: no interior cell (every cell touches the image border or the ROI edge); "
+            "use a photo that shows several whole cells")
+    if polarity_note is not None:
+        cm.stages["polarity"] = polarity_note
+    stages = {"working_scale": why, **cm.stages, **part.stages,
+              "merge_junctions": (f"run (merged {ginfo.n_nodes_merged} close junction pairs < w)"
+                                  if ginfo.n_nodes_merged else "skipped: no junctions closer than w"),
+              "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections)"
+                         if cfg["refine"] else "skipped: fast preset")}
+    info = {
+        "source": im.source,
+        "preset": preset,
+        "polarity": cm.polarity,
+        "crack_width_px": float(cm.crack_width * sx),
+        "cell_size_px": float(part.cell_size * sx),
+        "image_size": [int(FW), int(FH)],
+        "working_scale": float(1.0 / sx),
+        "scale": factor,
+        "units": units,
+        "roi": im.roi is not None,
+        "stages": stages,
+        "seconds": {k: round(v, 4) for k, v in seconds.items()},
+    }
+    return mosaic, info

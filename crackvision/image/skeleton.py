@@ -1,0 +1,145 @@
+"""From the crack mask to the cells and their shared boundaries (the skeleton).
+
+The cells are the regions the crack network separates: the connected components
+of the ground after small gaps in the cracks are closed. Every crack pixel is then
+given to the nearest cell, so the cell labels tile the region of interest and the
+lines where two labels meet are the medial axis of the cracks, a one-pixel
+skeleton. Dead-end cracks (spurs) separate nothing, so they make no cell and no
+boundary, and no node later.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from ..errors import NoInteriorCellsError
+
+__all__ = ["CellPartition", "partition_cells", "count_closed_cells"]
+
+
+@dataclass
+class CellPartition:
+    """Result of :func:`partition_cells`.
+
+    Attributes
+    ----------
+    labels : (H, W) int32
+        Cell label of every pixel, 1..n_cells; 0 outside the region of interest.
+    n_cells : int
+    cell_size : float
+        Square root of the median cell area, pixels.
+    stages : dict
+    ground_areas : (n_cells,) float
+        Pixels of each cell's own ground (before the cracks are shared out).
+    """
+
+    labels: np.ndarray
+    n_cells: int
+    cell_size: float
+    stages: dict = field(default_factory=dict)
+    ground_areas: np.ndarray | None = None
+
+
+def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | None = None,
+                    bridge: bool = True) -> CellPartition:
+    """Label the cells separated by a crack mask and give every pixel to one.
+
+    Gaps in the cracks up to about 1.5 crack widths are closed by a morphological
+    closing with a disk of radius 3w/4; ground components smaller than
+    max(w², 1 % of the median component) are not cells (islands in wide cracks,
+    noise) and are absorbed by their neighbours.
+
+    Parameters
+    ----------
+    mask : (H, W) bool
+        Crack pixels.
+    crack_width : float
+        Measured crack width w, pixels.
+    roi : (H, W) bool, optional
+    bridge : bool
+        Join crack ends to the crack ahead first (:func:`~crackvision.image.mask.bridge_gaps`).
+
+    Returns
+    -------
+    CellPartition
+
+    Raises
+    ------
+    NoInteriorCellsError
+        If the cracks enclose no cell.
+
+    Examples
+    --------
+    >>> m = np.zeros((50, 50), bool); m[24:27, :] = True; m[:, 24:27] = True
+    >>> p = partition_cells(m, crack_width=3.0)
+    >>> p.n_cells, int((p.labels == 0).sum())
+    (4, 0)
+    """
+    stages: dict[str, str] = {}
+    w = float(crack_width)
+    r = max(0, int(round(0.75 * w)))
+    from .mask import bridge_gaps
+
+    if bridge:
+        mask, n_bridges = bridge_gaps(mask, w)
+        stages["bridge_gaps"] = (f"run (joined {n_bridges} crack ends to the crack ahead: gaps up to ~2.5 w)"
+                                 if n_bridges else "skipped: no crack end points at another crack")
+    m = mask.astype(np.uint8)
+    if r >= 1:
+        # closing joins crack ends up to ~2r apart; padding with ground first keeps
+        # thin cells along the frame from being filled
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        pad = r + 1
+        mp = cv2.copyMakeBorder(m, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
+        m = cv2.morphologyEx(mp, cv2.MORPH_CLOSE, kernel)[pad:-pad, pad:-pad]
+        stages["close_gaps"] = f"run (closing by a disk of radius {r} px = 3w/4: gaps up to ~1.5 w closed)"
+    else:
+        stages["close_gaps"] = "skipped: cracks thinner than 2 px"
+    ground = m == 0
+    if roi is not None:
+        ground &= roi
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(ground.astype(np.uint8), connectivity=4)
+    areas = stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
+    if len(areas) == 0:
+        raise NoInteriorCellsError("the cracks enclose no cell: no closed polygon was found in the image")
+    H, W = mask.shape
+    x, y = stats[1:, cv2.CC_STAT_LEFT], stats[1:, cv2.CC_STAT_TOP]
+    at_frame = (x == 0) | (y == 0) | (x + stats[1:, cv2.CC_STAT_WIDTH] == W) | (y + stats[1:, cv2.CC_STAT_HEIGHT] == H)
+    med = float(np.median(areas)) if len(areas) else 0.0
+    min_area = max(w * w, 0.01 * med)
+    # regions cut by the frame may be thin slivers of real cells; keep them unless tiny
+    keep = np.concatenate([[False], (areas >= min_area) | (at_frame & (areas >= 2 * w))])
+    new_id = np.cumsum(keep).astype(np.int32)
+    new_id[~keep] = 0
+    cells = new_id[lab]
+    n_cells = int(keep.sum())
+    dropped = len(areas) - n_cells
+    stages["small_regions"] = (f"run (absorbed {dropped} regions < {min_area:.0f} px)" if dropped
+                               else "skipped: none below the cell-size floor")
+    # give every other pixel to the nearest cell (approximate Euclidean, 5x5 mask)
+    src = (cells == 0).astype(np.uint8)
+    _, nearest = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    seeds = np.concatenate([[0], cells.ravel()[np.flatnonzero(src.ravel() == 0)]]).astype(np.int32)
+    labels = seeds[nearest]
+    if roi is not None:
+        labels[~roi] = 0
+    cell_areas = np.bincount(labels.ravel(), minlength=n_cells + 1)[1:]
+    cell_areas = cell_areas[cell_areas > 0]
+    if len(cell_areas) == 0:
+        raise NoInteriorCellsError("the cracks enclose no cell inside the region of interest")
+    ground_areas = areas[keep[1:]]
+    return CellPartition(labels, n_cells, float(np.sqrt(np.median(cell_areas))), stages, ground_areas)
+
+
+def count_closed_cells(part: CellPartition) -> tuple[int, float]:
+    """Cells that touch neither the frame nor the outside of the ROI: their number and ground area (pixels)."""
+    lab = np.pad(part.labels, 1)
+    near0 = (lab[1:-1, :-2] == 0) | (lab[1:-1, 2:] == 0) | (lab[:-2, 1:-1] == 0) | (lab[2:, 1:-1] == 0)
+    touching = np.zeros(part.n_cells + 1, bool)
+    touching[np.unique(part.labels[near0])] = True
+    closed = ~touching[1:]
+    area = float(part.ground_areas[closed].sum()) if part.ground_areas is not None else float("nan")
+    return int(closed.sum()), area

@@ -1,0 +1,258 @@
+"""Measure a photo or a hand-traced GeoJSON: the library function behind ``crackvision measure``.
+
+:func:`measure` takes a photo (path or array) or a GeoJSON FeatureCollection of
+cell polygons, extracts (or reads) the :class:`~crackvision.mosaic.Mosaic` and
+computes its metrics with :func:`crackvision.metrics.compute_metrics`, exactly as
+for a simulated mosaic. :class:`MeasureResult` keeps the mosaic, the metrics and
+what the image pipeline reported; :meth:`MeasureResult.to_dict` is the JSON that
+the CLI prints, and :func:`write_cells_csv` the one-row-per-cell table.
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .mosaic import Mosaic
+
+__all__ = ["MeasureResult", "measure", "write_cells_csv", "cells_csv_text", "format_summary", "output_path",
+           "is_mosaic_file"]
+
+MOSAIC_SUFFIXES = (".geojson", ".json", ".npz")
+
+
+def is_mosaic_file(source) -> bool:
+    """Whether `source` names a mosaic file (GeoJSON, JSON, npz) rather than a photo.
+
+    Examples
+    --------
+    >>> is_mosaic_file("cells.geojson"), is_mosaic_file("photo.jpg")
+    (True, False)
+    """
+    return isinstance(source, (str, os.PathLike)) and os.fspath(source).lower().endswith(MOSAIC_SUFFIXES)
+
+
+@dataclass
+class MeasureResult:
+    """What :func:`measure` found for one source.
+
+    Attributes
+    ----------
+    source : str
+    kind : str
+        ``"photo"`` or ``"mosaic"`` (GeoJSON / JSON / npz, no image step).
+    mosaic : Mosaic
+    metrics : crackvision.metrics.MosaicMetrics
+    info : dict
+        The image pipeline's report (empty for a mosaic file).
+    params : dict
+        The parameters used (preset, cracks, scale, roi, tau, ...).
+    image : (H, W) float32 or None
+        The grey photo (for overlays), when kept.
+    """
+
+    source: str
+    kind: str
+    mosaic: Mosaic
+    metrics: object
+    info: dict = field(default_factory=dict)
+    params: dict = field(default_factory=dict)
+    image: np.ndarray | None = None
+
+    def to_dict(self) -> dict:
+        """A JSON-ready dict: the core metric keys first, then the image report and parameters."""
+        d = self.metrics.to_dict()
+        out = {"source": self.source, "kind": self.kind}
+        out.update(d)
+        params = dict(d.get("params", {}))
+        params.update(self.params)
+        out["params"] = params
+        if self.kind == "photo":
+            out["preset"] = self.info["preset"]
+            out["polarity"] = self.info["polarity"]
+            out["crack_width"] = self.info["crack_width_px"]
+            out["crack_width_units"] = self.info["crack_width_px"] * self.info["scale"]
+            out["cell_size_px"] = self.info["cell_size_px"]
+            out["image_size"] = self.info["image_size"]
+            out["working_scale"] = self.info["working_scale"]
+            out["stages"] = self.info["stages"]
+            out["seconds"] = self.info["seconds"]
+        return out
+
+
+def _params(preset, cracks, scale, roi, tau, n_boot) -> dict:
+    return {"preset": preset, "cracks": cracks, "scale": None if scale is None else str(scale),
+            "roi": None if roi is None or not isinstance(roi, (str, os.PathLike)) else os.fspath(roi),
+            "tau_deg": float(tau), "n_boot": int(n_boot)}
+
+
+def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=None, roi=None, tau: float = 10.0,
+            delta: float | None = None, n_boot: int = 1000, rng=0, max_pixels: int | None = None,
+            keep_image: bool = False) -> MeasureResult:
+    """Extract (or read) the mosaic of `source` and compute its metrics.
+
+    Parameters
+    ----------
+    source : str, os.PathLike, array_like, dict or Mosaic
+        A photo (PNG, JPEG, TIFF, BMP, or an image array); a GeoJSON
+        FeatureCollection of cell polygons (file or dict) — a feature whose
+        property ``role`` is ``"domain"`` gives the domain, else the outline of
+        the union of the cells; a crackvision ``.json`` / ``.npz`` mosaic; or a Mosaic.
+    preset : {"fast", "balanced", "accurate"}
+        Image pipeline preset (photos only).
+    cracks : {"auto", "dark", "light"}
+        Crack polarity (photos only).
+    scale : float or str, optional
+        Units per pixel, e.g. ``"0.05mm"``; multiplies photo coordinates and, for
+        a mosaic file, its coordinates.
+    roi : optional
+        Region of interest for a photo (mask image, GeoJSON polygon, array).
+    tau, delta, n_boot, rng
+        Passed to :func:`crackvision.metrics.compute_metrics`.
+    max_pixels : int, optional
+        Pixel limit for photos (default :data:`crackvision.image.MAX_PIXELS`).
+    keep_image : bool
+        Keep the grey photo in the result (for :func:`crackvision.overlay.write_overlay`).
+
+    Returns
+    -------
+    MeasureResult
+
+    Raises
+    ------
+    CrackvisionError
+        Bad input (missing, corrupt, uniform, no closed cell, too large) or parameters.
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> from crackvision.render import render_mosaic
+    >>> img, truth = render_mosaic(hexagon_lattice(domain=(0, 0, 200, 180), side=18.0), crack_width=3)
+    >>> r = measure(img, n_boot=0)
+    >>> r.to_dict()["n"], r.to_dict()["v"], r.to_dict()["polarity"]
+    (3.0, 6.0, 'dark')
+    """
+    from .image import MAX_PIXELS, extract_mosaic
+    from .image.load import load_image
+    from .image.pipeline import parse_scale
+    from .metrics import compute_metrics
+
+    params = _params(preset, cracks, scale, roi, tau, n_boot)
+    image = None
+    if isinstance(source, Mosaic) or isinstance(source, dict) or is_mosaic_file(source):
+        from .io import mosaic_from_geojson, read_mosaic
+
+        if isinstance(source, Mosaic):
+            mosaic, name = source, "<mosaic>"
+        elif isinstance(source, dict):
+            mosaic, name = mosaic_from_geojson(source), "<geojson>"
+        else:
+            mosaic, name = read_mosaic(source), os.fspath(source)
+        if scale is not None:
+            factor, units = parse_scale(scale)
+            mosaic = mosaic.transformed(factor * np.eye(2), units=units)
+        kind, info = "mosaic", {}
+    else:
+        limit = MAX_PIXELS if max_pixels is None else int(max_pixels)
+        if keep_image:
+            loaded = load_image(source, max_pixels=limit)
+            image = loaded.grey
+            mosaic, info = extract_mosaic(loaded, preset=preset, cracks=cracks, scale=scale, roi=roi,
+                                          max_pixels=limit)
+        else:
+            mosaic, info = extract_mosaic(source, preset=preset, cracks=cracks, scale=scale, roi=roi,
+                                          max_pixels=limit)
+        name = info["source"] if isinstance(source, (str, os.PathLike)) else "<array>"
+        kind = "photo"
+    metrics = compute_metrics(mosaic, tau=tau, delta=delta, n_boot=n_boot, rng=rng)
+    return MeasureResult(name, kind, mosaic, metrics, info, params, image)
+
+
+CSV_COLUMNS = ("cell", "interior", "area", "perimeter", "centroid_x", "centroid_y", "n_sides", "neighbours",
+               "v_N", "D_N", "lambda_N", "epsilon")
+
+
+def cells_csv_text(results: list[MeasureResult], *, tau: float = 10.0) -> str:
+    """One row per cell of every result, with a ``source`` column, as CSV text.
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> r = measure(square_lattice(3, 3), n_boot=0)
+    >>> cells_csv_text([r]).splitlines()[0].split(",")[:3]
+    ['source', 'cell', 'interior']
+    """
+    from .metrics import cell_table
+
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(("source",) + CSV_COLUMNS)
+    for r in results:
+        t = cell_table(r.mosaic, tau=tau)
+        cols = [np.asarray(t[c]) for c in CSV_COLUMNS]
+        for row in zip(*cols):
+            w.writerow([r.source] + [(repr(float(x)) if isinstance(x, (float, np.floating)) else
+                                      int(x) if isinstance(x, (bool, np.bool_)) else x) for x in row])
+    return buf.getvalue()
+
+
+def write_cells_csv(results: list[MeasureResult], path, *, tau: float = 10.0):
+    """Write :func:`cells_csv_text` atomically to `path`."""
+    from .io import atomic_write
+
+    text = cells_csv_text(results, tau=tau)
+    with atomic_write(path) as fh:
+        fh.write(text)
+    return path
+
+
+def output_path(template, source: str, several: bool) -> str:
+    """The output file for one source: `template` itself, or with the source's stem appended when several.
+
+    Examples
+    --------
+    >>> output_path("out.png", "a/photo.jpg", False), output_path("out.png", "a/photo.jpg", True)
+    ('out.png', 'out-photo.png')
+    """
+    template = os.fspath(template)
+    if not several:
+        return template
+    root, ext = os.path.splitext(template)
+    stem = os.path.splitext(os.path.basename(source))[0] or "image"
+    return f"{root}-{stem}{ext}"
+
+
+def format_summary(result: MeasureResult) -> str:
+    """A readable table of one result's core metrics and confidence intervals.
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> print(format_summary(measure(hexagon_lattice(6, 6), n_boot=0)).splitlines()[0])
+    <mosaic>  (mosaic file; units 1)
+    """
+    d = result.to_dict()
+    if result.kind == "photo":
+        w, h = d["image_size"]
+        head = (f"{result.source}  ({w}x{h} px, preset {d['preset']}, {d['polarity']} cracks "
+                f"{d['crack_width']:.1f} px wide, cells ~{d['cell_size_px']:.0f} px)")
+    else:
+        head = f"{result.source}  (mosaic file; units {d['units']})"
+    rows = [head, f"  {'metric':<10} {'value':>10}   95% CI"]
+    names = [("n", "n"), ("v", "v"), ("D", "D"), ("lambda", "lambda"), ("p", "p"), ("d_H", "d_H"),
+             ("d_H_rel", "d_H_rel")]
+    for key, label in names:
+        val = d.get(key)
+        ci = d.get("ci", {}).get(key)
+        sval = "n/a" if val is None else f"{val:.4g}"
+        sci = f"[{ci[0]:.4g}, {ci[1]:.4g}]" if ci and ci[0] is not None else ""
+        rows.append(f"  {label:<10} {sval:>10}   {sci}")
+    j = d.get("junctions", {})
+    rows.append(f"  {'cells':<10} {d['cells']:>10}   interior of {d['total_cells']}")
+    rows.append(f"  {'nodes':<10} {d['interior_nodes']:>10}   interior: T {j.get('T', 0)}, Y {j.get('Y', 0)}, "
+                f"X {j.get('X', 0)}")
+    return "\n".join(rows)

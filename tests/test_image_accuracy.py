@@ -1,0 +1,187 @@
+"""End-to-end accuracy of the image pipeline on rendered synthetic photos with known answers.
+
+Expected values are the metrics of the true mosaic (synthetic ground truth), with two
+documented visibility rules for what a photo can show at crack width w:
+
+- Poisson–Voronoi mosaics have edges of any length, down to zero; the issue's rule is
+  that two Y's closer than the crack width are one X, so the reference there is the
+  true mosaic with its edges shorter than w contracted (:func:`contract_short_edges`).
+- A cell whose boundary runs within w/2 of the frame is separated from it by a sliver
+  that lies under the crack, so it touches the frame in the photo; the interior count
+  is compared with the true interior cells farther than w/2 from the frame (cells
+  within a pixel of that limit may go either way), within 2 %.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+import shapely
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from shapely.geometry import box
+
+from crackvision.image import extract_mosaic
+from crackvision.metrics import compute_metrics
+from crackvision.mosaic import Mosaic
+from crackvision.render import render_mosaic
+from crackvision.synth import brick_wall, centroidal_voronoi, hexagon_lattice, poisson_voronoi, square_lattice
+
+BOUNDS = {"n": 0.05, "v": 0.1, "D": 0.05, "lambda": 0.01}
+W, H = 480, 400
+
+
+def contract_short_edges(m: Mosaic, limit: float) -> Mosaic:
+    """The true mosaic with edges shorter than `limit` contracted to a node (Y + Y -> X)."""
+    e, L = m.edges, m.edge_lengths
+    on_b = m.node_on_boundary
+    short = (L < limit) & ~(on_b[e[:, 0]] & on_b[e[:, 1]])
+    n = m.n_nodes
+    g = coo_matrix((np.ones(int(short.sum())), (e[short, 0], e[short, 1])), shape=(n, n))
+    _, comp = connected_components(g, directed=False)
+    cnt = np.bincount(comp)
+    pos = np.column_stack([np.bincount(comp, m.nodes[:, 0]), np.bincount(comp, m.nodes[:, 1])]) / cnt[:, None]
+    for c in np.unique(comp[on_b]):
+        pos[c] = m.nodes[(comp == c) & on_b].mean(axis=0)
+    rings, keep = [], []
+    for f in range(m.n_cells):
+        r = comp[m.cell(f)]
+        r = r[np.r_[True, r[1:] != r[:-1]]]
+        if len(r) > 1 and r[0] == r[-1]:
+            r = r[:-1]
+        keep.append(len(r) >= 3)
+        if keep[-1]:
+            rings.append(r)
+    off = np.concatenate([[0], np.cumsum([len(r) for r in rings])])
+    return Mosaic(pos, np.concatenate(rings), off, domain=m.domain, units=m.units, interior=m.interior[keep])
+
+
+def visible_interior(truth: Mosaic, w: float) -> tuple[int, int]:
+    """True interior cells farther than w/2 from the frame, give or take one pixel (low, high)."""
+    polys = truth.to_polygons()
+    d = shapely.distance(polys, truth.domain.boundary)
+    return int((truth.interior & (d > 0.5 * w + 1)).sum()), int((truth.interior & (d > 0.5 * w - 1)).sum())
+
+
+def metrics(m: Mosaic) -> dict:
+    return compute_metrics(m, n_boot=0).to_dict()
+
+
+def check(mosaic, *, contract=False, p_exact=False, d_H_max=None, check_p=True, **render):
+    img, truth = render_mosaic(mosaic, rng=0, **render)
+    before = img.copy()
+    m, info = extract_mosaic(img)
+    assert np.array_equal(img, before), "the pipeline must not modify its input"
+    w = render.get("crack_width", 4.0)
+    ref = contract_short_edges(truth, info["crack_width_px"]) if contract else truth
+    a, b = metrics(ref), metrics(m)
+    for k, tol in BOUNDS.items():
+        assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
+    if p_exact:
+        assert b["p"] == a["p"]
+    lo, hi = visible_interior(truth, w)
+    assert 0.98 * lo <= b["cells"] <= 1.02 * hi, f"interior cells: {lo}-{hi} visible, {b['cells']} measured"
+    if d_H_max is not None:
+        assert b["d_H"] <= d_H_max
+    return a, b, info
+
+
+VARIANTS = {
+    "w3": dict(crack_width=3),
+    "w5": dict(crack_width=5),
+    "w8": dict(crack_width=8),
+    "blur_noise": dict(crack_width=4, blur=1.2, noise=0.04),
+    "gradient_texture": dict(crack_width=4, gradient=0.5, texture=0.08),
+    "spurs_gaps": dict(crack_width=4, spurs=0.3, gaps=0.15),
+    "light_jpeg": dict(crack_width=4, polarity="light", jpeg=85),
+}
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_honeycomb(variant):
+    mos = hexagon_lattice(domain=(0, 0, W, H), side=26.0, rotation=7, offset=(3, 5))
+    a, b, info = check(mos, p_exact=True, d_H_max=1.5, **VARIANTS[variant])
+    assert (b["n"], b["v"]) == (3.0, 6.0)
+    assert info["polarity"] == VARIANTS[variant].get("polarity", "dark")
+
+
+@functools.lru_cache(maxsize=None)
+def cvt_scene() -> Mosaic:
+    return centroidal_voronoi(100, size=(W, H), rng=3, tol=1e-6)
+
+
+@pytest.mark.parametrize("variant", ["w3", "w8", "blur_noise", "spurs_gaps"])
+def test_centroidal_voronoi(variant):
+    check(cvt_scene(), p_exact=True, **VARIANTS[variant])
+
+
+@pytest.mark.parametrize("variant", ["w3", "w8", "gradient_texture", "spurs_gaps"])
+def test_squares(variant):
+    # cocircular centroids make p ill-conditioned on squares; p is not compared
+    check(square_lattice(domain=(0, 0, W, H), side=40.0, rotation=12, offset=(3, 5)), **VARIANTS[variant])
+
+
+@pytest.mark.parametrize("variant", ["w3", "w5", "blur_noise", "light_jpeg"])
+def test_bricks(variant):
+    a, b, _ = check(brick_wall(domain=(0, 0, W, H), width=64, height=32, offset=(7, 9)), **VARIANTS[variant])
+    assert b["n"] == 2.0
+
+
+@pytest.mark.parametrize("variant", ["w3", "gradient_texture", "spurs_gaps", "light_jpeg"])
+def test_poisson_voronoi(variant):
+    check(poisson_voronoi(100, size=(W, H), rng=3), contract=True, **VARIANTS[variant])
+
+
+def _rotated_clipped(m: Mosaic, deg: float, frame) -> Mosaic:
+    c = np.asarray(m.domain.centroid.coords[0])
+    t = np.deg2rad(deg)
+    R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    r = m.transformed(R, c - R @ c)
+    polys = shapely.intersection(r.to_polygons(), frame)
+    cells = [p for p in shapely.get_parts(polys) if p.geom_type == "Polygon" and p.area > 1e-6]
+    return Mosaic.from_polygons(cells, domain=frame)
+
+
+def test_invariance_half_scale_and_rotation():
+    """The same scene at 1x, 0.5x and rotated by 30 degrees gives the same n, v, D, lambda."""
+    import cv2
+
+    big = centroidal_voronoi(160, size=(900, 900), rng=7, tol=1e-6)
+    frame = box(130, 130, 770, 690)
+    mos = Mosaic.from_polygons([p for p in shapely.get_parts(shapely.intersection(big.to_polygons(), frame))
+                                if p.geom_type == "Polygon"], domain=frame)
+    img, _ = render_mosaic(mos, crack_width=6, blur=0.8, rng=1)
+    half = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    rot, _ = render_mosaic(_rotated_clipped(big, 30.0, frame), crack_width=6, blur=0.8, rng=1)
+    res = [metrics(extract_mosaic(x)[0]) for x in (img, half, rot)]
+    for k, tol in BOUNDS.items():
+        vals = [r[k] for r in res]
+        assert max(vals) - min(vals) <= tol, f"{k}: 1x, 0.5x, 30 deg = {vals}"
+
+
+@pytest.mark.parametrize("preset", ["fast", "accurate"])
+def test_other_presets_on_a_honeycomb(preset):
+    mos = hexagon_lattice(domain=(0, 0, W, H), side=26.0, rotation=7, offset=(3, 5))
+    img, truth = render_mosaic(mos, crack_width=4, rng=0)
+    m, info = extract_mosaic(img, preset=preset)
+    b = metrics(m)
+    assert (b["n"], b["v"], b["p"]) == (3.0, 6.0, 0.0)
+    assert abs(b["lambda"] - metrics(truth)["lambda"]) <= BOUNDS["lambda"]
+    assert info["preset"] == preset
+    assert info["stages"]["refine"].startswith("skipped" if preset == "fast" else "run")
+
+
+def test_large_photo_uses_a_working_scale_from_the_cell_size():
+    """Above 1.5 MP the pilot pass sets the working scale; coordinates stay in photo pixels."""
+    mos = hexagon_lattice(domain=(0, 0, 1800, 1200), side=70.0, rotation=7, offset=(3, 5))
+    img, truth = render_mosaic(mos, crack_width=8, blur=1.0, rng=0, supersample=1)
+    m, info = extract_mosaic(img, preset="balanced")
+    assert info["working_scale"] < 1.0 and info["image_size"] == [1800, 1200]
+    a, b = metrics(truth), metrics(m)
+    assert (b["n"], b["v"], b["p"]) == (3.0, 6.0, 0.0)
+    for k in ("D", "lambda"):
+        assert abs(a[k] - b[k]) <= BOUNDS[k]
+    assert b["d_H"] <= 1.5 / info["working_scale"]
+    assert m.domain.bounds == pytest.approx((0.0, 0.0, 1800.0, 1200.0), abs=1e-9)

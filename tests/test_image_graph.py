@@ -1,0 +1,92 @@
+"""Junctions and rings from hand-drawn label images, and the renderer's ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crackvision.image.graph import junction_corners, mosaic_from_labels
+from crackvision.image.mask import crack_width, detect_polarity
+from crackvision.image.skeleton import partition_cells
+from crackvision.render import render_mosaic
+from crackvision.synth import brick_wall, square_lattice
+
+
+def test_t_junction_and_frame_nodes():
+    # cell 1 on top, cells 2 and 3 below meeting it in a T
+    lab = np.ones((30, 40), np.int32)
+    lab[15:, :20] = 2
+    lab[15:, 20:] = 3
+    m, _ = mosaic_from_labels(lab, crack_width=2.0, refine=False)
+    m.validate()
+    assert sorted(m.cell_areas.tolist()) == [300.0, 300.0, 600.0]
+    assert [20.0, 15.0] in m.nodes.tolist()  # the T
+    assert not m.interior.any()
+
+
+def test_four_cells_meeting_make_one_x_node():
+    lab = np.ones((40, 40), np.int32)
+    lab[:20, 20:] = 2
+    lab[20:, :20] = 3
+    lab[20:, 20:] = 4
+    ij, _ = junction_corners(lab)
+    assert [20, 20] in ij.tolist()
+    m, _ = mosaic_from_labels(lab, crack_width=2.0, refine=False)
+    assert (m.node_cell_counts == 4).sum() == 1
+
+
+@pytest.mark.parametrize("offset, merged", [(1, True), (6, False)])
+def test_close_y_pair_merges_only_below_the_crack_width(offset, merged):
+    # two Y's `offset` px apart on a vertical line; crack width 3
+    lab = np.ones((60, 60), np.int32)
+    lab[:, 30:] = 2
+    lab[30:, :30] = 3
+    lab[30 + offset:, 30:] = 4
+    pad = np.zeros((80, 80), np.int32)  # surround by a fifth cell so that the four are interior
+    pad[:] = 5
+    pad[10:70, 10:70] = lab
+    m, _ = mosaic_from_labels(pad, crack_width=3.0, refine=False)
+    counts = m.node_cell_counts[m.interior_nodes | (m.node_cell_counts >= 3)]
+    assert (4 in counts.tolist()) == merged
+
+
+def test_spur_makes_no_cell_and_no_node():
+    mask = np.zeros((60, 60), bool)
+    mask[29:32, :] = True       # a crack across
+    mask[:29, 29:32] = True     # a crack up from it (a T)
+    mask[40:50, 14:17] = True   # a spur hanging in the lower cell, touching nothing
+    mask[31:41, 44:47] = True   # a spur from the crack into the lower cell
+    part = partition_cells(mask, crack_width=3.0)
+    assert part.n_cells == 3
+    m, _ = mosaic_from_labels(part.labels, crack_width=3.0)
+    assert m.n_cells == 3
+    inside = ~m.node_on_boundary
+    assert inside.sum() == 1 and m.node_cell_counts[inside].tolist() == [3]  # only the T, no spur node
+    assert m.n_nodes == 1 + 3 + 4  # the T, three cracks meeting the frame, four image corners
+
+
+def test_crack_width_and_polarity_of_a_drawn_grid():
+    g = np.ones((100, 100), np.float32)
+    for k in (20, 50, 80):
+        g[k - 2:k + 3, :] = 0
+        g[:, k - 2:k + 3] = 0
+    assert crack_width(g < 0.5) == pytest.approx(5.0, abs=0.6)
+    assert detect_polarity(g) == "dark" and detect_polarity(1 - g) == "light"
+
+
+def test_render_returns_truth_in_pixels_and_draws_cracks_only_inside():
+    mos = brick_wall(4, 3, width=2.0, height=1.0)
+    img, truth = render_mosaic(mos, px_per_unit=40.0, crack_width=4, rng=0)
+    assert img.shape == (120, 320) and img.dtype == np.uint8
+    assert truth.units == "px" and truth.domain.bounds == (0.0, 0.0, 320.0, 120.0)
+    assert np.allclose(truth.cell_areas, mos.cell_areas * 1600)
+    # the pixel at the centre of a crack is dark, the centre of a brick is light
+    assert img[40, 100] < 100 and img[20, 40] > 150
+
+
+def test_render_polarity_noise_jpeg_and_seed():
+    mos = square_lattice(domain=(0, 0, 120, 100), side=30.0)
+    a, _ = render_mosaic(mos, crack_width=3, polarity="light", noise=0.05, jpeg=80, rng=3)
+    b, _ = render_mosaic(mos, crack_width=3, polarity="light", noise=0.05, jpeg=80, rng=3)
+    assert np.array_equal(a, b)
+    assert a[15, 30] > 150 and a[50, 50] < 120  # light crack at x = 30, dark cell

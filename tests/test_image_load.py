@@ -1,0 +1,130 @@
+"""Loading photos: formats, orientation, bit depth, alpha as ROI, and the errors for bad files."""
+
+from __future__ import annotations
+
+import struct
+import zlib
+
+import cv2
+import numpy as np
+import pytest
+from PIL import Image, ImageOps
+
+from crackvision.errors import InputFileError
+from crackvision.image import extract_mosaic, load_image
+from crackvision.image.load import as_grey
+from crackvision.render import render_mosaic
+from crackvision.synth import hexagon_lattice
+
+
+@pytest.fixture(scope="module")
+def scene():
+    img, truth = render_mosaic(hexagon_lattice(domain=(0, 0, 240, 200), side=20.0, rotation=5), crack_width=3, rng=0)
+    return img, truth
+
+
+def test_png_jpeg_bmp_tiff_agree(tmp_path, scene):
+    import tifffile
+
+    img, _ = scene
+    paths = {}
+    for ext in ("png", "bmp", "jpg"):
+        paths[ext] = tmp_path / f"a.{ext}"
+        cv2.imwrite(str(paths[ext]), img)
+    paths["tif8"] = tmp_path / "a8.tif"
+    tifffile.imwrite(paths["tif8"], img)
+    paths["tif16"] = tmp_path / "a16.tif"
+    tifffile.imwrite(paths["tif16"], img.astype(np.uint16) * 257)
+    ref = img.astype(np.float32) / 255
+    for k, p in paths.items():
+        g = load_image(p).grey
+        assert g.shape == img.shape
+        tol = 0.05 if k == "jpg" else 1e-6
+        assert np.abs(g - ref).mean() <= tol, k
+
+
+def test_rgb_is_converted_to_luma(tmp_path, scene):
+    img, _ = scene
+    rgb = np.dstack([img, img, img])
+    p = tmp_path / "rgb.png"
+    cv2.imwrite(str(p), rgb)
+    assert np.allclose(load_image(p).grey, img / 255.0, atol=1e-5)
+
+
+def test_jpeg_exif_orientation_is_honoured(tmp_path):
+    a = np.zeros((40, 80), np.uint8)
+    a[:10, :20] = 255  # a bright block at the top left
+    im = Image.fromarray(a)
+    exif = Image.Exif()
+    exif[0x0112] = 6  # rotate 90 degrees clockwise to display
+    p = tmp_path / "o.jpg"
+    im.save(p, exif=exif.tobytes(), quality=95)
+    expected = np.asarray(ImageOps.exif_transpose(Image.open(p)).convert("L"), dtype=np.float32) / 255
+    got = load_image(p).grey
+    assert got.shape == (80, 40)
+    assert np.abs(got - expected).max() < 0.02
+
+
+def test_alpha_channel_is_the_roi(tmp_path, scene):
+    img, _ = scene
+    alpha = np.zeros_like(img)
+    alpha[20:180, 30:210] = 255
+    p = tmp_path / "rgba.png"
+    cv2.imwrite(str(p), np.dstack([img, img, img, alpha]))
+    li = load_image(p)
+    assert li.roi is not None and li.roi.sum() == 160 * 180
+    m, info = extract_mosaic(p)
+    assert info["roi"]
+    # interior cells lie inside the region, clear of its edge
+    c = m.cell_centroids[m.interior]
+    assert (c[:, 0] > 30).all() and (c[:, 0] < 210).all() and (c[:, 1] > 20).all() and (c[:, 1] < 180).all()
+
+
+def test_as_grey_does_not_modify_its_input(scene):
+    img, _ = scene
+    before = img.copy()
+    as_grey(img)
+    extract_mosaic(img)
+    assert np.array_equal(img, before)
+
+
+def test_missing_and_empty_files(tmp_path):
+    with pytest.raises(InputFileError, match="no such file"):
+        load_image(tmp_path / "nope.png")
+    (tmp_path / "empty.png").write_bytes(b"")
+    with pytest.raises(InputFileError, match="empty"):
+        load_image(tmp_path / "empty.png")
+
+
+def test_not_an_image_and_truncated(tmp_path, scene):
+    img, _ = scene
+    (tmp_path / "text.png").write_text("hello, I am not a picture\n")
+    with pytest.raises(InputFileError, match="not an image"):
+        load_image(tmp_path / "text.png")
+    for ext in ("png", "jpg"):
+        ok, buf = cv2.imencode(f".{ext}", img)
+        (tmp_path / f"trunc.{ext}").write_bytes(buf.tobytes()[: len(buf) // 2])
+        with pytest.raises(InputFileError, match="truncated|corrupt"):
+            load_image(tmp_path / f"trunc.{ext}")
+
+
+def huge_png(path, width=100_000, height=100_000):
+    """A tiny PNG whose header declares a huge image (a decompression bomb)."""
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    idat = zlib.compress(b"\x00" * 64)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", idat) + chunk(b"IEND", b""))
+    return path
+
+
+def test_pixel_limit_is_checked_before_decoding(tmp_path, scene):
+    with pytest.raises(InputFileError, match="exceeds the limit"):
+        load_image(huge_png(tmp_path / "bomb.png"))
+    img, _ = scene
+    p = tmp_path / "small.png"
+    cv2.imwrite(str(p), img)
+    with pytest.raises(InputFileError, match="exceeds the limit"):
+        load_image(p, max_pixels=1000)
