@@ -14,8 +14,12 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from ..errors import NoInteriorCellsError
+
+# A cell must hold a disk this many crack widths across (its inscribed radius >= this * w / 2).
+INSCRIBED_WIDTHS = 1.5
 
 __all__ = ["CellPartition", "partition_cells", "count_closed_cells"]
 
@@ -49,8 +53,9 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
 
     Gaps in the cracks up to about 1.5 crack widths are closed by a morphological
     closing with a disk of radius 3w/4; ground components smaller than
-    max(w², 1 % of the median component) are not cells (islands in wide cracks,
-    noise) and are absorbed by their neighbours.
+    max(w², 1 % of the median component), or that hold no disk 1.5 w across, are
+    not cells (islands in wide cracks and junctions, noise) and are absorbed by
+    their neighbours.
 
     Parameters
     ----------
@@ -110,14 +115,20 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     at_frame = (x == 0) | (y == 0) | (x + stats[1:, cv2.CC_STAT_WIDTH] == W) | (y + stats[1:, cv2.CC_STAT_HEIGHT] == H)
     med = float(np.median(areas)) if len(areas) else 0.0
     min_area = max(w * w, 0.01 * med)
+    # a cell must hold a disk as wide as a crack: smaller blobs are islands in wide cracks and
+    # junctions, or texture, not cells the photo resolves
+    depth = cv2.distanceTransform(ground.astype(np.uint8), cv2.DIST_L2, 5)
+    inscribed = ndimage.maximum(depth, lab, np.arange(1, n)) if n > 1 else np.zeros(0)
+    resolved = (areas >= min_area) & (np.asarray(inscribed) >= INSCRIBED_WIDTHS * w / 2)
     # regions cut by the frame may be thin slivers of real cells; keep them unless tiny
-    keep = np.concatenate([[False], (areas >= min_area) | (at_frame & (areas >= 2 * w))])
+    keep = np.concatenate([[False], resolved | (at_frame & (areas >= 2 * w))])
     new_id = np.cumsum(keep).astype(np.int32)
     new_id[~keep] = 0
     cells = new_id[lab]
     n_cells = int(keep.sum())
     dropped = len(areas) - n_cells
-    stages["small_regions"] = (f"run (absorbed {dropped} regions < {min_area:.0f} px)" if dropped
+    stages["small_regions"] = (f"run (absorbed {dropped} regions < {min_area:.0f} px or holding no disk "
+                               f"{INSCRIBED_WIDTHS:g} crack widths across)" if dropped
                                else "skipped: none below the cell-size floor")
     # give every other pixel to the nearest cell (approximate Euclidean, 5x5 mask)
     src = (cells == 0).astype(np.uint8)
