@@ -83,13 +83,13 @@ def write_animation(result: SimulationResult, path, *, max_frames: int = MAX_GIF
 
 
 def check_run_directory(out_dir) -> Path:
-    """Raise :class:`InputFileError` unless `out_dir` can be created (absent or empty, parent present)."""
+    """Raise :class:`InputFileError` unless `out_dir` can be created (absent or empty; missing parents are made)."""
     out = Path(out_dir)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputFileError(f"{out} already exists and is not empty: choose another --out or remove it")
     parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputFileError(f"cannot write {out}: the folder {parent} does not exist")
+    if parent.exists() and not parent.is_dir():
+        raise InputFileError(f"cannot write {out}: {parent} is a file, not a folder")
     return out
 
 
@@ -116,10 +116,11 @@ def write_run(result: SimulationResult, out_dir, *, animate: bool = False, snaps
     Raises
     ------
     InputFileError
-        If `out_dir` exists and is not an empty directory, or its parent does not exist.
+        If `out_dir` exists and is not an empty directory, or its parent is a file.
     """
     out = check_run_directory(out_dir)
     parent = out.parent if str(out.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)  # like mkdir -p: the run directory itself is created last
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
     try:
         files = ["trajectory.csv", "initial.geojson", "final.geojson"]
