@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from ..errors import NoInteriorCellsError
 
@@ -53,8 +52,8 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
 
     Gaps in the cracks up to about 1.5 crack widths are closed by a morphological
     closing with a disk of radius 3w/4; ground components smaller than
-    max(w², 1 % of the median component), or that hold no disk 1.5 w across, are
-    not cells (islands in wide cracks and junctions, noise) and are absorbed by
+    max(w², 1 % of the median component), or that hold no disk 1.5 w across
+    (tested for regions smaller than 16 such disks), are not cells (islands in wide cracks and junctions, noise) and are absorbed by
     their neighbours.
 
     Parameters
@@ -117,9 +116,19 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     min_area = max(w * w, 0.01 * med)
     # a cell must hold a disk as wide as a crack: smaller blobs are islands in wide cracks and
     # junctions, or texture, not cells the photo resolves
-    depth = cv2.distanceTransform(ground.astype(np.uint8), cv2.DIST_L2, 5)
-    inscribed = ndimage.maximum(depth, lab, np.arange(1, n)) if n > 1 else np.zeros(0)
-    resolved = (areas >= min_area) & (np.asarray(inscribed) >= INSCRIBED_WIDTHS * w / 2)
+    resolved = areas >= min_area
+    # only small regions can fail the disk test (a region of 16 disk areas or more is kept): look at those alone
+    radius = INSCRIBED_WIDTHS * w / 2
+    small = np.flatnonzero(resolved & (areas < 16 * np.pi * radius**2))
+    if len(small):
+        depth = cv2.distanceTransform(ground.astype(np.uint8), cv2.DIST_L2, 5)
+        is_small = np.zeros(n, bool)
+        is_small[small + 1] = True
+        flat = lab.ravel()
+        pix = np.flatnonzero(is_small[flat])
+        inscribed = np.zeros(n)
+        np.maximum.at(inscribed, flat[pix], depth.ravel()[pix])
+        resolved[small] = inscribed[small + 1] >= radius
     # regions cut by the frame may be thin slivers of real cells; keep them unless tiny
     keep = np.concatenate([[False], resolved | (at_frame & (areas >= 2 * w))])
     new_id = np.cumsum(keep).astype(np.int32)
