@@ -36,6 +36,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
+from _machine import cpu_model  # noqa: E402  (beside this script)
 from crackvision.metrics import compute_metrics  # noqa: E402
 from crackvision.render import render_mosaic  # noqa: E402
 from crackvision.synth import hexagon_lattice, poisson_voronoi  # noqa: E402
@@ -86,14 +87,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     out = args.out or tempfile.mkdtemp(prefix="bench_image_")
     os.makedirs(out, exist_ok=True)
-    cpu = "?"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_model()
     print(f"machine: {os.cpu_count()} CPUs, {cpu}, Python {platform.python_version()}, "
           f"OpenCV {cv2.__version__}, numpy {np.__version__}")
     print(f"command: python benchmarks/bench_image.py --sizes {' '.join(f'{s:g}' for s in args.sizes)} "

@@ -14,13 +14,12 @@ Run: ``python benchmarks/bench_metrics.py`` (about two minutes on two cores).
 
 from __future__ import annotations
 
-import os
-import platform
 import time
 
 import numpy as np
 from scipy.spatial import Delaunay
 
+from _machine import machine_line  # beside this script
 from crackvision import metrics as M
 from crackvision.synth import poisson_voronoi
 
@@ -40,16 +39,7 @@ def fresh(n, seed=1):
 
 
 def machine() -> str:
-    model = "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} cores, {model}, Python {platform.python_version()}, numpy {np.__version__}"
+    return machine_line(numpy=np.__version__)
 
 
 def main():

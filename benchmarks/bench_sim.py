@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import statistics
 import sys
 import time
@@ -29,6 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _machine import machine_line  # noqa: E402  (beside this script)
 from crackvision.synth import poisson_voronoi  # noqa: E402
 from sim.gilbert import gilbert_tessellation  # noqa: E402
 from sim.run import run_simulation  # noqa: E402
@@ -36,15 +35,7 @@ from sim.springs import SpringModel, SpringParameters  # noqa: E402
 
 
 def machine() -> str:
-    cpu = "unknown CPU"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} CPUs (nproc), {cpu}, Python {platform.python_version()}, numpy {np.__version__}"
+    return machine_line(numpy=np.__version__)
 
 
 def timed(fn, repeat: int = 1):
