@@ -31,6 +31,36 @@ def fail(message: str) -> None:
     raise SystemExit(_report(message))
 
 
+class _Progress:
+    """A one-line progress bar on stderr (``label [#####.....] k/total  text``); silent when disabled.
+
+    Commands enable it only when stderr is a terminal, and not when JSON goes to a pipe.
+    """
+
+    WIDTH = 24
+
+    def __init__(self, label: str, total: int, *, enabled: bool):
+        self.label, self.total, self.enabled = label, max(int(total), 1), enabled
+        self._len = 0
+
+    def update(self, done: int, text: str = "") -> None:
+        if not self.enabled:
+            return
+        filled = int(round(self.WIDTH * min(done, self.total) / self.total))
+        line = f"{self.label} [{'#' * filled}{'.' * (self.WIDTH - filled)}] {done}/{self.total}  {text}"
+        print("\r" + line.ljust(self._len), end="", file=sys.stderr, flush=True)
+        self._len = len(line)
+
+    def close(self) -> None:
+        if self.enabled and self._len:
+            print("\r" + " " * self._len + "\r", end="", file=sys.stderr, flush=True)
+            self._len = 0
+
+
+def _show_progress(json_out: bool = False, quiet: bool = False) -> bool:
+    return not quiet and sys.stderr.isatty() and not (json_out and not sys.stdout.isatty())
+
+
 @app.callback()
 def _root() -> None:
     """Measure, simulate and compare polygonal crack mosaics."""
@@ -85,11 +115,11 @@ def simulate(
         else:
             initial = load_initial_mosaic(from_file)
             source = str(from_file)
-    show = not quiet and sys.stderr.isatty()
+    show = _show_progress(quiet=quiet)
+    bar = _Progress("crackvision simulate", max_cycles, enabled=show)
 
     def progress(cycle: int, disp: float, change: float) -> None:
-        print(f"\rcycle {cycle}/{max_cycles}  max displacement {disp:.3e}  change {change:.3e} ",
-              end="", file=sys.stderr, flush=True)
+        bar.update(cycle, f"max displacement {disp:.3e}  change {change:.3e} (stop at <= {tol:g})")
 
     opts = dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size, rng=rng_seed, tol=tol,
                 max_cycles=max_cycles, tau=tau, hausdorff=hausdorff, metrics_every=metrics_every,
@@ -99,15 +129,13 @@ def simulate(
     try:
         result = run_simulation(initial, **opts)
     except InstabilityError as exc:
-        if show:
-            print(file=sys.stderr)
+        bar.close()
         partial = getattr(exc, "result", None)
         if partial is None:
             raise
         write_run(partial, out, animate=animate)
         raise InstabilityError(f"{exc}; the run up to cycle {partial.n_cycles} was written to {out}") from None
-    if show:
-        print(file=sys.stderr)
+    bar.close()
     write_run(result, out, animate=animate)
     t = result.trajectory
     how = f"converged after {result.n_cycles} cycles" if result.converged else \
@@ -140,27 +168,22 @@ def measure(
     _m = importlib.import_module("crackvision.measure")  # the module (the package's `measure` is the function)
 
     several = len(photos) > 1
-    show = sys.stderr.isatty() and not (json_out and not sys.stdout.isatty())
+    bar = _Progress("crackvision measure", len(photos), enabled=_show_progress(json_out))
     results = []
     for k, photo in enumerate(photos):
-        if show:
-            print(f"\rcrackvision measure: [{k + 1}/{len(photos)}] {photo.name} ...", end="", file=sys.stderr,
-                  flush=True)
+        bar.update(k, f"{photo.name} ...")
         try:
             results.append(_m.measure(photo, preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau,
                                       n_boot=n_boot, max_pixels=max_pixels, keep_image=overlay is not None))
         except CrackvisionError:
-            if show:
-                print(file=sys.stderr)
+            bar.close()
             raise
         except MemoryError:
             raise
         except Exception as exc:  # never a traceback for a bad photo (cv2.error, decoder errors, ...)
-            if show:
-                print(file=sys.stderr)
+            bar.close()
             raise CrackvisionError(f"{photo}: cannot measure this image ({type(exc).__name__}: {exc})") from None
-    if show:
-        print("\r" + " " * 60 + "\r", end="", file=sys.stderr, flush=True)
+    bar.close()
     # every photo succeeded: render every output in memory, then write each atomically
     outputs: list[tuple[str, str, object]] = []
     for r in results:
@@ -200,11 +223,13 @@ def compare(
 
     from .compare import compare as compare_sources
 
-    show = sys.stderr.isatty() and not (json_out and not sys.stdout.isatty())
-    if show:
-        print(f"crackvision compare: measuring {len(sources)} sources ...", file=sys.stderr, flush=True)
-    result = compare_sources(*sources, measure_kwargs={"preset": preset, "cracks": cracks, "scale": scale, "tau": tau,
-                                                  "n_boot": n_boot})
+    bar = _Progress("crackvision compare", len(sources), enabled=_show_progress(json_out))
+    try:
+        result = compare_sources(*sources, measure_kwargs={"preset": preset, "cracks": cracks, "scale": scale,
+                                                           "tau": tau, "n_boot": n_boot},
+                                 progress=lambda k, name: bar.update(k, f"{Path(name).name} ..."))
+    finally:
+        bar.close()
     if plot is not None:
         from .plots import figure_comparison, save_figure
 

@@ -414,7 +414,7 @@ def _obs_dict(o: Observation) -> dict:
             "se": {k: _num(v) for k, v in o.se.items()}}
 
 
-def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95) -> Comparison:
+def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, progress=None) -> Comparison:
     """Compare photos, mosaics and simulation runs, every pair.
 
     Parameters
@@ -427,6 +427,8 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95) -
         standard errors.
     level : float
         Confidence level of the difference intervals.
+    progress : callable, optional
+        Called as ``progress(k, source)`` before the k-th source is measured.
 
     Returns
     -------
@@ -450,7 +452,11 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95) -
     kw.update(measure_kwargs or {})
     if int(kw["n_boot"]) < 2:
         raise ParameterError("compare needs standard errors: n_boot must be at least 2")
-    loaded = [load_source(s, measure_kwargs=kw) for s in sources]
+    loaded = []
+    for k, s in enumerate(sources):
+        if progress is not None:
+            progress(k, str(s))
+        loaded.append(load_source(s, measure_kwargs=kw))
     placements, pairs = [], []
     for i in range(len(loaded)):
         for j in range(i + 1, len(loaded)):
