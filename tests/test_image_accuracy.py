@@ -28,6 +28,7 @@ from crackvision.metrics import compute_metrics
 from crackvision.mosaic import Mosaic
 from crackvision.render import render_mosaic
 from crackvision.synth import brick_wall, centroidal_voronoi, hexagon_lattice, poisson_voronoi, square_lattice
+from sim import gilbert_tessellation
 
 BOUNDS = {"n": 0.05, "v": 0.1, "D": 0.05, "lambda": 0.01}
 W, H = 480, 400
@@ -132,6 +133,30 @@ def test_bricks(variant):
 @pytest.mark.parametrize("variant", ["w3", "gradient_texture", "spurs_gaps", "light_jpeg"])
 def test_poisson_voronoi(variant):
     check(poisson_voronoi(100, size=(W, H), rng=3), contract=True, **VARIANTS[variant])
+
+
+# Gilbert mosaics (young mud cracks, T-junctions) have wedges and slivers of every width:
+# two cracks that meet at a few degrees, or run closer than the crack width, enclose ground
+# no photo at that crack width resolves. Those cells (a few %) are missing from the photo
+# and their T's are misplaced, so n, v and λ are compared within wider bounds than BOUNDS;
+# D, which the slivers barely move, keeps the issue's bound.
+GILBERT_BOUNDS = {"n": 0.06, "v": 0.15, "D": 0.05, "lambda": 0.015}
+
+
+@functools.lru_cache(maxsize=None)
+def gilbert_scene() -> Mosaic:
+    return gilbert_tessellation(150, size=1.0, rng=1).transformed(np.eye(2) * 1200)
+
+
+@pytest.mark.parametrize("variant", ["w3", "blur_noise"])
+def test_gilbert(variant):
+    """T-junctions stay T's: a wedge's tip is where its two sides meet, not where its ground ends."""
+    img, truth = render_mosaic(gilbert_scene(), rng=0, **VARIANTS[variant])
+    m, info = extract_mosaic(img)
+    a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
+    for k, tol in GILBERT_BOUNDS.items():
+        assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
+    assert 0.95 * a["cells"] <= b["cells"] <= 1.02 * a["cells"]
 
 
 def _rotated_clipped(m: Mosaic, deg: float, frame) -> Mosaic:

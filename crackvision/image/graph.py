@@ -7,16 +7,21 @@ x = column and y = row (:func:`corner_xy` is the one place that converts).
 - A **junction** is a pixel corner where three or more labels meet (the region
   outside the image or the ROI counts as a label, so cracks reaching the border
   give border nodes). Adjacent junction corners are one cluster, one node.
-- Two nodes closer than the crack width that share a boundary (two Y's that are
-  one X) are merged, shortest first, never letting a merged group grow wider than
-  the crack width (no chaining).
+- Without refinement, two nodes closer than the crack width that share a
+  boundary (two Y's that are one X) are merged, shortest first, never letting a
+  merged group grow wider than the crack width (no chaining). With refinement
+  the same decision is taken after it, on the sub-pixel positions: edges then
+  shorter than the crack width are contracted.
 - Each cell's ring is its nodes in order along its boundary; consecutive nodes
   must share a second label (the neighbour across the edge between them), which
   is checked, with a contour trace as the fallback.
 - Refinement (optional): near each end of each edge, a straight line is fitted to
   the medial-axis points (the mid-points of the pixel sides between the two
   labels) between 0.75 w + 1 and half the edge from the node; each interior node
-  moves to the least-squares intersection of its lines.
+  moves to the least-squares intersection of its lines. At the tip of an acute
+  wedge (two cracks meeting at a small angle, as at most T-junctions of young
+  mud cracks) the node moves instead to the intersection of the wedge's two
+  sides, since the third edge's centre line runs between the two cracks there.
 """
 
 from __future__ import annotations
@@ -314,10 +319,11 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     """Move nodes to the intersection of lines fitted to the crack centre lines near them.
 
     Each edge end gets a line fitted to the medial-axis points of the edge between
-    w + 4 and half the edge from the node; with `grey` (cracks dark), each point is
+    0.75 w + 1 and half the edge from the node; with `grey` (cracks dark), each point is
     first moved across the crack to the darkness-weighted centre of the crack's
     profile (w + 2 px each side, ground level a straight line through the
     profile's outer quarters; twice, the second time centred on the first), which is sub-pixel.
+    Wedge tips are then moved by :func:`_wedge_tips`.
     """
     pts, lo, hi = _boundary_points(labels)
     key = lo * np.int64(2**31) + hi
@@ -355,6 +361,7 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     bvec = np.zeros((len(pos), 2))
     nlines = np.zeros(len(pos), np.int64)
     m = len(ea)
+    lines = []   # per fitted edge end: node, edge, unit normal, centre
     for end in (ea, eb):
         dist = np.hypot(*(p - pos[end[edge_id]]).T)
         sel = (dist >= d0) & (dist <= d1[edge_id])
@@ -374,6 +381,7 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
         np.add.at(A, u, nn[:, :, None] * nn[:, None, :])
         np.add.at(bvec, u, nn * (nn * c).sum(axis=1)[:, None])
         np.add.at(nlines, u, 1)
+        lines.append((u, e_ok, nn, c))
     # a node may move up to its shortest edge (the tip of a thin wedge lies well
     # beyond the last pixel of the wedge), at least one and at most 8 crack widths
     reach = np.full(len(pos), np.inf)
@@ -390,7 +398,84 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
                          M[:, 0, 0] * b[:, 1] - M[:, 1, 0] * b[:, 0]]) / det[:, None]
     near = np.hypot(*(q - pos[cand]).T) <= reach[cand]
     new[cand[near]] = q[near]
-    return new, int(near.sum())
+    # wedge tips: where two cracks meet at an acute angle the ground between them
+    # ends well before they do, and the third edge's centre line runs between the
+    # two cracks there; the tip is where the two wedge sides meet
+    tip, tq = _wedge_tips(pos, lines, ea, eb, elen, d0, movable)
+    new[tip] = tq
+    return new, int(len(np.union1d(cand[near], tip)))
+
+
+def _wedge_tips(pos, lines, ea, eb, elen, d0, movable):
+    """Nodes at the tip of an acute wedge, and the tips: where the wedge's two sides meet.
+
+    At a three-edge node the two edges with the smallest angle between them bound
+    a wedge of ground. The ground ends where the two cracks touch, short of the
+    tip by about w / (2 sin(φ/2)) for a wedge of angle φ, so the node (where the
+    labels meet) sits there, and the third edge's centre line starts between the
+    two cracks, not on the one that runs on. When the wedge is acute and its two
+    sides' lines meet ahead of the node (along the third edge, before its far end)
+    and farther than the fit window's start, the third line is not used: the node
+    moves to the two sides' intersection.
+
+    Parameters
+    ----------
+    pos : (V, 2) float
+        Node positions.
+    lines : list of (u, e, normal, centre)
+        The fitted lines per edge end: node (L,), edge (L,), unit normal (L, 2) and
+        centre point (L, 2).
+    ea, eb : (E,) int
+        The end nodes of the fitted (interior) edges.
+    elen : (E,) float
+        Their lengths.
+    d0 : float
+        Start of the fit window from the node, pixels.
+    movable : (V,) bool
+
+    Returns
+    -------
+    nodes : (T,) int
+    tips : (T, 2) float
+    """
+    if not lines:
+        return np.zeros(0, np.int64), np.zeros((0, 2))
+    u = np.concatenate([x[0] for x in lines])
+    e = np.concatenate([x[1] for x in lines])
+    nn = np.concatenate([x[2] for x in lines])
+    c = np.concatenate([x[3] for x in lines])
+    deg = np.bincount(np.concatenate([ea, eb]), minlength=len(pos))
+    nl = np.bincount(u, minlength=len(pos))
+    three = (nl == 3) & (deg == 3) & movable
+    sel = three[u]
+    u, e, nn, c = u[sel], e[sel], nn[sel], c[sel]
+    if len(u) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 2))
+    o = np.argsort(u, kind="stable")
+    u, e, nn, c = u[o].reshape(-1, 3), e[o].reshape(-1, 3), nn[o].reshape(-1, 3, 2), c[o].reshape(-1, 3, 2)
+    node = u[:, 0]
+    p = pos[node]
+    d = np.stack([nn[..., 1], -nn[..., 0]], axis=-1)           # line directions, pointing into the edge
+    flip = ((c - p[:, None, :]) * d).sum(axis=-1) < 0
+    d[flip] *= -1
+    pairs = np.array([[0, 1], [0, 2], [1, 2]])
+    third = np.array([2, 1, 0])
+    cosang = np.stack([(d[:, i] * d[:, j]).sum(axis=-1) for i, j in pairs], axis=1)
+    k = np.argmax(cosang, axis=1)                               # the smallest angle: the wedge
+    r = np.arange(len(node))
+    i, j, t = pairs[k, 0], pairs[k, 1], third[k]
+    n1, n2 = nn[r, i], nn[r, j]
+    b1, b2 = (n1 * c[r, i]).sum(axis=1), (n2 * c[r, j]).sum(axis=1)
+    det = n1[:, 0] * n2[:, 1] - n1[:, 1] * n2[:, 0]
+    acute = (cosang[r, k] > 0) & (np.abs(det) > 1e-3)
+    sdet = np.where(acute, det, 1.0)
+    x = np.column_stack([(b1 * n2[:, 1] - b2 * n1[:, 1]) / sdet, (n1[:, 0] * b2 - n2[:, 0] * b1) / sdet])
+    dx = x - p
+    dist = np.hypot(dx[:, 0], dx[:, 1])
+    et = e[r, t]
+    along = (dx * d[r, t]).sum(axis=1)
+    ok = acute & (dist > d0) & (along > 0.5 * dist) & (dist < elen[et])
+    return node[ok], x[ok]
 
 
 def _contract_short(pos, r_cell, r_nodes, r_sizes, limit):
@@ -434,7 +519,9 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     crack_width : float
         Crack width w in pixels of `labels` (sets the merge radius and the fit window).
     refine : bool
-        Sub-pixel refinement of interior nodes by line fits.
+        Sub-pixel refinement of interior nodes by line fits; close junctions are
+        then merged on the refined positions (edges shorter than w contracted)
+        instead of on the pixel corners.
     scale : float or (sx, sy)
         Multiply coordinates by this (working scale back to the photo's pixels,
         times units per pixel); two factors when the resized image's aspect ratio
@@ -468,7 +555,7 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     H, W = labels.shape
     w = float(crack_width)
     for _ in range(4):
-        pos, node, lab, n_corners, n_merged = _nodes_from_labels(labels, merge_radius=w)
+        pos, node, lab, n_corners, n_merged = _nodes_from_labels(labels, merge_radius=0.0 if refine else w)
         n_lab = int(labels.max())
         inc = lab > 0
         per_cell = np.bincount(lab[inc], minlength=n_lab + 1)

@@ -1,7 +1,8 @@
 """From the crack mask to the cells and their shared boundaries (the skeleton).
 
 The cells are the regions the crack network separates: the connected components
-of the ground after small gaps in the cracks are closed. Every crack pixel is then
+of the ground after small gaps in the cracks are closed (ground the closing filled
+at the tip of a wedge goes back to its cell). Every crack pixel is then
 given to the nearest cell, so the cell labels tile the region of interest and the
 lines where two labels meet are the medial axis of the cracks, a one-pixel
 skeleton. Dead-end cracks (spurs) separate nothing, so they make no cell and no
@@ -54,7 +55,10 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     closing with a disk of radius 3w/4; ground components smaller than
     max(w², 1 % of the median component), or that hold no disk 1.5 w across
     (tested for regions smaller than 16 such disks), are not cells (islands in wide cracks and junctions, noise) and are absorbed by
-    their neighbours.
+    their neighbours. Ground the closing filled that the unclosed ground joins to
+    one cell alone (the tip of an acute wedge, a rounded corner) goes back to that
+    cell; ground that joins two cells through a gap in a crack is shared out with
+    the cracks.
 
     Parameters
     ----------
@@ -139,6 +143,27 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     stages["small_regions"] = (f"run (absorbed {dropped} regions < {min_area:.0f} px or holding no disk "
                                f"{INSCRIBED_WIDTHS:g} crack widths across)" if dropped
                                else "skipped: none below the cell-size floor")
+    if r >= 1:
+        # the closing also fills the tip of every acute wedge of ground (back to where
+        # the wedge is 1.5 w wide); ground it filled that unclosed ground joins to one
+        # cell alone is that cell's, so the boundaries follow the cracks to the tip
+        # (ground that joins two cells through a gap in a crack stays shared out)
+        ground0 = mask == 0
+        if roi is not None:
+            ground0 &= roi
+        n0, lab0 = cv2.connectedComponents(ground0.astype(np.uint8), connectivity=4)
+        # each cell lies in one unclosed component, so plain assignment maps cell -> component
+        sel = cells > 0
+        comp = np.zeros(n_cells + 1, np.int64)
+        comp[cells[sel]] = lab0[sel]
+        single = np.bincount(comp[1:], minlength=n0) == 1
+        comp_cell = np.zeros(n0, np.int32)
+        own = np.flatnonzero(single[comp[1:]]) + 1
+        comp_cell[comp[own]] = own
+        comp_cell[0] = 0
+        filled = ground0 & (m > 0)
+        cells = cells.copy()
+        cells[filled] = comp_cell[lab0[filled]]
     # give every other pixel to the nearest cell (approximate Euclidean, 5x5 mask)
     src = (cells == 0).astype(np.uint8)
     _, nearest = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
