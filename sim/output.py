@@ -122,6 +122,9 @@ def write_run(result: SimulationResult, out_dir, *, animate: bool = False, snaps
     parent = out.parent if str(out.parent) else Path(".")
     parent.mkdir(parents=True, exist_ok=True)  # like mkdir -p: the run directory itself is created last
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; the run directory gets the usual permissions
     try:
         files = ["trajectory.csv", "initial.geojson", "final.geojson"]
         write_trajectory_csv(result, tmp / "trajectory.csv")
