@@ -242,12 +242,14 @@ def _boundary_tangents(mosaic: Mosaic) -> tuple[np.ndarray, np.ndarray]:
     tangent : (V, 2) float
         Unit tangent of the domain side through each boundary node; zero at a
         domain vertex (a corner: the node stays put) and for interior nodes.
+    side_start, side_vec : (V, 2) float
+        The side each boundary node lies on, as start point and vector (zero elsewhere).
     """
     on = np.asarray(mosaic.node_on_boundary, dtype=bool)
     tangent = np.zeros((mosaic.n_nodes, 2))
     idx = np.flatnonzero(on)
     if len(idx) == 0:
-        return on, tangent
+        return on, tangent, np.zeros((mosaic.n_nodes, 2)), np.zeros((mosaic.n_nodes, 2))
     dom = mosaic.domain
     rings = [np.asarray(dom.exterior.coords)] + [np.asarray(r.coords) for r in dom.interiors]
     p0 = np.concatenate([r[:-1] for r in rings])
@@ -272,7 +274,10 @@ def _boundary_tangents(mosaic: Mosaic) -> tuple[np.ndarray, np.ndarray]:
         u[flat, 1 - ax] = np.sign(u[flat, 1 - ax])
     u[near_vertex] = 0.0
     tangent[idx] = u
-    return on, tangent
+    side_start = np.zeros((mosaic.n_nodes, 2))
+    side_vec = np.zeros((mosaic.n_nodes, 2))
+    side_start[idx], side_vec[idx] = p0[side], d[side]
+    return on, tangent, side_start, side_vec
 
 
 class SpringModel:
@@ -311,9 +316,11 @@ class SpringModel:
         cols = np.asarray(mosaic.corner_cell)
         self.incidence = sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(V, F))
         self.springs_per_node = np.bincount(rows, minlength=V).astype(float)
-        self.on_boundary, self.tangent = _boundary_tangents(mosaic)
+        self.on_boundary, self.tangent, side_start, side_vec = _boundary_tangents(mosaic)
         self._boundary_index = np.flatnonzero(self.on_boundary)
         self._boundary_tangent = self.tangent[self._boundary_index]
+        self._side_start = side_start[self._boundary_index]
+        self._side_vec = side_vec[self._boundary_index]
         self._k_column = self.springs_per_node[:, None]
         self.free = ~self.on_boundary
         self.k_max = int(self.springs_per_node.max())
@@ -363,7 +370,30 @@ class SpringModel:
         x1 = x + self._gain_dry * self._project(s_c - k * x)
         # wetting: natural lengths from the moved nodes, one step of growth a/b pushes back
         x1 -= self._gain_wet * self._project(s_c - k * x1)
-        return x1
+        return self._keep_on_sides(x1)
+
+    # a sliding node stops this fraction of its side short of the side's ends (domain vertices)
+    SIDE_MARGIN = 1e-3
+
+    def _keep_on_sides(self, x: np.ndarray) -> np.ndarray:
+        """Stop sliding nodes before the ends of their side (in place), so none leaves the domain.
+
+        On a box a node would meet a fixed corner node first; on a domain of many
+        short sides (a circle, a photo's region of interest) it could slide past
+        the end of its side and out of the domain.
+        """
+        idx = self._boundary_index
+        if len(idx) == 0:
+            return x
+        d = self._side_vec
+        dd = (d * d).sum(axis=1)
+        moving = dd > 0
+        t = np.where(moving, ((x[idx] - self._side_start) * d).sum(axis=1) / np.where(moving, dd, 1.0), 0.5)
+        out = moving & ((t < self.SIDE_MARGIN) | (t > 1 - self.SIDE_MARGIN)) & (self._boundary_tangent != 0).any(axis=1)
+        if out.any():
+            tc = np.clip(t[out], self.SIDE_MARGIN, 1 - self.SIDE_MARGIN)
+            x[idx[out]] = self._side_start[out] + tc[:, None] * d[out]
+        return x
 
     def check(self, before: Mosaic, after: Mosaic, *, cycle: int | None = None,
               initial_areas: np.ndarray | None = None) -> None:

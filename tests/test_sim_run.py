@@ -199,3 +199,20 @@ def test_a_collapsing_cell_is_reported_as_such():
 def test_invalid_run_parameters_are_named(kwargs, pattern):
     with pytest.raises(ParameterError, match=pattern):
         run_simulation(**{"n_seeds": 10, "size": 1.0, "max_cycles": 2, **kwargs})
+
+
+def test_run_on_a_domain_of_many_short_sides_stays_inside():
+    """Nodes slide along their own side only: on a 64-gon they must not slide past its ends."""
+    import shapely
+
+    from crackvision.mosaic import Mosaic
+    from crackvision.synth import poisson_voronoi
+
+    circ = shapely.Point(5, 5).buffer(4.5, 16)
+    polys = [shapely.intersection(p, circ) for p in poisson_voronoi(80, size=10.0, rng=1).to_polygons()]
+    m = Mosaic.from_polygons([p for p in polys if p.geom_type == "Polygon" and p.area > 1e-9], domain=circ)
+    r = run_simulation(m, kappa=1.0, hausdorff=False, max_cycles=300)
+    assert r.converged
+    assert r.final.cell_areas.sum() == pytest.approx(circ.area, rel=1e-12)
+    assert shapely.covers(circ.buffer(1e-9), shapely.points(r.final.nodes)).all()
+    r.final.validate()
