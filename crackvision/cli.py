@@ -57,6 +57,33 @@ class _Progress:
             self._len = 0
 
 
+def _check_outputs(paths, suffixes: dict[str, tuple[str, ...]]) -> None:
+    """Refuse output files that cannot be written, before any work is done.
+
+    `paths` are (option, path) pairs; `suffixes` gives the allowed file endings per option.
+    A target that is a folder, in a folder that does not exist, with an unknown ending,
+    or named twice, is a ParameterError naming the option.
+    """
+    from .errors import ParameterError
+
+    seen: dict[str, str] = {}
+    for option, path in paths:
+        path = Path(path)
+        if path.is_dir():
+            raise ParameterError(f"{option} {path}: is a folder; give a file name")
+        allowed = suffixes.get(option)
+        if allowed and path.suffix.lower() not in allowed:
+            raise ParameterError(f"{option} {path}: use a file ending in {', '.join(allowed)}")
+        parent = path.parent if str(path.parent) else Path(".")
+        if not parent.is_dir():
+            raise ParameterError(f"{option} {path}: the folder {parent} does not exist")
+        key = str(path.resolve())
+        if key in seen:
+            raise ParameterError(f"{option} {path} would be written twice ({seen[key]}); photos with the same "
+                                 "name need separate runs or different output names")
+        seen[key] = option
+
+
 def _show_progress(json_out: bool = False, quiet: bool = False) -> bool:
     return not quiet and sys.stderr.isatty() and not (json_out and not sys.stdout.isatty())
 
@@ -168,6 +195,10 @@ def measure(
     _m = importlib.import_module("crackvision.measure")  # the module (the package's `measure` is the function)
 
     several = len(photos) > 1
+    targets = [("--geojson", _m.output_path(geojson, str(p), several)) for p in photos if geojson is not None]
+    targets += [("--overlay", _m.output_path(overlay, str(p), several)) for p in photos if overlay is not None]
+    targets += [("--csv", csv_out)] if csv_out is not None else []
+    _check_outputs(targets, {"--geojson": (".geojson", ".json"), "--overlay": (".png",), "--csv": (".csv",)})
     bar = _Progress("crackvision measure", len(photos), enabled=_show_progress(json_out))
     results = []
     for k, photo in enumerate(photos):
@@ -223,6 +254,8 @@ def compare(
 
     from .compare import compare as compare_sources
 
+    if plot is not None:
+        _check_outputs([("--plot", plot)], {"--plot": (".png", ".pdf", ".svg")})
     bar = _Progress("crackvision compare", len(sources), enabled=_show_progress(json_out))
     try:
         result = compare_sources(*sources, measure_kwargs={"preset": preset, "cracks": cracks, "scale": scale,
@@ -254,6 +287,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except MemoryError:
         return _report("out of memory: try --preset fast, or a smaller image")
+    except OSError as exc:  # the file system refused (permissions, a full disk, ...): one line, no traceback
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        return _report(f"{where}{exc.strerror or exc}")
     return 0
 
 

@@ -120,8 +120,14 @@ def write_run(result: SimulationResult, out_dir, *, animate: bool = False, snaps
     """
     out = check_run_directory(out_dir)
     parent = out.parent if str(out.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)  # like mkdir -p: the run directory itself is created last
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+    try:
+        parent.mkdir(parents=True, exist_ok=True)  # like mkdir -p: the run directory itself is created last
+    except OSError as exc:
+        raise InputFileError(f"cannot write {out}: {exc.strerror or exc}") from None
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+    except OSError as exc:
+        raise InputFileError(f"cannot write {out}: {exc.strerror or exc}") from None
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; the run directory gets the usual permissions

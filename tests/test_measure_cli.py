@@ -11,6 +11,7 @@ import sys
 import cv2
 import numpy as np
 import pytest
+from pathlib import Path
 
 from crackvision.cli import main
 from crackvision.measure import measure
@@ -175,3 +176,32 @@ def test_roi_polygon_limits_the_interior(photos, tmp_path, capsys):
     assert d["cells"] == len(c) > 0
     assert (c[:, 0] > 40).all() and (c[:, 0] < 220).all() and (c[:, 1] > 30).all() and (c[:, 1] < 190).all()
     assert r.mosaic.domain.area <= 180 * 160 + 1e-6
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--geojson", "{tmp}"], "is a folder"),
+    (["--geojson", "{tmp}/cells.txt"], "ending in"),
+    (["--overlay", "{tmp}/no/such/o.png"], "does not exist"),
+    (["--csv", "{tmp}/x.csv", "--overlay", "{tmp}/x.jpg"], "ending in"),
+])
+def test_output_targets_are_checked_before_work(tmp_path, capsys, args, message):
+    from crackvision.cli import main
+
+    photo = Path(__file__).resolve().parents[1] / "sample_images" / "craquelure_nga_crop.png"
+    argv = ["measure", str(photo)] + [a.format(tmp=tmp_path) for a in args]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not list(tmp_path.glob("*.csv"))
+
+
+def test_same_photo_name_twice_is_refused(tmp_path, capsys):
+    from crackvision.cli import main
+
+    photo = Path(__file__).resolve().parents[1] / "sample_images" / "craquelure_nga_crop.png"
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        (tmp_path / d / photo.name).write_bytes(photo.read_bytes())
+    code = main(["measure", str(tmp_path / "a" / photo.name), str(tmp_path / "b" / photo.name),
+                 "--geojson", str(tmp_path / "out.geojson")])
+    assert code == 1 and "written twice" in capsys.readouterr().err

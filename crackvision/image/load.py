@@ -106,8 +106,9 @@ def as_grey(image, *, source: str = "<array>") -> LoadedImage:
         c = f.shape[2]
         if c in (2, 4):
             alpha = f[..., -1]
-            roi = alpha > 0.5 * float(alpha.max()) if alpha.max() > 0 else None
-            if roi is not None and roi.all():
+            # a fully transparent image is an empty region, which the pipeline refuses with its own message
+            roi = alpha > 0.5 * float(alpha.max()) if alpha.max() > 0 else np.zeros(alpha.shape, bool)
+            if roi.all():
                 roi = None
             f = f[..., :-1]
         mode = {1: "L", 2: "LA", 3: "RGB", 4: "RGBA"}[c]
@@ -206,7 +207,10 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
         return _load_tiff(path, max_pixels)
     from PIL import Image, UnidentifiedImageError
 
+    pillow_limit = Image.MAX_IMAGE_PIXELS
     try:
+        # our own limit (checked from the header below) replaces Pillow's fixed one
+        Image.MAX_IMAGE_PIXELS = max(int(max_pixels), 1)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
             with Image.open(path) as im:
@@ -237,11 +241,13 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
         raise InputFileError(f"{path}: not an image file (PNG, JPEG, TIFF or BMP expected)") from None
     except Image.DecompressionBombError:
         raise InputFileError(
-            f"{path}: the image declares more than {2 * Image.MAX_IMAGE_PIXELS / 1e6:.0f} megapixels, which exceeds "
-            f"the limit of {max_pixels / 1e6:.0f} megapixels (a guard against decompression bombs); crop or "
-            "downscale the image") from None
+            f"{path}: the image declares more than {2 * max_pixels / 1e6:.0f} megapixels, which exceeds the limit "
+            f"of {max_pixels / 1e6:.0f} megapixels (a guard against decompression bombs); crop or downscale the "
+            "image, or raise --max-pixels") from None
     except (OSError, SyntaxError, ValueError) as exc:
         raise InputFileError(f"{path}: cannot decode the image ({exc}); the file may be truncated or corrupt") from None
+    finally:
+        Image.MAX_IMAGE_PIXELS = pillow_limit
     if mode == "I" and a.dtype != np.uint16:
         a = np.clip(a, 0, 65535).astype(np.uint16)
     a = _apply_orientation(a, int(orientation))
