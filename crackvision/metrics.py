@@ -1097,10 +1097,8 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, delta: float | 
         try:
             h = hausdorff_to_voronoi(mosaic, delta=delta)
             d_H, d_H_rel, d_err = h.d_H, h.d_H_rel, h.error_bound
-        except NoInteriorCellsError:
-            raise
-        except MosaicError:
-            pass  # too few interior cells for a core: d_H undefined, reported as null
+        except MosaicError:  # interior cells exist (checked above) but too few for a core: d_H is null
+            pass
     types = junction_types(mosaic, tau=tau)[inner_nodes]
     junctions = {t: int((types == t).sum()) for t in ("T", "Y", "X")}
     eps = geometric_energy(mosaic, rho=rho)

@@ -571,7 +571,7 @@ class Mosaic:
                 f"cell areas sum to {total:.9g} but the domain area is {self._domain.area:.9g}: "
                 "cells overlap, leave gaps or do not fill the domain"
             )
-        crossing = self._crossing_edges(tol)
+        crossing = self._crossing_edges()
         if crossing:
             problems.append(
                 f"{crossing} pair(s) of edges cross or overlap away from a shared node; "
@@ -596,7 +596,7 @@ class Mosaic:
         g = sparse.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(self.n_nodes,) * 2).tocsr()
         return _readonly_csr(g)
 
-    def _crossing_edges(self, tol: float) -> int:
+    def _crossing_edges(self) -> int:
         """Number of edge pairs that cross, touch away from a shared node, or overlap."""
         e = self.edges
         lines = shapely.linestrings(self._nodes[e.ravel()], indices=np.repeat(np.arange(self.n_edges), 2))
