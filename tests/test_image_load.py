@@ -128,3 +128,13 @@ def test_pixel_limit_is_checked_before_decoding(tmp_path, scene):
     cv2.imwrite(str(p), img)
     with pytest.raises(InputFileError, match="exceeds the limit"):
         load_image(p, max_pixels=1000)
+
+
+def test_float_images_are_scaled_to_unit_range():
+    from crackvision.image.load import as_grey
+
+    raw = np.linspace(0, 4000, 400, dtype=np.float32).reshape(20, 20)  # a float TIFF of raw counts
+    grey = as_grey(raw).grey
+    assert grey.min() == 0.0 and grey.max() == 1.0
+    unit = as_grey(raw / 4000).grey  # already in [0, 1]: unchanged
+    np.testing.assert_allclose(unit, raw / 4000, rtol=1e-6)

@@ -98,6 +98,9 @@ def as_grey(image, *, source: str = "<array>") -> LoadedImage:
         if not np.isfinite(a).all():
             raise InputFileError(f"{source}: the image has NaN or infinite values")
         f = a.astype(np.float32)
+        lo, hi = float(f.min()), float(f.max())
+        if lo < 0 or hi > 1:  # floats outside [0, 1] (a float TIFF of raw counts): stretch to [0, 1]
+            f = (f - np.float32(lo)) / np.float32(hi - lo) if hi > lo else np.zeros_like(f)
     else:
         raise InputFileError(f"{source}: unsupported pixel type {a.dtype}")
     roi = None
