@@ -93,9 +93,6 @@ def _root() -> None:
     """Measure, simulate and compare polygonal crack mosaics."""
 
 
-_PHOTO_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
-
-
 @app.command()
 def simulate(
     out: Path = typer.Option(..., "--out", help="Run directory to create (must not exist, or be empty)."),
@@ -134,7 +131,9 @@ def simulate(
     check_run_directory(out)
     initial = source = None
     if from_file is not None:
-        if from_file.suffix.lower() in _PHOTO_SUFFIXES:
+        from .measure import PHOTO_SUFFIXES
+
+        if from_file.suffix.lower() in PHOTO_SUFFIXES:
             from .image import extract_mosaic
 
             initial, _info = extract_mosaic(str(from_file))

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputFileError, ParameterError
+from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES
 from .mosaic import Mosaic
 
 __all__ = ["compare", "Comparison", "Observation", "Trajectory", "load_source", "place_on_trajectory",
@@ -47,8 +48,6 @@ DIMENSIONLESS = ("n", "v", "D", "lambda", "p", "d_H_rel", "epsilon_hat")
 #: Per-cell or per-node distributions tested between two mosaics.
 DISTRIBUTIONS = ("lambda_N", "v_N", "D_N", "junction_angles")
 DELTA_CHI2_95 = 3.841458820694124  # chi-square quantile 0.95, one degree of freedom
-PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
-MOSAIC_SUFFIXES = (".geojson", ".json", ".npz")
 DIMENSIONLESS_UNITS = ("1", "")
 
 

@@ -23,6 +23,7 @@ __all__ = ["MeasureResult", "measure", "write_cells_csv", "cells_csv_text", "for
            "is_mosaic_file"]
 
 MOSAIC_SUFFIXES = (".geojson", ".json", ".npz")
+PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 
 
 def is_mosaic_file(source) -> bool:
