@@ -36,6 +36,17 @@ FORMAT = "crackvision.mosaic"
 FORMAT_VERSION = 1
 
 
+def usual_permissions(path, *, directory: bool = False) -> None:
+    """Give a file (0666) or folder (0777) made by tempfile the permissions the umask allows.
+
+    mkstemp and mkdtemp create them private (0600, 0700); an output renamed into
+    place should look like any other file the user writes.
+    """
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, (0o777 if directory else 0o666) & ~umask)
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "w", **kwargs):
     """Open a temporary file beside `path`; on success it replaces `path`, on error it vanishes.
@@ -60,9 +71,7 @@ def atomic_write(path, mode: str = "w", **kwargs):
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     except OSError as exc:
         raise InputFileError(f"cannot write {path}: {exc.strerror or exc}") from None
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
+    usual_permissions(tmp)
     try:
         with os.fdopen(fd, mode, **kwargs) as f:
             yield f

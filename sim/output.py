@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from crackvision.errors import InputFileError
-from crackvision.io import write_mosaic
+from crackvision.io import usual_permissions, write_mosaic
 
 from . import plots
 from .run import TRAJECTORY_COLUMNS, SimulationResult
@@ -128,9 +128,7 @@ def write_run(result: SimulationResult, out_dir, *, animate: bool = False, snaps
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
     except OSError as exc:
         raise InputFileError(f"cannot write {out}: {exc.strerror or exc}") from None
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; the run directory gets the usual permissions
+    usual_permissions(tmp, directory=True)
     try:
         files = ["trajectory.csv", "initial.geojson", "final.geojson"]
         write_trajectory_csv(result, tmp / "trajectory.csv")
