@@ -69,7 +69,8 @@ def render_mosaic(mosaic: Mosaic, *, px_per_unit: float = 1.0, crack_width: floa
         JPEG quality (1-100) to compress and decompress with.
     supersample : int, optional
         Drawing is done at this many times the resolution and averaged down
-        (default 4 up to 1 megapixel, 2 up to 4, else 1 with anti-aliased lines).
+        (default 4 up to 1 megapixel, else 2); cracks are w wide to within
+        about 1/(2 supersample) px.
     rng : None, int or numpy.random.Generator
 
     Returns
@@ -97,8 +98,10 @@ def render_mosaic(mosaic: Mosaic, *, px_per_unit: float = 1.0, crack_width: floa
     if W < 8 or H < 8:
         raise ParameterError(f"the image would be {W}x{H} pixels; raise px_per_unit")
     if supersample is None:
-        supersample = 4 if W * H <= 1_000_000 else 2 if W * H <= 4_000_000 else 1
+        supersample = 4 if W * H <= 1_000_000 else 2
     ss = int(supersample)
+    if ss < 1:
+        raise ParameterError(f"supersample must be a positive integer, got {supersample!r}")
     P = truth.nodes
     ec = truth.edge_cells
     inner = (ec >= 0).all(axis=1)
@@ -129,16 +132,26 @@ def render_mosaic(mosaic: Mosaic, *, px_per_unit: float = 1.0, crack_width: floa
                 extra.append((a, b))
     shift = 4
     canvas = np.zeros((H * ss, W * ss), np.uint8)
-    thick = max(1, int(round(crack_width * ss)))
-    line_type = cv2.LINE_AA if ss == 1 else cv2.LINE_8
+    # each crack is its segment dilated by a disk w across: a rectangle and two disks, filled at
+    # the supersampled resolution (OpenCV's thick and anti-aliased lines are 1-2 px too wide)
+    half = max(0.5, (crack_width * ss - 1.0) / 2.0)   # filled shapes cover their boundary pixels too
+    line_type = cv2.LINE_8
 
     def fixed(p):
         return np.round((p * ss - 0.5) * (1 << shift)).astype(np.int64)
 
     all_segs = np.concatenate([segs, np.asarray(extra, float).reshape(-1, 2, 2)]) if len(extra) else segs
-    fs = fixed(all_segs)
-    for (a, b) in fs:
-        cv2.line(canvas, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 255, thick, line_type, shift)
+    if len(all_segs):
+        d = all_segs[:, 1] - all_segs[:, 0]
+        d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+        nrm = np.column_stack([-d[:, 1], d[:, 0]]) * (half / ss)
+        a, b = all_segs[:, 0], all_segs[:, 1]
+        quads = fixed(np.stack([a - nrm, b - nrm, b + nrm, a + nrm], axis=1)).astype(np.int32)
+        for quad in quads:
+            cv2.fillConvexPoly(canvas, quad, 255, line_type, shift)
+        radius = int(round(half * (1 << shift)))
+        for x, y in np.unique(fixed(all_segs.reshape(-1, 2)), axis=0):
+            cv2.circle(canvas, (int(x), int(y)), radius, 255, -1, line_type, shift)
     if gaps > 0 and len(segs):
         glen = 0.8 * crack_width if gap_length is None else float(gap_length)
         pick = np.flatnonzero(g.random(len(segs)) < gaps)
@@ -155,9 +168,9 @@ def render_mosaic(mosaic: Mosaic, *, px_per_unit: float = 1.0, crack_width: floa
             quad = np.array([c - u * glen / 2 - n * half_w, c + u * glen / 2 - n * half_w,
                              c + u * glen / 2 + n * half_w, c - u * glen / 2 + n * half_w])
             cv2.fillConvexPoly(canvas, fixed(quad).astype(np.int32), 0, line_type, shift)
+    if ss > 1:   # averaged down as 8-bit coverage, so large photos need no float canvas
+        canvas = cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA)
     frac = canvas.astype(np.float32) / 255.0
-    if ss > 1:
-        frac = cv2.resize(frac, (W, H), interpolation=cv2.INTER_AREA)
     ground = np.full((H, W), GROUND, np.float32)
     if texture > 0:
         if texture_scale is None:

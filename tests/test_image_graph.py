@@ -90,3 +90,24 @@ def test_render_polarity_noise_jpeg_and_seed():
     b, _ = render_mosaic(mos, crack_width=3, polarity="light", noise=0.05, jpeg=80, rng=3)
     assert np.array_equal(a, b)
     assert a[15, 30] > 150 and a[50, 50] < 120  # light crack at x = 30, dark cell
+
+
+@pytest.mark.parametrize("width", [3.0, 5.5, 8.0])
+@pytest.mark.parametrize("supersample", [1, 2, 4])
+def test_render_draws_cracks_as_wide_as_asked(width, supersample):
+    """The ink of the image equals the area of the crack network dilated by w/2 (shapely buffer)."""
+    import shapely
+
+    from crackvision.render import CRACK, GROUND
+    from crackvision.synth import poisson_voronoi
+
+    mos = poisson_voronoi(12, size=(300, 240), rng=4)
+    img, truth = render_mosaic(mos, crack_width=width, supersample=supersample, rng=0)
+    g8, c8 = np.round(GROUND * 255), np.round(CRACK * 255)   # the 8-bit ground and crack levels
+    ink = (g8 - img.astype(np.float64)) / (g8 - c8)
+    e = truth.edges[(truth.edge_cells >= 0).all(axis=1)]
+    net = shapely.multilinestrings(list(truth.nodes[e]))
+    area = shapely.intersection(net.buffer(width / 2, quad_segs=32), truth.domain).area
+    length = net.length
+    # ink / length is the mean crack width: within 0.1 px of w (OpenCV's thick lines were 0.2-2 px wider)
+    assert abs(ink.sum() - area) <= 0.1 * length
