@@ -12,8 +12,10 @@ speed for accuracy:
 - accurate: full resolution; node refinement.
 
 The working scale (photos above 1.5 MP) comes from a pilot pass at about one
-megapixel that measures the cell size; smaller photos are always processed at
-full resolution.
+megapixel that measures the cell size and the crack width (on a central crop at
+full resolution when the cracks are thinner than 3 px at the pilot's scale,
+where blur makes them look wider); smaller photos are always processed at full
+resolution.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ PRESETS = {
                  "bridge": True},
 }
 PILOT_PIXELS = 1_000_000
+RESOLVED_CRACK = 3.0   # pilot pixels: thinner cracks are measured on a full-resolution crop
 SMALL_PIXELS = 1_500_000
 
 
@@ -231,12 +234,34 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
         return 1.0, "full resolution (the pilot pass found fewer than 10 cells)"
     cell = part.cell_size / f0
     crack = cm.crack_width / f0
+    how = "pilot"
+    if f0 < 1.0 and cm.crack_width < RESOLVED_CRACK:
+        # cracks this thin at the pilot's scale are blurred wider than they are: the pilot
+        # gives an upper bound; measure them on a full-resolution crop instead
+        fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"])
+        if fine is not None and fine < crack:
+            crack, how = fine, "full-resolution crop"
     s = cfg["target_cell"] / cell
     s = max(s, cfg["min_crack"] / crack)
     if cfg["max_pixels"] is not None:
         s = min(s, float(np.sqrt(cfg["max_pixels"] / (h * w))))
     s = min(1.0, s)
-    return s, f"{s:.3f} (pilot: cells {cell:.0f} px, cracks {crack:.1f} px)"
+    return s, f"{s:.3f} (pilot: cells {cell:.0f} px; cracks {crack:.1f} px, from the {how})"
+
+
+def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int) -> float | None:
+    """Crack width (photo pixels) measured on a central crop of about `pixels` at full resolution."""
+    h, w = im.grey.shape
+    side = int(np.sqrt(pixels))
+    ch, cw = min(h, side), min(w, side)
+    y0, x0 = (h - ch) // 2, (w - cw) // 2
+    roi = None if im.roi is None else im.roi[y0:y0 + ch, x0:x0 + cw]
+    if roi is not None and roi.mean() < 0.5:
+        return None
+    try:
+        return float(crack_mask(im.grey[y0:y0 + ch, x0:x0 + cw], cracks=cracks, roi=roi).crack_width)
+    except InputFileError:   # no cracks in the crop
+        return None
 
 
 def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", scale=None, roi=None,
