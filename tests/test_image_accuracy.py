@@ -137,21 +137,24 @@ def test_poisson_voronoi(variant):
 
 # Gilbert mosaics (young mud cracks, T-junctions) have wedges and slivers of every width:
 # two cracks that meet at a few degrees, or run closer than the crack width, enclose ground
-# no photo at that crack width resolves. Those cells (a few %) are missing from the photo
-# and their T's are misplaced, so n, v and λ are compared within wider bounds than BOUNDS;
-# D, which the slivers barely move, keeps the issue's bound.
-GILBERT_BOUNDS = {"n": 0.06, "v": 0.15, "D": 0.05, "lambda": 0.015}
+# no photo at that crack width resolves, and cells narrower than about 2.5 w are lost.
+# Those cells (a few %) are missing from the photo and their T's are misplaced, so n, v and
+# λ are compared within wider bounds than BOUNDS (the accuracy measured on three mosaics at
+# 1200 px, benchmarks/bench_gilbert_accuracy.py); D, which the slivers barely move, keeps
+# the issue's bound.
+GILBERT_BOUNDS = {"n": 0.08, "v": 0.15, "D": 0.05, "lambda": 0.015}
 
 
 @functools.lru_cache(maxsize=None)
-def gilbert_scene() -> Mosaic:
-    return gilbert_tessellation(150, size=1.0, rng=1).transformed(np.eye(2) * 1200)
+def gilbert_scene(seed: int) -> Mosaic:
+    return gilbert_tessellation(150, size=1.0, rng=seed).transformed(np.eye(2) * 1200)
 
 
+@pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize("variant", ["w3", "blur_noise"])
-def test_gilbert(variant):
+def test_gilbert(variant, seed):
     """T-junctions stay T's: a wedge's tip is where its two sides meet, not where its ground ends."""
-    img, truth = render_mosaic(gilbert_scene(), rng=0, **VARIANTS[variant])
+    img, truth = render_mosaic(gilbert_scene(seed), rng=0, **VARIANTS[variant])
     m, info = extract_mosaic(img)
     a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
     for k, tol in GILBERT_BOUNDS.items():
@@ -196,6 +199,20 @@ def test_other_presets_on_a_honeycomb(preset):
     assert abs(b["lambda"] - metrics(truth)["lambda"]) <= BOUNDS["lambda"]
     assert info["preset"] == preset
     assert info["stages"]["refine"].startswith("skipped" if preset == "fast" else "run")
+
+
+def test_thin_cracks_on_a_large_photo_are_measured_at_full_resolution():
+    """Cracks 3 px wide are 1.1 px at the pilot's scale, where blur widens them: the width
+    comes from a full-resolution crop, and the working scale keeps them 2.5 px wide."""
+    mos = hexagon_lattice(domain=(0, 0, 3000, 2400), side=110.0, rotation=7, offset=(3, 5))
+    img, truth = render_mosaic(mos, crack_width=3, rng=0, supersample=1)
+    m, info = extract_mosaic(img)
+    assert info["crack_width_px"] == pytest.approx(3.0, rel=0.1)
+    assert info["working_scale"] * 3.0 >= 2.5 * 0.9
+    assert "full-resolution crop" in info["stages"]["working_scale"]
+    a, b = metrics(truth), metrics(m)
+    assert (b["n"], b["v"], b["p"]) == (3.0, 6.0, 0.0)
+    assert abs(a["lambda"] - b["lambda"]) <= BOUNDS["lambda"]
 
 
 def test_large_photo_uses_a_working_scale_from_the_cell_size():
