@@ -65,6 +65,29 @@ def test_spur_makes_no_cell_and_no_node():
     assert m.n_nodes == 1 + 3 + 4  # the T, three cracks meeting the frame, four image corners
 
 
+def test_small_compact_cell_is_kept_and_thin_sliver_is_not():
+    """A cell far below 1 % of the median area is kept if it holds a disk 2 w across.
+
+    Four large cells (about 196 px square, so 1 % of the median is about 380 px²), a
+    small square cell 18 px across (324 px², ground disk 18 px = 4.5 w) cut off in one
+    corner, and a strip of ground 5 px wide (< 1.5 w: the gap closing fills it).
+    """
+    w = 4
+    mask = np.zeros((400, 400), bool)
+    mask[198:202, :] = True
+    mask[:, 198:202] = True
+    mask[40:44, 40:66] = True    # the small cell: ground [44, 62) x [44, 62) inside cracks 4 px wide
+    mask[62:66, 40:66] = True
+    mask[40:66, 40:44] = True
+    mask[40:66, 62:66] = True
+    mask[300:304, 250:330] = True   # a thin strip of ground [304, 309) between two cracks
+    mask[309:313, 250:330] = True
+    part = partition_cells(mask, crack_width=w)
+    assert part.n_cells == 5
+    assert part.labels[53, 53] not in (0, part.labels[100, 100])   # its own cell
+    assert part.labels[306, 290] == part.labels[350, 290]   # the strip is not a cell
+
+
 def test_crack_width_and_polarity_of_a_drawn_grid():
     g = np.ones((100, 100), np.float32)
     for k in (20, 50, 80):

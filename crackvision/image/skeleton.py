@@ -20,6 +20,8 @@ from ..errors import NoInteriorCellsError
 
 # A cell must hold a disk this many crack widths across (its inscribed radius >= this * w / 2).
 INSCRIBED_WIDTHS = 1.5
+# A region smaller than 1 % of the median cell is a cell if it holds a disk this many crack widths across.
+COMPACT_WIDTHS = 2.0
 
 __all__ = ["CellPartition", "partition_cells", "count_closed_cells"]
 
@@ -53,9 +55,10 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
 
     Gaps in the cracks up to about 1.5 crack widths are closed by a morphological
     closing with a disk of radius 3w/4; ground components smaller than
-    max(w², 1 % of the median component), or that hold no disk 1.5 w across
-    (tested for regions smaller than 16 such disks), are not cells (islands in wide cracks and junctions, noise) and are absorbed by
-    their neighbours. Ground the closing filled that the unclosed ground joins to
+    max(w², 1 % of the median component) unless they hold a disk 2 w across (a
+    small compact cell), or that hold no disk 1.5 w across (tested for regions
+    smaller than 16 such disks), are not cells (islands in wide cracks and
+    junctions, noise) and are absorbed by their neighbours. Ground the closing filled that the unclosed ground joins to
     one cell alone (the tip of an acute wedge, a rounded corner) goes back to that
     cell; ground that joins two cells through a gap in a crack is shared out with
     the cracks.
@@ -121,18 +124,23 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     # a cell must hold a disk as wide as a crack: smaller blobs are islands in wide cracks and
     # junctions, or texture, not cells the photo resolves
     resolved = areas >= min_area
-    # only small regions can fail the disk test (a region of 16 disk areas or more is kept): look at those alone
+    # only small regions can fail the disk test (a region of 16 disk areas or more is kept), and
+    # a region below 1 % of the median is still a cell if it holds a disk 2 w across (a small
+    # compact cell, not a fragment of a thin strip or an island): look at those regions alone
     radius = INSCRIBED_WIDTHS * w / 2
     small = np.flatnonzero(resolved & (areas < 16 * np.pi * radius**2))
-    if len(small):
+    tiny = np.flatnonzero(~resolved & (areas >= np.pi * w * w))   # could hold a disk 2 w across
+    if len(small) or len(tiny):
         depth = cv2.distanceTransform(ground.astype(np.uint8), cv2.DIST_L2, 5)
-        is_small = np.zeros(n, bool)
-        is_small[small + 1] = True
+        look = np.zeros(n, bool)
+        look[small + 1] = True
+        look[tiny + 1] = True
         flat = lab.ravel()
-        pix = np.flatnonzero(is_small[flat])
+        pix = np.flatnonzero(look[flat])
         inscribed = np.zeros(n)
         np.maximum.at(inscribed, flat[pix], depth.ravel()[pix])
         resolved[small] = inscribed[small + 1] >= radius
+        resolved[tiny] = inscribed[tiny + 1] >= COMPACT_WIDTHS * w / 2
     # regions cut by the frame may be thin slivers of real cells; keep them unless tiny
     keep = np.concatenate([[False], resolved | (at_frame & (areas >= 2 * w))])
     new_id = np.cumsum(keep).astype(np.int32)
