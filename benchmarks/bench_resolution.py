@@ -1,0 +1,59 @@
+"""The sample photos at full and at half resolution: how much the metrics move.
+
+The issue asks that the same scene at half resolution give the same n, v, D, λ
+within the stated accuracy. The tests check it on rendered scenes (a CVT mosaic at
+1x, 0.5x and rotated by 30°). This script runs every photo of sample_images/ (real
+and synthetic) through the balanced preset as it is and downsampled by 2
+(cv2.INTER_AREA), and prints the differences, the interior cell counts and the crack
+widths measured (at half resolution, times 2).
+
+Usage::
+
+    python benchmarks/bench_resolution.py
+
+Prints a Markdown table (docs/performance.md quotes it).
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import platform
+
+import cv2
+import numpy as np
+
+from _machine import cpu_model  # beside this script
+from crackvision.image import extract_mosaic
+from crackvision.metrics import compute_metrics
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+KEYS = ("n", "v", "D", "lambda")
+BOUNDS = {"n": 0.05, "v": 0.1, "D": 0.05, "lambda": 0.01}
+
+
+def main() -> None:
+    print(f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
+          "Balanced preset; half = cv2.resize(..., fx=0.5, fy=0.5, INTER_AREA).\n")
+    print("| photo | pixels | Δn | Δv | ΔD | Δλ | interior cells 1x / 0.5x | crack width 1x / 0.5x (px of 1x) "
+          "| within the issue's bounds |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    files = sorted(glob.glob(os.path.join(HERE, "..", "sample_images", "*.jpg"))
+                   + glob.glob(os.path.join(HERE, "..", "sample_images", "*.png")))
+    for f in files:
+        img = cv2.imread(f, cv2.IMREAD_COLOR)[:, :, ::-1].copy()
+        res = []
+        for s in (1.0, 0.5):
+            im = img if s == 1.0 else cv2.resize(img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+            m, info = extract_mosaic(im)
+            res.append((compute_metrics(m, n_boot=0).to_dict(), info["crack_width_px"] / s))
+        (a, wa), (b, wb) = res
+        d = {k: b[k] - a[k] for k in KEYS}
+        ok = all(abs(d[k]) <= BOUNDS[k] for k in KEYS)
+        print(f"| {os.path.basename(f)} | {img.shape[1]}×{img.shape[0]} | "
+              + " | ".join(f"{d[k]:+.3f}" for k in KEYS)
+              + f" | {a['cells']} / {b['cells']} | {wa:.1f} / {wb:.1f} | {'yes' if ok else 'no'} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
