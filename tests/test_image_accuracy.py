@@ -24,6 +24,7 @@ from scipy.sparse.csgraph import connected_components
 from shapely.geometry import box
 
 from crackvision.image import extract_mosaic
+from crackvision.image.pipeline import PRESETS
 from crackvision.metrics import compute_metrics
 from crackvision.mosaic import Mosaic
 from crackvision.render import render_mosaic
@@ -203,12 +204,12 @@ def test_other_presets_on_a_honeycomb(preset):
 
 def test_thin_cracks_on_a_large_photo_are_measured_at_full_resolution():
     """Cracks 3 px wide are 1.1 px at the pilot's scale, where blur widens them: the width
-    comes from a full-resolution crop, and the working scale keeps them 2.5 px wide."""
+    comes from a full-resolution crop, and the working scale keeps them as wide as the preset asks."""
     mos = hexagon_lattice(domain=(0, 0, 3000, 2400), side=110.0, rotation=7, offset=(3, 5))
     img, truth = render_mosaic(mos, crack_width=3, rng=0, supersample=1)
     m, info = extract_mosaic(img)
     assert info["crack_width_px"] == pytest.approx(3.0, rel=0.1)
-    assert info["working_scale"] * 3.0 >= 2.5 * 0.9
+    assert info["working_scale"] * 3.0 >= 0.9 * PRESETS["balanced"]["min_crack"]
     assert "full-resolution crop" in info["stages"]["working_scale"]
     a, b = metrics(truth), metrics(m)
     assert (b["n"], b["v"], b["p"]) == (3.0, 6.0, 0.0)

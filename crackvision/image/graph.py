@@ -509,7 +509,8 @@ def _contract_short(pos, r_cell, r_nodes, r_sizes, limit):
 
 
 def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool = True, scale=1.0,
-                       units: str = "px", roi_used: bool = False, grey: np.ndarray | None = None) -> tuple[Mosaic, GraphInfo]:
+                       units: str = "px", roi_used: bool = False, grey: np.ndarray | None = None,
+                       merge_width: float | None = None) -> tuple[Mosaic, GraphInfo]:
     """Build the chord-polygon Mosaic of a cell label image.
 
     Parameters
@@ -517,7 +518,8 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     labels : (H, W) int32
         Cell labels 1..F, 0 outside the region of interest.
     crack_width : float
-        Crack width w in pixels of `labels` (sets the merge radius and the fit window).
+        Crack width w in pixels of `labels` as the mask shows it (sets the fit
+        window, and the merge radius unless `merge_width` is given).
     refine : bool
         Sub-pixel refinement of interior nodes by line fits; close junctions are
         then merged on the refined positions (edges shorter than w contracted)
@@ -531,6 +533,10 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
         If true the domain is the union of the cells, else the image box.
     grey : (H, W) float, optional
         The photo with cracks dark, for sub-pixel centre lines in the refinement.
+    merge_width : float, optional
+        Junctions closer than this (pixels of `labels`) are one; default `crack_width`.
+        The pipeline passes the width measured at full resolution when the cracks
+        are so thin at the working scale that the mask shows them wider.
 
     Returns
     -------
@@ -554,8 +560,9 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     labels = np.ascontiguousarray(labels, dtype=np.int32)
     H, W = labels.shape
     w = float(crack_width)
+    wm = w if merge_width is None else float(merge_width)
     for _ in range(4):
-        pos, node, lab, n_corners, n_merged = _nodes_from_labels(labels, merge_radius=0.0 if refine else w)
+        pos, node, lab, n_corners, n_merged = _nodes_from_labels(labels, merge_radius=0.0 if refine else wm)
         n_lab = int(labels.max())
         inc = lab > 0
         per_cell = np.bincount(lab[inc], minlength=n_lab + 1)
@@ -622,7 +629,7 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     if refine:
         movable = np.array([0 not in s for s in node_sets])
         pos, info.n_nodes_refined = _refine(pos, r_cell, r_nodes, r_sizes, node_sets, labels, w, movable, grey)
-        r_nodes, r_sizes, r_cell, pos, n_c = _contract_short(pos, r_cell, r_nodes, r_sizes, w)
+        r_nodes, r_sizes, r_cell, pos, n_c = _contract_short(pos, r_cell, r_nodes, r_sizes, wm)
         info.n_nodes_merged += n_c
     # cells touching label 0 (frame or ROI edge) are not interior
     lp = np.pad(labels, 1)

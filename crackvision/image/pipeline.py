@@ -7,7 +7,7 @@ speed for accuracy:
 - fast: cells ≈ 24 px across (cracks kept ≥ 1.5 px), at most 2 MP; JPEGs above
   8 MP are decoded at half size; pilot at 0.5 MP; no gap bridging (the closing
   only) and no node refinement.
-- balanced (default): cells ≈ 48 px across (cracks kept ≥ 2.5 px); sub-pixel
+- balanced (default): cells ≈ 48 px across (cracks kept ≥ 1.5 px); sub-pixel
   node refinement by line fits.
 - accurate: full resolution; node refinement.
 
@@ -38,7 +38,7 @@ __all__ = ["extract_mosaic", "PRESETS", "parse_scale", "load_roi"]
 PRESETS = {
     "fast": {"target_cell": 24.0, "min_crack": 1.5, "max_pixels": 2_000_000, "refine": False, "pilot": 500_000,
              "bridge": False},
-    "balanced": {"target_cell": 48.0, "min_crack": 2.5, "max_pixels": None, "refine": True, "pilot": 1_000_000,
+    "balanced": {"target_cell": 48.0, "min_crack": 1.5, "max_pixels": None, "refine": True, "pilot": 1_000_000,
                  "bridge": True},
     "accurate": {"target_cell": None, "min_crack": None, "max_pixels": None, "refine": True, "pilot": 1_000_000,
                  "bridge": True},
@@ -215,38 +215,41 @@ def _choose_polarity(im: LoadedImage, pilot) -> tuple[str, str, dict]:
                  f"({found['dark'][0]} cells), {100 * frac['light']:.0f} % as light ({found['light'][0]}))"), trials
 
 
-def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -> tuple[float, str]:
+def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -> tuple[float, str, float | None]:
+    """Working scale, why, and the crack width measured at full resolution (if it was)."""
     h, w = im.grey.shape
     if cfg["target_cell"] is None:
-        return 1.0, "full resolution (accurate preset)"
+        return 1.0, "full resolution (accurate preset)", None
     if h * w <= SMALL_PIXELS:
-        return 1.0, f"full resolution ({h * w / 1e6:.2f} MP is small)"
+        return 1.0, f"full resolution ({h * w / 1e6:.2f} MP is small)", None
     g, roi, f0 = pilot
     if trial is None:
         try:
             cm = crack_mask(g, cracks=cracks, roi=roi)
             part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi, bridge=False)
         except (InputFileError, NoInteriorCellsError):
-            return 1.0, "full resolution (the pilot pass found no cells)"
+            return 1.0, "full resolution (the pilot pass found no cells)", None
     else:
         cm, part = trial
     if part.n_cells < 10:
-        return 1.0, "full resolution (the pilot pass found fewer than 10 cells)"
+        return 1.0, "full resolution (the pilot pass found fewer than 10 cells)", None
     cell = part.cell_size / f0
     crack = cm.crack_width / f0
-    how = "pilot"
+    how, fine = "pilot", None
     if f0 < 1.0 and cm.crack_width < RESOLVED_CRACK:
         # cracks this thin at the pilot's scale are blurred wider than they are: the pilot
         # gives an upper bound; measure them on a full-resolution crop instead
         fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"])
         if fine is not None and fine < crack:
             crack, how = fine, "full-resolution crop"
+        else:
+            fine = None
     s = cfg["target_cell"] / cell
     s = max(s, cfg["min_crack"] / crack)
     if cfg["max_pixels"] is not None:
         s = min(s, float(np.sqrt(cfg["max_pixels"] / (h * w))))
     s = min(1.0, s)
-    return s, f"{s:.3f} (pilot: cells {cell:.0f} px; cracks {crack:.1f} px, from the {how})"
+    return s, f"{s:.3f} (pilot: cells {cell:.0f} px; cracks {crack:.1f} px, from the {how})", fine
 
 
 def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int) -> float | None:
@@ -292,9 +295,11 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         covers ``[0, W] × [0, H]``) times `scale`. Cells touching the ROI edge or
         the image border are not interior.
     info : dict
-        ``polarity``, ``crack_width_px``, ``cell_size_px``, ``stages`` (run or
-        skipped, with the reason), ``preset``, ``image_size`` ``[W, H]``,
-        ``working_scale``, ``seconds`` per stage, ``source``.
+        ``polarity``, ``crack_width_px`` (measured at the working scale, or on a
+        full-resolution crop when the cracks are thinner than 3 px at the pilot's
+        scale), ``cell_size_px``, ``stages`` (run or skipped, with the reason),
+        ``preset``, ``image_size`` ``[W, H]``, ``working_scale``, ``seconds`` per
+        stage, ``source``.
 
     Raises
     ------
@@ -338,7 +343,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     if cracks == "auto":
         cracks, polarity_note, trials = _choose_polarity(im, pilot)
         trial = trials.get(cracks)
-    s, why = _working_scale(im, cracks, cfg, pilot, trial)
+    s, why, fine_crack = _working_scale(im, cracks, cfg, pilot, trial)
     if s < 1.0:
         g, roi_w = _resize(im, s)
     else:
@@ -362,7 +367,8 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     sx, sy = FW / ws, FH / hs
     mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=cm.crack_width, refine=cfg["refine"],
                                        scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None,
-                                       grey=cm.dark)
+                                       grey=cm.dark,
+                                       merge_width=None if fine_crack is None or s >= 1.0 else fine_crack * s)
     seconds["graph"] = time.perf_counter() - t
     if not mosaic.interior.any():
         raise NoInteriorCellsError(
@@ -379,7 +385,8 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         "source": im.source,
         "preset": preset,
         "polarity": cm.polarity,
-        "crack_width_px": float(cm.crack_width * sx),
+        # thin cracks are measured best at full resolution, when that was done
+        "crack_width_px": float(fine_crack if fine_crack is not None and s < 1.0 else cm.crack_width * sx),
         "cell_size_px": float(part.cell_size * sx),
         "image_size": [int(FW), int(FH)],
         "working_scale": float(1.0 / sx),
