@@ -2,7 +2,9 @@
 
 For each scene (a honeycomb and a Poisson–Voronoi mud-crack pattern, the same cells
 rendered at each resolution with cracks 0.35 % of the width wide, light blur,
-noise, a lighting gradient and JPEG compression) and each preset, the whole
+noise, a lighting gradient and JPEG compression; and the Poisson–Voronoi pattern
+with cracks 3 px wide at every resolution, which keeps the working scale of the
+fast and balanced presets high) and each preset, the whole
 ``crackvision measure PHOTO --json`` process (defaults: 1000 bootstrap resamples, d_H) is timed (wall clock, imports
 included) and its peak memory read; the metrics it prints are compared with the
 true mosaic's. The floor, measured in the same run on the same files, is a minimal
@@ -67,11 +69,11 @@ def scenes():
     # the same cells at every resolution: a 4 x 3 box
     hexes = hexagon_lattice(domain=(0, 0, 4.0, 3.0), side=0.085, rotation=9.0, offset=(0.013, 0.021))
     pv = poisson_voronoi(500, size=(4.0, 3.0), rng=11)
-    return {"honeycomb": hexes, "voronoi": pv}
+    return {"honeycomb": hexes, "voronoi": pv, "voronoi_thin": pv}
 
 
 def reference(name, truth, crack_px):
-    if name == "voronoi":
+    if name.startswith("voronoi"):
         from test_image_accuracy import contract_short_edges
 
         truth = contract_short_edges(truth, crack_px)
@@ -97,7 +99,7 @@ def main(argv=None):
     for name, mos in scenes().items():
         for mp in args.sizes:
             k = float(np.sqrt(mp * 1e6 / 12.0))  # px per unit: the box is 4 x 3
-            crack = 0.0035 * 4.0 * k
+            crack = 3.0 if name == "voronoi_thin" else 0.0035 * 4.0 * k   # thin: 3 px at every size
             img, truth = render_mosaic(mos, px_per_unit=k, crack_width=crack, blur=0.25 * crack, noise=0.02,
                                        gradient=0.2, jpeg=90, supersample=1, rng=1)
             path = os.path.join(out, f"{name}_{mp:g}mp.jpg")

@@ -101,7 +101,14 @@ def test_stopping_rule_and_max_cycles():
 
 
 def test_reproducible_from_recorded_parameters():
-    r = run_simulation(n_seeds=50, size=10.0, rng=None, max_cycles=30, hausdorff=False)
+    # rng=None draws a fresh seed; about 3 % of them hit the documented sliver collapse
+    # (InstabilityError), which is not what this test is about, so draw again then
+    for _ in range(8):
+        try:
+            r = run_simulation(n_seeds=50, size=10.0, rng=None, max_cycles=30, hausdorff=False)
+            break
+        except InstabilityError:
+            continue
     seed = r.parameters["rng_seed"]
     assert isinstance(seed, int)
     again = rerun(r.parameters, hausdorff=False)

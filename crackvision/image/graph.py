@@ -200,22 +200,33 @@ def _nodes_from_labels(labels: np.ndarray, merge_radius: float):
 
 
 def _cell_centroids(labels: np.ndarray, n: int) -> np.ndarray:
-    H, W = labels.shape
-    cnt = np.bincount(labels.ravel(), minlength=n + 1).astype(np.float64)
-    cx = np.zeros(n + 1)
-    cy = np.zeros(n + 1)
-    # row by row sums keep memory small
-    cols = np.arange(W, dtype=np.float64) + 0.5
-    sx = np.bincount(labels.ravel(), weights=np.broadcast_to(cols, (H, W)).ravel(), minlength=n + 1)
-    rows = (np.arange(H, dtype=np.float64) + 0.5)[:, None]
-    sy = np.bincount(labels.ravel(), weights=np.broadcast_to(rows, (H, W)).ravel(), minlength=n + 1)
+    """Pixel centroids (x, y) of labels 0..n; NaN where a label has no sampled pixel.
+
+    The centroid only orders each cell's junctions by angle, so on large images
+    (above 4 MP) every other row and column is enough.
+    """
+    step = 2 if labels.size > 4_000_000 else 1
+    L = labels[::step, ::step]
+    h, w = L.shape
+    flat = L.ravel()
+    cnt = np.bincount(flat, minlength=n + 1).astype(np.float64)
+    cols = np.arange(w, dtype=np.float64) * step + 0.5
+    rows = (np.arange(h, dtype=np.float64) * step + 0.5)[:, None]
+    sx = np.bincount(flat, weights=np.broadcast_to(cols, (h, w)).ravel(), minlength=n + 1)
+    sy = np.bincount(flat, weights=np.broadcast_to(rows, (h, w)).ravel(), minlength=n + 1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        cx, cy = sx / cnt, sy / cnt
-    return np.column_stack([cx, cy])
+        return np.column_stack([sx / cnt, sy / cnt])
 
 
 def _order_rings(pos, inc_node, inc_cell, node_sets, centroids, labels):
     """Order each cell's nodes along its boundary; return flat rings and the traced count."""
+    missing = ~np.isfinite(centroids[:, 0])
+    if missing[inc_cell].any():   # cells too small to be sampled: the mean of their junctions
+        k = np.bincount(inc_cell, minlength=len(centroids)).astype(np.float64)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.column_stack([np.bincount(inc_cell, pos[inc_node, 0], len(centroids)),
+                                    np.bincount(inc_cell, pos[inc_node, 1], len(centroids))]) / k[:, None]
+        centroids = np.where(missing[:, None], mean, centroids)
     d = pos[inc_node] - centroids[inc_cell]
     ang = np.arctan2(d[:, 1], d[:, 0])
     order = np.lexsort((ang, inc_cell))

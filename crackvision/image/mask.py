@@ -87,6 +87,25 @@ def _mean_thickness(mask: np.ndarray) -> float:
     return float(dt[mask].mean(dtype=np.float64))
 
 
+def _despeckle(mask: np.ndarray) -> tuple[np.ndarray, float, int, float]:
+    """The mask without components smaller than (2w)², its crack width, how many went, and (2w)².
+
+    One distance transform serves both widths: removing a component does not change
+    the distances inside the others (8-connected components touch no other one).
+    """
+    m = mask.astype(np.uint8)
+    if not m.any() or m.all():
+        w = crack_width(mask)
+        return mask, w, 0, (2.0 * w) ** 2
+    dt = cv2.distanceTransform(m, cv2.DIST_L2, 3)
+    w = max(1.0, 4.0 * float(dt[mask].mean(dtype=np.float64)) - 2.0)
+    floor = (2.0 * w) ** 2
+    kept, n_specks = _remove_small(mask, floor)
+    if n_specks and kept.any():
+        w = max(1.0, 4.0 * float(dt[kept].mean(dtype=np.float64)) - 2.0)
+    return kept, w, n_specks, floor
+
+
 def crack_width(mask: np.ndarray) -> float:
     """Mean width (pixels) of the strips of a crack mask.
 
@@ -292,9 +311,7 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
     m0 = u8 < t
     if roi is not None:
         m0 &= roi
-    w0 = crack_width(m0)
-    m0, _ = _remove_small(m0, (2.0 * w0) ** 2)
-    w0 = crack_width(m0) if m0.any() else w0
+    m0, w0, _, _ = _despeckle(m0)
     # noise relative to the crack contrast
     inside, outside = u8[m0], u8[~m0 if roi is None else (~m0 & roi)]
     if inside.size == 0 or outside.size == 0:
@@ -333,11 +350,9 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
         stages["tophat"] = f"skipped: Otsu effectiveness {eta:.2f} (clean bimodal scene)"
     if roi is not None:
         mask &= roi
-    w = crack_width(mask)
-    mask, n_specks = _remove_small(mask, (2.0 * w) ** 2)
-    stages["specks"] = f"run (removed {n_specks} specks < (2w)^2 = {(2 * w) ** 2:.0f} px)" if n_specks \
+    mask, w, n_specks, floor = _despeckle(mask)
+    stages["specks"] = f"run (removed {n_specks} specks < (2w)^2 = {floor:.0f} px)" if n_specks \
         else "skipped: no specks"
     if not mask.any():
         raise InputFileError("no cracks found after removing specks")
-    w = crack_width(mask)
     return CrackMask(mask, polarity, float(w), stages, g)
