@@ -239,7 +239,7 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
     if f0 < 1.0 and cm.crack_width < RESOLVED_CRACK:
         # cracks this thin at the pilot's scale are blurred wider than they are: the pilot
         # gives an upper bound; measure them on a full-resolution crop instead
-        fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"])
+        fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"], float(cm.mask.mean()))
         if fine is not None and fine < crack:
             crack, how = fine, "full-resolution crop"
         else:
@@ -252,8 +252,12 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
     return s, f"{s:.3f} (pilot: cells {cell:.0f} px; cracks {crack:.1f} px, from the {how})", fine
 
 
-def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int) -> float | None:
-    """Crack width (photo pixels) measured on a central crop of about `pixels` at full resolution."""
+def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int, pilot_fraction: float) -> float | None:
+    """Crack width (photo pixels) measured on a central crop of about `pixels` at full resolution.
+
+    None if the crop shows no cracks, or far fewer than the pilot (a crop inside
+    one large cell, where noise would pass for cracks).
+    """
     h, w = im.grey.shape
     side = int(np.sqrt(pixels))
     ch, cw = min(h, side), min(w, side)
@@ -262,9 +266,14 @@ def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int) -
     if roi is not None and roi.mean() < 0.5:
         return None
     try:
-        return float(crack_mask(im.grey[y0:y0 + ch, x0:x0 + cw], cracks=cracks, roi=roi).crack_width)
+        cm = crack_mask(im.grey[y0:y0 + ch, x0:x0 + cw], cracks=cracks, roi=roi)
     except InputFileError:   # no cracks in the crop
         return None
+    # thin cracks cover less of the crop than their blurred images cover of the pilot
+    # (the pilot shows them up to 1/f0 times wider), but not 10 times less
+    if cm.mask.mean() < 0.1 * pilot_fraction:
+        return None
+    return float(cm.crack_width)
 
 
 def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", scale=None, roi=None,
