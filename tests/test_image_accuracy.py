@@ -214,6 +214,11 @@ def test_thin_cracks_on_a_large_photo_are_measured_at_full_resolution():
     a, b = metrics(truth), metrics(m)
     assert (b["n"], b["v"], b["p"]) == (3.0, 6.0, 0.0)
     assert abs(a["lambda"] - b["lambda"]) <= BOUNDS["lambda"]
+    # a centre with no crack (inside one large cell) says nothing: the pilot's estimate stays
+    blank = img.copy()
+    blank[700:1700, 1000:2000] = np.median(img)
+    _, info2 = extract_mosaic(blank)
+    assert "from the pilot" in info2["stages"]["working_scale"]
 
 
 def test_large_photo_uses_a_working_scale_from_the_cell_size():
