@@ -216,7 +216,8 @@ def test_thin_cracks_on_a_large_photo_are_measured_at_full_resolution():
     assert abs(a["lambda"] - b["lambda"]) <= BOUNDS["lambda"]
     # a centre with no crack (inside one large cell) says nothing: the pilot's estimate stays
     blank = img.copy()
-    blank[700:1700, 1000:2000] = np.median(img)
+    noise = np.random.default_rng(0).normal(np.median(img), 8.0, (1000, 1000))
+    blank[700:1700, 1000:2000] = np.clip(noise, 0, 255).astype(np.uint8)
     _, info2 = extract_mosaic(blank)
     assert "from the pilot" in info2["stages"]["working_scale"]
 

@@ -255,8 +255,8 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
 def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int, pilot_fraction: float) -> float | None:
     """Crack width (photo pixels) measured on a central crop of about `pixels` at full resolution.
 
-    None if the crop shows no cracks, or far fewer than the pilot (a crop inside
-    one large cell, where noise would pass for cracks).
+    None if the crop shows no cracks, or a crack fraction far from the pilot's (a
+    crop inside one large cell, whose noise or texture would pass for cracks).
     """
     h, w = im.grey.shape
     side = int(np.sqrt(pixels))
@@ -270,8 +270,9 @@ def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int, p
     except InputFileError:   # no cracks in the crop
         return None
     # thin cracks cover less of the crop than their blurred images cover of the pilot
-    # (the pilot shows them up to 1/f0 times wider), but not 10 times less
-    if cm.mask.mean() < 0.1 * pilot_fraction:
+    # (the pilot shows them wider), but not 10 times less; and not much more (noise
+    # or texture inside one cell passes for a dense net of cracks)
+    if not 0.1 * pilot_fraction <= cm.mask.mean() <= 2.0 * pilot_fraction:
         return None
     return float(cm.crack_width)
 
