@@ -70,7 +70,7 @@ def render_mosaic(mosaic: Mosaic, *, px_per_unit: float = 1.0, crack_width: floa
     supersample : int, optional
         Drawing is done at this many times the resolution and averaged down
         (default 4 up to 1 megapixel, else 2); cracks are w wide to within
-        about 1/(2 supersample) px.
+        about 1/(2 supersample) px, and at least 1/supersample px.
     rng : None, int or numpy.random.Generator
 
     Returns
@@ -134,7 +134,7 @@ def render_mosaic(mosaic: Mosaic, *, px_per_unit: float = 1.0, crack_width: floa
     canvas = np.zeros((H * ss, W * ss), np.uint8)
     # each crack is its segment dilated by a disk w across: a rectangle and two disks, filled at
     # the supersampled resolution (OpenCV's thick and anti-aliased lines are 1-2 px too wide)
-    half = max(0.5, (crack_width * ss - 1.0) / 2.0)   # filled shapes cover their boundary pixels too
+    half = max(0.0, (crack_width * ss - 1.0) / 2.0)   # filled shapes cover their boundary pixels too
     line_type = cv2.LINE_8
 
     def fixed(p):

@@ -214,12 +214,31 @@ def test_thin_cracks_on_a_large_photo_are_measured_at_full_resolution():
     a, b = metrics(truth), metrics(m)
     assert (b["n"], b["v"], b["p"]) == (3.0, 6.0, 0.0)
     assert abs(a["lambda"] - b["lambda"]) <= BOUNDS["lambda"]
+    # with a region of interest (30 % of the frame) the crop lies in it and is compared inside it
+    side = np.sqrt(0.3)
+    roi = box(3000 * (1 - side) / 2, 2400 * (1 - side) / 2, 3000 * (1 + side) / 2, 2400 * (1 + side) / 2)
+    _, info_roi = extract_mosaic(img, roi=roi)
+    assert info_roi["crack_width_px"] == pytest.approx(3.0, rel=0.1)
     # a centre with no crack (inside one large cell) says nothing: the pilot's estimate stays
     blank = img.copy()
     noise = np.random.default_rng(0).normal(np.median(img), 8.0, (1000, 1000))
     blank[700:1700, 1000:2000] = np.clip(noise, 0, 255).astype(np.uint8)
     _, info2 = extract_mosaic(blank)
     assert "from the pilot" in info2["stages"]["working_scale"]
+
+
+def test_fast_reports_the_crack_width_in_photo_pixels_when_it_decodes_at_half_size(tmp_path):
+    """Fast decodes JPEGs above 8 MP at half size; the crack width it reports is still in photo pixels."""
+    import cv2
+
+    mos = hexagon_lattice(domain=(0, 0, 3600, 2600), side=110.0, rotation=7, offset=(3, 5))
+    img, _ = render_mosaic(mos, crack_width=4, rng=0, supersample=1)
+    path = tmp_path / "big.jpg"
+    cv2.imwrite(str(path), img, [cv2.IMWRITE_JPEG_QUALITY, 95])
+    m, info = extract_mosaic(path, preset="fast")
+    assert info["image_size"] == [3600, 2600]
+    # at half size the 2 px cracks measure wider (up to 1.5x); in half-size pixels they would be 2
+    assert 0.75 * 4 <= info["crack_width_px"] <= 1.5 * 4
 
 
 def test_large_photo_uses_a_working_scale_from_the_cell_size():

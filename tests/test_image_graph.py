@@ -115,8 +115,8 @@ def test_render_polarity_noise_jpeg_and_seed():
     assert a[15, 30] > 150 and a[50, 50] < 120  # light crack at x = 30, dark cell
 
 
-@pytest.mark.parametrize("width", [3.0, 5.5, 8.0])
-@pytest.mark.parametrize("supersample", [1, 2, 4])
+@pytest.mark.parametrize("width, supersample", [(w, ss) for w in (1.0, 1.5, 3.0, 5.5, 8.0) for ss in (1, 2, 4)
+                                                if w * ss >= 1])   # narrower than one drawing pixel: 1 px
 def test_render_draws_cracks_as_wide_as_asked(width, supersample):
     """The ink of the image equals the area of the crack network dilated by w/2 (shapely buffer)."""
     import shapely

@@ -239,7 +239,8 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
     if f0 < 1.0 and cm.crack_width < RESOLVED_CRACK:
         # cracks this thin at the pilot's scale are blurred wider than they are: the pilot
         # gives an upper bound; measure them on a full-resolution crop instead
-        fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"], float(cm.mask.mean()))
+        fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"],
+                                               float(cm.mask.mean() if roi is None else cm.mask[roi].mean()))
         if fine is not None and fine < crack:
             crack, how = fine, "full-resolution crop"
         else:
@@ -253,15 +254,24 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
 
 
 def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int, pilot_fraction: float) -> float | None:
-    """Crack width (photo pixels) measured on a central crop of about `pixels` at full resolution.
+    """Crack width (pixels of `im`) measured on a crop of about `pixels` at full resolution.
 
-    None if the crop shows no cracks, or a crack fraction far from the pilot's (a
-    crop inside one large cell, whose noise or texture would pass for cracks).
+    The crop is centred on the image, or on the region of interest's bounding box.
+    None if the crop shows no cracks, or a crack fraction (inside the region of
+    interest, as `pilot_fraction` is) far from the pilot's: a crop inside one large
+    cell, whose noise or texture would pass for cracks.
     """
     h, w = im.grey.shape
     side = int(np.sqrt(pixels))
     ch, cw = min(h, side), min(w, side)
-    y0, x0 = (h - ch) // 2, (w - cw) // 2
+    cy, cx = h / 2.0, w / 2.0
+    if im.roi is not None:
+        rows, cols = np.flatnonzero(im.roi.any(axis=1)), np.flatnonzero(im.roi.any(axis=0))
+        if len(rows) == 0:
+            return None
+        cy, cx = (rows[0] + rows[-1] + 1) / 2.0, (cols[0] + cols[-1] + 1) / 2.0
+    y0 = int(np.clip(round(cy - ch / 2.0), 0, h - ch))
+    x0 = int(np.clip(round(cx - cw / 2.0), 0, w - cw))
     roi = None if im.roi is None else im.roi[y0:y0 + ch, x0:x0 + cw]
     if roi is not None and roi.mean() < 0.5:
         return None
@@ -272,7 +282,8 @@ def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int, p
     # thin cracks cover less of the crop than their blurred images cover of the pilot
     # (the pilot shows them wider), but not 10 times less; and not much more (noise
     # or texture inside one cell passes for a dense net of cracks)
-    if not 0.1 * pilot_fraction <= cm.mask.mean() <= 2.0 * pilot_fraction:
+    fraction = float(cm.mask.mean() if roi is None else cm.mask[roi].mean())
+    if not 0.1 * pilot_fraction <= fraction <= 2.0 * pilot_fraction:
         return None
     return float(cm.crack_width)
 
@@ -396,7 +407,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         "preset": preset,
         "polarity": cm.polarity,
         # thin cracks are measured best at full resolution, when that was done
-        "crack_width_px": float(fine_crack if fine_crack is not None and s < 1.0 else cm.crack_width * sx),
+        "crack_width_px": float(fine_crack * FW / W if fine_crack is not None and s < 1.0 else cm.crack_width * sx),
         "cell_size_px": float(part.cell_size * sx),
         "image_size": [int(FW), int(FH)],
         "working_scale": float(1.0 / sx),
