@@ -43,19 +43,13 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
 from _machine import cpu_model  # noqa: E402  (beside this script)
-from test_image_accuracy import VARIANTS, H, W, contract_short_edges, visible_interior  # noqa: E402
+from test_image_accuracy import BOUNDS, VARIANTS, H, W, contract_short_edges, metrics, visible_interior  # noqa: E402
 from crackvision.image import extract_mosaic  # noqa: E402
-from crackvision.metrics import compute_metrics  # noqa: E402
 from crackvision.render import render_mosaic  # noqa: E402
 from crackvision.synth import poisson_voronoi  # noqa: E402
 from sim import gilbert_tessellation  # noqa: E402
 
-KEYS = ("n", "v", "D", "lambda")
-BOUNDS = {"n": 0.05, "v": 0.1, "D": 0.05, "lambda": 0.01}
-
-
-def metrics(m) -> dict:
-    return compute_metrics(m, n_boot=0).to_dict()
+KEYS = tuple(BOUNDS)
 
 
 def one(seed: int, side: float, width: float, blur: bool) -> tuple[dict, float, float]:

@@ -19,17 +19,19 @@ from __future__ import annotations
 import glob
 import os
 import platform
+import sys
 
 import cv2
 import numpy as np
 
-from _machine import cpu_model  # beside this script
-from crackvision.image import extract_mosaic
-from crackvision.metrics import compute_metrics
-
 HERE = os.path.dirname(os.path.abspath(__file__))
-KEYS = ("n", "v", "D", "lambda")
-BOUNDS = {"n": 0.05, "v": 0.1, "D": 0.05, "lambda": 0.01}
+sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+
+from _machine import cpu_model  # noqa: E402  (beside this script)
+from test_image_accuracy import BOUNDS, metrics  # noqa: E402
+from crackvision.image import extract_mosaic  # noqa: E402
+
+KEYS = tuple(BOUNDS)
 
 
 def main() -> None:
@@ -46,7 +48,7 @@ def main() -> None:
         for s in (1.0, 0.5):
             im = img if s == 1.0 else cv2.resize(img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
             m, info = extract_mosaic(im)
-            res.append((compute_metrics(m, n_boot=0).to_dict(), info["crack_width_px"] / s))
+            res.append((metrics(m), info["crack_width_px"] / s))
         (a, wa), (b, wb) = res
         d = {k: b[k] - a[k] for k in KEYS}
         ok = all(abs(d[k]) <= BOUNDS[k] for k in KEYS)

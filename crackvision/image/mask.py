@@ -98,12 +98,17 @@ def _despeckle(mask: np.ndarray) -> tuple[np.ndarray, float, int, float]:
         w = crack_width(mask)
         return mask, w, 0, (2.0 * w) ** 2
     dt = cv2.distanceTransform(m, cv2.DIST_L2, 3)
-    w = max(1.0, 4.0 * float(dt[mask].mean(dtype=np.float64)) - 2.0)
+    w = _strip_width(float(dt[mask].mean(dtype=np.float64)))
     floor = (2.0 * w) ** 2
     kept, n_specks = _remove_small(mask, floor)
     if n_specks and kept.any():
-        w = max(1.0, 4.0 * float(dt[kept].mean(dtype=np.float64)) - 2.0)
+        w = _strip_width(float(dt[kept].mean(dtype=np.float64)))
     return kept, w, n_specks, floor
+
+
+def _strip_width(mean_thickness: float) -> float:
+    """Strip width from the mean distance-transform value m over it: w ≈ 4 m − 2 (see crack_width)."""
+    return max(1.0, 4.0 * mean_thickness - 2.0)
 
 
 def crack_width(mask: np.ndarray) -> float:
@@ -118,7 +123,7 @@ def crack_width(mask: np.ndarray) -> float:
     >>> round(crack_width(m), 1)
     5.0
     """
-    return max(1.0, 4.0 * _mean_thickness(mask) - 2.0)
+    return _strip_width(_mean_thickness(mask))
 
 
 def detect_polarity(grey: np.ndarray, roi: np.ndarray | None = None) -> str:

@@ -365,6 +365,8 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         cracks, polarity_note, trials = _choose_polarity(im, pilot)
         trial = trials.get(cracks)
     s, why, fine_crack = _working_scale(im, cracks, cfg, pilot, trial)
+    if s >= 1.0:
+        fine_crack = None   # at full resolution the mask measures the cracks as they are
     if s < 1.0:
         g, roi_w = _resize(im, s)
     else:
@@ -389,7 +391,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=cm.crack_width, refine=cfg["refine"],
                                        scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None,
                                        grey=cm.dark,
-                                       merge_width=None if fine_crack is None or s >= 1.0 else fine_crack * s)
+                                       merge_width=None if fine_crack is None else fine_crack * s)
     seconds["graph"] = time.perf_counter() - t
     if not mosaic.interior.any():
         raise NoInteriorCellsError(
@@ -407,7 +409,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         "preset": preset,
         "polarity": cm.polarity,
         # thin cracks are measured best at full resolution, when that was done
-        "crack_width_px": float(fine_crack * FW / W if fine_crack is not None and s < 1.0 else cm.crack_width * sx),
+        "crack_width_px": float(cm.crack_width * sx if fine_crack is None else fine_crack * FW / W),
         "cell_size_px": float(part.cell_size * sx),
         "image_size": [int(FW), int(FH)],
         "working_scale": float(1.0 / sx),
