@@ -7,28 +7,15 @@ non-zero exit code, never a traceback.
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
-from typing import Optional
-
-import typer
 
 from .errors import CrackvisionError
 
-app = typer.Typer(
-    add_completion=False,
-    no_args_is_help=True,
-    pretty_exceptions_enable=False,
-    help="Measure, simulate and compare polygonal crack mosaics.",
-)
-
 # Exit codes: 1 bad input or parameters (a CrackvisionError), 2 usage errors.
 EXIT_BAD_INPUT = 1
-
-
-def fail(message: str) -> None:
-    """Print one line to stderr and exit with EXIT_BAD_INPUT (for use inside commands)."""
-    raise SystemExit(_report(message))
+EXIT_USAGE = 2
 
 
 class _Progress:
@@ -88,36 +75,10 @@ def _show_progress(json_out: bool = False, quiet: bool = False) -> bool:
     return not quiet and sys.stderr.isatty() and not (json_out and not sys.stdout.isatty())
 
 
-@app.callback()
-def _root() -> None:
-    """Measure, simulate and compare polygonal crack mosaics."""
-
-
-@app.command()
-def simulate(
-    out: Path = typer.Option(..., "--out", help="Run directory to create (must not exist, or be empty)."),
-    a: float = typer.Option(0.05, "--a", help="Shrinkage amplitude a (0 < a < b)."),
-    b: float = typer.Option(1.2, "--b", help="Decay base b of the drying steps (b > 1)."),
-    N: int = typer.Option(25, "--N", help="Drying steps per cycle (N >= 1)."),
-    kappa: float = typer.Option(1.0, "--kappa", help="Spring constant kappa (> 0, below the stable bound)."),
-    seeds: int = typer.Option(120, "--seeds", help="Gilbert seeds M (>= 2), without --from."),
-    size: float = typer.Option(100.0, "--size", help="Side L of the Gilbert square, without --from."),
-    rng_seed: Optional[int] = typer.Option(None, "--rng-seed", help="Seed of the Gilbert tessellation; "
-                                           "drawn and recorded in run.json when not given."),
-    tol: float = typer.Option(1e-3, "--tol", help="Stop when max |dx_t - dx_(t-1)| <= tol (mosaic units)."),
-    max_cycles: int = typer.Option(1000, "--max-cycles", help="Stop after this many cycles at most."),
-    from_file: Optional[Path] = typer.Option(None, "--from", help="Start from a mosaic file (.geojson, .json, "
-                                             ".npz written by crackvision) or a photo (.png, .jpg, .tif, .bmp)."),
-    snapshot_every: int = typer.Option(0, "--snapshot-every", help="Also write the mosaic every k cycles."),
-    animate: bool = typer.Option(False, "--animate", help="Write evolution.gif (snapshots every cycle "
-                                 "unless --snapshot-every is given)."),
-    tau: float = typer.Option(10.0, "--tau", help="Corner tolerance tau of the metrics, degrees."),
-    hausdorff: bool = typer.Option(True, "--hausdorff/--no-hausdorff", help="Record d_H every cycle (the "
-                                   "costliest metric)."),
-    metrics_every: int = typer.Option(1, "--metrics-every", help="Record the metrics every k cycles."),
-    hausdorff_every: int = typer.Option(1, "--hausdorff-every", help="Compute d_H only every k cycles."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
-) -> None:
+def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int, size: float,
+             rng_seed: int | None, tol: float, max_cycles: int, from_file: Path | None, snapshot_every: int,
+             animate: bool, tau: float, hausdorff: bool, metrics_every: int, hausdorff_every: int,
+             quiet: bool) -> None:
     """Run the wetting-drying spring model and write a run directory.
 
     Starts from a Gilbert tessellation, or --from a mosaic file or a photo.
@@ -170,21 +131,9 @@ def simulate(
           f"v {t['v'][0]:.2f} -> {t['v'][-1]:.2f}; wrote {out}")
 
 
-@app.command()
-def measure(
-    photos: list[Path] = typer.Argument(..., help="Photos (PNG, JPEG, TIFF, BMP) or GeoJSON cell polygons."),
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object per photo (a list when several)."),
-    geojson: Optional[Path] = typer.Option(None, "--geojson", help="Write cells, nodes and edges as GeoJSON."),
-    csv_out: Optional[Path] = typer.Option(None, "--csv", help="Write one row per cell as CSV."),
-    overlay: Optional[Path] = typer.Option(None, "--overlay", help="Write the photo with the network drawn (PNG)."),
-    preset: str = typer.Option("balanced", "--preset", help="fast | balanced | accurate."),
-    cracks: str = typer.Option("auto", "--cracks", help="Crack polarity: auto | dark | light."),
-    scale: Optional[str] = typer.Option(None, "--scale", help="Units per pixel, e.g. 0.05mm."),
-    roi: Optional[Path] = typer.Option(None, "--roi", help="Region of interest: mask image or GeoJSON polygon."),
-    tau: float = typer.Option(10.0, "--tau", help="Corner tolerance, degrees."),
-    n_boot: int = typer.Option(1000, "--n-boot", help="Bootstrap resamples for the CIs (0: none)."),
-    max_pixels: int = typer.Option(100_000_000, "--max-pixels", help="Refuse larger images."),
-) -> None:
+def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out: Path | None,
+            overlay: Path | None, preset: str, cracks: str, scale: str | None, roi: Path | None, tau: float,
+            n_boot: int, max_pixels: int) -> None:
     """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells)."""
     import importlib
     import json as _json
@@ -236,18 +185,8 @@ def measure(
         print("\n\n".join(_m.format_summary(r) for r in results))
 
 
-@app.command()
-def compare(
-    sources: list[Path] = typer.Argument(..., help="Two or more photos, mosaic files (.geojson, .json, .npz) "
-                                         "or run directories of 'crackvision simulate'."),
-    json_out: bool = typer.Option(False, "--json", help="Print the comparison as JSON."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Write the (n, v, D, lambda) map (PNG, PDF, SVG)."),
-    preset: str = typer.Option("balanced", "--preset", help="Image preset for photos: fast | balanced | accurate."),
-    cracks: str = typer.Option("auto", "--cracks", help="Crack polarity of photos: auto | dark | light."),
-    scale: Optional[str] = typer.Option(None, "--scale", help="Units per pixel of photos, e.g. 0.05mm."),
-    tau: float = typer.Option(10.0, "--tau", help="Corner tolerance, degrees."),
-    n_boot: int = typer.Option(1000, "--n-boot", help="Bootstrap resamples for the standard errors (>= 2)."),
-) -> None:
+def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: str, cracks: str,
+            scale: str | None, tau: float, n_boot: int) -> None:
     """Place photos on simulated trajectories, and compare photos or runs with each other."""
     import json as _json
 
@@ -272,11 +211,94 @@ def compare(
         print(result.format())
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors as one line on stderr (exit code 2), never the usage block."""
+
+    def error(self, message: str):
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _parser() -> argparse.ArgumentParser:
+    """The command line: one subcommand per library entry point (argparse: nothing to import)."""
+    p = _Parser(prog="crackvision", description="Measure, simulate and compare polygonal crack mosaics.",
+                allow_abbrev=False)
+    commands = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    def command(func, help_text):
+        doc = func.__doc__ or ""
+        sub = commands.add_parser(func.__name__, help=help_text, description=doc.strip().replace("\n    ", "\n"),
+                                  formatter_class=argparse.RawDescriptionHelpFormatter, allow_abbrev=False)
+        sub.set_defaults(func=func)
+        return sub.add_argument
+
+    arg = command(simulate, "Run the wetting-drying spring model and write a run directory.")
+    arg("--out", type=Path, required=True, metavar="DIR", help="Run directory to create (must not exist, or be empty).")
+    arg("--a", type=float, default=0.05, help="Shrinkage amplitude a (0 < a < b). Default 0.05.")
+    arg("--b", type=float, default=1.2, help="Decay base b of the drying steps (b > 1). Default 1.2.")
+    arg("--N", type=int, default=25, help="Drying steps per cycle (N >= 1). Default 25.")
+    arg("--kappa", type=float, default=1.0, help="Spring constant kappa (> 0, below the stable bound). Default 1.")
+    arg("--seeds", type=int, default=120, help="Gilbert seeds M (>= 2), without --from. Default 120.")
+    arg("--size", type=float, default=100.0, help="Side L of the Gilbert square, without --from. Default 100.")
+    arg("--rng-seed", type=int, default=None, help="Seed of the Gilbert tessellation; drawn and recorded in "
+        "run.json when not given.")
+    arg("--tol", type=float, default=1e-3, help="Stop when max |dx_t - dx_(t-1)| <= tol (mosaic units). "
+        "Default 1e-3.")
+    arg("--max-cycles", type=int, default=1000, help="Stop after this many cycles at most. Default 1000.")
+    arg("--from", dest="from_file", type=Path, default=None, metavar="FILE", help="Start from a mosaic file (.geojson, .json, "
+        ".npz written by crackvision) or a photo (.png, .jpg, .tif, .bmp).")
+    arg("--snapshot-every", type=int, default=0, help="Also write the mosaic every k cycles.")
+    arg("--animate", action="store_true", help="Write evolution.gif (snapshots every cycle unless "
+        "--snapshot-every is given).")
+    arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance tau of the metrics, degrees. Default 10.")
+    arg("--hausdorff", action=argparse.BooleanOptionalAction, default=True, help="Record d_H every cycle (the "
+        "costliest metric). Default on.")
+    arg("--metrics-every", type=int, default=1, help="Record the metrics every k cycles. Default 1.")
+    arg("--hausdorff-every", type=int, default=1, help="Compute d_H only every k cycles. Default 1.")
+    arg("--quiet", "-q", action="store_true", help="No progress bar.")
+
+    arg = command(measure, "Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).")
+    arg("photos", type=Path, nargs="+", metavar="PHOTO", help="Photos (PNG, JPEG, TIFF, BMP) or GeoJSON cell "
+        "polygons.")
+    arg("--json", dest="json_out", action="store_true", help="Print one JSON object per photo (a list when "
+        "several).")
+    arg("--geojson", type=Path, default=None, metavar="FILE", help="Write cells, nodes and edges as GeoJSON.")
+    arg("--csv", dest="csv_out", type=Path, default=None, metavar="FILE", help="Write one row per cell as CSV.")
+    arg("--overlay", type=Path, default=None, metavar="FILE", help="Write the photo with the network drawn (PNG).")
+    arg("--preset", default="balanced", metavar="NAME", help="fast | balanced | accurate. Default balanced.")
+    arg("--cracks", default="auto", metavar="POLARITY", help="Crack polarity: auto | dark | light. Default auto.")
+    arg("--scale", default=None, help="Units per pixel, e.g. 0.05mm.")
+    arg("--roi", type=Path, default=None, metavar="FILE", help="Region of interest: mask image or GeoJSON polygon.")
+    arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance, degrees. Default 10.")
+    arg("--n-boot", type=int, default=1000, metavar="K", help="Bootstrap resamples for the CIs (0: none). Default 1000.")
+    arg("--max-pixels", type=int, default=100_000_000, metavar="N", help="Refuse larger images. Default 100000000.")
+
+    arg = command(compare, "Place photos on simulated trajectories, and compare photos or runs.")
+    arg("sources", type=Path, nargs="+", metavar="SOURCE", help="Two or more photos, mosaic files (.geojson, "
+        ".json, .npz) or run directories of 'crackvision simulate'.")
+    arg("--json", dest="json_out", action="store_true", help="Print the comparison as JSON.")
+    arg("--plot", type=Path, default=None, metavar="FILE", help="Write the (n, v, D, lambda) map (PNG, PDF, SVG).")
+    arg("--preset", default="balanced", metavar="NAME", help="Image preset for photos: fast | balanced | accurate.")
+    arg("--cracks", default="auto", metavar="POLARITY", help="Crack polarity of photos: auto | dark | light.")
+    arg("--scale", default=None, help="Units per pixel of photos, e.g. 0.05mm.")
+    arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance, degrees. Default 10.")
+    arg("--n-boot", type=int, default=1000, metavar="K", help="Bootstrap resamples for the standard errors (>= 2). "
+        "Default 1000.")
+    return p
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit code (used by the console script)."""
+    parser = _parser()
     try:
-        app(args=argv, prog_name="crackvision")
-    except SystemExit as exc:  # typer exits with the command's code, or 2 for a usage error
+        args = vars(parser.parse_args(argv))
+        args.pop("command")
+        func = args.pop("func", None)
+        if func is None:  # no command: the list of commands
+            parser.print_help()
+            return EXIT_USAGE
+        func(**args)
+    except SystemExit as exc:  # --help (0) or a usage error (2)
         code = exc.code
         return code if isinstance(code, int) else (0 if code is None else 1)
     except CrackvisionError as exc:

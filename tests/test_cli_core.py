@@ -15,9 +15,10 @@ def test_help_lists_commands(capsys):
 def test_unknown_command_is_a_usage_error(capsys):
     code = main(["no-such-command"])
     assert code == 2
-    assert "No such command" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "no-such-command" in err and len(err.strip().splitlines()) == 1
 
 
 def test_console_script_runs_as_module():
     r = subprocess.run([sys.executable, "-m", "crackvision", "--help"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0 and "Usage" in r.stdout
+    assert r.returncode == 0 and "usage: crackvision" in r.stdout
