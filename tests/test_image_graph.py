@@ -134,3 +134,88 @@ def test_render_draws_cracks_as_wide_as_asked(width, supersample):
     length = net.length
     # ink / length is the mean crack width: within 0.1 px of w (OpenCV's thick lines were 0.2-2 px wider)
     assert abs(ink.sum() - area) <= 0.1 * length
+
+
+def _t_beside_a_t(rot: float, phi: float, gap: float, L: float = 240.0):
+    """Crack H straight through P; crack B ends on H at P (angle phi); crack C ends on B at Q, gap from P.
+
+    Returns the mosaic (framed by a ring of cells, so the cells inside are interior) and, for
+    Q and P, a point inside the cell that sees the crack run straight through it.
+    """
+    import shapely
+
+    from crackvision.mosaic import Mosaic
+
+    t, a = np.deg2rad(rot), np.deg2rad(phi)
+    d = np.array([np.cos(t), np.sin(t)])
+    n = np.array([-d[1], d[0]])
+    P = np.array([L / 2, L / 2])
+    dB = np.cos(a) * d + np.sin(a) * n
+    nB = np.array([-dB[1], dB[0]])
+    Q = P + gap * dB
+    inside = shapely.box(20, 20, L - 20, L - 20)
+    cracks = [[P - 300 * d, P + 300 * d], [P, P + 300 * dB], [Q, Q + 300 * nB]]
+    segs = [np.asarray(shapely.LineString(s).intersection(inside).coords) for s in cracks]
+    c = [(20, 20), (L - 20, 20), (L - 20, L - 20), (20, L - 20)]
+    frame = [(0, 0), (L, 0), (L, L), (0, L)]
+    segs += [[c[i], c[(i + 1) % 4]] for i in range(4)] + [[c[i], frame[i]] for i in range(4)]
+    return Mosaic.from_segments(segs, domain=(0, 0, L, L)), [(Q, Q - 25 * nB + 25 * dB), (P, P - 30 * n)]
+
+
+@pytest.mark.parametrize("rot, phi, gap", [(33, 57, 4.0), (33, 57, 5.0), (17, 75, 4.0)])
+def test_t_beside_a_t_on_the_same_straight_crack_stays_straight(rot, phi, gap):
+    # Q is 1.3-1.7 crack widths from P along B: the edge QP is too short for a line fit, and
+    # P's own lines (the two halves of H) are parallel, so P was left a pixel off B and the
+    # straight angle at Q turned into a corner (58 degrees, Q and P merged). Both must stay
+    # straight angles, 180 +- 10 degrees, in the cells that see their crack run on.
+    import shapely
+
+    from crackvision.image import extract_mosaic
+
+    truth, checks = _t_beside_a_t(rot, phi, gap)
+    img, _ = render_mosaic(truth, crack_width=3.0, rng=0)
+    m, _ = extract_mosaic(img)
+    ang = np.degrees(m.corner_angles)
+    nodes = m.nodes[m.cell_nodes]
+    owner = np.repeat(np.arange(m.n_cells), np.diff(m.cell_offsets))
+    for x, inside in checks:
+        k = int(np.flatnonzero(shapely.contains_xy(m.to_polygons(), *inside))[0])
+        sel = (np.hypot(*(nodes - x).T) < 3.0) & (owner == k)
+        assert sel.sum() == 1, f"one node of the cell near {x.round(1)}"
+        assert abs(ang[sel][0] - 180.0) < 10.0, f"angle at {x.round(1)}: {ang[sel][0]:.1f} (a straight crack)"
+
+
+def _wedge_beside_a_t(rot: float, phi: float, gap: float, L: float = 240.0):
+    """Crack H; crack B ends on H at P, phi degrees from it (a wedge); crack C ends on H at Q, gap before P."""
+    import shapely
+
+    from crackvision.mosaic import Mosaic
+
+    t, a = np.deg2rad(rot), np.deg2rad(phi)
+    d = np.array([np.cos(t), np.sin(t)])
+    n = np.array([-d[1], d[0]])
+    P = L / 2 + 30 * d
+    Q = P - gap * d
+    cracks = [[P - 300 * d, P + 300 * d], [P, P + 300 * (np.sin(a) * n - np.cos(a) * d)], [Q, Q - 300 * n]]
+    inside = shapely.box(20, 20, L - 20, L - 20)
+    segs = [np.asarray(shapely.LineString(s).intersection(inside).coords) for s in cracks]
+    c = [(20, 20), (L - 20, 20), (L - 20, L - 20), (20, L - 20)]
+    frame = [(0, 0), (L, 0), (L, L), (0, L)]
+    segs += [[c[i], c[(i + 1) % 4]] for i in range(4)] + [[c[i], frame[i]] for i in range(4)]
+    return Mosaic.from_segments(segs, domain=(0, 0, L, L)), P, Q
+
+
+@pytest.mark.parametrize("rot, phi, gap", [(31, 20, 4.0), (31, 30, 4.0), (0, 20, 6.0)])
+def test_wedge_tip_moves_past_its_shortest_edge(rot, phi, gap):
+    # The ground of a wedge of angle phi ends w / (2 sin(phi/2)) = 2.9 w (phi = 20) short of its
+    # tip P, where the junction of the labels sits; its shortest edge runs from there to the
+    # T at Q, 1.3-2 w before P. The refinement must move it to P all the same (it stopped at
+    # the shortest edge, 4-7.5 px off).
+    from crackvision.image import extract_mosaic
+
+    truth, P, Q = _wedge_beside_a_t(rot, phi, gap)
+    assert min(np.hypot(*(truth.nodes - P).T)) < 1e-6 and min(np.hypot(*(truth.nodes - Q).T)) < 1e-6
+    img, _ = render_mosaic(truth, crack_width=3.0, rng=0)
+    m, _ = extract_mosaic(img)
+    for x in (P, Q):
+        assert np.hypot(*(m.nodes - x).T).min() < 1.5, f"no node within 1.5 px of {x.round(1)}"

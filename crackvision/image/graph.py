@@ -39,6 +39,13 @@ from ..mosaic import Mosaic
 
 __all__ = ["corner_xy", "junction_corners", "mosaic_from_labels", "GraphInfo"]
 
+# An edge too short to fit borrows the line of the next edge when the crack turns less than
+# this many degrees between them (twice the default corner tolerance τ).
+STRAIGHT_TURN = 20.0
+# Nodes whose two closest crack directions are less than this many degrees apart are wedge
+# tips: they may move farther than their shortest edge in the refinement.
+WEDGE_ANGLE = 60.0
+
 
 def corner_xy(ij: np.ndarray) -> np.ndarray:
     """(N, 2) pixel-corner indices (row i, column j) -> (x, y) = (j, i).
@@ -313,7 +320,6 @@ def _centre_points(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, half: fl
     v = np.concatenate([cv2.remap(grey, sx[i:i + chunk], sy[i:i + chunk], cv2.INTER_LINEAR,
                                   borderMode=cv2.BORDER_REPLICATE) for i in range(0, len(sx), chunk)])
     v = v.astype(np.float64)
-    # ground level: the mean of the outer quarter of the profile on each side
     # ground level: a straight line through the means of the outer quarters of
     # the profile, so that shading across the crack does not pull the centre
     q4 = max(1, len(t) // 4)
@@ -393,12 +399,24 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
         np.add.at(bvec, u, nn * (nn * c).sum(axis=1)[:, None])
         np.add.at(nlines, u, 1)
         lines.append((u, e_ok, nn, c))
+    borrowed = _continuation_lines(pos, ea, eb, lines)
+    if len(borrowed[0]):
+        u, nn, c = borrowed
+        np.add.at(A, u, nn[:, :, None] * nn[:, None, :])
+        np.add.at(bvec, u, nn * (nn * c).sum(axis=1)[:, None])
+        np.add.at(nlines, u, 1)
     # a node may move up to its shortest edge (the tip of a thin wedge lies well
     # beyond the last pixel of the wedge), at least one and at most 8 crack widths
     reach = np.full(len(pos), np.inf)
     np.minimum.at(reach, ea, elen)
     np.minimum.at(reach, eb, elen)
     reach = np.clip(reach, max(1.0, w), max(1.0, 8.0 * w))
+    # at the tip of a wedge of angle phi the ground ends w / (2 sin(phi/2)) short of where
+    # the two cracks meet (farther when blurred): such a node may move twice that, even
+    # past its shortest edge (which often runs from it to the tip)
+    phi = _wedge_angles(pos, lines)
+    acute = phi < np.deg2rad(WEDGE_ANGLE)
+    reach[acute] = np.maximum(reach[acute], np.minimum(w / np.sin(phi[acute] / 2), 8.0 * w))
     cand = np.flatnonzero((nlines >= 2) & movable)
     M = A[cand]
     tr = M[:, 0, 0] + M[:, 1, 1]
@@ -415,6 +433,96 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     tip, tq = _wedge_tips(pos, lines, ea, eb, elen, d0, movable)
     new[tip] = tq
     return new, int(len(np.union1d(cand[near], tip)))
+
+
+def _wedge_angles(pos, lines) -> np.ndarray:
+    """Smallest angle (radians) between two fitted crack directions at each node (π if fewer than two)."""
+    phi = np.full(len(pos), np.pi)
+    if not lines:
+        return phi
+    u = np.concatenate([x[0] for x in lines])
+    nn = np.concatenate([x[2] for x in lines])
+    c = np.concatenate([x[3] for x in lines])
+    d = np.column_stack([nn[:, 1], -nn[:, 0]])
+    d[((c - pos[u]) * d).sum(axis=1) < 0] *= -1       # pointing from the node into its edge
+    o = np.argsort(u, kind="stable")
+    u, d = u[o], d[o]
+    best = np.full(len(pos), -1.0)
+    for j in range(1, 6):   # pairs of lines at the same node (at most six edges per node)
+        same = u[j:] == u[:-j]
+        if not same.any():
+            break
+        cos = (d[j:] * d[:-j]).sum(axis=1)
+        np.maximum.at(best, u[j:][same], cos[same])
+    has = best > -1.0
+    phi[has] = np.arccos(np.clip(best[has], -1.0, 1.0))
+    return phi
+
+
+def _continuation_lines(pos, ea, eb, lines, max_turn=STRAIGHT_TURN):
+    """Lines for edge ends too short to fit, from the crack they continue straight.
+
+    An edge shorter than the fit window has no centre-line points of its own, and
+    its ends are placed by the other edges alone: a wedge tip 1.5 w from a
+    T-junction on the same straight crack lands a pixel off that crack, which
+    turns the T's straight angle by 10° or more. When the crack runs on straight
+    through the edge's other end (the next edge there turns by less than
+    `max_turn` degrees), the line fitted to that next edge near the shared node
+    is the short edge's line as well.
+
+    Parameters
+    ----------
+    pos : (V, 2) float
+    ea, eb : (E,) int
+        End nodes of the fitted edges.
+    lines : list of (u, e, normal, centre)
+        Fitted lines per edge end, as built by :func:`_refine` (ends at `ea`, then at `eb`).
+    max_turn : float
+        Degrees.
+
+    Returns
+    -------
+    nodes : (L,) int
+        The node of each borrowed line (the short edge's far end from the continuation).
+    normals, centres : (L, 2) float
+    """
+    have = {}
+    for u, e, nn, c in lines:
+        for a, k, n1, c1 in zip(u.tolist(), e.tolist(), nn, c):
+            have[(a, k)] = (n1, c1)
+    inc: dict[int, list[int]] = {}
+    for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
+        inc.setdefault(a, []).append(k)
+        inc.setdefault(b, []).append(k)
+    cos_max = -np.cos(np.deg2rad(max_turn))
+    out_u, out_n, out_c = [], [], []
+    for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
+        for x, y in ((a, b), (b, a)):
+            if (x, k) in have:
+                continue
+            d = pos[x] - pos[y]
+            dn = np.hypot(*d)
+            if dn == 0:
+                continue
+            best, line = cos_max, None
+            for k2 in inc.get(y, ()):
+                if k2 == k or (y, k2) not in have:
+                    continue
+                n2, c2 = have[(y, k2)]
+                t = np.array([n2[1], -n2[0]])
+                z = ea[k2] if eb[k2] == y else eb[k2]
+                if np.dot(t, pos[z] - pos[y]) < 0:
+                    t = -t
+                cosang = float(np.dot(t, d)) / dn
+                if cosang < best:
+                    best, line = cosang, (n2, c2)
+            if line is not None and abs(np.dot(line[0], pos[x] - line[1])) <= dn:
+                out_u.append(x)
+                out_n.append(line[0])
+                out_c.append(line[1])
+    if not out_u:
+        return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2))
+    return np.asarray(out_u, np.int64), np.asarray(out_n), np.asarray(out_c)
 
 
 def _wedge_tips(pos, lines, ea, eb, elen, d0, movable):
