@@ -138,12 +138,12 @@ def test_poisson_voronoi(variant):
 
 # Gilbert mosaics (young mud cracks, T-junctions) have wedges and slivers of every width:
 # two cracks that meet at a few degrees, or run closer than the crack width, enclose ground
-# no photo at that crack width resolves, and cells narrower than about 2.5 w are lost.
-# Those cells (a few %) are missing from the photo and their T's are misplaced, so n, v and
-# λ are compared within wider bounds than BOUNDS (the accuracy measured on three mosaics at
-# 1200 px, benchmarks/bench_gilbert_accuracy.py); D, which the slivers barely move, keeps
-# the bound.
-GILBERT_BOUNDS = {"n": 0.08, "v": 0.15, "D": 0.05, "lambda": 0.015}
+# no photo at that crack width resolves, and cells narrower than about 2.5 w are lost
+# (2-3.5 % of the cells at 1200 px). n, v and D keep the bounds; the lost slivers are
+# the least round cells, so λ is compared within 0.015 and the interior-cell count within
+# -5 % (the accuracy measured on three mosaics at 1200 px and more,
+# benchmarks/bench_gilbert_accuracy.py).
+GILBERT_BOUNDS = {**BOUNDS, "lambda": 0.015}
 
 
 @functools.lru_cache(maxsize=None)
