@@ -399,7 +399,12 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
         np.add.at(bvec, u, nn * (nn * c).sum(axis=1)[:, None])
         np.add.at(nlines, u, 1)
         lines.append((u, e_ok, nn, c))
-    borrowed = _continuation_lines(pos, ea, eb, lines)
+    # a node its own lines cannot place (fewer than two, or parallel: the two halves of the
+    # crack a T sits on) borrows lines for its edges too short to fit
+    tr0 = A[:, 0, 0] + A[:, 1, 1]
+    det0 = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    unplaced = (nlines < 2) | (det0 < 0.05 * tr0 * tr0 / 4)
+    borrowed = _continuation_lines(pos, ea, eb, lines, unplaced)
     if len(borrowed[0]):
         u, nn, c = borrowed
         np.add.at(A, u, nn[:, :, None] * nn[:, None, :])
@@ -414,9 +419,10 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     # at the tip of a wedge of angle phi the ground ends w / (2 sin(phi/2)) short of where
     # the two cracks meet (farther when blurred): such a node may move twice that, even
     # past its shortest edge (which often runs from it to the tip)
-    phi = _wedge_angles(pos, lines)
+    phi, bis = _wedge_angles(pos, lines)
     acute = phi < np.deg2rad(WEDGE_ANGLE)
-    reach[acute] = np.maximum(reach[acute], np.minimum(w / np.sin(phi[acute] / 2), 8.0 * w))
+    reach_tip = reach.copy()
+    reach_tip[acute] = np.maximum(reach[acute], np.minimum(w / np.sin(phi[acute] / 2), 8.0 * w))
     cand = np.flatnonzero((nlines >= 2) & movable)
     M = A[cand]
     tr = M[:, 0, 0] + M[:, 1, 1]
@@ -425,7 +431,11 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     cand, M, det, b = cand[well], M[well], det[well], bvec[cand[well]]
     q = np.column_stack([M[:, 1, 1] * b[:, 0] - M[:, 0, 1] * b[:, 1],
                          M[:, 0, 0] * b[:, 1] - M[:, 1, 0] * b[:, 0]]) / det[:, None]
-    near = np.hypot(*(q - pos[cand]).T) <= reach[cand]
+    step = q - pos[cand]
+    dist = np.hypot(*step.T)
+    # a wedge-tip node moves farther only towards the tip: back along its wedge's bisector
+    ahead = -(step * bis[cand]).sum(axis=1) >= 0.8 * dist
+    near = (dist <= reach[cand]) | ((dist <= reach_tip[cand]) & ahead)
     new[cand[near]] = q[near]
     # wedge tips: where two cracks meet at an acute angle the ground between them
     # ends well before they do, and the third edge's centre line runs between the
@@ -435,11 +445,15 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     return new, int(len(np.union1d(cand[near], tip)))
 
 
-def _wedge_angles(pos, lines) -> np.ndarray:
-    """Smallest angle (radians) between two fitted crack directions at each node (π if fewer than two)."""
-    phi = np.full(len(pos), np.pi)
+def _wedge_angles(pos, lines) -> tuple[np.ndarray, np.ndarray]:
+    """The two closest fitted crack directions at each node: their angle and bisector.
+
+    Returns the angle (radians; π where a node has fewer than two lines) and the unit
+    bisector of the two directions (pointing from the node into the wedge between them).
+    """
+    phi, bis = np.full(len(pos), np.pi), np.zeros((len(pos), 2))
     if not lines:
-        return phi
+        return phi, bis
     u = np.concatenate([x[0] for x in lines])
     nn = np.concatenate([x[2] for x in lines])
     c = np.concatenate([x[3] for x in lines])
@@ -447,19 +461,27 @@ def _wedge_angles(pos, lines) -> np.ndarray:
     d[((c - pos[u]) * d).sum(axis=1) < 0] *= -1       # pointing from the node into its edge
     o = np.argsort(u, kind="stable")
     u, d = u[o], d[o]
-    best = np.full(len(pos), -1.0)
-    for j in range(1, 6):   # pairs of lines at the same node (at most six edges per node)
-        same = u[j:] == u[:-j]
-        if not same.any():
+    i, j = [], []
+    for k in range(1, 6):   # pairs of lines at the same node (at most six edges per node)
+        same = np.flatnonzero(u[k:] == u[:-k])
+        if not len(same):
             break
-        cos = (d[j:] * d[:-j]).sum(axis=1)
-        np.maximum.at(best, u[j:][same], cos[same])
-    has = best > -1.0
-    phi[has] = np.arccos(np.clip(best[has], -1.0, 1.0))
-    return phi
+        i.append(same)
+        j.append(same + k)
+    if not i:
+        return phi, bis
+    i, j = np.concatenate(i), np.concatenate(j)
+    cos = (d[i] * d[j]).sum(axis=1)
+    o = np.lexsort((-cos, u[i]))
+    first = o[np.concatenate([[True], u[i][o][1:] != u[i][o][:-1]])]   # the closest pair per node
+    node = u[i][first]
+    phi[node] = np.arccos(np.clip(cos[first], -1.0, 1.0))
+    b = d[i][first] + d[j][first]
+    bis[node] = b / np.maximum(np.hypot(*b.T), 1e-12)[:, None]
+    return phi, bis
 
 
-def _continuation_lines(pos, ea, eb, lines, max_turn=STRAIGHT_TURN):
+def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
     """Lines for edge ends too short to fit, from the crack they continue straight.
 
     An edge shorter than the fit window has no centre-line points of its own, and
@@ -477,6 +499,9 @@ def _continuation_lines(pos, ea, eb, lines, max_turn=STRAIGHT_TURN):
         End nodes of the fitted edges.
     lines : list of (u, e, normal, centre)
         Fitted lines per edge end, as built by :func:`_refine` (ends at `ea`, then at `eb`).
+    unplaced : (V,) bool
+        Nodes their own lines cannot place (fewer than two, or nearly parallel); only
+        these borrow, so a node its own lines fix is never pulled onto a neighbour's line.
     max_turn : float
         Degrees.
 
@@ -498,7 +523,7 @@ def _continuation_lines(pos, ea, eb, lines, max_turn=STRAIGHT_TURN):
     out_u, out_n, out_c = [], [], []
     for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
         for x, y in ((a, b), (b, a)):
-            if (x, k) in have:
+            if (x, k) in have or not unplaced[x]:
                 continue
             d = pos[x] - pos[y]
             dn = np.hypot(*d)
