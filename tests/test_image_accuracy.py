@@ -253,3 +253,17 @@ def test_large_photo_uses_a_working_scale_from_the_cell_size():
         assert abs(a[k] - b[k]) <= BOUNDS[k]
     assert b["d_H"] <= 1.5 / info["working_scale"]
     assert m.domain.bounds == pytest.approx((0.0, 0.0, 1800.0, 1200.0), abs=1e-9)
+
+
+def test_auto_polarity_skips_the_light_trial_only_when_dark_cells_cover_most_of_the_photo():
+    # Dark cracks whose cells cover more than half the photo (no top-hat): light cracks
+    # could close cells only in the other half, so the light trial is not run. With the
+    # same cells drawn as light walls the dark reading covers little, both are tried,
+    # and light wins.
+    mos = hexagon_lattice(domain=(0, 0, W, H), side=26.0, rotation=7, offset=(3, 5))
+    dark, _ = render_mosaic(mos, crack_width=4, rng=0)
+    light, _ = render_mosaic(mos, crack_width=4, polarity="light", rng=0)
+    _, a = extract_mosaic(dark)
+    _, b = extract_mosaic(light)
+    assert a["polarity"] == "dark" and "more than light cracks could" in a["stages"]["polarity"]
+    assert b["polarity"] == "light" and "as light" in b["stages"]["polarity"]

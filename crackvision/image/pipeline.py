@@ -191,6 +191,7 @@ def _choose_polarity(im: LoadedImage, pilot) -> tuple[str, str, dict]:
     little. Returns the polarity, the reason, and the trial results for reuse.
     """
     g, roi, f0 = pilot
+    total = float(g.size if roi is None else roi.sum())
     found, trials, errors = {}, {}, []
     for pol in ("dark", "light"):
         try:
@@ -201,9 +202,14 @@ def _choose_polarity(im: LoadedImage, pilot) -> tuple[str, str, dict]:
         except (InputFileError, NoInteriorCellsError) as exc:
             found[pol] = (0, 0.0)
             errors.append(exc)
+        if pol == "dark" and pol in trials and cm.stages["tophat"].startswith("skipped") \
+                and found["dark"][1] > 0.5 * total:
+            # one Otsu threshold splits the photo into the two phases, and each reading's
+            # cells lie in one of them: light cracks could close at most the other half
+            return "dark", (f"dark (auto: closed cells cover {100 * found['dark'][1] / total:.0f} % as dark "
+                            f"cracks ({found['dark'][0]} cells), more than light cracks could)"), trials
     if len(errors) == 2 and isinstance(errors[0], InputFileError):
         raise InputFileError(f"{im.source}: {errors[0]}")  # uniform, no contrast: either way
-    total = float(g.size if roi is None else roi.sum())
     frac = {k: v[1] / total for k, v in found.items()}
     if found["dark"][0] == found["light"][0] == 0:
         from .mask import detect_polarity
