@@ -223,6 +223,9 @@ def _parser() -> argparse.ArgumentParser:
     """The command line: one subcommand per library entry point (argparse: nothing to import)."""
     p = _Parser(prog="crackvision", description="Measure, simulate and compare polygonal crack mosaics.",
                 allow_abbrev=False)
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"crackvision {__version__}")
     commands = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     def command(func, help_text):
