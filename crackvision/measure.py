@@ -80,6 +80,7 @@ class MeasureResult:
             out["cell_size_px"] = self.info["cell_size_px"]
             out["image_size"] = self.info["image_size"]
             out["working_scale"] = self.info["working_scale"]
+            out["near_limit_fraction"] = self.info["near_limit_fraction"]
             out["stages"] = self.info["stages"]
             out["seconds"] = self.info["seconds"]
         return out
@@ -256,4 +257,8 @@ def format_summary(result: MeasureResult) -> str:
     rows.append(f"  {'cells':<10} {d['cells']:>10}   interior of {d['total_cells']}")
     rows.append(f"  {'nodes':<10} {d['interior_nodes']:>10}   interior: T {j.get('T', 0)}, Y {j.get('Y', 0)}, "
                 f"X {j.get('X', 0)}")
+    near = d.get("near_limit_fraction")
+    if near:
+        rows.append(f"  {'narrow':<10} {100 * near:>9.0f}%   of the interior cells are less than 3.5 crack widths "
+                    "across; cells under ~2.5 are not resolved (docs/image.md)")
     return "\n".join(rows)

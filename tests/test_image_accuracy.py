@@ -267,3 +267,18 @@ def test_auto_polarity_skips_the_light_trial_only_when_dark_cells_cover_most_of_
     _, b = extract_mosaic(light)
     assert a["polarity"] == "dark" and "more than light cracks could" in a["stages"]["polarity"]
     assert b["polarity"] == "light" and "as light" in b["stages"]["polarity"]
+
+
+def test_near_limit_fraction_flags_cells_close_to_the_resolution_limit():
+    # Bricks 12 px high with 4 px cracks are 3 crack widths across: resolved (ground 2 w
+    # high), but every one is under 3.5 w, so the photo is flagged as near the limit;
+    # 32 px bricks are 8 w across and none is.
+    from crackvision.image.pipeline import near_limit_fraction
+
+    for height, expected in ((12, 1.0), (32, 0.0)):
+        mos = brick_wall(domain=(0, 0, W, H), width=64, height=height, offset=(7, 9))
+        img, truth = render_mosaic(mos, crack_width=4, rng=0)
+        m, info = extract_mosaic(img)
+        assert near_limit_fraction(truth, 4.0) == expected
+        assert info["near_limit_fraction"] == expected
+        assert abs(metrics(m)["cells"] - metrics(truth)["cells"]) <= 0.02 * metrics(truth)["cells"] + 1

@@ -52,6 +52,7 @@ def test_json_one_photo(photos, capsys):
     assert set(d["ci"]) >= {"n", "v", "D", "lambda"}
     assert d["params"]["tau_deg"] == 10.0 and d["params"]["preset"] == "balanced"
     assert d["crack_width"] > 2
+    assert d["near_limit_fraction"] == 0.0   # hexagons many crack widths across
     assert err == ""
 
 

@@ -45,6 +45,10 @@ PRESETS = {
 }
 PILOT_PIXELS = 1_000_000
 RESOLVED_CRACK = 3.0   # pilot pixels: thinner cracks are measured on a full-resolution crop
+# Cells whose inscribed circle is narrower than about 2.5 crack widths are not resolved
+# (docs/image.md, "Resolution limit"); the share of measured cells under NEAR_LIMIT_WIDTHS
+# tells how close a photo is to losing cells.
+NEAR_LIMIT_WIDTHS = 3.5
 SMALL_PIXELS = 1_500_000
 
 
@@ -326,7 +330,8 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         full-resolution crop when the cracks are thinner than 3 px at the pilot's
         scale), ``cell_size_px``, ``stages`` (run or skipped, with the reason),
         ``preset``, ``image_size`` ``[W, H]``, ``working_scale``, ``seconds`` per
-        stage, ``source``.
+        stage, ``source``, ``near_limit_fraction`` (the share of interior cells less
+        than 3.5 crack widths across: see :func:`near_limit_fraction`).
 
     Raises
     ------
@@ -425,4 +430,36 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         "stages": stages,
         "seconds": {k: round(v, 4) for k, v in seconds.items()},
     }
+    info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * factor)
     return mosaic, info
+
+
+def near_limit_fraction(mosaic, crack_width: float) -> float:
+    """Share of interior cells whose inscribed circle is less than 3.5 crack widths across.
+
+    Cells narrower than about 2.5 crack widths are not resolved (their ground holds no
+    disk 1.5 w across, and the gap closing fills it), so a photo with many measured cells
+    just above that width has probably lost some just below it: its cell count is then
+    low and λ high (docs/image.md, "Resolution limit").
+
+    Parameters
+    ----------
+    mosaic : Mosaic
+    crack_width : float
+        In the mosaic's units.
+
+    Examples
+    --------
+    >>> from crackvision.synth import brick_wall
+    >>> near_limit_fraction(brick_wall(6, 6, width=64, height=12), 4.0)   # bricks 12 = 3 w high
+    1.0
+    >>> near_limit_fraction(brick_wall(6, 6, width=64, height=32), 4.0)
+    0.0
+    """
+    import shapely
+
+    polys = mosaic.to_polygons()[mosaic.interior]
+    if len(polys) == 0 or not crack_width > 0:
+        return 0.0
+    radius = shapely.length(shapely.maximum_inscribed_circle(polys, 0.01 * crack_width))
+    return float(np.mean(2.0 * radius < NEAR_LIMIT_WIDTHS * crack_width))
