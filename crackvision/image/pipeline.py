@@ -458,8 +458,15 @@ def near_limit_fraction(mosaic, crack_width: float) -> float:
     """
     import shapely
 
-    polys = mosaic.to_polygons()[mosaic.interior]
-    if len(polys) == 0 or not crack_width > 0:
+    inside = np.flatnonzero(mosaic.interior)
+    if len(inside) == 0 or not crack_width > 0:
         return 0.0
-    radius = shapely.length(shapely.maximum_inscribed_circle(polys, 0.01 * crack_width))
-    return float(np.mean(2.0 * radius < NEAR_LIMIT_WIDTHS * crack_width))
+    limit = NEAR_LIMIT_WIDTHS * crack_width
+    # a convex cell's inscribed radius is at least area / perimeter: cells with 2A/P above
+    # the limit are wider than it, and only the others need their inscribed circle
+    area, perim = mosaic.cell_areas[inside], mosaic.cell_perimeters[inside]
+    cand = inside[2.0 * area / np.maximum(perim, 1e-300) < limit]
+    if len(cand) == 0:
+        return 0.0
+    radius = shapely.length(shapely.maximum_inscribed_circle(mosaic.to_polygons()[cand], 0.1 * crack_width))
+    return float(np.sum(2.0 * radius < limit) / len(inside))
