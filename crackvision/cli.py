@@ -212,27 +212,43 @@ def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: s
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with usage errors as one line on stderr (exit code 2), never the usage block."""
+    """argparse with usage errors as one line on stderr (exit code 2), never the usage block.
+
+    A command's options may come between its files (``measure a.jpg --n-boot 0 b.jpg``).
+    """
+
+    _intermixing = False
+
+    def parse_known_args(self, args=None, namespace=None):
+        if self._subparsers is None and not self._intermixing:
+            self._intermixing = True
+            try:
+                return self.parse_known_intermixed_args(args, namespace)
+            finally:
+                self._intermixing = False
+        return super().parse_known_args(args, namespace)
 
     def error(self, message: str):
         print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
 
 
-def _parser() -> argparse.ArgumentParser:
-    """The command line: one subcommand per library entry point (argparse: nothing to import)."""
+def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The command line and its commands' parsers: one per library entry point (argparse: nothing to import)."""
     p = _Parser(prog="crackvision", description="Measure, simulate and compare polygonal crack mosaics.",
                 allow_abbrev=False)
     from . import __version__
 
     p.add_argument("--version", action="version", version=f"crackvision {__version__}")
     commands = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subs: dict[str, argparse.ArgumentParser] = {}
 
     def command(func, help_text):
         doc = func.__doc__ or ""
         sub = commands.add_parser(func.__name__, help=help_text, description=doc.strip().replace("\n    ", "\n"),
                                   formatter_class=argparse.RawDescriptionHelpFormatter, allow_abbrev=False)
         sub.set_defaults(func=func)
+        subs[func.__name__] = sub
         return sub.add_argument
 
     arg = command(simulate, "Run the wetting-drying spring model and write a run directory.")
@@ -241,23 +257,28 @@ def _parser() -> argparse.ArgumentParser:
     arg("--b", type=float, default=1.2, help="Decay base b of the drying steps (b > 1). Default 1.2.")
     arg("--N", type=int, default=25, help="Drying steps per cycle (N >= 1). Default 25.")
     arg("--kappa", type=float, default=1.0, help="Spring constant kappa (> 0, below the stable bound). Default 1.")
-    arg("--seeds", type=int, default=120, help="Gilbert seeds M (>= 2), without --from. Default 120.")
-    arg("--size", type=float, default=100.0, help="Side L of the Gilbert square, without --from. Default 100.")
-    arg("--rng-seed", type=int, default=None, help="Seed of the Gilbert tessellation; drawn and recorded in "
+    arg("--seeds", type=int, default=120, metavar="M", help="Gilbert seeds M (>= 2), without --from. Default 120.")
+    arg("--size", type=float, default=100.0, metavar="L",
+        help="Side L of the Gilbert square, without --from. Default 100.")
+    arg("--rng-seed", type=int, default=None, metavar="SEED",
+        help="Seed of the Gilbert tessellation; drawn and recorded in "
         "run.json when not given.")
     arg("--tol", type=float, default=1e-3, help="Stop when max |dx_t - dx_(t-1)| <= tol (mosaic units). "
         "Default 1e-3.")
-    arg("--max-cycles", type=int, default=1000, help="Stop after this many cycles at most. Default 1000.")
-    arg("--from", dest="from_file", type=Path, default=None, metavar="FILE", help="Start from a mosaic file (.geojson, .json, "
+    arg("--max-cycles", type=int, default=1000, metavar="N", help="Stop after this many cycles at most. Default 1000.")
+    arg("--from", dest="from_file", type=Path, default=None, metavar="FILE",
+        help="Start from a mosaic file (.geojson, .json, "
         ".npz written by crackvision) or a photo (.png, .jpg, .tif, .bmp).")
-    arg("--snapshot-every", type=int, default=0, help="Also write the mosaic every k cycles.")
+    arg("--snapshot-every", type=int, default=0, metavar="K", help="Also write the mosaic every k cycles (0: "
+        "never). Default 0.")
     arg("--animate", action="store_true", help="Write evolution.gif (snapshots every cycle unless "
         "--snapshot-every is given).")
-    arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance tau of the metrics, degrees. Default 10.")
+    arg("--tau", type=float, default=10.0, metavar="DEG",
+        help="Corner tolerance tau of the metrics, degrees. Default 10.")
     arg("--hausdorff", action=argparse.BooleanOptionalAction, default=True, help="Record d_H every cycle (the "
         "costliest metric). Default on.")
-    arg("--metrics-every", type=int, default=1, help="Record the metrics every k cycles. Default 1.")
-    arg("--hausdorff-every", type=int, default=1, help="Compute d_H only every k cycles. Default 1.")
+    arg("--metrics-every", type=int, default=1, metavar="K", help="Record the metrics every k cycles. Default 1.")
+    arg("--hausdorff-every", type=int, default=1, metavar="K", help="Compute d_H only every k cycles. Default 1.")
     arg("--quiet", "-q", action="store_true", help="No progress bar.")
 
     arg = command(measure, "Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).")
@@ -270,10 +291,11 @@ def _parser() -> argparse.ArgumentParser:
     arg("--overlay", type=Path, default=None, metavar="FILE", help="Write the photo with the network drawn (PNG).")
     arg("--preset", default="balanced", metavar="NAME", help="fast | balanced | accurate. Default balanced.")
     arg("--cracks", default="auto", metavar="POLARITY", help="Crack polarity: auto | dark | light. Default auto.")
-    arg("--scale", default=None, help="Units per pixel, e.g. 0.05mm.")
+    arg("--scale", default=None, metavar="UNITS", help="Units per pixel, e.g. 0.05mm. Default: pixels.")
     arg("--roi", type=Path, default=None, metavar="FILE", help="Region of interest: mask image or GeoJSON polygon.")
     arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance, degrees. Default 10.")
-    arg("--n-boot", type=int, default=1000, metavar="K", help="Bootstrap resamples for the CIs (0: none). Default 1000.")
+    arg("--n-boot", type=int, default=1000, metavar="K",
+        help="Bootstrap resamples for the CIs (0: none). Default 1000.")
     arg("--max-pixels", type=int, default=100_000_000, metavar="N", help="Refuse larger images. Default 100000000.")
 
     arg = command(compare, "Place photos on simulated trajectories, and compare photos or runs.")
@@ -281,25 +303,31 @@ def _parser() -> argparse.ArgumentParser:
         ".json, .npz) or run directories of 'crackvision simulate'.")
     arg("--json", dest="json_out", action="store_true", help="Print the comparison as JSON.")
     arg("--plot", type=Path, default=None, metavar="FILE", help="Write the (n, v, D, lambda) map (PNG, PDF, SVG).")
-    arg("--preset", default="balanced", metavar="NAME", help="Image preset for photos: fast | balanced | accurate.")
-    arg("--cracks", default="auto", metavar="POLARITY", help="Crack polarity of photos: auto | dark | light.")
-    arg("--scale", default=None, help="Units per pixel of photos, e.g. 0.05mm.")
+    arg("--preset", default="balanced", metavar="NAME", help="Image preset for photos: fast | balanced | "
+        "accurate. Default balanced.")
+    arg("--cracks", default="auto", metavar="POLARITY", help="Crack polarity of photos: auto | dark | "
+        "light. Default auto.")
+    arg("--scale", default=None, metavar="UNITS", help="Units per pixel of photos, e.g. 0.05mm. "
+        "Default: pixels.")
     arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance, degrees. Default 10.")
     arg("--n-boot", type=int, default=1000, metavar="K", help="Bootstrap resamples for the standard errors (>= 2). "
         "Default 1000.")
-    return p
+    return p, subs
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit code (used by the console script)."""
-    parser = _parser()
+    parser, subs = _parser()
     try:
-        args = vars(parser.parse_args(argv))
-        args.pop("command")
+        ns, extra = parser.parse_known_args(argv)
+        args = vars(ns)
+        command = args.pop("command")
         func = args.pop("func", None)
         if func is None:  # no command: the list of commands
             parser.print_help()
             return EXIT_USAGE
+        if extra:  # named by the command whose options they are not
+            subs[command].error(f"unrecognized arguments: {' '.join(extra)}")
         func(**args)
     except SystemExit as exc:  # --help (0) or a usage error (2)
         code = exc.code

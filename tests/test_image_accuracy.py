@@ -267,6 +267,21 @@ def test_auto_polarity_skips_the_light_trial_only_when_dark_cells_cover_most_of_
     _, b = extract_mosaic(light)
     assert a["polarity"] == "dark" and "more than light cracks could" in a["stages"]["polarity"]
     assert b["polarity"] == "light" and "as light" in b["stages"]["polarity"]
+    # the trial it skipped would have lost: read as light cracks, the dark photo's closed
+    # cells cover less than its dark cells do
+    from crackvision.image.mask import crack_mask
+    from crackvision.image.skeleton import count_closed_cells, partition_cells
+
+    from crackvision.errors import InputFileError
+
+    cover = {}
+    for pol in ("dark", "light"):
+        try:
+            cm = crack_mask(dark.astype(np.float32), cracks=pol)
+            cover[pol] = count_closed_cells(partition_cells(cm.mask, crack_width=cm.crack_width, bridge=False))[1]
+        except InputFileError:   # no light lines at all
+            cover[pol] = 0.0
+    assert cover["light"] < cover["dark"]
 
 
 def test_near_limit_fraction_flags_cells_close_to_the_resolution_limit():

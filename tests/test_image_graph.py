@@ -219,3 +219,19 @@ def test_wedge_tip_moves_past_its_shortest_edge(rot, phi, gap):
     m, _ = extract_mosaic(img)
     for x in (P, Q):
         assert np.hypot(*(m.nodes - x).T).min() < 1.5, f"no node within 1.5 px of {x.round(1)}"
+
+
+def test_gap_shorter_than_two_crack_widths_is_bridged():
+    # A 2 px crack with a 3 px gap: the far side of the gap lies inside the 2 w around the
+    # crack end where its branch is traced, so it used to count as part of the branch and
+    # the end was taken for a hair near a junction, left unjoined; the closing (radius
+    # 2 px) does not join ends that thin either, and the two cells leaked into one.
+    from crackvision.image.mask import bridge_gaps
+
+    mask = np.zeros((40, 60), bool)
+    mask[19:21, :25] = True
+    mask[19:21, 28:] = True
+    out, k = bridge_gaps(mask, 2.0)
+    assert k >= 1 and out[19, 24:29].all()
+    part = partition_cells(out, crack_width=2.0, bridge=False)
+    assert part.n_cells == 2

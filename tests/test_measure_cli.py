@@ -65,6 +65,20 @@ def test_json_several_photos_is_a_list(photos, capsys):
     assert data[1]["polarity"] == "light" and data[1]["preset"] == "fast"
 
 
+def test_options_may_come_between_the_photos(photos, capsys):
+    assert run(["measure", str(photos / "hex.png"), "--n-boot", "0", str(photos / "cvt.jpg"), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [d["source"].rsplit("/", 1)[-1] for d in data] == ["hex.png", "cvt.jpg"]
+    assert all(d["params"]["n_boot"] == 0 for d in data)
+
+
+def test_unknown_option_is_named_by_its_command(photos, capsys):
+    assert run(["measure", "--bogus", str(photos / "hex.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [
+        "crackvision measure: error: unrecognized arguments: --bogus (see crackvision measure --help)"]
+
+
 def test_summary_table(photos, capsys):
     assert run(["measure", str(photos / "hex.png"), "--n-boot", "0"]) == 0
     out = capsys.readouterr().out

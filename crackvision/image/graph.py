@@ -340,6 +340,10 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     first moved across the crack to the darkness-weighted centre of the crack's
     profile (w + 2 px each side, ground level a straight line through the
     profile's outer quarters; twice, the second time centred on the first), which is sub-pixel.
+    A node its own lines cannot place also takes, for each edge too short to fit, the
+    line of the edge that continues it straight (:func:`_continuation_lines`). A node
+    moves up to its shortest edge (1-8 w); at the tip of a wedge of angle φ < 60° up to
+    w / sin(φ/2) (at most 8 w), but that far only back along the wedge's bisector.
     Wedge tips are then moved by :func:`_wedge_tips`.
     """
     pts, lo, hi = _boundary_points(labels)
@@ -422,7 +426,7 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     phi, bis = _wedge_angles(pos, lines)
     acute = phi < np.deg2rad(WEDGE_ANGLE)
     reach_tip = reach.copy()
-    reach_tip[acute] = np.maximum(reach[acute], np.minimum(w / np.sin(phi[acute] / 2), 8.0 * w))
+    reach_tip[acute] = np.maximum(reach[acute], np.minimum(w / np.maximum(np.sin(phi[acute] / 2), 1e-9), 8.0 * w))
     cand = np.flatnonzero((nlines >= 2) & movable)
     M = A[cand]
     tr = M[:, 0, 0] + M[:, 1, 1]
@@ -462,7 +466,7 @@ def _wedge_angles(pos, lines) -> tuple[np.ndarray, np.ndarray]:
     o = np.argsort(u, kind="stable")
     u, d = u[o], d[o]
     i, j = [], []
-    for k in range(1, 6):   # pairs of lines at the same node (at most six edges per node)
+    for k in range(1, len(u)):   # pairs of lines at the same node, k apart in the sorted list
         same = np.flatnonzero(u[k:] == u[:-k])
         if not len(same):
             break

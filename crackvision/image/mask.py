@@ -210,16 +210,16 @@ def bridge_gaps(mask: np.ndarray, crack_width: float, *, reach: float = 3.5) -> 
     if len(ends) == 0 or len(pts) < 2:
         return mask, 0
     tree = cKDTree(pts)
-    back = tree.query_ball_point(ends, 2.0 * w)
+    count, mean = _branches(sk, ends, 2.0 * w)
     ahead = tree.query_ball_point(ends, reach * w)
     out = mask.astype(np.uint8).copy()
     thick = max(1, int(round(w_full / 2)))
     cos_cone = np.cos(np.deg2rad(35.0))
     bridges = 0
-    for e, b_idx, a_idx in zip(ends, back, ahead):
-        if len(b_idx) > 2.6 * w:
+    for e, n_back, back_off, a_idx in zip(ends, count, mean, ahead):
+        if n_back > 2.6 * w:
             continue  # not a lone crack end: a hair of the skeleton near a junction or in a wide crack
-        d = e - pts[b_idx].mean(axis=0)
+        d = -back_off
         nd = np.hypot(*d)
         if nd < 0.5:
             continue
@@ -234,6 +234,34 @@ def bridge_gaps(mask: np.ndarray, crack_width: float, *, reach: float = 3.5) -> 
         cv2.line(out, (int(e[1]), int(e[0])), (int(t[1]), int(t[0])), 1, thick)
         bridges += 1
     return out.astype(bool), bridges
+
+
+def _branches(sk: np.ndarray, ends: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each end, the skeleton pixels joined to it inside the disk of `radius` around it.
+
+    Returns their number and their mean offset (row, col) from the end. The crack on
+    the far side of a short gap is as close as the end's own branch, but not joined to
+    it inside the disk, so it neither counts nor bends the branch's direction. All the
+    disks are labelled at once, tiled into one image with empty borders.
+    """
+    r = int(np.ceil(radius))
+    side = 2 * r + 1
+    skp = np.pad(sk.astype(np.uint8), r)
+    wins = np.lib.stride_tricks.sliding_window_view(skp, (side, side))[ends[:, 0], ends[:, 1]]
+    off = np.arange(side) - r
+    disk = (off[:, None] ** 2 + off[None, :] ** 2 <= radius * radius).astype(np.uint8)
+    k = len(ends)
+    g = int(np.ceil(np.sqrt(k)))
+    tiles = np.zeros((g * g, side + 1, side + 1), np.uint8)
+    tiles[:k, :side, :side] = wins * disk
+    grid = tiles.reshape(g, g, side + 1, side + 1).transpose(0, 2, 1, 3).reshape(g * (side + 1), g * (side + 1))
+    _, lab = cv2.connectedComponents(grid, connectivity=8)
+    lab = lab.reshape(g, side + 1, g, side + 1).transpose(0, 2, 1, 3).reshape(g * g, side + 1, side + 1)[:k, :side, :side]
+    own = lab == lab[:, r, r][:, None, None]
+    count = own.sum(axis=(1, 2))
+    mean = np.column_stack([(own * off[None, :, None]).sum(axis=(1, 2)),
+                            (own * off[None, None, :]).sum(axis=(1, 2))]) / np.maximum(count, 1)[:, None]
+    return count, mean
 
 
 def _remove_small(mask: np.ndarray, min_area: float) -> tuple[np.ndarray, int]:
@@ -320,7 +348,8 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
     # noise relative to the crack contrast
     inside, outside = u8[m0], u8[~m0 if roi is None else (~m0 & roi)]
     if inside.size == 0 or outside.size == 0:
-        raise InputFileError("no cracks found: the image has no thin dark or light lines")
+        raise InputFileError("no cracks found: the image has no thin dark or light lines (cracks about as "
+                             "wide as the cells between them are not resolved either)")
     contrast = max(float(np.median(outside)) - float(np.median(inside)), 1.0)
     med = cv2.medianBlur(u8, 3)
     step = max(1, u8.size // 500_000)

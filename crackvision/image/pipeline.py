@@ -192,7 +192,10 @@ def _choose_polarity(im: LoadedImage, pilot) -> tuple[str, str, dict]:
 
     A real crack network closes cells that cover most of the image; the wrong
     polarity takes the cracks (and dark or light specks) for cells, which cover
-    little. Returns the polarity, the reason, and the trial results for reuse.
+    little. Dark is tried first: when its cells cover more than half the image and
+    one Otsu threshold made its mask (no top-hat), light is not tried, since its
+    cells would lie in the other phase. Returns the polarity, the reason, and the
+    trial results for reuse.
     """
     g, roi, f0 = pilot
     total = float(g.size if roi is None else roi.sum())
