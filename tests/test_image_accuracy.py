@@ -297,3 +297,16 @@ def test_near_limit_fraction_flags_cells_close_to_the_resolution_limit():
         assert near_limit_fraction(truth, 4.0) == expected
         assert info["near_limit_fraction"] == expected
         assert abs(metrics(m)["cells"] - metrics(truth)["cells"]) <= 0.02 * metrics(truth)["cells"] + 1
+
+
+def test_gaps_are_closed_at_the_working_scale_of_a_large_photo():
+    # 1.6 MP: balanced works at half size, where the 4 px cracks are 2 px wide and a gap
+    # of 0.8 w is shorter than 2 w: it used to stay open (21 of 137 hexagons merged)
+    mos = hexagon_lattice(domain=(0, 0, 1300, 1200), side=60.0, offset=(3, 5))
+    img, truth = render_mosaic(mos, crack_width=4, gaps=0.3, rng=0)
+    m, info = extract_mosaic(img)
+    assert info["working_scale"] < 0.6
+    a, b = metrics(truth), metrics(m)
+    assert b["cells"] == a["cells"]
+    for k, tol in BOUNDS.items():
+        assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
