@@ -8,6 +8,8 @@ decisions are returned in :attr:`CrackMask.stages`.
 
 from __future__ import annotations
 
+import itertools
+
 from dataclasses import dataclass, field
 
 import cv2
@@ -211,28 +213,33 @@ def bridge_gaps(mask: np.ndarray, crack_width: float, *, reach: float = 3.5) -> 
         return mask, 0
     tree = cKDTree(pts)
     count, mean = _branches(sk, ends, 2.0 * w)
-    ahead = tree.query_ball_point(ends, reach * w)
+    # lone crack ends (not hairs of the skeleton near a junction or in a wide crack) and
+    # the way their branch points
+    d = -mean
+    nd = np.hypot(d[:, 0], d[:, 1])
+    lone = np.flatnonzero((count <= 2.6 * w) & (nd >= 0.5))
     out = mask.astype(np.uint8).copy()
-    thick = max(1, int(round(w_full / 2)))
+    if len(lone) == 0:
+        return mask, 0
+    d = d[lone] / nd[lone, None]
+    ahead = tree.query_ball_point(ends[lone], reach * w)
+    sizes = np.fromiter((len(a) for a in ahead), np.int64, len(ahead))
+    owner = np.repeat(np.arange(len(lone)), sizes)
+    cand = pts[np.fromiter(itertools.chain.from_iterable(ahead), np.int64, int(sizes.sum()))] - ends[lone][owner]
+    dist = np.hypot(cand[:, 0], cand[:, 1])
     cos_cone = np.cos(np.deg2rad(35.0))
-    bridges = 0
-    for e, n_back, back_off, a_idx in zip(ends, count, mean, ahead):
-        if n_back > 2.6 * w:
-            continue  # not a lone crack end: a hair of the skeleton near a junction or in a wide crack
-        d = -back_off
-        nd = np.hypot(*d)
-        if nd < 0.5:
-            continue
-        d /= nd
-        cand = pts[a_idx] - e
-        dist = np.hypot(cand[:, 0], cand[:, 1])
-        ok = (dist >= w) & ((cand @ d) >= cos_cone * dist)
-        if not ok.any():
-            continue
-        t = (cand[ok][np.argmin(dist[ok])] + e) * f + f // 2
+    ok = (dist >= w) & ((cand * d[owner]).sum(axis=1) >= cos_cone * dist)
+    order = np.flatnonzero(ok)
+    # per end the nearest skeleton pixel in its cone (the first of equals)
+    o = order[np.lexsort((order, dist[order], owner[order]))]
+    first = o[np.concatenate([[True], owner[o][1:] != owner[o][:-1]])] if len(o) else o
+    thick = max(1, int(round(w_full / 2)))
+    for k in first:
+        e = ends[lone][owner[k]]
+        t = (cand[k] + e) * f + f // 2
         e = e * f + f // 2
         cv2.line(out, (int(e[1]), int(e[0])), (int(t[1]), int(t[0])), 1, thick)
-        bridges += 1
+    bridges = len(first)
     return out.astype(bool), bridges
 
 
