@@ -252,7 +252,7 @@ def format_summary(result: MeasureResult) -> str:
         ci = d.get("ci", {}).get(key)
         sval = "n/a" if val is None else f"{val:.4g}"
         sci = f"[{ci[0]:.4g}, {ci[1]:.4g}]" if ci and ci[0] is not None else ""
-        rows.append(f"  {label:<10} {sval:>10}   {sci}")
+        rows.append(f"  {label:<10} {sval:>10}   {sci}".rstrip())
     j = d.get("junctions", {})
     rows.append(f"  {'cells':<10} {d['cells']:>10}   interior of {d['total_cells']}")
     rows.append(f"  {'nodes':<10} {d['interior_nodes']:>10}   interior: T {j.get('T', 0)}, Y {j.get('Y', 0)}, "
