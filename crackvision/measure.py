@@ -259,6 +259,8 @@ def format_summary(result: MeasureResult) -> str:
                 f"X {j.get('X', 0)}")
     near = d.get("near_limit_fraction")
     if near:
-        rows.append(f"  {'narrow':<10} {100 * near:>9.0f}%   of the interior cells are less than 3.5 crack widths "
-                    "across; cells under ~2.5 are not resolved (docs/image.md)")
+        from .image.pipeline import NEAR_LIMIT_WIDTHS
+
+        rows.append(f"  {'narrow':<10} {100 * near:>9.0f}%   of the interior cells are less than "
+                    f"{NEAR_LIMIT_WIDTHS:g} crack widths across; cells under ~2.5 are not resolved (docs/image.md)")
     return "\n".join(rows)

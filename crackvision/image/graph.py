@@ -10,8 +10,9 @@ x = column and y = row (:func:`corner_xy` is the one place that converts).
 - Without refinement, two nodes closer than the crack width that share a
   boundary (two Y's that are one X) are merged, shortest first, never letting a
   merged group grow wider than the crack width (no chaining). With refinement
-  the same decision is taken after it, on the sub-pixel positions: edges then
-  shorter than the crack width are contracted.
+  the decision is taken after it, on the sub-pixel positions: every edge then
+  shorter than the crack width is contracted (a connected group of such edges
+  becomes one node).
 - Each cell's ring is its nodes in order along its boundary; consecutive nodes
   must share a second label (the neighbour across the edge between them), which
   is checked, with a contour trace as the fallback.
@@ -332,6 +333,27 @@ def _centre_points(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, half: fl
     return q + normal * off[:, None], tot
 
 
+def _parallel(A: np.ndarray) -> np.ndarray:
+    """Whether each node's normal-equation matrix Σ n nᵀ comes from (nearly) parallel lines only."""
+    tr = A[..., 0, 0] + A[..., 1, 1]
+    det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
+    return det < 0.05 * tr * tr / 4
+
+
+def _flat_lines(pos, lines):
+    """The fitted lines of all edge ends as flat arrays: node, edge, normal, centre, direction.
+
+    The direction is the line's unit vector pointing from the node into its edge.
+    """
+    u = np.concatenate([x[0] for x in lines])
+    e = np.concatenate([x[1] for x in lines])
+    nn = np.concatenate([x[2] for x in lines])
+    c = np.concatenate([x[3] for x in lines])
+    d = np.column_stack([nn[:, 1], -nn[:, 0]])
+    d[((c - pos[u]) * d).sum(axis=1) < 0] *= -1
+    return u, e, nn, c, d
+
+
 def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, movable, grey=None):
     """Move nodes to the intersection of lines fitted to the crack centre lines near them.
 
@@ -405,9 +427,7 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
         lines.append((u, e_ok, nn, c))
     # a node its own lines cannot place (fewer than two, or parallel: the two halves of the
     # crack a T sits on) borrows lines for its edges too short to fit
-    tr0 = A[:, 0, 0] + A[:, 1, 1]
-    det0 = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
-    unplaced = (nlines < 2) | (det0 < 0.05 * tr0 * tr0 / 4)
+    unplaced = (nlines < 2) | _parallel(A)
     borrowed = _continuation_lines(pos, ea, eb, lines, unplaced)
     if len(borrowed[0]):
         u, nn, c = borrowed
@@ -428,11 +448,9 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     reach_tip = reach.copy()
     reach_tip[acute] = np.maximum(reach[acute], np.minimum(w / np.maximum(np.sin(phi[acute] / 2), 1e-9), 8.0 * w))
     cand = np.flatnonzero((nlines >= 2) & movable)
-    M = A[cand]
-    tr = M[:, 0, 0] + M[:, 1, 1]
+    cand = cand[~_parallel(A[cand])]
+    M, b = A[cand], bvec[cand]
     det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
-    well = det >= 0.05 * tr * tr / 4   # the lines are not (nearly) parallel
-    cand, M, det, b = cand[well], M[well], det[well], bvec[cand[well]]
     q = np.column_stack([M[:, 1, 1] * b[:, 0] - M[:, 0, 1] * b[:, 1],
                          M[:, 0, 0] * b[:, 1] - M[:, 1, 0] * b[:, 0]]) / det[:, None]
     step = q - pos[cand]
@@ -456,13 +474,7 @@ def _wedge_angles(pos, lines) -> tuple[np.ndarray, np.ndarray]:
     bisector of the two directions (pointing from the node into the wedge between them).
     """
     phi, bis = np.full(len(pos), np.pi), np.zeros((len(pos), 2))
-    if not lines:
-        return phi, bis
-    u = np.concatenate([x[0] for x in lines])
-    nn = np.concatenate([x[2] for x in lines])
-    c = np.concatenate([x[3] for x in lines])
-    d = np.column_stack([nn[:, 1], -nn[:, 0]])
-    d[((c - pos[u]) * d).sum(axis=1) < 0] *= -1       # pointing from the node into its edge
+    u, _, _, _, d = _flat_lines(pos, lines)
     o = np.argsort(u, kind="stable")
     u, d = u[o], d[o]
     i, j = [], []
@@ -586,26 +598,19 @@ def _wedge_tips(pos, lines, ea, eb, elen, d0, movable):
     nodes : (T,) int
     tips : (T, 2) float
     """
-    if not lines:
-        return np.zeros(0, np.int64), np.zeros((0, 2))
-    u = np.concatenate([x[0] for x in lines])
-    e = np.concatenate([x[1] for x in lines])
-    nn = np.concatenate([x[2] for x in lines])
-    c = np.concatenate([x[3] for x in lines])
+    u, e, nn, c, d = _flat_lines(pos, lines)
     deg = np.bincount(np.concatenate([ea, eb]), minlength=len(pos))
     nl = np.bincount(u, minlength=len(pos))
     three = (nl == 3) & (deg == 3) & movable
     sel = three[u]
-    u, e, nn, c = u[sel], e[sel], nn[sel], c[sel]
+    u, e, nn, c, d = u[sel], e[sel], nn[sel], c[sel], d[sel]
     if len(u) == 0:
         return np.zeros(0, np.int64), np.zeros((0, 2))
     o = np.argsort(u, kind="stable")
-    u, e, nn, c = u[o].reshape(-1, 3), e[o].reshape(-1, 3), nn[o].reshape(-1, 3, 2), c[o].reshape(-1, 3, 2)
+    u, e = u[o].reshape(-1, 3), e[o].reshape(-1, 3)
+    nn, c, d = nn[o].reshape(-1, 3, 2), c[o].reshape(-1, 3, 2), d[o].reshape(-1, 3, 2)   # d: into the edge
     node = u[:, 0]
     p = pos[node]
-    d = np.stack([nn[..., 1], -nn[..., 0]], axis=-1)           # line directions, pointing into the edge
-    flip = ((c - p[:, None, :]) * d).sum(axis=-1) < 0
-    d[flip] *= -1
     pairs = np.array([[0, 1], [0, 2], [1, 2]])
     third = np.array([2, 1, 0])
     cosang = np.stack([(d[:, i] * d[:, j]).sum(axis=-1) for i, j in pairs], axis=1)

@@ -218,14 +218,14 @@ def bridge_gaps(mask: np.ndarray, crack_width: float, *, reach: float = 3.5) -> 
     d = -mean
     nd = np.hypot(d[:, 0], d[:, 1])
     lone = np.flatnonzero((count <= 2.6 * w) & (nd >= 0.5))
-    out = mask.astype(np.uint8).copy()
     if len(lone) == 0:
         return mask, 0
     d = d[lone] / nd[lone, None]
-    ahead = tree.query_ball_point(ends[lone], reach * w)
+    lone_ends = ends[lone]
+    ahead = tree.query_ball_point(lone_ends, reach * w)
     sizes = np.fromiter((len(a) for a in ahead), np.int64, len(ahead))
     owner = np.repeat(np.arange(len(lone)), sizes)
-    cand = pts[np.fromiter(itertools.chain.from_iterable(ahead), np.int64, int(sizes.sum()))] - ends[lone][owner]
+    cand = pts[np.fromiter(itertools.chain.from_iterable(ahead), np.int64, int(sizes.sum()))] - lone_ends[owner]
     dist = np.hypot(cand[:, 0], cand[:, 1])
     cos_cone = np.cos(np.deg2rad(35.0))
     ok = (dist >= w) & ((cand * d[owner]).sum(axis=1) >= cos_cone * dist)
@@ -233,9 +233,10 @@ def bridge_gaps(mask: np.ndarray, crack_width: float, *, reach: float = 3.5) -> 
     # per end the nearest skeleton pixel in its cone (the first of equals)
     o = order[np.lexsort((order, dist[order], owner[order]))]
     first = o[np.concatenate([[True], owner[o][1:] != owner[o][:-1]])] if len(o) else o
+    out = mask.astype(np.uint8).copy()
     thick = max(1, int(round(w_full / 2)))
     for k in first:
-        e = ends[lone][owner[k]]
+        e = lone_ends[owner[k]]
         t = (cand[k] + e) * f + f // 2
         e = e * f + f // 2
         cv2.line(out, (int(e[1]), int(e[0])), (int(t[1]), int(t[0])), 1, thick)
