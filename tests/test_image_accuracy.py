@@ -15,6 +15,7 @@ documented visibility rules for what a photo can show at crack width w:
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,6 +33,7 @@ from crackvision.synth import brick_wall, centroidal_voronoi, hexagon_lattice, p
 from sim import gilbert_tessellation
 
 BOUNDS = {"n": 0.05, "v": 0.1, "D": 0.05, "lambda": 0.01}
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_images"
 W, H = 480, 400
 
 
@@ -138,29 +140,75 @@ def test_poisson_voronoi(variant):
 
 # Gilbert mosaics (young mud cracks, T-junctions) have wedges and slivers of every width:
 # two cracks that meet at a few degrees, or run closer than the crack width, enclose ground
-# no photo at that crack width resolves, and cells narrower than about 2.5 w are lost
-# (2-3.5 % of the cells at 1200 px). n, v and D keep the issue's bounds; the lost slivers are
-# the least round cells, so λ is compared within 0.015 and the interior-cell count within
-# -5 % (the accuracy measured on three mosaics at 1200 px and more,
-# benchmarks/bench_gilbert_accuracy.py).
-GILBERT_BOUNDS = {**BOUNDS, "lambda": 0.015}
+# no photo at that crack width resolves. Cells whose inscribed circle is narrower than about
+# 2.5 w are lost (docs/image.md, "Resolution limit"); with cells 62 w across (2400 px, w = 3)
+# that is under 2 % of them and every bound of the issue holds; at 31 w (1200 px) it is 2-3.5 %,
+# and the test below checks that only such cells are lost.
+GILBERT_RENDERINGS = {"clean": dict(crack_width=3), "blur_noise": dict(crack_width=3, blur=0.9, noise=0.04)}
 
 
 @functools.lru_cache(maxsize=None)
-def gilbert_scene(seed: int) -> Mosaic:
-    return gilbert_tessellation(150, size=1.0, rng=seed).transformed(np.eye(2) * 1200)
+def gilbert_scene(seed: int, side: float) -> Mosaic:
+    return gilbert_tessellation(150, size=1.0, rng=seed).transformed(np.eye(2) * side)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("rendering", list(GILBERT_RENDERINGS))
+def test_gilbert(rendering, seed):
+    """T-junctions stay T's: a wedge's tip is where its two sides meet, not where its ground ends."""
+    img, truth = render_mosaic(gilbert_scene(seed, 2400.0), rng=0, **GILBERT_RENDERINGS[rendering])
+    m, info = extract_mosaic(img)
+    a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
+    for k, tol in BOUNDS.items():
+        assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
+    assert 0.98 * a["cells"] <= b["cells"] <= 1.02 * a["cells"]
+
+
+def _matches(ref: Mosaic, m: Mosaic) -> np.ndarray:
+    """For each cell of `ref`, the best intersection over union with a cell of `m`."""
+    pa, pb = ref.to_polygons(), m.to_polygons()
+    tree = shapely.STRtree(pb)
+    best = np.zeros(len(pa))
+    i, j = tree.query(pa, predicate="intersects")
+    iou = shapely.area(shapely.intersection(pa[i], pb[j])) / shapely.area(shapely.union(pa[i], pb[j]))
+    np.maximum.at(best, i, iou)
+    return best
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize("variant", ["w3", "blur_noise"])
-def test_gilbert(variant, seed):
-    """T-junctions stay T's: a wedge's tip is where its two sides meet, not where its ground ends."""
-    img, truth = render_mosaic(gilbert_scene(seed), rng=0, **VARIANTS[variant])
+def test_gilbert_loses_only_cells_under_the_resolution_limit(variant, seed):
+    # At 31 crack widths per cell (1200 px) 2-3.5 % of a Gilbert mosaic's cells are slivers
+    # and corners too narrow to resolve: every true interior cell whose inscribed circle is
+    # 3 w across or more is found, the measured cells are all true ones, and the interior
+    # count is short by at most the number of narrower cells. (The lost cells' junctions,
+    # mostly T's, go with them, so n and v are biased up: benchmarks/bench_gilbert_accuracy.py.)
+    img, truth = render_mosaic(gilbert_scene(seed, 1200.0), rng=0, **VARIANTS[variant])
     m, info = extract_mosaic(img)
-    a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
-    for k, tol in GILBERT_BOUNDS.items():
-        assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
-    assert 0.95 * a["cells"] <= b["cells"] <= 1.02 * a["cells"]
+    w = info["crack_width_px"]
+    ref = contract_short_edges(truth, w)
+    polys = ref.to_polygons()
+    wide = 2 * shapely.length(shapely.maximum_inscribed_circle(polys, 0.05)) >= 3.0 * w
+    found = _matches(ref, m) >= 0.5
+    lost = ref.interior & wide & ~found
+    assert not lost.any(), f"cells wider than 3 w lost at {[polys[k].centroid.coords[0] for k in np.flatnonzero(lost)]}"
+    assert (_matches(m, ref)[m.interior] >= 0.5).all(), "a measured cell matches no true cell"
+    a, b = metrics(ref), metrics(m)
+    assert a["cells"] - int((ref.interior & ~wide).sum()) <= b["cells"] <= a["cells"]
+
+
+@pytest.mark.parametrize("source", ["gilbert-1", "gilbert-3", "mud_nobiax_ground_cracked.jpg"])
+def test_refined_cells_are_simple_polygons(source):
+    # refinement moves nodes one by one; two at the tip of a thin wedge could pass each other
+    # and make a bow tie (2 and 4 cells of these Gilbert scenes, 12 of the photo's did)
+    if source.startswith("gilbert"):
+        img, _ = render_mosaic(gilbert_scene(int(source[-1]), 1200.0), rng=0, **VARIANTS["w3"])
+    else:
+        img = SAMPLES / source
+    m, info = extract_mosaic(img)
+    polys = m.to_polygons()
+    assert shapely.is_valid(polys).all()
+    assert "pulled back" in info["stages"]["refine"]
 
 
 def _rotated_clipped(m: Mosaic, deg: float, frame) -> Mosaic:

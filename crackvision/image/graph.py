@@ -23,6 +23,9 @@ x = column and y = row (:func:`corner_xy` is the one place that converts).
   wedge (two cracks meeting at a small angle, as at most T-junctions of young
   mud cracks) the node moves instead to the intersection of the wedge's two
   sides, since the third edge's centre line runs between the two cracks there.
+  Nodes move one by one, so two close ones can pass each other and turn a ring
+  into a bow tie; in such a ring the moved nodes are pulled back towards their
+  pixel positions, only as far as the ring needs to be simple (:func:`_untangle`).
 """
 
 from __future__ import annotations
@@ -69,6 +72,7 @@ class GraphInfo:
     n_cells_absorbed: int = 0
     n_rings_traced: int = 0
     n_nodes_refined: int = 0
+    n_nodes_untangled: int = 0
     stages: dict = field(default_factory=dict)
 
 
@@ -631,13 +635,24 @@ def _wedge_tips(pos, lines, ea, eb, elen, d0, movable):
     return node[ok], x[ok]
 
 
-def _contract_short(pos, r_cell, r_nodes, r_sizes, limit):
-    """Merge the two ends of every edge shorter than `limit` (after refinement)."""
+def _ring_next(r_sizes):
+    """Index of the next entry of each ring entry (rings stored one after another)."""
     starts = np.concatenate([[0], np.cumsum(r_sizes)])[:-1]
-    nxt = np.arange(len(r_nodes)) + 1
+    nxt = np.arange(int(np.sum(r_sizes))) + 1
     nxt[starts + r_sizes - 1] = starts
+    return starts, nxt
+
+
+def _contract_short(pos, r_cell, r_nodes, r_sizes, limit):
+    """Merge the two ends of every edge shorter than `limit` (after refinement).
+
+    `pos` may carry more columns than x, y (other positions of the same nodes): a
+    merged node takes the mean of each; lengths are measured on the first two.
+    Rings left with fewer than three nodes are dropped.
+    """
+    starts, nxt = _ring_next(r_sizes)
     a, b = r_nodes, r_nodes[nxt]
-    short = np.hypot(*(pos[a] - pos[b]).T) < limit
+    short = np.hypot(*(pos[a, :2] - pos[b, :2]).T) < limit
     if not short.any():
         return r_nodes, r_sizes, r_cell, pos, 0
     from scipy.sparse import coo_matrix
@@ -647,7 +662,7 @@ def _contract_short(pos, r_cell, r_nodes, r_sizes, limit):
     g = coo_matrix((np.ones(int(short.sum())), (a[short], b[short])), shape=(n, n))
     _, comp = connected_components(g, directed=False)
     cnt = np.bincount(comp)
-    newpos = np.column_stack([np.bincount(comp, pos[:, 0]), np.bincount(comp, pos[:, 1])]) / cnt[:, None]
+    newpos = np.column_stack([np.bincount(comp, col) for col in pos.T]) / cnt[:, None]
     flat = comp[r_nodes]
     ring = np.repeat(np.arange(len(r_sizes)), r_sizes)
     prev = np.arange(len(flat)) - 1
@@ -659,6 +674,49 @@ def _contract_short(pos, r_cell, r_nodes, r_sizes, limit):
     sel = good[ring]
     merged = int(n - len(cnt))
     return flat[sel], sizes[good], r_cell[good], newpos, merged
+
+
+def _untangle(pos0, pos, r_nodes, r_sizes, rounds: int = 4):
+    """Pull back the refined nodes that make a ring cross itself.
+
+    Refinement moves each node on its own; two nodes a few pixels apart at the tip
+    of a thin wedge can pass each other and turn the ring into a bow tie (an invalid
+    polygon, with a wrong area). In each such ring the moved nodes, the farthest
+    moved first, are pulled back towards their pixel positions `pos0`, each only as
+    far as the ring needs (bisection on the fraction of the move kept, to 1/64),
+    until the ring is simple. A node is shared by up to four rings, so the test is
+    repeated up to `rounds` times. Returns the positions and how many nodes moved back.
+    """
+    starts = np.concatenate([[0], np.cumsum(r_sizes)])
+    ring = np.repeat(np.arange(len(r_sizes)), r_sizes)
+    pos = pos.copy()
+    pulled = np.zeros(len(pos), bool)
+    for _ in range(rounds):
+        bad = np.flatnonzero(~shapely.is_valid(shapely.polygons(shapely.linearrings(pos[r_nodes], indices=ring))))
+        if len(bad) == 0:
+            break
+        changed = False
+        for k in bad:
+            nodes = r_nodes[starts[k]:starts[k + 1]]
+            moved = np.hypot(*(pos[nodes] - pos0[nodes]).T)
+            for u in nodes[np.argsort(-moved)][: int((moved > 0).sum())]:
+                p1, p0 = pos[u].copy(), pos0[u]
+                pos[u] = p0
+                if not shapely.is_valid(shapely.Polygon(pos[nodes])):
+                    continue   # this node alone does not untangle the ring: keep it back, try the next
+                lo, hi = 0.0, 1.0   # keep the largest fraction of the move that leaves the ring simple
+                for _ in range(6):
+                    mid = 0.5 * (lo + hi)
+                    pos[u] = p0 + mid * (p1 - p0)
+                    lo, hi = (mid, hi) if shapely.is_valid(shapely.Polygon(pos[nodes])) else (lo, mid)
+                pos[u] = p0 + lo * (p1 - p0)
+                pulled[u] = changed = True
+                break
+            else:
+                pulled[nodes[moved > 0]] = changed = bool((moved > 0).any())
+        if not changed:
+            break
+    return pos, int(pulled.sum())
 
 
 def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool = True, scale=1.0,
@@ -781,8 +839,13 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     info.n_rings_traced = traced
     if refine:
         movable = np.array([0 not in s for s in node_sets])
+        pos_px = pos
         pos, info.n_nodes_refined = _refine(pos, r_cell, r_nodes, r_sizes, node_sets, labels, w, movable, grey)
-        r_nodes, r_sizes, r_cell, pos, n_c = _contract_short(pos, r_cell, r_nodes, r_sizes, wm)
+        r_nodes, r_sizes, r_cell, both, n_c = _contract_short(np.hstack([pos, pos_px]), r_cell, r_nodes, r_sizes, wm)
+        pos, info.n_nodes_untangled = _untangle(both[:, 2:], both[:, :2], r_nodes, r_sizes)
+        if info.n_nodes_untangled:   # a node pulled back may now lie within w of a neighbour
+            r_nodes, r_sizes, r_cell, pos, n_u = _contract_short(pos, r_cell, r_nodes, r_sizes, wm)
+            n_c += n_u
         info.n_nodes_merged += n_c
     # cells touching label 0 (frame or ROI edge) are not interior
     lp = np.pad(labels, 1)

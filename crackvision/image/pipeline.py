@@ -416,7 +416,9 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     stages = {"working_scale": why, **cm.stages, **part.stages,
               "merge_junctions": (f"run (merged {ginfo.n_nodes_merged} close junction pairs < w)"
                                   if ginfo.n_nodes_merged else "skipped: no junctions closer than w"),
-              "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections)"
+              "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections"
+                         + (f"; {ginfo.n_nodes_untangled} nodes pulled back, their cells crossed themselves)"
+                            if ginfo.n_nodes_untangled else ")")
                          if cfg["refine"] else "skipped: fast preset")}
     info = {
         "source": im.source,

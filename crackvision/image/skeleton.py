@@ -22,6 +22,8 @@ from ..errors import NoInteriorCellsError
 INSCRIBED_WIDTHS = 1.5
 # A region smaller than 1 % of the median cell is a cell if it holds a disk this many crack widths across.
 COMPACT_WIDTHS = 2.0
+# The closing's disk radius, in crack widths.
+CLOSE_WIDTHS = 0.75
 
 __all__ = ["CellPartition", "partition_cells", "count_closed_cells"]
 
@@ -91,7 +93,7 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     """
     stages: dict[str, str] = {}
     w = float(crack_width)
-    r = max(0, int(round(0.75 * w)))
+    r = max(0, int(round(CLOSE_WIDTHS * w)))
     from .mask import bridge_gaps
 
     if bridge:
