@@ -19,12 +19,13 @@ A second table runs the Poisson–Voronoi scene of the tests (100 seeds in a
 480 × 400 box, every rendering variant of tests/test_image_accuracy.py) for
 many seeds of the pattern, not only the one the tests use, and counts the seeds
 within the bounds: the tests pass on their scenes, this shows how far that
-generalises.
+generalises. The scene is also scaled by 2 and 3 (960 × 800, 1440 × 1200 px, the
+same 100 cells and crack widths), so that the cells are wider in crack widths.
 
 Usage::
 
     python benchmarks/bench_gilbert_accuracy.py [--sides 1200 2400 3600] [--widths 3 5 8] [--seeds 1 2 3]
-        [--voronoi-seeds 1 ... 10]
+        [--voronoi-seeds 1 ... 10] [--voronoi-scales 1 2 3]
 
 Prints two Markdown tables (docs/performance.md quotes them).
 """
@@ -67,31 +68,39 @@ def one(seed: int, side: float, width: float, blur: bool) -> tuple[dict, float, 
     return err, size, dt
 
 
-def voronoi_table(seeds) -> None:
+def voronoi_table(seeds, scales) -> None:
     """Poisson–Voronoi, every test rendering, many pattern seeds: how many within the bounds."""
-    print("\n| rendering | seeds within all bounds | max abs Δn | max abs Δv | max abs ΔD | max abs Δλ "
-          "| interior cells outside visible ± 2 % | seeds failing |")
-    print("|---|---|---|---|---|---|---|---|")
-    for name, render in VARIANTS.items():
-        worst = dict.fromkeys(KEYS, 0.0)
-        fails, count_fails = [], 0
-        for seed in seeds:
-            img, truth = render_mosaic(poisson_voronoi(100, size=(W, H), rng=seed), rng=0, **render)
-            m, info = extract_mosaic(img)
-            a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
-            bad = False
-            for k in KEYS:
-                worst[k] = max(worst[k], abs(b[k] - a[k]))
-                bad |= abs(b[k] - a[k]) > BOUNDS[k]
-            lo, hi = visible_interior(truth, render.get("crack_width", 4.0))
-            if not 0.98 * lo <= b["cells"] <= 1.02 * hi:
-                bad = True
-                count_fails += 1
-            if bad:
-                fails.append(seed)
-        print(f"| {name} | {len(seeds) - len(fails)} / {len(seeds)} | "
-              + " | ".join(f"{worst[k]:.3f}" for k in KEYS)
-              + f" | {count_fails} | {', '.join(map(str, fails)) or '-'} |", flush=True)
+    print("\n| scene (px) | rendering | cell size (w) | seeds within all bounds | max abs Δn | max abs Δv "
+          "| max abs ΔD | max abs Δλ | interior cells outside visible ± 2 % | seeds failing |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for scale in scales:
+        for name, render in VARIANTS.items():
+            voronoi_row(seeds, scale, name, render)
+
+
+def voronoi_row(seeds, scale: int, name: str, render: dict) -> None:
+    size = (scale * W, scale * H)
+    width = render.get("crack_width", 4.0)
+    worst = dict.fromkeys(KEYS, 0.0)
+    fails, count_fails = [], 0
+    for seed in seeds:
+        img, truth = render_mosaic(poisson_voronoi(100, size=size, rng=seed), rng=0, **render)
+        m, info = extract_mosaic(img)
+        a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
+        bad = False
+        for k in KEYS:
+            worst[k] = max(worst[k], abs(b[k] - a[k]))
+            bad |= abs(b[k] - a[k]) > BOUNDS[k]
+        lo, hi = visible_interior(truth, width)
+        if not 0.98 * lo <= b["cells"] <= 1.02 * hi:
+            bad = True
+            count_fails += 1
+        if bad:
+            fails.append(seed)
+    cell = np.sqrt(size[0] * size[1] / 100) / width
+    print(f"| {size[0]} × {size[1]} | {name} | {cell:.0f} | {len(seeds) - len(fails)} / {len(seeds)} | "
+          + " | ".join(f"{worst[k]:.3f}" for k in KEYS)
+          + f" | {count_fails} | {', '.join(map(str, fails)) or '-'} |", flush=True)
 
 
 def main(argv=None) -> None:
@@ -100,6 +109,7 @@ def main(argv=None) -> None:
     ap.add_argument("--widths", type=float, nargs="+", default=[3.0, 5.0, 8.0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--voronoi-seeds", type=int, nargs="+", default=list(range(1, 11)))
+    ap.add_argument("--voronoi-scales", type=int, nargs="+", default=[1, 2, 3])
     args = ap.parse_args(argv)
     print(f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}. Balanced preset; seeds {args.seeds}.\n")
@@ -119,7 +129,7 @@ def main(argv=None) -> None:
                 name = "blur 0.3 w, noise 0.04" if blur else "clean"
                 print(f"| {side} | {width:g} | {name} | {size:.0f} | " + " | ".join(cols)
                       + f" | {'yes' if ok else 'no'} | {secs:.1f} |", flush=True)
-    voronoi_table(args.voronoi_seeds)
+    voronoi_table(args.voronoi_seeds, args.voronoi_scales)
 
 
 if __name__ == "__main__":

@@ -138,6 +138,15 @@ def test_poisson_voronoi(variant):
     check(poisson_voronoi(100, size=(W, H), rng=3), contract=True, **VARIANTS[variant])
 
 
+@pytest.mark.parametrize("variant", ["w5", "w8"])
+def test_poisson_voronoi_wide_cracks(variant):
+    # Poisson-Voronoi cells come in every size: with 100 cells in 480 x 400 px a crack 8 px
+    # wide leaves the mean cell 5.5 w across and many small ones under the resolution limit
+    # (benchmarks/bench_gilbert_accuracy.py counts them over ten seeds); at three times the
+    # size (cells 16 w across at w = 8) the bounds hold for every seed there
+    check(poisson_voronoi(100, size=(3 * W, 3 * H), rng=3), contract=True, **VARIANTS[variant])
+
+
 # Gilbert mosaics (young mud cracks, T-junctions) have wedges and slivers of every width:
 # two cracks that meet at a few degrees, or run closer than the crack width, enclose ground
 # no photo at that crack width resolves. Cells whose inscribed circle is narrower than about
