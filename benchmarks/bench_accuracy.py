@@ -1,0 +1,106 @@
+"""Accuracy of the balanced preset on every synthetic family, on photos larger than the tests'.
+
+The tests (tests/test_image_accuracy.py) check each family on 480 × 400 px scenes.
+This script renders the same families on 1920 × 1600 px (3 MP, so the balanced
+preset works at its reduced working scale, as on a real camera photo), with cells
+three times as large as the tests' (honeycomb side 78 px, squares 120 px, bricks
+192 × 96 px, 178 Poisson–Voronoi and CVT cells, 100 Gilbert seeds on 1920 × 1920 px),
+in every rendering of the tests (cracks 3, 5 and 8 px; blur 1.2 px + noise 0.04;
+lighting gradient + texture; spurs + gaps; light walls + JPEG 85), and compares the
+metrics with the true mosaic's: with edges shorter than the measured crack width
+contracted for Poisson–Voronoi and Gilbert (two junctions closer than a crack width
+are one in a photo, the pipeline's rule), and the interior-cell count with the true
+interior cells farther than w/2 from the frame (as in the tests; ± 1 px).
+
+"Within the bounds" is the issue's: |Δn| ≤ 0.05, |Δv| ≤ 0.1, |ΔD| ≤ 0.05,
+|Δλ| ≤ 0.01, the interior count within 2 %, and on the honeycomb and the CVT p exact
+(Δp = 0), on the honeycomb d_H ≤ 1.5 px.
+
+Usage::
+
+    python benchmarks/bench_accuracy.py [--families honeycomb squares bricks voronoi cvt gilbert]
+        [--renderings w3 w5 ...]
+
+Prints a Markdown table (docs/performance.md quotes it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+
+from _machine import cpu_model  # noqa: E402  (beside this script)
+from test_image_accuracy import BOUNDS, VARIANTS, contract_short_edges, metrics, visible_interior  # noqa: E402
+from crackvision.image import extract_mosaic  # noqa: E402
+from crackvision.render import render_mosaic  # noqa: E402
+from crackvision.synth import brick_wall, centroidal_voronoi, hexagon_lattice, poisson_voronoi, square_lattice  # noqa: E402
+from sim import gilbert_tessellation  # noqa: E402
+
+W, H = 1920, 1600
+KEYS = tuple(BOUNDS)
+
+
+def scenes() -> dict:
+    """Family -> (true mosaic, contract short edges?, p exact?, d_H bound in px or None)."""
+    box = (0, 0, W, H)
+    return {
+        "honeycomb": (lambda: hexagon_lattice(domain=box, side=78.0, rotation=7, offset=(3, 5)), False, True, 1.5),
+        "squares": (lambda: square_lattice(domain=box, side=120.0, rotation=12, offset=(3, 5)), False, False, None),
+        "bricks": (lambda: brick_wall(domain=box, width=192, height=96, offset=(7, 9)), False, False, None),
+        "voronoi": (lambda: poisson_voronoi(178, size=(W, H), rng=3), True, False, None),
+        "cvt": (lambda: centroidal_voronoi(178, size=(W, H), rng=3, tol=1e-6), False, True, None),
+        "gilbert": (lambda: gilbert_tessellation(100, size=1.0, rng=1).transformed(np.eye(2) * W), True, False, None),
+    }
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--families", nargs="+", default=list(scenes()))
+    ap.add_argument("--renderings", nargs="+", default=list(VARIANTS))
+    args = ap.parse_args(argv)
+    print(f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+          f"numpy {np.__version__}. Balanced preset.\n")
+    print("| family | rendering | cell size (w) | working scale | Δn | Δv | ΔD | Δλ | Δp | d_H (px) "
+          "| interior cells (visible) | within the issue's bounds | s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    table = scenes()
+    n_ok = n_all = 0
+    for family in args.families:
+        make, contract, p_exact, d_H_max = table[family]
+        mosaic = make()
+        for name in args.renderings:
+            render = VARIANTS[name]
+            w = render.get("crack_width", 4.0)
+            img, truth = render_mosaic(mosaic, rng=0, **render)
+            t = time.perf_counter()
+            m, info = extract_mosaic(img)
+            dt = time.perf_counter() - t
+            ref = contract_short_edges(truth, info["crack_width_px"]) if contract else truth
+            a, b = metrics(ref), metrics(m)
+            lo, hi = visible_interior(truth, w)
+            ok = all(abs(b[k] - a[k]) <= BOUNDS[k] for k in KEYS) and 0.98 * lo <= b["cells"] <= 1.02 * hi
+            if p_exact:
+                ok &= b["p"] == a["p"]
+            if d_H_max is not None:
+                ok &= b["d_H"] <= d_H_max
+            n_ok += ok
+            n_all += 1
+            size = float(np.sqrt(truth.cell_areas[truth.interior].mean())) / w
+            vis = f"{lo}" if lo == hi else f"{lo}-{hi}"
+            print(f"| {family} | {name} | {size:.0f} | {info['working_scale']:.2f} | "
+                  + " | ".join(f"{b[k] - a[k]:+.3f}" for k in KEYS)
+                  + f" | {b['p'] - a['p']:+.3f} | {b['d_H']:.2f} | {b['cells']} ({vis}) | {'yes' if ok else 'no'} "
+                  f"| {dt:.1f} |", flush=True)
+    print(f"\n{n_ok} of {n_all} renderings within the issue's bounds.")
+
+
+if __name__ == "__main__":
+    main()
