@@ -367,3 +367,13 @@ def test_gaps_are_closed_at_the_working_scale_of_a_large_photo():
     assert b["cells"] == a["cells"]
     for k, tol in BOUNDS.items():
         assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
+
+
+@pytest.mark.parametrize("preset", ["fast", "balanced"])
+def test_cells_reach_the_frame_after_close_junctions_merge(preset):
+    # A junction within w of the frame merged with the border node there used to take the
+    # mean of the two and leave the frame, opening a gap between the border cells and the
+    # frame (0.06 % of the sample honeycomb's area); a merged border node stays on the frame.
+    m, _ = extract_mosaic(SAMPLES / "synthetic_honeycomb.jpg", preset=preset)
+    covered = shapely.union_all(m.to_polygons()).area
+    assert m.domain.area - covered <= 1e-4 * m.domain.area
