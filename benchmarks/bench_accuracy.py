@@ -16,12 +16,19 @@ interior cells farther than w/2 from the frame (as in the tests; ± 1 px).
 |Δλ| ≤ 0.01, the interior count within 2 %, and on the honeycomb and the CVT p exact
 (Δp = 0), on the honeycomb d_H ≤ 1.5 px.
 
+A second table checks invariance: each family's mosaic is made on a square of side
+2600 px around the frame and clipped to the frame (1×), the 1× photo is downsampled
+by 2 (``cv2.INTER_AREA``, 0.5×), and the mosaic rotated by 30° about the frame's
+centre is clipped to the frame and rendered (30°); cracks 6 px wide with blur 0.8 px,
+as in the tests' invariance check. The table gives the spread (largest minus
+smallest of the three) of n, v, D and λ, which the issue bounds like the errors.
+
 Usage::
 
     python benchmarks/bench_accuracy.py [--families honeycomb squares bricks voronoi cvt gilbert]
-        [--renderings w3 w5 ...]
+        [--renderings w3 w5 ...] [--no-invariance]
 
-Prints a Markdown table (docs/performance.md quotes it).
+Prints two Markdown tables (docs/performance.md quotes them).
 """
 
 from __future__ import annotations
@@ -32,7 +39,10 @@ import platform
 import sys
 import time
 
+import cv2
 import numpy as np
+import shapely
+from shapely.geometry import box as shapely_box
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
@@ -40,6 +50,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 from _machine import cpu_model  # noqa: E402  (beside this script)
 from test_image_accuracy import BOUNDS, VARIANTS, contract_short_edges, metrics, visible_interior  # noqa: E402
 from crackvision.image import extract_mosaic  # noqa: E402
+from crackvision.mosaic import Mosaic  # noqa: E402
 from crackvision.render import render_mosaic  # noqa: E402
 from crackvision.synth import brick_wall, centroidal_voronoi, hexagon_lattice, poisson_voronoi, square_lattice  # noqa: E402
 from sim import gilbert_tessellation  # noqa: E402
@@ -61,10 +72,59 @@ def scenes() -> dict:
     }
 
 
+def big_scenes(side: float = 2600.0) -> dict:
+    """Family -> a mosaic on a square of `side` px centred on the frame's centre."""
+    x0, y0 = W / 2 - side / 2, H / 2 - side / 2
+    sq = (x0, y0, x0 + side, y0 + side)
+    k = (side / W) * (side / H)   # as many cells per area as in the accuracy table
+    shift = np.array([x0, y0])
+    return {
+        "honeycomb": lambda: hexagon_lattice(domain=sq, side=78.0, rotation=7, offset=(3, 5)),
+        "squares": lambda: square_lattice(domain=sq, side=120.0, rotation=12, offset=(3, 5)),
+        "bricks": lambda: brick_wall(domain=sq, width=192, height=96, offset=(7, 9)),
+        "voronoi": lambda: poisson_voronoi(int(178 * k), size=(side, side), rng=3).transformed(np.eye(2), shift),
+        "cvt": lambda: centroidal_voronoi(int(178 * k), size=(side, side), rng=3, tol=1e-6).transformed(np.eye(2), shift),
+        "gilbert": lambda: gilbert_tessellation(int(100 * side**2 / W**2), size=1.0, rng=1).transformed(np.eye(2) * side, shift),
+    }
+
+
+def clipped(m: Mosaic, deg: float) -> Mosaic:
+    """`m` rotated by `deg` about the frame's centre, clipped to the frame."""
+    frame = shapely_box(0, 0, W, H)
+    c = np.array([W / 2, H / 2])
+    t = np.deg2rad(deg)
+    R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    r = m.transformed(R, c - R @ c)
+    polys = shapely.intersection(r.to_polygons(), frame)
+    cells = [p for p in shapely.get_parts(polys) if p.geom_type == "Polygon" and p.area > 1e-6]
+    return Mosaic.from_polygons(cells, domain=frame)
+
+
+def invariance_table(families) -> int:
+    print("\n| family | n 1× / 0.5× / 30° | v | D | λ | interior cells | spread within the issue's bounds |")
+    print("|---|---|---|---|---|---|---|")
+    ok_all = 0
+    table = big_scenes()
+    for family in families:
+        big = table[family]()
+        img, _ = render_mosaic(clipped(big, 0.0), crack_width=6, blur=0.8, rng=1)
+        half = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        rot, _ = render_mosaic(clipped(big, 30.0), crack_width=6, blur=0.8, rng=1)
+        res = [metrics(extract_mosaic(x)[0]) for x in (img, half, rot)]
+        ok = all(max(r[k] for r in res) - min(r[k] for r in res) <= BOUNDS[k] for k in KEYS)
+        ok_all += ok
+        cols = [" / ".join(f"{r[k]:.3f}" for r in res) for k in KEYS]
+        print(f"| {family} | " + " | ".join(cols) + f" | {' / '.join(str(r['cells']) for r in res)} "
+              f"| {'yes' if ok else 'no'} |", flush=True)
+    print(f"\n{ok_all} of {len(families)} families within the bounds at 1×, 0.5× and 30°.")
+    return ok_all
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--families", nargs="+", default=list(scenes()))
     ap.add_argument("--renderings", nargs="+", default=list(VARIANTS))
+    ap.add_argument("--no-invariance", action="store_true", help="skip the invariance table")
     args = ap.parse_args(argv)
     print(f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}. Balanced preset.\n")
@@ -100,6 +160,8 @@ def main(argv=None) -> None:
                   + f" | {b['p'] - a['p']:+.3f} | {b['d_H']:.2f} | {b['cells']} ({vis}) | {'yes' if ok else 'no'} "
                   f"| {dt:.1f} |", flush=True)
     print(f"\n{n_ok} of {n_all} renderings within the issue's bounds.")
+    if not args.no_invariance:
+        invariance_table(args.families)
 
 
 if __name__ == "__main__":
