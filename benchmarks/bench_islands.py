@@ -141,8 +141,9 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     head = " | ".join(f"{lo:g}–{hi:g} w" if np.isfinite(hi) else f"≥ {lo:g} w" for lo, hi in BINS)
     print(f"| scene | w (px, working scale) | measured interior cells | ground that became no cell, by the "
-          f"diameter of the largest disk it holds: {head} | true interior cells lost whose ground shows |")
-    print("|---|---|---|" + "---|" * len(BINS) + "---|")
+          f"diameter of the largest disk it holds: {head} | true interior cells lost whose ground shows "
+          f"| near_limit_fraction |")
+    print("|---|---|---|" + "---|" * len(BINS) + "---|---|")
     sample = os.path.join(HERE, "..", "sample_images")
     photos = sorted(glob.glob(os.path.join(sample, "*.jpg")) + glob.glob(os.path.join(sample, "*.png")))
     scenes = [(os.path.basename(p), p, None) for p in photos]
@@ -156,7 +157,7 @@ def main(argv=None) -> None:
         lost = lost_true_cells(lab, ids, info, truth, mosaic) if truth is not None else "-"
         cells = int(mosaic.interior.sum())
         w = info["crack_width_px"] * info["working_scale"]
-        print(f"| {name} | {w:.1f} | {cells} | " + " | ".join(map(str, counts)) + f" | {lost} |", flush=True)
+        print(f"| {name} | {w:.1f} | {cells} | " + " | ".join(map(str, counts)) + f" | {lost} | {100 * info['near_limit_fraction']:.0f} % |", flush=True)
         if args.crops and truth is None:
             out = os.path.join(args.crops, "islands_" + os.path.splitext(name)[0] + ".jpg")
             if crops(source, lab, ids, diam, info, out, w):
