@@ -41,14 +41,14 @@ import time
 
 import cv2
 import numpy as np
-import shapely
 from shapely.geometry import box as shapely_box
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
 from _machine import cpu_model  # noqa: E402  (beside this script)
-from test_image_accuracy import BOUNDS, VARIANTS, contract_short_edges, metrics, visible_interior  # noqa: E402
+from test_image_accuracy import (BOUNDS, VARIANTS, contract_short_edges, metrics, rotated_clipped,  # noqa: E402
+                                 visible_interior)
 from crackvision.image import extract_mosaic  # noqa: E402
 from crackvision.mosaic import Mosaic  # noqa: E402
 from crackvision.render import render_mosaic  # noqa: E402
@@ -89,15 +89,8 @@ def big_scenes(side: float = 2600.0) -> dict:
 
 
 def clipped(m: Mosaic, deg: float) -> Mosaic:
-    """`m` rotated by `deg` about the frame's centre, clipped to the frame."""
-    frame = shapely_box(0, 0, W, H)
-    c = np.array([W / 2, H / 2])
-    t = np.deg2rad(deg)
-    R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
-    r = m.transformed(R, c - R @ c)
-    polys = shapely.intersection(r.to_polygons(), frame)
-    cells = [p for p in shapely.get_parts(polys) if p.geom_type == "Polygon" and p.area > 1e-6]
-    return Mosaic.from_polygons(cells, domain=frame)
+    """`m` (centred on the frame) rotated by `deg` about the frame's centre, clipped to the frame."""
+    return rotated_clipped(m, deg, shapely_box(0, 0, W, H))
 
 
 def invariance_table(families) -> int:

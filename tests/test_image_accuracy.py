@@ -220,7 +220,8 @@ def test_refined_cells_are_simple_polygons(source):
     assert "pulled back" in info["stages"]["refine"]
 
 
-def _rotated_clipped(m: Mosaic, deg: float, frame) -> Mosaic:
+def rotated_clipped(m: Mosaic, deg: float, frame) -> Mosaic:
+    """`m` rotated by `deg` degrees about its domain's centroid, clipped to `frame`."""
     c = np.asarray(m.domain.centroid.coords[0])
     t = np.deg2rad(deg)
     R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
@@ -240,7 +241,7 @@ def test_invariance_half_scale_and_rotation():
                                 if p.geom_type == "Polygon"], domain=frame)
     img, _ = render_mosaic(mos, crack_width=6, blur=0.8, rng=1)
     half = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
-    rot, _ = render_mosaic(_rotated_clipped(big, 30.0, frame), crack_width=6, blur=0.8, rng=1)
+    rot, _ = render_mosaic(rotated_clipped(big, 30.0, frame), crack_width=6, blur=0.8, rng=1)
     res = [metrics(extract_mosaic(x)[0]) for x in (img, half, rot)]
     for k, tol in BOUNDS.items():
         vals = [r[k] for r in res]
