@@ -378,3 +378,17 @@ def test_cells_reach_the_frame_after_close_junctions_merge(preset):
     m, _ = extract_mosaic(SAMPLES / "synthetic_honeycomb.jpg", preset=preset)
     covered = shapely.union_all(m.to_polygons()).area
     assert m.domain.area - covered <= 1e-4 * m.domain.area
+
+
+@pytest.mark.parametrize("photo", sorted(p.name for p in SAMPLES.glob("*.jpg")) + ["craquelure_nga_crop.png"])
+def test_sample_photo_cells_tile_the_frame(photo):
+    # Chord polygons of curved cracks overlap a little where a crack bulges into the
+    # neighbour (a lens-shaped cell whose chords cross), and a cell the refinement
+    # collapsed leaves a small hole; on the sample photos both stay under 0.1 % of the
+    # frame, and no cell crosses itself.
+    m, _ = extract_mosaic(SAMPLES / photo)
+    polys = m.to_polygons()
+    assert shapely.is_valid(polys).all()
+    union = shapely.union_all(polys).area
+    assert m.domain.area - union <= 1e-3 * m.domain.area
+    assert shapely.area(polys).sum() - union <= 1e-3 * m.domain.area
