@@ -374,7 +374,7 @@ def test_gaps_are_closed_at_the_working_scale_of_a_large_photo():
 def test_cells_reach_the_frame_after_close_junctions_merge(preset):
     # A junction within w of the frame merged with the border node there used to take the
     # mean of the two and leave the frame, opening a gap between the border cells and the
-    # frame (0.06 % of the sample honeycomb's area); a merged border node stays on the frame.
+    # frame (0.06 % of the sample honeycomb's area); border nodes now merge only with each other.
     m, _ = extract_mosaic(SAMPLES / "synthetic_honeycomb.jpg", preset=preset)
     covered = shapely.union_all(m.to_polygons()).area
     assert m.domain.area - covered <= 1e-4 * m.domain.area
@@ -392,3 +392,18 @@ def test_sample_photo_cells_tile_the_frame(photo):
     union = shapely.union_all(polys).area
     assert m.domain.area - union <= 1e-3 * m.domain.area
     assert shapely.area(polys).sum() - union <= 1e-3 * m.domain.area
+
+
+def test_a_crack_reaching_the_frame_near_a_junction_stays_a_separate_node():
+    # Bricks whose top row is cut 9 px from the frame: at the working scale of a 3 MP photo
+    # the vertical cracks of that sliver row are shorter than w, and their border nodes
+    # used to merge with the T-junctions below, pulling them onto the frame (the bricks
+    # then read 5 corners) or off it (a gap along the frame).
+    frame = box(0, 0, 1920, 1600)
+    big = brick_wall(domain=(-340, -500, 2260, 2100), width=192, height=96, offset=(7, 9))
+    img, truth = render_mosaic(rotated_clipped(big, 0.0, frame), crack_width=6, blur=0.8, rng=1)
+    m, info = extract_mosaic(img)
+    assert info["working_scale"] < 0.5
+    assert metrics(m)["v"] == 4.0 and metrics(m)["n"] == 2.0
+    on_frame = shapely.dwithin(shapely.points(m.nodes), frame.boundary, 1e-9)
+    assert not on_frame[m.cell_nodes[np.repeat(m.interior, np.diff(m.cell_offsets))]].any()

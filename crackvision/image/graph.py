@@ -158,6 +158,8 @@ def _merge_close(pos: np.ndarray, sets: list[frozenset], radius: float) -> tuple
             continue
         if len((sets[u] & sets[v]) - {0}) < 2 and len(sets[u] & sets[v]) < 2:
             continue
+        if (0 in sets[u]) != (0 in sets[v]):
+            continue   # a crack reaching the frame near a junction is no second junction
         mu, mv = members[gu], members[gv]
         allp = pos[mu + mv]
         if len(allp) > 2:
@@ -196,14 +198,9 @@ def _nodes_from_labels(labels: np.ndarray, merge_radius: float):
     sets = [frozenset(lab[starts[k]:starts[k + 1]].tolist()) for k in range(n_cl)]
     group, n_merged = _merge_close(pos, sets, merge_radius)
     if n_merged:
-        # a merged node is where its members are, or where its border members are (the
-        # frame or the ROI edge) if it has any, so that the cells still reach the frame
         n_g = int(group.max()) + 1
-        border = np.zeros(n_cl, bool)
-        border[node[lab == 0]] = True
-        wt = cnt * np.where(border | ~np.bincount(group, border, n_g).astype(bool)[group], 1.0, 0.0)
-        cnt_g = np.bincount(group, weights=wt, minlength=n_g)
-        pos = np.column_stack([np.bincount(group, pos[:, 0] * wt, n_g), np.bincount(group, pos[:, 1] * wt, n_g)])
+        cnt_g = np.bincount(group, weights=cnt, minlength=n_g)
+        pos = np.column_stack([np.bincount(group, pos[:, 0] * cnt, n_g), np.bincount(group, pos[:, 1] * cnt, n_g)])
         pos /= cnt_g[:, None]
         key = np.unique(group[node] * np.int64(2**31) + lab)
         node, lab = key // np.int64(2**31), key % np.int64(2**31)
@@ -648,21 +645,22 @@ def _ring_next(r_sizes):
     return starts, nxt
 
 
-def _contract_short(pos, r_cell, r_nodes, r_sizes, limit, fixed):
+def _contract_short(pos, r_cell, r_nodes, r_sizes, limit, border):
     """Merge the two ends of every edge shorter than `limit` (after refinement).
 
     `pos` may carry more columns than x, y (other positions of the same nodes): a
-    merged node takes the mean of each; lengths are measured on the first two. A
-    merged node with `fixed` members (border nodes, on the frame or the ROI edge)
-    takes their mean instead, so that the cells still reach the frame. Rings left
-    with fewer than three nodes are dropped. Returns the rings, the positions, the
-    fixed flags and the number of merges.
+    merged node takes the mean of each; lengths are measured on the first two. An
+    edge from a `border` node (on the frame or the ROI edge) to an inner one is
+    kept however short: a crack that reaches the frame near a junction makes no
+    second junction, and merging would pull the junction onto the frame or the
+    border node off it. Rings left with fewer than three nodes are dropped. Returns
+    the rings, the positions, the border flags and the number of merges.
     """
     starts, nxt = _ring_next(r_sizes)
     a, b = r_nodes, r_nodes[nxt]
-    short = np.hypot(*(pos[a, :2] - pos[b, :2]).T) < limit
+    short = (np.hypot(*(pos[a, :2] - pos[b, :2]).T) < limit) & (border[a] == border[b])
     if not short.any():
-        return r_nodes, r_sizes, r_cell, pos, fixed, 0
+        return r_nodes, r_sizes, r_cell, pos, border, 0
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -671,11 +669,8 @@ def _contract_short(pos, r_cell, r_nodes, r_sizes, limit, fixed):
     n_comp, comp = connected_components(g, directed=False)
     cnt = np.bincount(comp)
     newpos = np.column_stack([np.bincount(comp, col) for col in pos.T]) / cnt[:, None]
-    cnt_f = np.bincount(comp[fixed], minlength=n_comp)
-    if cnt_f.any():
-        has = cnt_f > 0
-        fpos = np.column_stack([np.bincount(comp[fixed], col, n_comp) for col in pos[fixed].T])
-        newpos[has] = fpos[has] / cnt_f[has, None]
+    newborder = np.zeros(n_comp, bool)
+    newborder[comp[border]] = True
     flat = comp[r_nodes]
     ring = np.repeat(np.arange(len(r_sizes)), r_sizes)
     prev = np.arange(len(flat)) - 1
@@ -686,7 +681,7 @@ def _contract_short(pos, r_cell, r_nodes, r_sizes, limit, fixed):
     good = sizes >= 3
     sel = good[ring]
     merged = int(n - n_comp)
-    return flat[sel], sizes[good], r_cell[good], newpos, cnt_f > 0, merged
+    return flat[sel], sizes[good], r_cell[good], newpos, newborder, merged
 
 
 def _untangle(pos0, pos, r_nodes, r_sizes, rounds: int = 4):
@@ -854,11 +849,11 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
         movable = np.array([0 not in s for s in node_sets])
         pos_px = pos
         pos, info.n_nodes_refined = _refine(pos, r_cell, r_nodes, r_sizes, node_sets, labels, w, movable, grey)
-        r_nodes, r_sizes, r_cell, both, fixed, n_c = _contract_short(np.hstack([pos, pos_px]), r_cell, r_nodes,
+        r_nodes, r_sizes, r_cell, both, border, n_c = _contract_short(np.hstack([pos, pos_px]), r_cell, r_nodes,
                                                                      r_sizes, wm, ~movable)
         pos, info.n_nodes_untangled = _untangle(both[:, 2:], both[:, :2], r_nodes, r_sizes)
         if info.n_nodes_untangled:   # a node pulled back may now lie within w of a neighbour
-            r_nodes, r_sizes, r_cell, pos, fixed, n_u = _contract_short(pos, r_cell, r_nodes, r_sizes, wm, fixed)
+            r_nodes, r_sizes, r_cell, pos, border, n_u = _contract_short(pos, r_cell, r_nodes, r_sizes, wm, border)
             n_c += n_u
         info.n_nodes_merged += n_c
     # cells touching label 0 (frame or ROI edge) are not interior
