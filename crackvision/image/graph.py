@@ -720,8 +720,10 @@ def _untangle(pos0, pos, r_nodes, r_sizes, rounds: int = 4):
                 pos[u] = p0 + lo * (p1 - p0)
                 pulled[u] = changed = True
                 break
-            else:
-                pulled[nodes[moved > 0]] = changed = bool((moved > 0).any())
+            else:   # no single node untangles the ring: all its moved nodes stay back
+                if (moved > 0).any():
+                    pulled[nodes[moved > 0]] = True
+                    changed = True
         if not changed:
             break
     return pos, int(pulled.sum())
