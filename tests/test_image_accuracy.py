@@ -187,7 +187,8 @@ def _matches(ref: Mosaic, m: Mosaic) -> np.ndarray:
 @pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize("variant", ["w3", "blur_noise"])
 def test_gilbert_loses_only_cells_under_the_resolution_limit(variant, seed):
-    # At 31 crack widths per cell (1200 px) 2-3.5 % of a Gilbert mosaic's cells are slivers
+    # At 31 crack widths per cell (1200 px, w = 3; 21-24 w for blur_noise, whose 4 px cracks
+    # measure 4.6-4.8 px) 2-3.5 % of a Gilbert mosaic's cells are slivers
     # and corners too narrow to resolve: every true interior cell whose inscribed circle is
     # 3 w across or more is found, the measured cells are all true ones, and the interior
     # count is short by at most the number of narrower cells. (The lost cells' junctions,
@@ -375,23 +376,24 @@ def test_cells_reach_the_frame_after_close_junctions_merge(preset):
     # A junction within w of the frame merged with the border node there used to take the
     # mean of the two and leave the frame, opening a gap between the border cells and the
     # frame (0.06 % of the sample honeycomb's area); border nodes now merge only with each other.
+    # Nor may an image corner merge with the border node beside it (a triangle along the
+    # frame was left uncovered).
     m, _ = extract_mosaic(SAMPLES / "synthetic_honeycomb.jpg", preset=preset)
-    covered = shapely.union_all(m.to_polygons()).area
-    assert m.domain.area - covered <= 1e-4 * m.domain.area
+    gap = shapely.difference(m.domain, shapely.union_all(m.to_polygons())).area
+    assert gap <= 1e-9 * m.domain.area
 
 
 @pytest.mark.parametrize("photo", sorted(p.name for p in SAMPLES.glob("*.jpg")) + ["craquelure_nga_crop.png"])
 def test_sample_photo_cells_tile_the_frame(photo):
-    # Chord polygons of curved cracks overlap a little where a crack bulges into the
-    # neighbour (a lens-shaped cell whose chords cross), and a cell the refinement
-    # collapsed leaves a small hole; on the sample photos both stay under 0.1 % of the
-    # frame, and no cell crosses itself.
+    # The cells cover the frame, no cell crosses itself, and chord polygons of curved
+    # cracks overlap only a little where a crack bulges far into the neighbour (a
+    # lens-shaped cell whose chords cross): under 0.1 % of the frame on the sample photos.
     m, _ = extract_mosaic(SAMPLES / photo)
     polys = m.to_polygons()
     assert shapely.is_valid(polys).all()
-    union = shapely.union_all(polys).area
-    assert m.domain.area - union <= 1e-3 * m.domain.area
-    assert shapely.area(polys).sum() - union <= 1e-3 * m.domain.area
+    union = shapely.union_all(polys)
+    assert shapely.difference(m.domain, union).area <= 1e-9 * m.domain.area
+    assert shapely.area(polys).sum() - union.area <= 1e-3 * m.domain.area
 
 
 def test_a_crack_reaching_the_frame_near_a_junction_stays_a_separate_node():

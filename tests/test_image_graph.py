@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
 
 from crackvision.image.graph import junction_corners, mosaic_from_labels
 from crackvision.image.mask import crack_width, detect_polarity
@@ -235,3 +236,18 @@ def test_gap_shorter_than_two_crack_widths_is_bridged():
     assert k >= 1 and out[19, 24:29].all()
     part = partition_cells(out, crack_width=2.0, bridge=False)
     assert part.n_cells == 2
+
+
+def test_untangle_pulls_back_only_as_far_as_the_ring_needs():
+    # A square whose two right-hand nodes the refinement moved so far that the ring
+    # crosses itself; putting back the farther one alone does not untangle it, so both
+    # go back, and then each moves out again as far as the ring stays simple.
+    from crackvision.image.graph import _untangle
+
+    pos0 = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+    moved = np.array([[0, 0], [11.31, 13.05], [19.48, -4.92], [0, 10]])
+    assert not shapely.Polygon(moved).is_valid
+    out, pulled = _untangle(pos0, moved, np.arange(4), np.array([4]))
+    assert shapely.Polygon(out).is_valid and pulled == 2
+    kept = np.hypot(*(out[1] - pos0[1])) / np.hypot(*(moved[1] - pos0[1]))
+    assert 0.5 < kept < 1.0

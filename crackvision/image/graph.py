@@ -645,22 +645,23 @@ def _ring_next(r_sizes):
     return starts, nxt
 
 
-def _contract_short(pos, r_cell, r_nodes, r_sizes, limit, border):
+def _contract_short(pos, r_cell, r_nodes, r_sizes, limit, kind):
     """Merge the two ends of every edge shorter than `limit` (after refinement).
 
     `pos` may carry more columns than x, y (other positions of the same nodes): a
-    merged node takes the mean of each; lengths are measured on the first two. An
-    edge from a `border` node (on the frame or the ROI edge) to an inner one is
-    kept however short: a crack that reaches the frame near a junction makes no
-    second junction, and merging would pull the junction onto the frame or the
-    border node off it. Rings left with fewer than three nodes are dropped. Returns
-    the rings, the positions, the border flags and the number of merges.
+    merged node takes the mean of each; lengths are measured on the first two.
+    Only nodes of one `kind` merge (0 inner, 1 border: on the frame or the ROI edge,
+    2 image corner): a crack that reaches the frame near a junction makes no second
+    junction, and merging would pull the junction onto the frame or the border node
+    off it; a corner merged with a border node beside it would cut the corner off
+    the corner cell. Rings left with fewer than three nodes are dropped. Returns the
+    rings, the positions, the kinds and the number of merges.
     """
     starts, nxt = _ring_next(r_sizes)
     a, b = r_nodes, r_nodes[nxt]
-    short = (np.hypot(*(pos[a, :2] - pos[b, :2]).T) < limit) & (border[a] == border[b])
+    short = (np.hypot(*(pos[a, :2] - pos[b, :2]).T) < limit) & (kind[a] == kind[b])
     if not short.any():
-        return r_nodes, r_sizes, r_cell, pos, border, 0
+        return r_nodes, r_sizes, r_cell, pos, kind, 0
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -669,8 +670,8 @@ def _contract_short(pos, r_cell, r_nodes, r_sizes, limit, border):
     n_comp, comp = connected_components(g, directed=False)
     cnt = np.bincount(comp)
     newpos = np.column_stack([np.bincount(comp, col) for col in pos.T]) / cnt[:, None]
-    newborder = np.zeros(n_comp, bool)
-    newborder[comp[border]] = True
+    newkind = np.zeros(n_comp, kind.dtype)
+    newkind[comp] = kind   # a merged group is of one kind
     flat = comp[r_nodes]
     ring = np.repeat(np.arange(len(r_sizes)), r_sizes)
     prev = np.arange(len(flat)) - 1
@@ -681,7 +682,7 @@ def _contract_short(pos, r_cell, r_nodes, r_sizes, limit, border):
     good = sizes >= 3
     sel = good[ring]
     merged = int(n - n_comp)
-    return flat[sel], sizes[good], r_cell[good], newpos, newborder, merged
+    return flat[sel], sizes[good], r_cell[good], newpos, newkind, merged
 
 
 def _untangle(pos0, pos, r_nodes, r_sizes, rounds: int = 4):
@@ -689,10 +690,10 @@ def _untangle(pos0, pos, r_nodes, r_sizes, rounds: int = 4):
 
     Refinement moves each node on its own; two nodes a few pixels apart at the tip
     of a thin wedge can pass each other and turn the ring into a bow tie (an invalid
-    polygon, with a wrong area). In each such ring the moved nodes, the farthest
-    moved first, are pulled back towards their pixel positions `pos0`, each only as
-    far as the ring needs (bisection on the fraction of the move kept, to 1/64),
-    until the ring is simple. A node is shared by up to four rings, so the test is
+    polygon, with a wrong area). In each such ring the moved nodes go back to their
+    pixel positions `pos0`, the farthest moved first, until the ring is simple; then
+    each of them moves out again as far as the ring allows (bisection on the fraction
+    of its move, to 1/64). A node is shared by up to four rings, so the test is
     repeated up to `rounds` times. Returns the positions and how many nodes moved back.
     """
     starts = np.concatenate([[0], np.cumsum(r_sizes)])
@@ -707,23 +708,21 @@ def _untangle(pos0, pos, r_nodes, r_sizes, rounds: int = 4):
         for k in bad:
             nodes = r_nodes[starts[k]:starts[k + 1]]
             moved = np.hypot(*(pos[nodes] - pos0[nodes]).T)
+            back = []
             for u in nodes[np.argsort(-moved)][: int((moved > 0).sum())]:
-                p1, p0 = pos[u].copy(), pos0[u]
-                pos[u] = p0
-                if not shapely.is_valid(shapely.Polygon(pos[nodes])):
-                    continue   # this node alone does not untangle the ring: keep it back, try the next
-                lo, hi = 0.0, 1.0   # keep the largest fraction of the move that leaves the ring simple
+                back.append((u, pos[u].copy()))
+                pos[u] = pos0[u]
+                if shapely.is_valid(shapely.Polygon(pos[nodes])):
+                    break
+            for u, p1 in back[::-1]:   # the last one back first: it alone untangled the ring
+                p0 = pos0[u]
+                lo, hi = 0.0, 1.0      # keep the largest fraction of the move that leaves the ring simple
                 for _ in range(6):
                     mid = 0.5 * (lo + hi)
                     pos[u] = p0 + mid * (p1 - p0)
                     lo, hi = (mid, hi) if shapely.is_valid(shapely.Polygon(pos[nodes])) else (lo, mid)
                 pos[u] = p0 + lo * (p1 - p0)
                 pulled[u] = changed = True
-                break
-            else:   # no single node untangles the ring: all its moved nodes stay back
-                if (moved > 0).any():
-                    pulled[nodes[moved > 0]] = True
-                    changed = True
         if not changed:
             break
     return pos, int(pulled.sum())
@@ -851,11 +850,13 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
         movable = np.array([0 not in s for s in node_sets])
         pos_px = pos
         pos, info.n_nodes_refined = _refine(pos, r_cell, r_nodes, r_sizes, node_sets, labels, w, movable, grey)
-        r_nodes, r_sizes, r_cell, both, border, n_c = _contract_short(np.hstack([pos, pos_px]), r_cell, r_nodes,
-                                                                     r_sizes, wm, ~movable)
+        kind = np.where(movable, 0, 1)
+        kind[n_nodes:] = 2   # the image corners
+        r_nodes, r_sizes, r_cell, both, kind, n_c = _contract_short(np.hstack([pos, pos_px]), r_cell, r_nodes,
+                                                                   r_sizes, wm, kind)
         pos, info.n_nodes_untangled = _untangle(both[:, 2:], both[:, :2], r_nodes, r_sizes)
         if info.n_nodes_untangled:   # a node pulled back may now lie within w of a neighbour
-            r_nodes, r_sizes, r_cell, pos, border, n_u = _contract_short(pos, r_cell, r_nodes, r_sizes, wm, border)
+            r_nodes, r_sizes, r_cell, pos, kind, n_u = _contract_short(pos, r_cell, r_nodes, r_sizes, wm, kind)
             n_c += n_u
         info.n_nodes_merged += n_c
     # cells touching label 0 (frame or ROI edge) are not interior
