@@ -80,7 +80,9 @@ def islands(source):
     frame = (x == 0) | (y == 0) | (x + bw == W) | (y + bh == H)
     ids = np.flatnonzero(~owns & ~frame)
     ids = ids[ids > 0]
-    return lab, ids, 2 * radius[ids] / w, info, mosaic
+    # the distance transform counts to the nearest crack pixel's centre: a disk 2 d - 1 px
+    # across fits (a 1 px speck holds a disk 1 px across, not 2)
+    return lab, ids, (2 * radius[ids] - 1) / w, info, mosaic
 
 
 def lost_true_cells(lab, ids, info, truth, mosaic) -> int:
