@@ -679,10 +679,40 @@ def _contract_short(pos, r_cell, r_nodes, r_sizes, limit, kind):
     keep = flat != flat[prev]
     flat, ring = flat[keep], ring[keep]
     sizes = np.bincount(ring, minlength=len(r_sizes))
+    flat, sizes = _drop_spikes(flat, sizes)
+    ring = np.repeat(np.arange(len(sizes)), sizes)
     good = sizes >= 3
     sel = good[ring]
     merged = int(n - n_comp)
     return flat[sel], sizes[good], r_cell[good], newpos, newkind, merged
+
+
+def _drop_spikes(flat, sizes):
+    """Remove the spikes a contraction leaves in a ring: a, b, a becomes a.
+
+    A ring that reaches out to a node and back along the same edge (a thin spike of
+    its cell whose base was contracted through a neighbour's short edge) visits the
+    spike's base twice; the spike has no area, and the ring without it is simple.
+    """
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    repeats = [k for k in range(len(sizes)) if len(np.unique(flat[starts[k]:starts[k + 1]])) < sizes[k]]
+    if not repeats:
+        return flat, sizes
+    rings = [flat[starts[k]:starts[k + 1]].tolist() for k in range(len(sizes))]
+    for k in repeats:
+        r = rings[k]
+        found = True
+        while found and len(r) >= 3:
+            found = False
+            for i in range(len(r)):
+                if r[i] == r[(i + 2) % len(r)]:   # r[i+1] is a spike's tip
+                    drop = {(i + 1) % len(r), (i + 2) % len(r)}
+                    r = [x for j, x in enumerate(r) if j not in drop]
+                    found = True
+                    break
+        rings[k] = r
+    sizes = np.array([len(r) for r in rings], dtype=np.int64)
+    return np.array([x for r in rings for x in r], dtype=flat.dtype), sizes
 
 
 def _untangle(pos0, pos, r_nodes, r_sizes, rounds: int = 4):
