@@ -369,8 +369,9 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     profile (w + 2 px each side, ground level a straight line through the
     profile's outer quarters; twice, the second time centred on the first), which is sub-pixel.
     A node its own lines cannot place also takes, for each edge too short to fit, the
-    line of the edge that continues it straight (:func:`_continuation_lines`). A node
-    moves up to its shortest edge (1-8 w); at the tip of a wedge of angle φ < 60° up to
+    line of the edge that continues it straight (:func:`_continuation_lines`), and a T
+    between two close junctions on a straight crack takes that crack's line
+    (:func:`_straight_t`). A node moves up to its shortest edge (1-8 w); at the tip of a wedge of angle φ < 60° up to
     w / sin(φ/2) (at most 8 w), but that far only back along the wedge's bisector.
     Wedge tips are then moved by :func:`_wedge_tips`.
     """
@@ -436,10 +437,12 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     unplaced = (nlines < 2) | _parallel(A)
     borrowed = _continuation_lines(pos, ea, eb, lines, unplaced)
     if len(borrowed[0]):
-        u, nn, c = borrowed
+        u, nn, c, _ = borrowed
         np.add.at(A, u, nn[:, :, None] * nn[:, None, :])
         np.add.at(bvec, u, nn * (nn * c).sum(axis=1)[:, None])
         np.add.at(nlines, u, 1)
+    # a T between two close junctions on a straight crack takes the crack's line
+    _straight_t(pos, ea, eb, elen, lines, A, bvec, nlines, unplaced, d0, w)
     # a node may move up to its shortest edge (the tip of a thin wedge lies well
     # beyond the last pixel of the wedge), at least one and at most 8 crack widths
     reach = np.full(len(pos), np.inf)
@@ -471,6 +474,51 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     tip, tq = _wedge_tips(pos, lines, ea, eb, elen, d0, movable)
     new[tip] = tq
     return new, int(len(np.union1d(cand[near], tip)))
+
+
+def _straight_t(pos, ea, eb, elen, lines, A, bvec, nlines, borrowed, d0, w):
+    """A T on a straight crack between two close junctions takes that crack's line.
+
+    Both of the node's edges along the crack are short (their fit windows reach the
+    next junction's blob), so their own fits rest on a few points and turn the T's
+    straight angle into a corner. When each short edge continues straight beyond its
+    far node into a fitted line and the two lines agree (within 5° and w/2), they
+    replace the node's own short fits, or join its lines where an edge has no fit
+    and the node did not borrow it already (`borrowed`); `A`, `bvec` and `nlines`
+    are updated in place.
+    """
+    short = elen < 2 * d0 + 3.0
+    if not short.any():
+        return
+    strong = [(u[~short[e]], e[~short[e]], nn[~short[e]], c[~short[e]]) for u, e, nn, c in lines]
+    bu, bn, bc, bk = _continuation_lines(pos, ea, eb, strong, np.ones(len(pos), bool))
+    keep = short[bk] if len(bk) else np.zeros(0, bool)
+    bu, bn, bc, bk = bu[keep], bn[keep], bc[keep], bk[keep]
+    order = np.argsort(bu, kind="stable")
+    bu, bn, bc, bk = bu[order], bn[order], bc[order], bk[order]
+    first = np.flatnonzero(np.r_[True, bu[1:] != bu[:-1]])
+    count = np.diff(np.r_[first, len(bu)])
+    own = {}
+    for u, e, nn, c in lines:
+        for x, k, n1, c1 in zip(u.tolist(), e.tolist(), nn, c):
+            own[(x, k)] = (n1, c1)
+    cos5 = np.cos(np.deg2rad(5.0))
+    for i in first[count == 2]:
+        x = int(bu[i])
+        n1, n2, c1, c2 = bn[i], bn[i + 1], bc[i], bc[i + 1]
+        if abs(float(np.dot(n1, n2))) < cos5 or abs(float(np.dot(n1, c2 - c1))) > w / 2:
+            continue
+        for j in (i, i + 1):
+            fit = own.get((x, int(bk[j])))
+            if fit is not None:   # the crack's line replaces the short fit
+                A[x] -= np.outer(fit[0], fit[0])
+                bvec[x] -= fit[0] * float(np.dot(fit[0], fit[1]))
+            elif borrowed[x]:
+                continue          # an unplaced node already took this line
+            else:
+                nlines[x] += 1
+            A[x] += np.outer(bn[j], bn[j])
+            bvec[x] += bn[j] * float(np.dot(bn[j], bc[j]))
 
 
 def _wedge_angles(pos, lines) -> tuple[np.ndarray, np.ndarray]:
@@ -542,7 +590,7 @@ def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
         inc.setdefault(a, []).append(k)
         inc.setdefault(b, []).append(k)
     cos_max = -np.cos(np.deg2rad(max_turn))
-    out_u, out_n, out_c = [], [], []
+    out_u, out_k, out_n, out_c = [], [], [], []
     for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
         for x, y in ((a, b), (b, a)):
             if (x, k) in have or not unplaced[x]:
@@ -565,11 +613,12 @@ def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
                     best, line = cosang, (n2, c2)
             if line is not None and abs(np.dot(line[0], pos[x] - line[1])) <= dn:
                 out_u.append(x)
+                out_k.append(k)
                 out_n.append(line[0])
                 out_c.append(line[1])
     if not out_u:
-        return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2))
-    return np.asarray(out_u, np.int64), np.asarray(out_n), np.asarray(out_c)
+        return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, np.int64)
+    return np.asarray(out_u, np.int64), np.asarray(out_n), np.asarray(out_c), np.asarray(out_k, np.int64)
 
 
 def _wedge_tips(pos, lines, ea, eb, elen, d0, movable):
