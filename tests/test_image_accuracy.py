@@ -409,3 +409,33 @@ def test_a_crack_reaching_the_frame_near_a_junction_stays_a_separate_node():
     assert metrics(m)["v"] == 4.0 and metrics(m)["n"] == 2.0
     on_frame = shapely.dwithin(shapely.points(m.nodes), frame.boundary, 1e-9)
     assert not on_frame[m.cell_nodes[np.repeat(m.interior, np.diff(m.cell_offsets))]].any()
+
+
+def test_a_t_between_two_close_ts_on_a_straight_crack_stays_a_t():
+    # Three T's 7 and 6 px apart on one straight crack, their stems slanting in from both
+    # sides, the whole scene turned by 13 degrees, cracks 3 px: the middle T's edges along
+    # the crack are too short for their own line fits, which used to turn the straight
+    # angles of it and its neighbour into corners (164 and 157 degrees: read as Y's).
+    from shapely.geometry import Polygon
+
+    from crackvision.metrics import node_corner_degree
+
+    xs = (190, 197, 203)
+    a, b, c = xs
+    polys = [box(-200, -200, 600, 40), box(-200, 260, 600, 500), box(-200, 40, 40, 260), box(360, 40, 600, 260),
+             Polygon([(40, 40), (a + 60, 40), (a, 150), (40, 150)]),
+             Polygon([(a + 60, 40), (c + 60, 40), (c, 150), (a, 150)]),
+             Polygon([(c + 60, 40), (360, 40), (360, 150), (c, 150)]),
+             Polygon([(40, 150), (b, 150), (b - 60, 260), (40, 260)]),
+             Polygon([(b, 150), (360, 150), (360, 260), (b - 60, 260)])]
+    big = Mosaic.from_polygons(polys, domain=box(-200, -200, 600, 500))   # centred on (200, 150)
+    img, _ = render_mosaic(rotated_clipped(big, 13.0, box(0, 0, 400, 300)), crack_width=3, rng=0)
+    m, _ = extract_mosaic(img)
+    nk = node_corner_degree(m)
+    t = np.deg2rad(13.0)
+    R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    for x in xs:
+        p = R @ (np.array([x, 150.0]) - (200, 150)) + (200, 150)
+        k = int(np.argmin(np.hypot(*(m.nodes - p).T)))
+        assert np.hypot(*(m.nodes[k] - p)) < 1.0
+        assert nk[k] == 2, f"the T at x = {x} reads {nk[k]} corners"

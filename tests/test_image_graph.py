@@ -268,37 +268,3 @@ def test_contraction_removes_the_spike_it_leaves_in_a_ring():
     a = nodes[:3]
     assert len(set(a.tolist())) == 3 and shapely.Polygon(pos2[a]).is_valid
 
-
-def test_a_t_between_two_close_ts_on_a_straight_crack_stays_a_t():
-    # Three T's 7 and 6 px apart on one straight crack, their stems slanting in from both
-    # sides, the whole scene turned by 13 degrees, cracks 3 px: the middle T's edges along
-    # the crack are too short for their own line fits, which used to turn the straight
-    # angles of it and its neighbour into corners (164 and 157 degrees: read as Y's).
-    from shapely.geometry import Polygon, box
-
-    from crackvision.image import extract_mosaic
-    from crackvision.metrics import node_corner_degree
-    from crackvision.mosaic import Mosaic
-
-    xs = (190, 197, 203)
-    a, b, c = xs
-    polys = [box(-200, -200, 600, 40), box(-200, 260, 600, 500), box(-200, 40, 40, 260), box(360, 40, 600, 260),
-             Polygon([(40, 40), (a + 60, 40), (a, 150), (40, 150)]),
-             Polygon([(a + 60, 40), (c + 60, 40), (c, 150), (a, 150)]),
-             Polygon([(c + 60, 40), (360, 40), (360, 150), (c, 150)]),
-             Polygon([(40, 150), (b, 150), (b - 60, 260), (40, 260)]),
-             Polygon([(b, 150), (360, 150), (360, 260), (b - 60, 260)])]
-    t = np.deg2rad(13.0)
-    R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
-    centre = np.array([200.0, 150.0])
-    big = Mosaic.from_polygons(polys, domain=box(-200, -200, 600, 500)).transformed(R, centre - R @ centre)
-    frame = box(0, 0, 400, 300)
-    cells = [p for p in shapely.get_parts(shapely.intersection(big.to_polygons(), frame)) if p.area > 1e-6]
-    img, _ = render_mosaic(Mosaic.from_polygons(cells, domain=frame), crack_width=3, rng=0)
-    m, _ = extract_mosaic(img)
-    nk = node_corner_degree(m)
-    for x in xs:
-        p = R @ (np.array([x, 150.0]) - centre) + centre
-        k = int(np.argmin(np.hypot(*(m.nodes - p).T)))
-        assert np.hypot(*(m.nodes[k] - p)) < 1.0
-        assert nk[k] == 2, f"the T at x = {x} reads {nk[k]} corners"

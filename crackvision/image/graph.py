@@ -492,16 +492,13 @@ def _straight_t(pos, ea, eb, elen, lines, A, bvec, nlines, borrowed, d0, w):
         return
     strong = [(u[~short[e]], e[~short[e]], nn[~short[e]], c[~short[e]]) for u, e, nn, c in lines]
     bu, bn, bc, bk = _continuation_lines(pos, ea, eb, strong, np.ones(len(pos), bool))
-    keep = short[bk] if len(bk) else np.zeros(0, bool)
+    keep = short[bk]
     bu, bn, bc, bk = bu[keep], bn[keep], bc[keep], bk[keep]
     order = np.argsort(bu, kind="stable")
     bu, bn, bc, bk = bu[order], bn[order], bc[order], bk[order]
     first = np.flatnonzero(np.r_[True, bu[1:] != bu[:-1]])
     count = np.diff(np.r_[first, len(bu)])
-    own = {}
-    for u, e, nn, c in lines:
-        for x, k, n1, c1 in zip(u.tolist(), e.tolist(), nn, c):
-            own[(x, k)] = (n1, c1)
+    own = _lines_by_end(lines)
     cos5 = np.cos(np.deg2rad(5.0))
     for i in first[count == 2]:
         x = int(bu[i])
@@ -551,6 +548,15 @@ def _wedge_angles(pos, lines) -> tuple[np.ndarray, np.ndarray]:
     return phi, bis
 
 
+def _lines_by_end(lines) -> dict:
+    """The fitted lines keyed by edge end: (node, edge) -> (unit normal, centre)."""
+    out = {}
+    for u, e, nn, c in lines:
+        for x, k, n1, c1 in zip(u.tolist(), e.tolist(), nn, c):
+            out[(x, k)] = (n1, c1)
+    return out
+
+
 def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
     """Lines for edge ends too short to fit, from the crack they continue straight.
 
@@ -580,11 +586,10 @@ def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
     nodes : (L,) int
         The node of each borrowed line (the short edge's far end from the continuation).
     normals, centres : (L, 2) float
+    edges : (L,) int
+        The short edge each line is borrowed for.
     """
-    have = {}
-    for u, e, nn, c in lines:
-        for a, k, n1, c1 in zip(u.tolist(), e.tolist(), nn, c):
-            have[(a, k)] = (n1, c1)
+    have = _lines_by_end(lines)
     inc: dict[int, list[int]] = {}
     for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
         inc.setdefault(a, []).append(k)
