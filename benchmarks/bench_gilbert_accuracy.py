@@ -24,7 +24,7 @@ same 100 cells and crack widths), so that the cells are wider in crack widths.
 
 Usage::
 
-    python benchmarks/bench_gilbert_accuracy.py [--sides 1200 2400 3600 5400] [--widths 3 5 8] [--seeds 1 2 3]
+    python benchmarks/bench_gilbert_accuracy.py [--sides 1200 2400 3600 5400 7200] [--widths 3 5 8] [--seeds 1 2 3]
         [--voronoi-seeds 1 ... 10] [--voronoi-scales 1 2 3]
 
 Prints two Markdown tables (docs/performance.md quotes them).
@@ -105,7 +105,7 @@ def voronoi_row(seeds, scale: int, name: str, render: dict) -> None:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sides", type=int, nargs="+", default=[1200, 2400, 3600, 5400])
+    ap.add_argument("--sides", type=int, nargs="+", default=[1200, 2400, 3600, 5400, 7200])
     ap.add_argument("--widths", type=float, nargs="+", default=[3.0, 5.0, 8.0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--voronoi-seeds", type=int, nargs="+", default=list(range(1, 11)))

@@ -11,6 +11,11 @@ true mosaic's. The floor, measured in the same run on the same files, is a minim
 Python process that reads the photo with cv2.imread, thresholds it (Otsu) and runs
 skimage.morphology.skeletonize.
 
+The package's bytecode is compiled first (``compileall``), as ``pip install .``
+does: with an editable install and ``PYTHONDONTWRITEBYTECODE=1`` (this machine)
+every process would otherwise compile crackvision's sources again, about 0.1 s,
+which an installed package does not pay.
+
 Reference metrics: the honeycomb's true mosaic; for Poisson–Voronoi, the true
 mosaic with edges shorter than the crack width contracted (two Y's closer than
 the crack width are one X in a photo, the rule of the image pipeline).
@@ -25,6 +30,7 @@ Prints a Markdown table (docs/performance.md quotes it).
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import platform
@@ -87,6 +93,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=2, help="timings per run (the minimum is kept)")
     ap.add_argument("--out", default=None, help="folder for the rendered photos (default: a temporary one)")
     args = ap.parse_args(argv)
+    # timed as installed: pip compiles the package's bytecode at install time
+    compileall.compile_dir(os.path.join(HERE, "..", "crackvision"), quiet=1)
     out = args.out or tempfile.mkdtemp(prefix="bench_image_")
     os.makedirs(out, exist_ok=True)
     cpu = cpu_model()

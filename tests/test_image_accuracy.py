@@ -150,10 +150,19 @@ def test_poisson_voronoi_wide_cracks(variant):
 # Gilbert mosaics (young mud cracks, T-junctions) have wedges and slivers of every width:
 # two cracks that meet at a few degrees, or run closer than the crack width, enclose ground
 # no photo at that crack width resolves. Cells whose inscribed circle is narrower than about
-# 2.5 w are lost (docs/image.md, "Resolution limit"); with cells 62 w across (2400 px, w = 3)
-# that is under 2 % of them and every bound of the issue holds; at 31 w (1200 px) it is 2-3.5 %,
-# and the test below checks that only such cells are lost.
-GILBERT_RENDERINGS = {"clean": dict(crack_width=3), "blur_noise": dict(crack_width=3, blur=0.9, noise=0.04)}
+# 2.5 w are lost (docs/image.md, "Resolution limit"); with cells about 56 crack widths across
+# or more that is under 2 % of them and every bound of the issue holds, for cracks 3, 5 and 8 px
+# wide, clean or blurred (0.3 w) with noise; at 31 w (1200 px, w = 3) it is 2-3.5 %, and the
+# test below that checks that only such cells are lost.
+# name: (image side in px, rendering); cells 60-64, 54-58 and 68-72 crack widths across
+GILBERT_RENDERINGS = {
+    "w3": (2400.0, dict(crack_width=3)),
+    "w3_blur_noise": (2400.0, dict(crack_width=3, blur=0.9, noise=0.04)),
+    "w5": (3600.0, dict(crack_width=5)),
+    "w5_blur_noise": (3600.0, dict(crack_width=5, blur=1.5, noise=0.04)),
+    "w8": (7200.0, dict(crack_width=8)),
+    "w8_blur_noise": (7200.0, dict(crack_width=8, blur=2.4, noise=0.04)),
+}
 
 
 @functools.lru_cache(maxsize=None)
@@ -165,9 +174,11 @@ def gilbert_scene(seed: int, side: float) -> Mosaic:
 @pytest.mark.parametrize("rendering", list(GILBERT_RENDERINGS))
 def test_gilbert(rendering, seed):
     """T-junctions stay T's: a wedge's tip is where its two sides meet, not where its ground ends."""
-    img, truth = render_mosaic(gilbert_scene(seed, 2400.0), rng=0, **GILBERT_RENDERINGS[rendering])
+    side, render = GILBERT_RENDERINGS[rendering]
+    img, truth = render_mosaic(gilbert_scene(seed, side), rng=0, **render)
     m, info = extract_mosaic(img)
     a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
+    assert np.sqrt(truth.cell_areas[truth.interior].mean()) >= 54 * render["crack_width"]
     for k, tol in BOUNDS.items():
         assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
     assert 0.98 * a["cells"] <= b["cells"] <= 1.02 * a["cells"]
