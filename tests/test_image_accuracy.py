@@ -152,9 +152,11 @@ def test_poisson_voronoi_wide_cracks(variant):
 # no photo at that crack width resolves. Cells whose inscribed circle is narrower than about
 # 2.5 w are lost (docs/image.md, "Resolution limit"); with cells about 56 crack widths across
 # or more that is under 2 % of them and every bound of the issue holds, for cracks 3, 5 and 8 px
-# wide, clean or blurred (0.3 w) with noise; at 31 w (1200 px, w = 3) it is 2-3.5 %, and the
-# test below that checks that only such cells are lost.
-# name: (image side in px, rendering); cells 60-64, 54-58 and 68-72 crack widths across
+# wide, clean or blurred (0.3 w) with noise, and in the tests' other renderings (gradient +
+# texture, spurs + gaps, light cracks + JPEG). At 31 w (1200 px, w = 3) it is 2-3.5 %: the
+# test after this one checks that only such cells are lost.
+# name: (image side in px, rendering); cells 60-64 (w = 3 and 4), 54-58 (w = 5) and 68-72
+# (w = 8) crack widths across
 GILBERT_RENDERINGS = {
     "w3": (2400.0, dict(crack_width=3)),
     "w3_blur_noise": (2400.0, dict(crack_width=3, blur=0.9, noise=0.04)),
@@ -162,6 +164,9 @@ GILBERT_RENDERINGS = {
     "w5_blur_noise": (3600.0, dict(crack_width=5, blur=1.5, noise=0.04)),
     "w8": (7200.0, dict(crack_width=8)),
     "w8_blur_noise": (7200.0, dict(crack_width=8, blur=2.4, noise=0.04)),
+    "gradient_texture": (3200.0, VARIANTS["gradient_texture"]),
+    "spurs_gaps": (3200.0, VARIANTS["spurs_gaps"]),
+    "light_jpeg": (3200.0, VARIANTS["light_jpeg"]),
 }
 
 
