@@ -294,12 +294,16 @@ def test_thin_cracks_on_a_large_photo_are_measured_at_full_resolution():
     roi = box(3000 * (1 - side) / 2, 2400 * (1 - side) / 2, 3000 * (1 + side) / 2, 2400 * (1 + side) / 2)
     _, info_roi = extract_mosaic(img, roi=roi)
     assert info_roi["crack_width_px"] == pytest.approx(3.0, rel=0.1)
-    # a centre with no crack (inside one large cell) says nothing: the pilot's estimate stays
-    blank = img.copy()
-    noise = np.random.default_rng(0).normal(np.median(img), 8.0, (1000, 1000))
-    blank[700:1700, 1000:2000] = np.clip(noise, 0, 255).astype(np.uint8)
-    _, info2 = extract_mosaic(blank)
-    assert "from the pilot" in info2["stages"]["working_scale"]
+    # a centre with no crack (inside one large cell, noisy or clean) says nothing: the crop is
+    # taken where the pilot shows cracks as densely as on the whole (the pilot alone reads
+    # these cracks 2-3 times too wide, and the working scale would then make them sub-pixel)
+    for sd in (8.0, 0.0):
+        blank = img.copy()
+        noise = np.random.default_rng(0).normal(np.median(img), sd, (1000, 1000))
+        blank[700:1700, 1000:2000] = np.clip(noise, 0, 255).astype(np.uint8)
+        _, info2 = extract_mosaic(blank)
+        assert "full-resolution crop" in info2["stages"]["working_scale"]
+        assert info2["crack_width_px"] == pytest.approx(3.0, rel=0.1)
 
 
 def test_fast_reports_the_crack_width_in_photo_pixels_when_it_decodes_at_half_size(tmp_path):

@@ -252,8 +252,7 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
     if f0 < 1.0 and cm.crack_width < RESOLVED_CRACK:
         # cracks this thin at the pilot's scale are blurred wider than they are: the pilot
         # gives an upper bound; measure them on a full-resolution crop instead
-        fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"],
-                                               float(cm.mask.mean() if roi is None else cm.mask[roi].mean()))
+        fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"], cm.mask, roi, f0)
         if fine is not None and fine < crack:
             crack, how = fine, "full-resolution crop"
         else:
@@ -266,23 +265,44 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
     return s, f"{s:.3f} (pilot: cells {cell:.0f} px; cracks {crack:.1f} px, from the {how})", fine
 
 
-def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int, pilot_fraction: float) -> float | None:
+def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int, pilot_mask: np.ndarray,
+                                    pilot_roi: np.ndarray | None, f0: float) -> float | None:
     """Crack width (pixels of `im`) measured on a crop of about `pixels` at full resolution.
 
-    The crop is centred on the image, or on the region of interest's bounding box.
-    None if the crop shows no cracks, or a crack fraction (inside the region of
-    interest, as `pilot_fraction` is) far from the pilot's: a crop inside one large
-    cell, whose noise or texture would pass for cracks.
+    The crop is centred on the image, or on the region of interest's bounding box. If
+    that crop shows no cracks like the pilot's (it lies inside one large cell), the
+    crop is taken where the pilot's crack fraction is closest to the pilot's overall
+    fraction. None if neither crop shows cracks, or a crack fraction (inside the
+    region of interest) far from the pilot's: a crop whose noise or texture would
+    pass for cracks.
     """
     h, w = im.grey.shape
     side = int(np.sqrt(pixels))
     ch, cw = min(h, side), min(w, side)
+    inside = pilot_mask if pilot_roi is None else pilot_mask[pilot_roi]
+    pilot_fraction = float(inside.mean()) if inside.size else 0.0
     cy, cx = h / 2.0, w / 2.0
     if im.roi is not None:
         rows, cols = np.flatnonzero(im.roi.any(axis=1)), np.flatnonzero(im.roi.any(axis=0))
         if len(rows) == 0:
             return None
         cy, cx = (rows[0] + rows[-1] + 1) / 2.0, (cols[0] + cols[-1] + 1) / 2.0
+    fine = _crop_crack_width(im, cracks, cy, cx, ch, cw, pilot_fraction)
+    if fine is None:
+        # the window of the pilot, of the crop's size, whose crack fraction is the pilot's
+        k = (max(1, int(round(ch * f0))), max(1, int(round(cw * f0))))
+        frac = cv2.boxFilter(pilot_mask.astype(np.float32), -1, k[::-1], borderType=cv2.BORDER_REFLECT)
+        if pilot_roi is not None:
+            frac[cv2.boxFilter(pilot_roi.astype(np.float32), -1, k[::-1], borderType=cv2.BORDER_REFLECT) < 0.9] = np.inf
+        py, px = np.unravel_index(int(np.argmin(np.abs(frac - pilot_fraction))), frac.shape)
+        fine = _crop_crack_width(im, cracks, (py + 0.5) / f0, (px + 0.5) / f0, ch, cw, pilot_fraction)
+    return fine
+
+
+def _crop_crack_width(im: LoadedImage, cracks: str, cy: float, cx: float, ch: int, cw: int,
+                      pilot_fraction: float) -> float | None:
+    """Crack width on the ch x cw crop of `im` centred near (cy, cx); None if it shows no cracks like the pilot's."""
+    h, w = im.grey.shape
     y0 = int(np.clip(round(cy - ch / 2.0), 0, h - ch))
     x0 = int(np.clip(round(cx - cw / 2.0), 0, w - cw))
     roi = None if im.roi is None else im.roi[y0:y0 + ch, x0:x0 + cw]
