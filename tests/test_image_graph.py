@@ -268,3 +268,12 @@ def test_contraction_removes_the_spike_it_leaves_in_a_ring():
     a = nodes[:3]
     assert len(set(a.tolist())) == 3 and shapely.Polygon(pos2[a]).is_valid
 
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 10, 11, 1001])
+def test_histogram_median_is_numpys_median(n):
+    from crackvision.image.mask import _hist_median
+
+    for seed in range(20):
+        a = np.random.default_rng(seed).integers(0, 256, n)
+        assert _hist_median(np.bincount(a, minlength=256)) == np.median(a)

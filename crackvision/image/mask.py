@@ -60,6 +60,13 @@ def _to_u8(g: np.ndarray) -> np.ndarray:
     return cv2.convertScaleAbs(g, alpha=255.0 / (hi - lo), beta=-255.0 * lo / (hi - lo))
 
 
+def _hist_median(hist: np.ndarray) -> float:
+    """Median of the values a histogram of integers counts (as ``np.median`` of those values)."""
+    c = np.cumsum(hist)
+    n = int(c[-1])
+    return 0.5 * float(np.searchsorted(c, (n - 1) // 2, side="right") + np.searchsorted(c, n // 2, side="right"))
+
+
 def _otsu(u8: np.ndarray, roi: np.ndarray | None) -> tuple[float, float]:
     """Otsu threshold of an 8-bit image and its effectiveness η = σ_between² / σ_total²."""
     vals = u8[roi] if roi is not None else u8
@@ -354,11 +361,12 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
         m0 &= roi
     m0, w0, _, _ = _despeckle(m0)
     # noise relative to the crack contrast
-    inside, outside = u8[m0], u8[~m0 if roi is None else (~m0 & roi)]
-    if inside.size == 0 or outside.size == 0:
+    hist_in = np.bincount(u8[m0], minlength=256)
+    hist_out = np.bincount((u8 if roi is None else u8[roi]).ravel(), minlength=256) - hist_in
+    if hist_in.sum() == 0 or hist_out.sum() == 0:
         raise InputFileError("no cracks found: the image has no thin dark or light lines (cracks about as "
                              "wide as the cells between them are not resolved either)")
-    contrast = max(float(np.median(outside)) - float(np.median(inside)), 1.0)
+    contrast = max(_hist_median(hist_out) - _hist_median(hist_in), 1.0)
     med = cv2.medianBlur(u8, 3)
     step = max(1, u8.size // 500_000)
     noise = 1.4826 * float(np.median(np.abs(u8.ravel()[::step].astype(np.int16) - med.ravel()[::step])))
