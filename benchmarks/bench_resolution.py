@@ -1,4 +1,4 @@
-"""The sample photos at full and at half resolution: how much the metrics move.
+"""The sample photos at full and at half resolution, and through each preset: how much the metrics move.
 
 The issue asks that the same scene at half resolution give the same n, v, D, λ
 within the stated accuracy. The tests check it on rendered scenes (a CVT mosaic at
@@ -6,6 +6,11 @@ within the stated accuracy. The tests check it on rendered scenes (a CVT mosaic 
 and synthetic) through the balanced preset as it is and downsampled by 2
 (cv2.INTER_AREA), and prints the differences, the interior cell counts and the crack
 widths measured (at half resolution, times 2).
+
+A second table runs every photo through each preset (fast, balanced, accurate) at
+its own size, with the working scale and whether the crack mask ran the black
+top-hat (decided by the Otsu effectiveness of the scene at that scale: below 0.80 it
+runs), since on real photos the presets differ by more than on rendered ones.
 
 Usage::
 
@@ -55,6 +60,17 @@ def main() -> None:
         print(f"| {os.path.basename(f)} | {img.shape[1]}×{img.shape[0]} | "
               + " | ".join(f"{d[k]:+.3f}" for k in KEYS)
               + f" | {a['cells']} / {b['cells']} | {wa:.1f} / {wb:.1f} | {'yes' if ok else 'no'} |", flush=True)
+    print("\n| photo | preset | working scale | top-hat | n | v | D | λ | interior cells |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for f in files:
+        for preset in ("fast", "balanced", "accurate"):
+            m, info = extract_mosaic(f, preset=preset)
+            a = metrics(m)
+            hat = info["stages"]["tophat"]
+            eta = hat.split("effectiveness ")[1][:4]
+            print(f"| {os.path.basename(f)} | {preset} | {info['working_scale']:.2f} | "
+                  f"{'run' if hat.startswith('run') else 'skipped'} (η {eta}) | "
+                  + " | ".join(f"{a[k]:.3f}" for k in KEYS) + f" | {a['cells']} |", flush=True)
 
 
 if __name__ == "__main__":
