@@ -67,7 +67,7 @@ def main() -> None:
             m, info = extract_mosaic(f, preset=preset)
             a = metrics(m)
             hat = info["stages"]["tophat"]
-            eta = hat.split("effectiveness ")[1][:4]
+            eta = hat.split("effectiveness ")[1][:5]
             print(f"| {os.path.basename(f)} | {preset} | {info['working_scale']:.2f} | "
                   f"{'run' if hat.startswith('run') else 'skipped'} (η {eta}) | "
                   + " | ".join(f"{a[k]:.3f}" for k in KEYS) + f" | {a['cells']} |", flush=True)

@@ -295,15 +295,38 @@ def test_thin_cracks_on_a_large_photo_are_measured_at_full_resolution():
     _, info_roi = extract_mosaic(img, roi=roi)
     assert info_roi["crack_width_px"] == pytest.approx(3.0, rel=0.1)
     # a centre with no crack (inside one large cell, noisy or clean) says nothing: the crop is
-    # taken where the pilot shows cracks as densely as on the whole (the pilot alone reads
-    # these cracks 2-3 times too wide, and the working scale would then make them sub-pixel)
+    # taken where the pilot shows cracks as densely as on the whole, near the centre (the
+    # pilot alone reads these cracks 2-3 times too wide, and the working scale would then
+    # make them sub-pixel); the top-left quarter is blank too, so a crop there would fail
+    ground = float(np.median(img))
     for sd in (8.0, 0.0):
         blank = img.copy()
-        noise = np.random.default_rng(0).normal(np.median(img), sd, (1000, 1000))
+        noise = np.random.default_rng(0).normal(ground, sd, (1000, 1000))
         blank[700:1700, 1000:2000] = np.clip(noise, 0, 255).astype(np.uint8)
+        blank[:1200, :1500] = np.uint8(ground)
         _, info2 = extract_mosaic(blank)
         assert "full-resolution crop" in info2["stages"]["working_scale"]
         assert info2["crack_width_px"] == pytest.approx(3.0, rel=0.1)
+    # the same with a region of interest whose centre is blank: the crop stays in it
+    blank = img.copy()
+    blank[:, :1500] = np.uint8(ground)
+    blank[700:1700, 1750:2750] = np.uint8(ground)
+    _, info3 = extract_mosaic(blank, roi=box(1500, 0, 3000, 2400))
+    assert "full-resolution crop" in info3["stages"]["working_scale"]
+    assert info3["crack_width_px"] == pytest.approx(3.0, rel=0.1)
+
+
+def test_thin_cracks_are_measured_beside_a_large_central_cell():
+    # a 52 MP Gilbert scene whose central 1000 x 1000 px lie inside one cell: before the
+    # crop moved, the pilot alone read its 3 px cracks as 16 px and balanced worked where
+    # they were 0.3 px wide, losing two cells
+    img, truth = render_mosaic(gilbert_scene(3, 7200.0), crack_width=3, rng=0)
+    m, info = extract_mosaic(img)
+    assert "full-resolution crop" in info["stages"]["working_scale"]
+    assert info["crack_width_px"] == pytest.approx(3.0, rel=0.15)
+    assert info["working_scale"] * info["crack_width_px"] >= 0.9 * PRESETS["balanced"]["min_crack"]
+    a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
+    assert b["cells"] == a["cells"]
 
 
 def test_fast_reports_the_crack_width_in_photo_pixels_when_it_decodes_at_half_size(tmp_path):

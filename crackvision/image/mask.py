@@ -389,7 +389,7 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
         grown = float(mask.sum()) / max(float(strong.sum()), 1.0)
         if grown > 1.5:  # the weak level floods texture: keep the Otsu mask
             mask = strong
-        stages["tophat"] = (f"run (Otsu effectiveness {eta:.2f}; black top-hat {k} px = 2w + 1, "
+        stages["tophat"] = (f"run (Otsu effectiveness {eta:.3f}; black top-hat {k} px = 2w + 1, "
                             + ("hysteresis threshold at 0.7 and 1 x Otsu)" if grown <= 1.5 else
                                f"Otsu threshold: hysteresis would grow the mask {grown:.1f}x)"))
     else:
@@ -397,7 +397,7 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
             u8 = _to_u8(g)
             t, eta = _otsu(u8, roi)
         mask = u8 < t
-        stages["tophat"] = f"skipped: Otsu effectiveness {eta:.2f} (clean bimodal scene)"
+        stages["tophat"] = f"skipped: Otsu effectiveness {eta:.3f} (clean bimodal scene)"
     if roi is not None:
         mask &= roi
     mask, w, n_specks, floor = _despeckle(mask)

@@ -252,7 +252,7 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
     if f0 < 1.0 and cm.crack_width < RESOLVED_CRACK:
         # cracks this thin at the pilot's scale are blurred wider than they are: the pilot
         # gives an upper bound; measure them on a full-resolution crop instead
-        fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"], cm.mask, roi, f0)
+        fine = _crack_width_at_full_resolution(im, cracks, cfg["pilot"], cm.mask, roi)
         if fine is not None and fine < crack:
             crack, how = fine, "full-resolution crop"
         else:
@@ -266,15 +266,17 @@ def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -
 
 
 def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int, pilot_mask: np.ndarray,
-                                    pilot_roi: np.ndarray | None, f0: float) -> float | None:
+                                    pilot_roi: np.ndarray | None) -> float | None:
     """Crack width (pixels of `im`) measured on a crop of about `pixels` at full resolution.
 
     The crop is centred on the image, or on the region of interest's bounding box. If
     that crop shows no cracks like the pilot's (it lies inside one large cell), the
-    crop is taken where the pilot's crack fraction is closest to the pilot's overall
-    fraction. None if neither crop shows cracks, or a crack fraction (inside the
-    region of interest) far from the pilot's: a crop whose noise or texture would
-    pass for cracks.
+    crop is taken where the pilot shows cracks as densely as on the whole: of the
+    windows of the crop's size inside the pilot (and at least half inside the region
+    of interest) whose crack fraction is within 5 % of the one closest to the pilot's
+    overall fraction, the nearest to the first crop's centre. None if neither crop
+    shows cracks, or a crack fraction (inside the region of interest) far from the
+    pilot's: a crop whose noise or texture would pass for cracks.
     """
     h, w = im.grey.shape
     side = int(np.sqrt(pixels))
@@ -287,24 +289,43 @@ def _crack_width_at_full_resolution(im: LoadedImage, cracks: str, pixels: int, p
         if len(rows) == 0:
             return None
         cy, cx = (rows[0] + rows[-1] + 1) / 2.0, (cols[0] + cols[-1] + 1) / 2.0
-    fine = _crop_crack_width(im, cracks, cy, cx, ch, cw, pilot_fraction)
-    if fine is None:
-        # the window of the pilot, of the crop's size, whose crack fraction is the pilot's
-        k = (max(1, int(round(ch * f0))), max(1, int(round(cw * f0))))
-        frac = cv2.boxFilter(pilot_mask.astype(np.float32), -1, k[::-1], borderType=cv2.BORDER_REFLECT)
-        if pilot_roi is not None:
-            frac[cv2.boxFilter(pilot_roi.astype(np.float32), -1, k[::-1], borderType=cv2.BORDER_REFLECT) < 0.9] = np.inf
-        py, px = np.unravel_index(int(np.argmin(np.abs(frac - pilot_fraction))), frac.shape)
-        fine = _crop_crack_width(im, cracks, (py + 0.5) / f0, (px + 0.5) / f0, ch, cw, pilot_fraction)
-    return fine
+    first = _crop_origin(h, w, cy, cx, ch, cw)
+    fine = _crop_crack_width(im, cracks, first, ch, cw, pilot_fraction)
+    if fine is not None:
+        return fine
+    # windows of the crop's size that lie inside the pilot, by their crack fraction
+    ph, pw = pilot_mask.shape
+    sy, sx = h / ph, w / pw
+    kh, kw = min(ph, max(1, int(round(ch / sy)))), min(pw, max(1, int(round(cw / sx))))
+
+    def window_sums(a: np.ndarray) -> np.ndarray:
+        c = cv2.integral(a.astype(np.uint8), sdepth=cv2.CV_64F)
+        return c[kh:, kw:] - c[:-kh, kw:] - c[kh:, :-kw] + c[:-kh, :-kw]
+
+    cracked = window_sums(pilot_mask)
+    ground = window_sums(pilot_roi) if pilot_roi is not None else np.full(cracked.shape, float(kh * kw))
+    ok = ground >= 0.5 * kh * kw
+    if not ok.any():
+        return None
+    score = np.where(ok, np.abs(cracked / np.maximum(ground, 1.0) - pilot_fraction), np.inf)
+    near = np.argwhere(score <= score.min() + 0.05 * pilot_fraction)
+    centres = (near + (kh / 2.0, kw / 2.0)) * (sy, sx)
+    i = int(np.argmin(np.hypot(centres[:, 0] - cy, centres[:, 1] - cx)))
+    second = _crop_origin(h, w, centres[i, 0], centres[i, 1], ch, cw)
+    if second == first:
+        return None
+    return _crop_crack_width(im, cracks, second, ch, cw, pilot_fraction)
 
 
-def _crop_crack_width(im: LoadedImage, cracks: str, cy: float, cx: float, ch: int, cw: int,
+def _crop_origin(h: int, w: int, cy: float, cx: float, ch: int, cw: int) -> tuple[int, int]:
+    """Top-left corner of the ch x cw crop of an h x w image centred near (cy, cx), kept inside it."""
+    return int(np.clip(round(cy - ch / 2.0), 0, h - ch)), int(np.clip(round(cx - cw / 2.0), 0, w - cw))
+
+
+def _crop_crack_width(im: LoadedImage, cracks: str, origin: tuple[int, int], ch: int, cw: int,
                       pilot_fraction: float) -> float | None:
-    """Crack width on the ch x cw crop of `im` centred near (cy, cx); None if it shows no cracks like the pilot's."""
-    h, w = im.grey.shape
-    y0 = int(np.clip(round(cy - ch / 2.0), 0, h - ch))
-    x0 = int(np.clip(round(cx - cw / 2.0), 0, w - cw))
+    """Crack width on the ch x cw crop of `im` at `origin`; None if it shows no cracks like the pilot's."""
+    y0, x0 = origin
     roi = None if im.roi is None else im.roi[y0:y0 + ch, x0:x0 + cw]
     if roi is not None and roi.mean() < 0.5:
         return None
