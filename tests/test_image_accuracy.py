@@ -454,6 +454,23 @@ def test_a_crack_reaching_the_frame_near_a_junction_stays_a_separate_node():
     assert not on_frame[m.cell_nodes[np.repeat(m.interior, np.diff(m.cell_offsets))]].any()
 
 
+@pytest.mark.parametrize("source", ["synthetic_honeycomb.jpg", 22, 29, 38])
+def test_a_junction_a_pixel_from_the_frame_is_not_a_frame_node(source):
+    # A junction whose pixel blob touches the frame, with a crack running on to the frame,
+    # used to become one node on the frame: the interior cell beyond it then touched the
+    # frame at that vertex (two cells of the sample honeycomb; Poisson-Voronoi with 8 px
+    # cracks, pattern seeds 22, 29 and 38). It stays an inner node, with a short edge to the
+    # border node where the crack meets the frame.
+    if isinstance(source, str):
+        m, _ = extract_mosaic(SAMPLES / source)
+    else:
+        img, _ = render_mosaic(poisson_voronoi(100, size=(W, H), rng=source), rng=0, **VARIANTS["w8"])
+        m, _ = extract_mosaic(img)
+    rings = np.repeat(m.interior, np.diff(m.cell_offsets))
+    assert not m.node_on_boundary[m.cell_nodes[rings]].any()
+    assert m.interior.sum() > 0
+
+
 def test_a_t_between_two_close_ts_on_a_straight_crack_stays_a_t():
     # Three T's 7 and 6 px apart on one straight crack, their stems slanting in from both
     # sides, the whole scene turned by 13 degrees, cracks 3 px: the middle T's edges along

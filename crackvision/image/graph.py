@@ -183,8 +183,13 @@ def _nodes_from_labels(labels: np.ndarray, merge_radius: float):
         return np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64), 0, 0
     xy = corner_xy(ij)
     # clusters of 8-adjacent junction corners
+    # (a corner on the frame, one of whose labels is 0, never joins one inside: a junction
+    # a pixel from the frame, with a crack running on to the frame, stays a junction, with
+    # a short edge to the border node, so the cell beyond it does not touch the frame)
     tree = cKDTree(xy)
     pairs = tree.query_pairs(1.5, output_type="ndarray")
+    at_frame = (cl == 0).any(axis=1)
+    pairs = pairs[at_frame[pairs[:, 0]] == at_frame[pairs[:, 1]]]
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
