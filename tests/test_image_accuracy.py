@@ -318,7 +318,7 @@ def test_thin_cracks_on_a_large_photo_are_measured_at_full_resolution():
 
 def test_thin_cracks_are_measured_beside_a_large_central_cell():
     # a 52 MP Gilbert scene whose central 1000 x 1000 px lie inside one cell: before the
-    # crop moved, the pilot alone read its 3 px cracks as 16 px and balanced worked where
+    # crop moved, the pilot alone read its 3 px cracks as 13 px and balanced worked where
     # they were 0.3 px wide, losing two cells
     img, truth = render_mosaic(gilbert_scene(3, 7200.0), crack_width=3, rng=0)
     m, info = extract_mosaic(img)
