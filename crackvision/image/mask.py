@@ -67,10 +67,19 @@ def _hist_median(hist: np.ndarray) -> float:
     return 0.5 * float(np.searchsorted(c, (n - 1) // 2, side="right") + np.searchsorted(c, n // 2, side="right"))
 
 
+def _grey_hist(u8: np.ndarray, roi: np.ndarray | None) -> np.ndarray:
+    """256-bin histogram of an 8-bit image (of its pixels in `roi`)."""
+    return np.bincount((u8[roi] if roi is not None else u8).ravel(), minlength=256)
+
+
 def _otsu(u8: np.ndarray, roi: np.ndarray | None) -> tuple[float, float]:
     """Otsu threshold of an 8-bit image and its effectiveness η = σ_between² / σ_total²."""
-    vals = u8[roi] if roi is not None else u8
-    hist = np.bincount(vals.ravel(), minlength=256).astype(np.float64)
+    return _otsu_hist(_grey_hist(u8, roi))
+
+
+def _otsu_hist(hist: np.ndarray) -> tuple[float, float]:
+    """Otsu threshold and effectiveness from a 256-bin histogram (:func:`_otsu`)."""
+    hist = hist.astype(np.float64)
     p = hist / max(hist.sum(), 1.0)
     levels = np.arange(256, dtype=np.float64)
     w0 = np.cumsum(p)
@@ -355,14 +364,15 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
     else:
         stages["flatten"] = f"skipped: background varies by {100 * variation:.0f} % only"
     u8 = _to_u8(g)
-    t, eta = _otsu(u8, roi)
+    hist_all = _grey_hist(u8, roi)
+    t, eta = _otsu_hist(hist_all)
     m0 = u8 < t
     if roi is not None:
         m0 &= roi
     m0, w0, _, _ = _despeckle(m0)
     # noise relative to the crack contrast
     hist_in = np.bincount(u8[m0], minlength=256)
-    hist_out = np.bincount((u8 if roi is None else u8[roi]).ravel(), minlength=256) - hist_in
+    hist_out = hist_all - hist_in
     if hist_in.sum() == 0 or hist_out.sum() == 0:
         raise InputFileError("no cracks found: the image has no thin dark or light lines (cracks about as "
                              "wide as the cells between them are not resolved either)")
