@@ -17,17 +17,16 @@ the functions it calls are public for those who need one quantity.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
-from typing import Callable
+from functools import lru_cache
 
 import numpy as np
-import shapely
-from scipy import sparse
-from scipy.sparse import csgraph
-from scipy.spatial import Delaunay, cKDTree
+from scipy.spatial import cKDTree
 
 from .errors import MosaicError, NoInteriorCellsError, ParameterError
+from .hausdorff import (DEFAULT_DELTA_REL, DEFAULT_MEAN_SPACING_REL, HausdorffResult, hausdorff_to_voronoi,
+                        segment_hausdorff)
 from .mosaic import Mosaic
+from .resolution import Resolved, at_resolution
 
 __all__ = [
     "DEFAULT_TAU",
@@ -59,8 +58,7 @@ __all__ = [
 ]
 
 DEFAULT_TAU = 10.0  # degrees
-DEFAULT_DELTA_REL = 0.005  # d_H subdivision, times sqrt(mean interior-cell area)
-INSIDE_RTOL = 1e-9  # a centroid is inside a circumcircle when closer than r (1 - INSIDE_RTOL)
+DEFAULT_EPS_P = 0.01  # p: a centroid is inside a circumcircle when closer than r (1 - ε_p)
 DEFAULT_ANGLE_BIN = 5.0  # degrees
 
 
@@ -244,16 +242,26 @@ def _frame(mosaic: Mosaic) -> tuple[np.ndarray, float]:
     return origin, scale
 
 
-def delaunay_emptiness(mosaic: Mosaic) -> DelaunayEmptiness:
+def delaunay_emptiness(mosaic: Mosaic, *, eps_p: float = DEFAULT_EPS_P) -> DelaunayEmptiness:
     """p: the fraction of centroid triangles whose circumcircle holds another interior centroid.
 
     Each interior node gives the triangle(s) of its incident cells' centroids in
     cyclic order (a node of k > 3 cells is fan-triangulated into k − 2
     triangles from its lowest-numbered cell, so that p does not depend on the
-    mosaic's orientation). A triangle is non-empty when some interior cell's centroid lies
-    at distance < r (1 − 1e-9) from its circumcentre, so cocircular centroids
-    (the square grid) are not inside. A degenerate triangle (collinear
-    centroids, circumcircle a half-plane) counts as non-empty.
+    mosaic's orientation). A triangle is non-empty when some interior cell's
+    centroid lies at distance < r (1 − ε_p) from its circumcentre. The
+    tolerance makes p continuous: the four nearly cocircular centroids around an
+    X-junction of a square grid do not flip it under a jitter far below any
+    photo's precision; ε_p = 1e-9 gives the exact-arithmetic value. A
+    degenerate triangle (collinear centroids, circumcircle a half-plane) counts
+    as non-empty. Circumcircles are computed relative to a triangle vertex, in
+    coordinates centred on the mosaic, so a far origin does not change p.
+
+    Parameters
+    ----------
+    mosaic : Mosaic
+    eps_p : float
+        Relative tolerance ε_p, in [0, 1) (default 0.01).
 
     Examples
     --------
@@ -263,6 +271,8 @@ def delaunay_emptiness(mosaic: Mosaic) -> DelaunayEmptiness:
     >>> delaunay_emptiness(brick_wall(6, 6, width=3, height=1)).p > 0
     True
     """
+    if not (np.isfinite(eps_p) and 0 <= eps_p < 1):
+        raise ParameterError(f"eps_p must be a relative tolerance in [0, 1), got {eps_p}")
     origin, scale = _frame(mosaic)
     order, offsets = mosaic.node_corner_order
     nodes = np.flatnonzero(mosaic.interior_nodes)
@@ -299,7 +309,7 @@ def delaunay_emptiness(mosaic: Mosaic) -> DelaunayEmptiness:
     nonempty = degenerate.copy()
     ok = ~degenerate
     if ok.any():
-        counts = cKDTree(inner).query_ball_point(centers[ok], r[ok] * (1 - INSIDE_RTOL), return_length=True)
+        counts = cKDTree(inner).query_ball_point(centers[ok], r[ok] * (1 - eps_p), return_length=True)
         nonempty[ok] = counts > 0
     p = float(nonempty.mean()) if len(nonempty) else float("nan")
     return DelaunayEmptiness(
@@ -309,327 +319,6 @@ def delaunay_emptiness(mosaic: Mosaic) -> DelaunayEmptiness:
         centers=centers * scale + origin,
         radii=np.where(degenerate, np.inf, r * scale),
         nonempty=nonempty,
-    )
-
-
-# ---------------------------------------------------------------------------
-# d_H: Hausdorff distance between two sets of segments
-
-
-def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    ab = b - a
-    L2 = (ab * ab).sum(axis=1)
-    t = np.where(L2 > 0, ((p - a) * ab).sum(axis=1) / np.where(L2 > 0, L2, 1.0), 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    q = a + t[:, None] * ab
-    return np.hypot(*(p - q).T)
-
-
-def _unique_rows(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unique rows of an (M, 2) float array and the inverse map (faster than np.unique(axis=0))."""
-    order = np.lexsort((x[:, 1], x[:, 0]))
-    xs = x[order]
-    new = np.ones(len(x), dtype=bool)
-    new[1:] = (xs[1:] != xs[:-1]).any(axis=1)
-    label = np.cumsum(new) - 1
-    inverse = np.empty(len(x), dtype=np.int64)
-    inverse[order] = label
-    return xs[new], inverse
-
-
-class _NearestSegment:
-    """Exact nearest segment of a set Q for many query points.
-
-    Q is cut into pieces no longer than its median segment length (and at least
-    a quarter of the mean, so that a few long segments among many short ones do
-    not make millions of pieces); a k-d tree
-    holds the pieces' midpoints. For a point x, the k nearest midpoints give an
-    upper bound u of the distance; any piece that could be closer has its
-    midpoint within u + h of x (h: the longest half-piece), so when the k-th
-    midpoint is farther than that, the answer is exact; otherwise k grows.
-    """
-
-    def __init__(self, Q: np.ndarray):
-        self.Q = Q
-
-    @cached_property
-    def _pieces(self):
-        Q = self.Q
-        length = np.hypot(*(Q[:, 1] - Q[:, 0]).T)
-        positive = length[length > 0]
-        # pieces about as long as a typical segment, but never so short that they multiply
-        piece = max(float(np.median(positive)) if len(positive) else 1.0, float(length.sum()) / (4 * len(Q)), 1e-300)
-        n = np.maximum(1, np.ceil(length / piece).astype(np.int64))
-        seg = np.repeat(np.arange(len(Q)), n)
-        k = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n)
-        t0 = (k / n[seg])[:, None]
-        t1 = ((k + 1) / n[seg])[:, None]
-        a = Q[seg, 0] + t0 * (Q[seg, 1] - Q[seg, 0])
-        b = Q[seg, 0] + t1 * (Q[seg, 1] - Q[seg, 0])
-        half = 0.5 * float(np.hypot(*(b - a).T).max())
-        return seg, a, b, half, cKDTree(0.5 * (a + b))
-
-    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest segment index and exact distance for each point of x (M, 2)."""
-        piece_seg, pa, pb, half, tree = self._pieces
-        best_q = np.empty(len(x), dtype=np.int64)
-        best_d = np.empty(len(x))
-        todo = np.arange(len(x))
-        k = min(6, len(pa))
-        while len(todo):
-            # threads pay off only for large queries (and the machine may be shared)
-            r, j = tree.query(x[todo], k=k, workers=-1 if len(todo) > 20000 else 1)
-            r, j = r.reshape(len(todo), -1), j.reshape(len(todo), -1)
-            pts = np.repeat(x[todo], j.shape[1], axis=0)
-            d = _point_segment_distance(pts, pa[j.ravel()], pb[j.ravel()]).reshape(j.shape)
-            arg = d.argmin(axis=1)
-            rows = np.arange(len(todo))
-            u = d[rows, arg]
-            exact = (r[:, -1] - half >= u) | (k >= len(pa))
-            best_q[todo[exact]] = piece_seg[j[rows, arg][exact]]
-            best_d[todo[exact]] = u[exact]
-            todo = todo[~exact]
-            k = min(4 * k, len(pa))
-        return best_q, best_d
-
-
-def _directed_hausdorff(P: np.ndarray, Q: np.ndarray, tol: float, ends=None):
-    """sup over the segments P of the distance to the segments Q, within `tol`.
-
-    Distances from points to Q are exact (:class:`_NearestSegment`). The sup
-    along each segment of P is bounded from above on every interval of it: by
-    the 1-Lipschitz bound (f0 + f1 + h) / 2, and by the distance to either end's
-    nearest segment of Q, which is convex along the interval so its maximum is
-    at an end. Intervals whose bound exceeds the best value found plus `tol` are
-    cut into four until none does.
-
-    `ends`, optional, is ``(points, index)`` with ``P == points[index]``: the
-    segments' end points given once each, so that each is queried once.
-
-    Returns (value, error_bound, point_on_P, nearest_point_on_Q).
-    """
-    nearest = _NearestSegment(Q)
-    # intervals [p0, p1] along the segments of P, with the nearest segment of Q and the distance at each end
-    p0, p1 = P[:, 0], P[:, 1]
-    if ends is None:
-        ends, inverse = _unique_rows(P.reshape(-1, 2))  # segments share their ends: query each once
-    else:
-        points, index = ends
-        used, inverse = np.unique(index, return_inverse=True)
-        ends = points[used]
-    qe, fe = nearest(ends)
-    inverse = inverse.reshape(-1, 2)
-    q0, f0, q1, f1 = qe[inverse[:, 0]], fe[inverse[:, 0]], qe[inverse[:, 1]], fe[inverse[:, 1]]
-    k = int(np.argmax(fe))
-    best, best_point = float(fe[k]), ends[k]
-    final_bound = best
-    split = np.array([0.25, 0.5, 0.75])  # each refinement cuts an interval in four: fewer rounds
-    for _ in range(64):
-        h = np.hypot(*(p1 - p0).T)
-        lip = 0.5 * (f0 + f1 + h)
-        via0 = np.maximum(f0, _point_segment_distance(p1, Q[q0, 0], Q[q0, 1]))
-        via1 = np.maximum(f1, _point_segment_distance(p0, Q[q1, 0], Q[q1, 1]))
-        upper = np.minimum(lip, np.minimum(via0, via1))
-        active = upper > best + tol
-        if (~active).any():
-            final_bound = max(final_bound, float(upper[~active].max()))
-        if not active.any():
-            break
-        p0, p1, q0, q1, f0, f1 = (x[active] for x in (p0, p1, q0, q1, f0, f1))
-        n = len(p0)
-        pm = (p0[:, None, :] + split[None, :, None] * (p1 - p0)[:, None, :]).reshape(-1, 2)
-        qm, fm = nearest(pm)
-        if fm.max() > best:
-            k = int(np.argmax(fm))
-            best, best_point = float(fm[k]), pm[k]
-        pts = np.concatenate([p0[:, None], pm.reshape(n, 3, 2), p1[:, None]], axis=1)  # (n, 5, 2)
-        qs = np.column_stack([q0, qm.reshape(n, 3), q1])
-        fs = np.column_stack([f0, fm.reshape(n, 3), f1])
-        p0, p1 = pts[:, :-1].reshape(-1, 2), pts[:, 1:].reshape(-1, 2)
-        q0, q1 = qs[:, :-1].ravel(), qs[:, 1:].ravel()
-        f0, f1 = fs[:, :-1].ravel(), fs[:, 1:].ravel()
-    qb, _ = nearest(np.asarray(best_point, dtype=float)[None, :])
-    a, b = Q[qb[0], 0], Q[qb[0], 1]
-    ab = b - a
-    t = np.clip(np.dot(best_point - a, ab) / max(np.dot(ab, ab), 1e-300), 0, 1)
-    return float(best), float(max(final_bound - best, 0.0)), best_point, a + t * ab
-
-
-def segment_hausdorff(A, B, *, tol: float) -> tuple[float, float]:
-    """Hausdorff distance between two sets of segments, within `tol`.
-
-    Parameters
-    ----------
-    A, B : (S, 2, 2) array_like
-        Segments ``[[x0, y0], [x1, y1]]``.
-    tol : float
-        Accuracy: the result is at most `tol` below the true distance and never above it.
-
-    Returns
-    -------
-    d : float
-        A lower bound of the Hausdorff distance, within `tol` of it.
-    error : float
-        The achieved bound on (true − d), ≤ `tol`.
-
-    Examples
-    --------
-    Two parallel unit segments 0.3 apart, one shifted along by 0.4:
-
-    >>> d, err = segment_hausdorff([[[0, 0], [1, 0]]], [[[0.4, 0.3], [1.4, 0.3]]], tol=1e-6)
-    >>> round(d, 6)
-    0.5
-    """
-    A = np.asarray(A, dtype=float).reshape(-1, 2, 2)
-    B = np.asarray(B, dtype=float).reshape(-1, 2, 2)
-    if len(A) == 0 or len(B) == 0:
-        raise ParameterError("segment_hausdorff needs two non-empty sets of segments")
-    if not (tol > 0):
-        raise ParameterError(f"tol must be positive, got {tol}")
-    dab, eab, _, _ = _directed_hausdorff(A, B, tol)
-    dba, eba, _, _ = _directed_hausdorff(B, A, tol)
-    if dab >= dba:
-        return dab, max(eab, dba + eba - dab, 0.0)
-    return dba, max(eba, dab + eab - dba, 0.0)
-
-
-@dataclass(frozen=True)
-class HausdorffResult:
-    """d_H between the core crack network and the core of the centroidal Voronoi diagram.
-
-    Attributes
-    ----------
-    d_H : float
-        In mosaic units (a lower bound within `error_bound` of the exact value).
-    d_H_rel : float
-        d_H / sqrt(mean interior-cell area).
-    error_bound : float
-        The true d_H lies in [d_H, d_H + error_bound]; at most delta / 2.
-    delta : float
-        The requested accuracy parameter (mosaic units); error ≤ δ/2 as for a
-        subdivision at spacing δ.
-    crack_segments : (S, 2, 2) float
-        The core crack edges (shared by two interior cells, both ends interior nodes).
-    voronoi_segments : (R, 2, 2) float
-        The core Voronoi edges (between two interior centroids, both ends defined
-        by interior centroids only).
-    location : (2, 2) float
-        The pair of points (on one set, nearest on the other) where d_H is attained.
-    """
-
-    d_H: float
-    d_H_rel: float
-    error_bound: float
-    delta: float
-    crack_segments: np.ndarray
-    voronoi_segments: np.ndarray
-    location: np.ndarray
-
-
-def _core_voronoi_segments(c: np.ndarray, interior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Core Voronoi edges of the points c (normalised coordinates), from their Delaunay triangulation.
-
-    Returns the Voronoi vertices (the triangles' circumcentres) and the (R, 2)
-    vertex pairs of the core edges: between two interior points, both vertices
-    defined by interior points only; zero-length edges (cocircular points) dropped.
-    """
-    if len(c) < 3:
-        return np.zeros((0, 2)), np.zeros((0, 2), dtype=np.int64)
-    tri = Delaunay(c)
-    s = tri.simplices
-    A, B, C = c[s[:, 0]], c[s[:, 1]], c[s[:, 2]]
-    b, d = B - A, C - A
-    den = 2.0 * (b[:, 0] * d[:, 1] - b[:, 1] * d[:, 0])
-    bb, dd = (b * b).sum(1), (d * d).sum(1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cc = A + np.column_stack([(d[:, 1] * bb - b[:, 1] * dd) / den, (b[:, 0] * dd - d[:, 0] * bb) / den])
-    vertex_ok = interior[s].all(axis=1) & np.isfinite(cc).all(axis=1)
-    # Four or more cocircular points make one Voronoi vertex out of several triangles, whichever way
-    # qhull split them: the vertex is defined by interior points only if all those triangles are.
-    finite = np.flatnonzero(np.isfinite(cc).all(axis=1))
-    same = cKDTree(cc[finite]).query_pairs(1e-9, output_type="ndarray")
-    if len(same):
-        g = sparse.coo_matrix((np.ones(len(same)), (same[:, 0], same[:, 1])), shape=(len(finite),) * 2)
-        _, group = csgraph.connected_components(g, directed=False)
-        bad = np.bincount(group, weights=~vertex_ok[finite], minlength=group.max() + 1) > 0
-        vertex_ok[finite] &= ~bad[group]
-    own = np.arange(len(s))
-    pairs = []
-    for k in range(3):
-        nb = tri.neighbors[:, k]  # the triangle across the edge opposite vertex k
-        i, j = s[:, (k + 1) % 3], s[:, (k + 2) % 3]
-        keep = (nb > own) & interior[i] & interior[j] & vertex_ok
-        keep[keep] &= vertex_ok[nb[keep]]
-        pairs.append(np.column_stack([own[keep], nb[keep]]))
-    pairs = np.concatenate(pairs)
-    length = np.hypot(*(cc[pairs[:, 1]] - cc[pairs[:, 0]]).T)
-    return cc, pairs[length > 1e-12]
-
-
-def hausdorff_to_voronoi(mosaic: Mosaic, *, delta: float | None = None) -> HausdorffResult:
-    """d_H between the mosaic's core cracks and the Voronoi diagram of its cell centroids.
-
-    Parameters
-    ----------
-    mosaic : Mosaic
-    delta : float, optional
-        Accuracy in mosaic units (default 0.005 · sqrt(mean interior-cell area)):
-        the result is within δ/2 of the exact Hausdorff distance, as for a
-        subdivision of both sets at spacing δ. Here the distances from points to
-        segments are exact and the sup along each segment is bounded adaptively,
-        so far fewer points are needed than a uniform subdivision would take.
-
-    Raises
-    ------
-    NoInteriorCellsError
-        If there is no interior cell.
-    MosaicError
-        If the mosaic has no core crack edge or no core Voronoi edge (too few
-        interior cells to compare).
-
-    Examples
-    --------
-    >>> from crackvision.synth import hexagon_lattice
-    >>> r = hausdorff_to_voronoi(hexagon_lattice(8, 8))
-    >>> r.d_H <= r.delta / 2
-    True
-    """
-    origin, scale = _frame(mosaic)
-    if delta is None:
-        delta = DEFAULT_DELTA_REL * scale
-    if not (np.isfinite(delta) and delta > 0):
-        raise ParameterError(f"delta must be a positive length, got {delta}")
-    inner = mosaic.interior
-    ec = mosaic.edge_cells
-    e = mosaic.edges
-    core = (ec >= 0).all(axis=1)
-    core[core] &= inner[ec[core]].all(axis=1)
-    core &= mosaic.interior_nodes[e].all(axis=1)
-    x = (mosaic.nodes - origin) / scale
-    A = x[e[core]]
-    c = (mosaic.cell_centroids - origin) / scale
-    vertices, pairs = _core_voronoi_segments(c, inner)
-    B = vertices[pairs]
-    if len(A) == 0 or len(B) == 0:
-        raise MosaicError(
-            "d_H needs a core of interior cells: no crack edge lies between two interior cells "
-            "with interior ends (or no Voronoi edge does); use a larger region"
-        )
-    tol = 0.5 * delta / scale
-    dab, eab, pa, qa = _directed_hausdorff(A, B, tol, ends=(x, e[core]))
-    dba, eba, pb, qb = _directed_hausdorff(B, A, tol, ends=(vertices, pairs))
-    if dab >= dba:
-        d, err, loc = dab, max(eab, dba + eba - dab, 0.0), np.stack([pa, qa])
-    else:
-        d, err, loc = dba, max(eba, dab + eab - dba, 0.0), np.stack([qb, pb])
-    return HausdorffResult(
-        d_H=d * scale,
-        d_H_rel=d,
-        error_bound=err * scale,
-        delta=float(delta),
-        crack_segments=A * scale + origin,
-        voronoi_segments=B * scale + origin,
-        location=loc * scale + origin,
     )
 
 
@@ -955,7 +644,8 @@ class MosaicMetrics:
     """All metrics of one mosaic, with the parameters that produced them.
 
     Use :meth:`to_dict` for a JSON-ready dict whose first keys are ``n``, ``v``,
-    ``D``, ``lambda``, ``p``, ``d_H``, ``d_H_rel`` and ``cells``.
+    ``D``, ``lambda``, ``p``, ``d_H``, ``d_H_rel``, ``d_M``, ``d_M_rel`` and ``cells``.
+    The mosaic measured is the input at resolution ``r_min`` (:attr:`resolution`).
     """
 
     n: float
@@ -981,6 +671,11 @@ class MosaicMetrics:
     units: str
     total_cells: int
     triangles: int = 0
+    d_M: float = float("nan")
+    d_M_rel: float = float("nan")
+    d_H_at: np.ndarray | None = None
+    d_H_window: str | None = None
+    resolution: Resolved | None = None
     extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -994,8 +689,11 @@ class MosaicMetrics:
             "p": f(self.p),
             "d_H": f(self.d_H),
             "d_H_rel": f(self.d_H_rel),
+            "d_M": f(self.d_M),
+            "d_M_rel": f(self.d_M_rel),
             "cells": int(self.cells),
             "d_H_error_bound": f(self.d_H_error),
+            "d_H_at": None if self.d_H_at is None else [[f(v) for v in pt] for pt in self.d_H_at],
             "interior_nodes": int(self.nodes),
             "total_cells": int(self.total_cells),
             "triangles": int(self.triangles),
@@ -1014,6 +712,7 @@ class MosaicMetrics:
             "ci": {k: [f(a), f(b)] for k, (a, b) in self.ci.items()},
             "se": {k: f(v) for k, v in self.se.items()},
             "units": self.units,
+            "resolution": None if self.resolution is None else self.resolution.to_dict(),
             "params": dict(self.params),
         }
         out.update(self.extra)
@@ -1034,19 +733,28 @@ def _json_float(x) -> float | None:
     return x if np.isfinite(x) else None
 
 
-def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, delta: float | None = None, n_boot: int = 1000,
-                    ci_level: float = 0.95, rng=0, gamma: float = 1.0, eta: float = 1.0, rho="constant",
+def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 0.0, eps_p: float = DEFAULT_EPS_P,
+                    delta: float | None = None, mean_spacing: float | None = None, n_boot: int = 1000,
+                    ci_level: float = 0.95, rng=0, gamma: float = 0.0, eta: float = 1.0, rho="constant",
                     angle_bin: float = DEFAULT_ANGLE_BIN, hausdorff: bool = True,
                     ci_method: str = "auto") -> MosaicMetrics:
-    """Every metric of ``docs/metrics.md`` for one mosaic.
+    """Every metric of ``docs/metrics.md`` for one mosaic, measured at resolution `r_min`.
 
     Parameters
     ----------
     mosaic : Mosaic
     tau : float
         Corner tolerance in degrees (default 10).
+    r_min : float
+        Resolution in mosaic units (default 0: the mosaic as given). Before any
+        metric, the ends of every edge shorter than r_min are merged
+        (:func:`crackvision.resolution.at_resolution`).
+    eps_p : float
+        Relative tolerance of p (default 0.01; 1e-9 gives the exact-arithmetic value).
     delta : float, optional
         d_H accuracy in mosaic units; default 0.005 · sqrt(mean interior-cell area).
+    mean_spacing : float, optional
+        Longest quadrature piece of d_M in mosaic units; default 0.25 · sqrt(mean interior-cell area).
     n_boot : int
         Bootstrap resamples for the confidence intervals of n, v, D, λ (0 skips them).
     ci_level : float
@@ -1054,13 +762,14 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, delta: float | 
     rng : None, int or numpy.random.Generator
         Randomness of the bootstrap (default 0, so results are reproducible).
     gamma, eta : float
-        Coefficients of E = γ Σ A + η L.
+        Coefficients of E = γ Σ A + η L (default γ = 0, η = 1: E is the crack length;
+        Σ A is the constant domain area, so γ only adds a constant).
     rho : 'constant', 'linear' or callable
         Density of the geometrical energy ε.
     angle_bin : float
         Junction-angle histogram bin width, degrees.
     hausdorff : bool
-        Compute d_H (the costliest metric); False reports it as NaN.
+        Compute d_H and d_M (the costliest metrics); False reports them as NaN.
     ci_method : {'auto', 'bootstrap', 'normal'}
         How the intervals are computed (:func:`bootstrap_ci`).
 
@@ -1076,6 +785,8 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, delta: float | 
     >>> r["n"], r["v"], round(r["D"], 12), round(r["lambda"], 4), r["p"]
     (3.0, 6.0, 1.0, 0.9069, 0.0)
     """
+    resolved = at_resolution(mosaic, r_min)
+    mosaic = resolved.mosaic
     _require_interior(mosaic)
     inner = mosaic.interior
     inner_nodes = mosaic.interior_nodes
@@ -1086,18 +797,25 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, delta: float | 
     n = float(nk[inner_nodes].mean()) if inner_nodes.any() else float("nan")
     v, D, lam = float(vN[inner].mean()), float(DN[inner].mean()), float(lamN[inner].mean())
     if inner_nodes.any():
-        emptiness = delaunay_emptiness(mosaic)
+        emptiness = delaunay_emptiness(mosaic, eps_p=eps_p)
         p, n_tri = emptiness.p, emptiness.n_triangles
     else:
+        if not (np.isfinite(eps_p) and 0 <= eps_p < 1):
+            raise ParameterError(f"eps_p must be a relative tolerance in [0, 1), got {eps_p}")
         p, n_tri = float("nan"), 0
     scale = float(np.sqrt(mosaic.cell_areas[inner].mean()))
-    d_H = d_H_rel = d_err = float("nan")
+    d_H = d_H_rel = d_err = d_M = d_M_rel = float("nan")
+    d_H_at = window = None
     delta_used = DEFAULT_DELTA_REL * scale if delta is None else float(delta)
+    spacing_used = DEFAULT_MEAN_SPACING_REL * scale if mean_spacing is None else float(mean_spacing)
     if hausdorff:
         try:
-            h = hausdorff_to_voronoi(mosaic, delta=delta)
-            d_H, d_H_rel, d_err = h.d_H, h.d_H_rel, h.error_bound
-        except MosaicError:  # interior cells exist (checked above) but too few for a core: d_H is null
+            h = hausdorff_to_voronoi(mosaic, delta=delta, mean_spacing=mean_spacing)
+            d_H, d_H_rel, d_err, d_M, d_M_rel = h.d_H, h.d_H_rel, h.error_bound, h.d_M, h.d_M_rel
+            d_H_at, window = h.location, h.window
+        except NoInteriorCellsError:
+            raise
+        except MosaicError:  # interior cells exist (checked above) but too few for a window: d_H is null
             pass
     types = junction_types(mosaic, tau=tau)[inner_nodes]
     junctions = {t: int((types == t).sum()) for t in ("T", "Y", "X")}
@@ -1120,8 +838,13 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, delta: float | 
             ci[k], se[k], ci_methods[k] = (lo[0], hi[0]), s[0], how[0]
     params = {
         "tau_deg": float(tau),
+        "r_min": float(r_min),
+        "eps_p": float(eps_p),
         "delta": float(delta_used),
         "delta_rel": float(delta_used / scale),
+        "mean_spacing": float(spacing_used),
+        "mean_spacing_rel": float(spacing_used / scale),
+        "d_H_window": window,
         "n_boot": int(n_boot),
         "ci_level": float(ci_level),
         "ci_method": ci_methods,
@@ -1132,7 +855,6 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, delta: float | 
         "rho": rho_name,
         "G_hex": g_hex,
         "angle_bin_deg": float(angle_bin),
-        "inside_rtol": INSIDE_RTOL,
     }
     return MosaicMetrics(
         n=n, v=v, D=D, lambda_=lam, p=p, d_H=d_H, d_H_rel=d_H_rel, d_H_error=d_err,
@@ -1140,4 +862,5 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, delta: float | 
         crack_length=crack_length(mosaic), E=crack_energy(mosaic, gamma=gamma, eta=eta),
         epsilon=eps_in, epsilon_hat=eps_hat, angle_counts=counts, angle_bin_edges=edges,
         ci=ci, se=se, params=params, units=mosaic.units, total_cells=mosaic.n_cells, triangles=n_tri,
+        d_M=d_M, d_M_rel=d_M_rel, d_H_at=d_H_at, d_H_window=window, resolution=resolved,
     )

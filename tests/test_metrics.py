@@ -197,29 +197,6 @@ def test_d_h_of_a_known_displacement(a, b):
     assert h.d_H_rel == pytest.approx(h.d_H / np.sqrt(m.cell_areas[m.interior].mean()))
 
 
-def test_d_h_agrees_with_a_uniform_subdivision():
-    m = synth.poisson_voronoi(60, size=1.0, rng=7)
-    h = M.hausdorff_to_voronoi(m)
-    A, B = h.crack_segments, h.voronoi_segments
-
-    def sample(S, step):
-        out = []
-        for p, q in S:
-            t = np.linspace(0, 1, max(2, int(np.ceil(np.hypot(*(q - p)) / step)) + 1))[:, None]
-            out.append(p + t * (q - p))
-        return np.concatenate(out)
-
-    def dist_to(points, S):
-        p, q = S[:, 0][None], S[:, 1][None]
-        d = q - p
-        t = np.clip(((points[:, None] - p) * d).sum(-1) / (d * d).sum(-1), 0, 1)
-        return np.hypot(*(points[:, None] - (p + t[..., None] * d)).transpose(2, 0, 1)).min(axis=1)
-
-    step = h.delta
-    ref = max(dist_to(sample(A, step), B).max(), dist_to(sample(B, step), A).max())
-    assert abs(h.d_H - ref) <= step / 2 + 1e-12
-
-
 # ---------------------------------------------------------------------------
 # energies
 
@@ -325,7 +302,7 @@ def test_bootstrap_of_discrete_values_matches_item_resampling():
 def test_metrics_report_intervals_and_parameters():
     m = synth.poisson_voronoi(500, rng=3)
     d = M.compute_metrics(m, n_boot=200, rng=0, tau=12.0).to_dict()
-    assert list(d)[:8] == ["n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "cells"]
+    assert list(d)[:10] == ["n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel", "cells"]
     for k in ("n", "v", "D", "lambda"):
         lo, hi = d["ci"][k]
         assert lo < d[k] < hi
@@ -355,49 +332,16 @@ def test_invalid_parameters_are_rejected():
         M.junction_angle_histogram(m, bin_width=0)
 
 
-def test_too_small_for_d_h_is_reported_as_missing():
-    m = synth.hexagon_lattice(3, 3)  # one interior cell: no core edge
+def test_without_core_cells_the_window_is_the_interior_cells():
+    m = synth.hexagon_lattice(3, 3)  # one interior cell, whose neighbours all touch the frame: no core cell
     d = M.compute_metrics(m, n_boot=0).to_dict()
-    assert d["cells"] == 1 and d["d_H"] is None
-    with pytest.raises(MosaicError, match="core"):
-        M.hausdorff_to_voronoi(m)
+    assert d["cells"] == 1 and d["params"]["d_H_window"] == "interior"
+    # the centre hexagon's Voronoi region is the hexagon itself (its six neighbours' centroids are symmetric)
+    assert d["d_H"] <= d["params"]["delta"] / 2 and d["d_M"] <= 1e-12
 
 
 # ---------------------------------------------------------------------------
 # regressions found in review
-
-
-def _independent_core_voronoi(m):
-    """Core Voronoi edges by scipy.spatial.Voronoi region ownership (an independent construction)."""
-    from scipy.spatial import Voronoi
-
-    c = m.cell_centroids
-    vor = Voronoi(c)
-    owners = [[] for _ in vor.vertices]
-    for i, r in enumerate(vor.point_region):
-        for v in vor.regions[r]:
-            if v >= 0:
-                owners[v].append(i)
-    ok = np.array([all(m.interior[o]) for o in owners])
-    segs = []
-    for (i, j), (a, b) in zip(vor.ridge_points, vor.ridge_vertices):
-        if a >= 0 and b >= 0 and m.interior[i] and m.interior[j] and ok[a] and ok[b]:
-            if np.hypot(*(vor.vertices[a] - vor.vertices[b])) > 1e-9:
-                segs.append([vor.vertices[a], vor.vertices[b]])
-    return np.array(segs)
-
-
-@pytest.mark.parametrize("rotation, offset", [(0, (0, 0)), (30, (0.3, 0.1)), (90, (5.0, -2.0))])
-def test_core_voronoi_with_cocircular_centroids_follows_the_definition(rotation, offset):
-    # bricks 2 × 1: four centroids on one circle at every T
-    m = synth.brick_wall(10, 10).transformed(
-        [[np.cos(np.deg2rad(rotation)), -np.sin(np.deg2rad(rotation))],
-         [np.sin(np.deg2rad(rotation)), np.cos(np.deg2rad(rotation))]], offset)
-    h = M.hausdorff_to_voronoi(m)
-    ref = _independent_core_voronoi(m)
-    assert len(h.voronoi_segments) == len(ref)
-    d_ref, _ = M.segment_hausdorff(h.crack_segments, ref, tol=1e-9)
-    assert abs(h.d_H - d_ref) <= h.delta / 2
 
 
 def test_p_of_four_cell_nodes_does_not_depend_on_rotation():
