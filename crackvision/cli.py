@@ -133,7 +133,7 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
 
 def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out: Path | None,
             overlay: Path | None, preset: str, cracks: str, scale: str | None, roi: Path | None, tau: float,
-            n_boot: int, max_pixels: int) -> None:
+            r_min: float | None, eps_p: float, n_boot: int, max_pixels: int) -> None:
     """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells)."""
     import importlib
     import json as _json
@@ -153,7 +153,8 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
         bar.update(k, f"{photo.name} ...")
         try:
             results.append(_m.measure(photo, preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau,
-                                      n_boot=n_boot, max_pixels=max_pixels, keep_image=overlay is not None))
+                                      r_min=r_min, eps_p=eps_p, n_boot=n_boot, max_pixels=max_pixels,
+                                      keep_image=overlay is not None))
         except CrackvisionError:
             bar.close()
             raise
@@ -294,6 +295,10 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     arg("--scale", default=None, metavar="UNITS", help="Units per pixel, e.g. 0.05mm. Default: pixels.")
     arg("--roi", type=Path, default=None, metavar="FILE", help="Region of interest: mask image or GeoJSON polygon.")
     arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance, degrees. Default 10.")
+    arg("--r-min", type=float, default=None, metavar="LENGTH", help="Resolution: merge the ends of shorter edges "
+        "before measuring (mosaic units). Default: a photo's own (about one crack width), 0 for mosaic files.")
+    arg("--eps-p", type=float, default=0.01, metavar="EPS", help="Relative tolerance of p (1e-9: exact "
+        "arithmetic). Default 0.01.")
     arg("--n-boot", type=int, default=1000, metavar="K",
         help="Bootstrap resamples for the CIs (0: none). Default 1000.")
     arg("--max-pixels", type=int, default=100_000_000, metavar="N", help="Refuse larger images. Default 100000000.")

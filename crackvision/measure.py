@@ -73,6 +73,8 @@ class MeasureResult:
         params.update(self.params)
         out["params"] = params
         if self.kind == "photo":
+            out["resolution"].update(px=self.info["resolution_px"],
+                                     crack_widths=self.info["resolution_crack_widths"])
             out["preset"] = self.info["preset"]
             out["polarity"] = self.info["polarity"]
             out["crack_width"] = self.info["crack_width_px"]
@@ -93,8 +95,8 @@ def _params(preset, cracks, scale, roi, tau, n_boot) -> dict:
 
 
 def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=None, roi=None, tau: float = 10.0,
-            delta: float | None = None, n_boot: int = 1000, rng=0, max_pixels: int | None = None,
-            keep_image: bool = False) -> MeasureResult:
+            r_min: float | None = None, eps_p: float = 0.01, delta: float | None = None, n_boot: int = 1000,
+            rng=0, max_pixels: int | None = None, keep_image: bool = False) -> MeasureResult:
     """Extract (or read) the mosaic of `source` and compute its metrics.
 
     Parameters
@@ -113,7 +115,12 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
         a mosaic file, its coordinates.
     roi : optional
         Region of interest for a photo (mask image, GeoJSON polygon, array).
-    tau, delta, n_boot, rng
+    r_min : float, optional
+        Resolution in the mosaic's units: the ends of shorter edges are merged
+        before any metric (:func:`crackvision.resolution.at_resolution`). Default:
+        for a photo, the length below which its pipeline cannot separate two
+        junctions (``info["r_min"]``, about one crack width); for a mosaic file, 0.
+    tau, eps_p, delta, n_boot, rng
         Passed to :func:`crackvision.metrics.compute_metrics`.
     max_pixels : int, optional
         Pixel limit for photos (default :data:`crackvision.image.MAX_PIXELS`).
@@ -170,8 +177,10 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
                                           max_pixels=limit)
         name = info["source"] if isinstance(source, (str, os.PathLike)) else "<array>"
         kind = "photo"
-    metrics = compute_metrics(mosaic, tau=tau, delta=delta, n_boot=n_boot, rng=rng)
-    return MeasureResult(name, kind, mosaic, metrics, info, params, image)
+    if r_min is None:
+        r_min = info.get("r_min", 0.0)
+    metrics = compute_metrics(mosaic, tau=tau, r_min=r_min, eps_p=eps_p, delta=delta, n_boot=n_boot, rng=rng)
+    return MeasureResult(name, kind, metrics.resolution.mosaic, metrics, info, params, image)
 
 
 CSV_COLUMNS = ("cell", "interior", "area", "perimeter", "centroid_x", "centroid_y", "n_sides", "neighbours",
@@ -246,7 +255,7 @@ def format_summary(result: MeasureResult) -> str:
         head = f"{result.source}  (mosaic file; units {d['units']})"
     rows = [head, f"  {'metric':<10} {'value':>10}   95% CI"]
     names = [("n", "n"), ("v", "v"), ("D", "D"), ("lambda", "lambda"), ("p", "p"), ("d_H", "d_H"),
-             ("d_H_rel", "d_H_rel")]
+             ("d_H_rel", "d_H_rel"), ("d_M", "d_M"), ("d_M_rel", "d_M_rel")]
     for key, label in names:
         val = d.get(key)
         ci = d.get("ci", {}).get(key)
@@ -255,6 +264,11 @@ def format_summary(result: MeasureResult) -> str:
         rows.append(f"  {label:<10} {sval:>10}   {sci}".rstrip())
     j = d.get("junctions", {})
     rows.append(f"  {'cells':<10} {d['cells']:>10}   interior of {d['total_cells']}")
+    res = d["resolution"]
+    if res["r_min"] > 0:
+        where = f" = {res['px']:.3g} px, {res['crack_widths']:.2g} crack widths" if "px" in res else ""
+        rows.append(f"  {'r_min':<10} {res['r_min']:>10.4g}   resolution{where}: shorter edges merged "
+                    f"({res['merged_nodes']} nodes)")
     rows.append(f"  {'nodes':<10} {d['interior_nodes']:>10}   interior: T {j.get('T', 0)}, Y {j.get('Y', 0)}, "
                 f"X {j.get('X', 0)}")
     near = d.get("near_limit_fraction")

@@ -375,7 +375,10 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         scale), ``cell_size_px``, ``stages`` (run or skipped, with the reason),
         ``preset``, ``image_size`` ``[W, H]``, ``working_scale``, ``seconds`` per
         stage, ``source``, ``near_limit_fraction`` (the share of interior cells less
-        than 3.5 crack widths across: see :func:`near_limit_fraction`).
+        than 3.5 crack widths across: see :func:`near_limit_fraction`), and the
+        resolution: junctions closer than ``resolution_px`` (photo pixels; also in
+        crack widths, ``resolution_crack_widths``) are merged into one node, so the
+        mosaic is to be measured at ``r_min`` = that length in the mosaic's units.
 
     Raises
     ------
@@ -443,10 +446,11 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     t = time.perf_counter()
     hs, ws = g.shape
     sx, sy = FW / ws, FH / hs
+    # junctions closer than the merge width are one node: the resolution of this photo's mosaic
+    merge_width = cm.crack_width if fine_crack is None else fine_crack * s
     mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=cm.crack_width, refine=cfg["refine"],
                                        scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None,
-                                       grey=cm.dark,
-                                       merge_width=None if fine_crack is None else fine_crack * s)
+                                       grey=cm.dark, merge_width=merge_width)
     seconds["graph"] = time.perf_counter() - t
     if not mosaic.interior.any():
         raise NoInteriorCellsError(
@@ -468,6 +472,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         # thin cracks are measured best at full resolution, when that was done
         "crack_width_px": float(cm.crack_width * sx if fine_crack is None else fine_crack * FW / W),
         "cell_size_px": float(part.cell_size * sx),
+        "resolution_px": float(merge_width * sx),
         "image_size": [int(FW), int(FH)],
         "working_scale": float(1.0 / sx),
         "scale": factor,
@@ -476,6 +481,8 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         "stages": stages,
         "seconds": {k: round(v, 4) for k, v in seconds.items()},
     }
+    info["resolution_crack_widths"] = info["resolution_px"] / info["crack_width_px"]
+    info["r_min"] = info["resolution_px"] * factor
     info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * factor)
     return mosaic, info
 
