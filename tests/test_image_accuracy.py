@@ -3,9 +3,10 @@
 Expected values are the metrics of the true mosaic (synthetic ground truth), with two
 documented visibility rules for what a photo can show at crack width w:
 
-- Poisson–Voronoi mosaics have edges of any length, down to zero; the issue's rule is
-  that two Y's closer than the crack width are one X, so the reference there is the
-  true mosaic with its edges shorter than w contracted (:func:`contract_short_edges`).
+- A photo cannot separate two junctions closer than about a crack width: its pipeline
+  states that resolution (``info["r_min"]``) and the photo's mosaic is measured at it.
+  The reference is the true mosaic measured at the same r_min (two Y's closer than r_min
+  are one X; ``docs/metrics.md``, "Resolution"), for every family.
 - A cell whose boundary runs within w/2 of the frame is separated from it by a sliver
   that lies under the crack, so it touches the frame in the photo; the interior count
   is compared with the true interior cells farther than w/2 from the frame (cells
@@ -37,31 +38,6 @@ SAMPLES = Path(__file__).resolve().parents[1] / "sample_images"
 W, H = 480, 400
 
 
-def contract_short_edges(m: Mosaic, limit: float) -> Mosaic:
-    """The true mosaic with edges shorter than `limit` contracted to a node (Y + Y -> X)."""
-    e, L = m.edges, m.edge_lengths
-    on_b = m.node_on_boundary
-    short = (L < limit) & ~(on_b[e[:, 0]] & on_b[e[:, 1]])
-    n = m.n_nodes
-    g = coo_matrix((np.ones(int(short.sum())), (e[short, 0], e[short, 1])), shape=(n, n))
-    _, comp = connected_components(g, directed=False)
-    cnt = np.bincount(comp)
-    pos = np.column_stack([np.bincount(comp, m.nodes[:, 0]), np.bincount(comp, m.nodes[:, 1])]) / cnt[:, None]
-    for c in np.unique(comp[on_b]):
-        pos[c] = m.nodes[(comp == c) & on_b].mean(axis=0)
-    rings, keep = [], []
-    for f in range(m.n_cells):
-        r = comp[m.cell(f)]
-        r = r[np.r_[True, r[1:] != r[:-1]]]
-        if len(r) > 1 and r[0] == r[-1]:
-            r = r[:-1]
-        keep.append(len(r) >= 3)
-        if keep[-1]:
-            rings.append(r)
-    off = np.concatenate([[0], np.cumsum([len(r) for r in rings])])
-    return Mosaic(pos, np.concatenate(rings), off, domain=m.domain, units=m.units, interior=m.interior[keep])
-
-
 def visible_interior(truth: Mosaic, w: float) -> tuple[int, int]:
     """True interior cells farther than w/2 from the frame, give or take one pixel (low, high)."""
     polys = truth.to_polygons()
@@ -69,18 +45,23 @@ def visible_interior(truth: Mosaic, w: float) -> tuple[int, int]:
     return int((truth.interior & (d > 0.5 * w + 1)).sum()), int((truth.interior & (d > 0.5 * w - 1)).sum())
 
 
-def metrics(m: Mosaic) -> dict:
-    return compute_metrics(m, n_boot=0).to_dict()
+def metrics(m: Mosaic, r_min: float = 0.0) -> dict:
+    return compute_metrics(m, n_boot=0, r_min=r_min).to_dict()
 
 
-def check(mosaic, *, contract=False, p_exact=False, d_H_max=None, check_p=True, **render):
+def at_photo_resolution(truth: Mosaic, m: Mosaic, info: dict) -> tuple[dict, dict]:
+    """The metrics of the true mosaic and of the photo's, both at the photo's resolution."""
+    return metrics(truth, info["r_min"]), metrics(m, info["r_min"])
+
+
+def check(mosaic, *, p_exact=False, d_H_max=None, **render):
     img, truth = render_mosaic(mosaic, rng=0, **render)
     before = img.copy()
     m, info = extract_mosaic(img)
     assert np.array_equal(img, before), "the pipeline must not modify its input"
     w = render.get("crack_width", 4.0)
-    ref = contract_short_edges(truth, info["crack_width_px"]) if contract else truth
-    a, b = metrics(ref), metrics(m)
+    assert info["r_min"] == pytest.approx(info["resolution_px"]) and 0.5 <= info["resolution_crack_widths"] <= 2
+    a, b = at_photo_resolution(truth, m, info)
     for k, tol in BOUNDS.items():
         assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
     if p_exact:
@@ -123,8 +104,20 @@ def test_centroidal_voronoi(variant):
 
 @pytest.mark.parametrize("variant", ["w3", "w8", "gradient_texture", "spurs_gaps"])
 def test_squares(variant):
-    # cocircular centroids make p ill-conditioned on squares; p is not compared
-    check(square_lattice(domain=(0, 0, W, H), side=40.0, rotation=12, offset=(3, 5)), **VARIANTS[variant])
+    # four nearly cocircular centroids at each X: p is 0 within its tolerance eps_p
+    a, b, _ = check(square_lattice(domain=(0, 0, W, H), side=40.0, rotation=12, offset=(3, 5)), p_exact=True,
+                    **VARIANTS[variant])
+    assert a["p"] == 0.0
+
+
+def test_square_grid_photo_is_voronoi():
+    # cells 80 px, cracks 5 px, rotated 12 degrees: p and d_H of the exact grid are 0
+    img, truth = render_mosaic(square_lattice(domain=(0, 0, 800, 640), side=80.0, rotation=12, offset=(3, 5)),
+                               crack_width=5, rng=0)
+    m, info = extract_mosaic(img)
+    b = metrics(m, info["r_min"])
+    assert b["p"] == 0.0
+    assert b["d_H"] <= 0.05 * 80 and b["d_M"] <= 0.01 * 80
 
 
 @pytest.mark.parametrize("variant", ["w3", "w5", "blur_noise", "light_jpeg"])
@@ -135,7 +128,7 @@ def test_bricks(variant):
 
 @pytest.mark.parametrize("variant", ["w3", "gradient_texture", "spurs_gaps", "light_jpeg"])
 def test_poisson_voronoi(variant):
-    check(poisson_voronoi(100, size=(W, H), rng=3), contract=True, **VARIANTS[variant])
+    check(poisson_voronoi(100, size=(W, H), rng=3), **VARIANTS[variant])
 
 
 @pytest.mark.parametrize("variant", ["w5", "w8"])
@@ -144,7 +137,7 @@ def test_poisson_voronoi_wide_cracks(variant):
     # wide leaves the mean cell 5.5 w across and many small ones under the resolution limit
     # (benchmarks/bench_gilbert_accuracy.py counts them over ten seeds); at three times the
     # size (cells 16 w across at w = 8) the bounds hold for every seed there
-    check(poisson_voronoi(100, size=(3 * W, 3 * H), rng=3), contract=True, **VARIANTS[variant])
+    check(poisson_voronoi(100, size=(3 * W, 3 * H), rng=3), **VARIANTS[variant])
 
 
 # Gilbert mosaics (young mud cracks, T-junctions) have wedges and slivers of every width:
@@ -182,7 +175,7 @@ def test_gilbert(rendering, seed):
     side, render = GILBERT_RENDERINGS[rendering]
     img, truth = render_mosaic(gilbert_scene(seed, side), rng=0, **render)
     m, info = extract_mosaic(img)
-    a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
+    a, b = at_photo_resolution(truth, m, info)
     assert np.sqrt(truth.cell_areas[truth.interior].mean()) >= 54 * render["crack_width"]
     for k, tol in BOUNDS.items():
         assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
@@ -212,14 +205,14 @@ def test_gilbert_loses_only_cells_under_the_resolution_limit(variant, seed):
     img, truth = render_mosaic(gilbert_scene(seed, 1200.0), rng=0, **VARIANTS[variant])
     m, info = extract_mosaic(img)
     w = info["crack_width_px"]
-    ref = contract_short_edges(truth, w)
+    ref = compute_metrics(truth, n_boot=0, r_min=info["r_min"]).resolution.mosaic
     polys = ref.to_polygons()
     wide = 2 * shapely.length(shapely.maximum_inscribed_circle(polys, 0.05)) >= 3.0 * w
     found = _matches(ref, m) >= 0.5
     lost = ref.interior & wide & ~found
     assert not lost.any(), f"cells wider than 3 w lost at {[polys[k].centroid.coords[0] for k in np.flatnonzero(lost)]}"
     assert (_matches(m, ref)[m.interior] >= 0.5).all(), "a measured cell matches no true cell"
-    a, b = metrics(ref), metrics(m)
+    a, b = metrics(ref), metrics(m, info["r_min"])
     assert a["cells"] - int((ref.interior & ~wide).sum()) <= b["cells"] <= a["cells"]
 
 
@@ -286,7 +279,7 @@ def test_thin_cracks_on_a_large_photo_are_measured_at_full_resolution():
     assert info["crack_width_px"] == pytest.approx(3.0, rel=0.1)
     assert info["working_scale"] * 3.0 >= 0.9 * PRESETS["balanced"]["min_crack"]
     assert "full-resolution crop" in info["stages"]["working_scale"]
-    a, b = metrics(truth), metrics(m)
+    a, b = at_photo_resolution(truth, m, info)
     assert (b["n"], b["v"], b["p"]) == (3.0, 6.0, 0.0)
     assert abs(a["lambda"] - b["lambda"]) <= BOUNDS["lambda"]
     # with a region of interest (30 % of the frame) the crop lies in it and is compared inside it
@@ -325,7 +318,7 @@ def test_thin_cracks_are_measured_beside_a_large_central_cell():
     assert "full-resolution crop" in info["stages"]["working_scale"]
     assert info["crack_width_px"] == pytest.approx(3.0, rel=0.15)
     assert info["working_scale"] * info["crack_width_px"] >= 0.9 * PRESETS["balanced"]["min_crack"]
-    a, b = metrics(contract_short_edges(truth, info["crack_width_px"])), metrics(m)
+    a, b = at_photo_resolution(truth, m, info)
     assert b["cells"] == a["cells"]
 
 
@@ -349,7 +342,7 @@ def test_large_photo_uses_a_working_scale_from_the_cell_size():
     img, truth = render_mosaic(mos, crack_width=8, blur=1.0, rng=0, supersample=1)
     m, info = extract_mosaic(img, preset="balanced")
     assert info["working_scale"] < 1.0 and info["image_size"] == [1800, 1200]
-    a, b = metrics(truth), metrics(m)
+    a, b = at_photo_resolution(truth, m, info)
     assert (b["n"], b["v"], b["p"]) == (3.0, 6.0, 0.0)
     for k in ("D", "lambda"):
         assert abs(a[k] - b[k]) <= BOUNDS[k]
@@ -408,7 +401,7 @@ def test_gaps_are_closed_at_the_working_scale_of_a_large_photo():
     img, truth = render_mosaic(mos, crack_width=4, gaps=0.3, rng=0)
     m, info = extract_mosaic(img)
     assert info["working_scale"] < 0.6
-    a, b = metrics(truth), metrics(m)
+    a, b = at_photo_resolution(truth, m, info)
     assert b["cells"] == a["cells"]
     for k, tol in BOUNDS.items():
         assert abs(a[k] - b[k]) <= tol, f"{k}: true {a[k]:.4f}, measured {b[k]:.4f}"
