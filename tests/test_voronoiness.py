@@ -5,6 +5,7 @@ import pytest
 import shapely
 from shapely.geometry import MultiPoint
 
+from crackvision import Mosaic
 from crackvision import metrics as M
 from crackvision import synth
 from crackvision.hausdorff import window_cells
@@ -26,6 +27,18 @@ def _jittered(m, amplitude, rng):
     a = g.uniform(0, 2 * np.pi, free.sum())
     x[free] += np.column_stack([r * np.cos(a), r * np.sin(a)])
     return m.with_nodes(x)
+
+
+def _l_shaped(m):
+    """`m` clipped to an L-shaped (non-convex) region of its domain."""
+    from shapely.geometry import Polygon
+
+    x0, y0, x1, y1 = m.domain.bounds
+    w, h = x1 - x0, y1 - y0
+    region = Polygon([(x0, y0), (x1, y0), (x1, y0 + 0.45 * h), (x0 + 0.45 * w, y0 + 0.45 * h), (x0 + 0.45 * w, y1),
+                      (x0, y1)])
+    parts = shapely.get_parts(shapely.intersection(m.to_polygons(), region))
+    return Mosaic.from_polygons([p for p in parts if p.geom_type == "Polygon" and p.area > 0], domain=region)
 
 
 def _cell_size(m):
@@ -74,6 +87,7 @@ def _reference(m, step):
         lambda: synth.brick_wall(9, 9, width=2, height=1).transformed(_rotation(30), (0.3, 0.1)),  # cocircular
         lambda: synth.brick_wall(domain=(0, 0, 12, 10), width=3, height=1, rotation=17),
         lambda: _jittered(synth.square_lattice(domain=(0, 0, 10, 10), rotation=12, offset=(0.3, 0.2)), 0.1, 4),
+        lambda: _l_shaped(synth.poisson_voronoi(400, size=2.0, rng=8)),  # a non-convex region of interest
     ],
 )
 def test_d_h_and_d_m_agree_with_an_independent_construction(make):
