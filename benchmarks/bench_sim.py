@@ -145,8 +145,8 @@ def main(argv=None):
     # 1. the paper's setup, with metrics
     rows = []
     variants = (("all metrics every cycle", {}),
-                ("d_H every 5 cycles, the others every cycle", {"hausdorff_every": 5}),
-                ("all but d_H every cycle", {"hausdorff": False}),
+                ("d_H and d_M every 5 cycles, the others every cycle", {"hausdorff_every": 5}),
+                ("all but d_H and d_M every cycle", {"hausdorff": False}),
                 ("no metrics (cycles only)", {"metrics": False}))
     for name, opts in variants:
         times, cycles = [], []

@@ -1,13 +1,27 @@
 """The paper's findings at its parameters, averaged over seeds; the effect of a, b and N.
 
-Run: ``python benchmarks/paper_reproduction.py`` (about a minute on two cores).
+Run: ``python benchmarks/paper_reproduction.py`` (about two minutes on two cores;
+``--distances-only`` prints only the d_H / d_M table, in about 20 s).
 Prints the tables quoted in docs/simulation.md and writes the figures
 ``docs/img/sim_paper_trajectories.png``, ``docs/img/sim_angles.png`` and
 ``docs/img/sim_parameters.png``.
 
 Setup (Haque et al., arXiv 2305.01991): a = 0.05, b = 1.2, N = 25, κ = 1,
-a 100 × 100 box, M = 120 Gilbert seeds, tol = 1e-3. Metrics as in
-docs/metrics.md (τ = 10°); E = γ ΣA + η L with γ = η = 1.
+a 100 × 100 box, M = 120 Gilbert seeds, tol = 1e-3; the first `--seeds` seeds
+(0, 1, …) whose run completes (a run that stops because a cell collapsed is
+named and skipped). Metrics as in docs/metrics.md (τ = 10°); E = γ ΣA + η L
+with the defaults γ = 0, η = 1, so E = L; E, ε and ε̂ are each fitted as
+α λ^(−β) over every cycle of each run.
+
+Tables:
+
+1. initial, final and fixed-point metrics (mean ± sd over the seeds);
+2. the power-law fits of E = L, ε and ε̂;
+3. per seed, d_H and d_M to the centroidal Voronoi at cycle 0 and at the end,
+   in box units and relative to sqrt(mean interior-cell area), beside the
+   paper's d_H ≈ 1.8 (box units, 100 × 100 box);
+4. maturation speed against a, b and N;
+5. the κ at which 200 cycles stop staying planar, per seed.
 """
 
 from __future__ import annotations
@@ -15,13 +29,16 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _machine import machine_line  # noqa: E402  (beside this script)
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
@@ -29,6 +46,7 @@ from crackvision.metrics import fit_energy_power_law  # noqa: E402
 from sim.run import run_simulation  # noqa: E402
 from sim.springs import SpringParameters  # noqa: E402
 
+PAPER_D_H = 1.8  # the paper's d_H, box units (100 x 100 box)
 STRAIGHT = 170.0  # angles at or above this are the straight side of a T, left out of the peak
 
 
@@ -75,33 +93,86 @@ def figure(w, h):
 
 
 def paper_setup(n_valid: int, max_seed: int):
-    runs, failed = [], []
+    """The first `n_valid` seeds whose run completes: (runs, failed, seconds per run by seed)."""
+    runs, failed, seconds = [], [], {}
     for seed in range(max_seed):
+        t0 = time.perf_counter()
         r = run_simulation(rng=seed, raise_on_inversion=False)
+        seconds[seed] = time.perf_counter() - t0
         if r.stop_reason == "inverted":
             failed.append((seed, r.n_cycles + 1, r.error.split(": ")[0] if r.error else ""))
             continue
         runs.append((seed, r))
         if len(runs) == n_valid:
             break
-    return runs, failed
+    return runs, failed, seconds
+
+
+def cell_scale(m) -> float:
+    """sqrt(mean interior-cell area), mosaic (box) units: the length d_H_rel and d_M_rel are relative to."""
+    return float(np.sqrt(m.cell_areas[m.interior].mean()))
+
+
+def distance_tables(runs, seconds) -> None:
+    """Per seed: d_H and d_M at cycle 0 and at the end, absolute and relative; their falls; the paper's d_H."""
+    print("d_H and d_M between the cracks and the centroidal Voronoi diagram (window of core cells), cycle 0 -> "
+          "the last cycle; box units (100 x 100 box) and relative to sqrt(mean interior-cell area)")
+    print("| seed | cycles | run s | sqrt(mean interior-cell area) | d_H | d_H_rel | d_M | d_M_rel | "
+          "d_H_rel, d_M_rel fall |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    cols = {k: ([], []) for k in ("scale", "d_H", "d_H_rel", "d_M", "d_M_rel")}
+    falls = {"d_H_rel": 0, "d_M_rel": 0, "both": 0}
+    for seed, r in runs:
+        t = r.trajectory
+        vals = {"scale": (cell_scale(r.initial), cell_scale(r.final))}
+        vals.update({k: (t[k][0], t[k][-1]) for k in ("d_H", "d_H_rel", "d_M", "d_M_rel")})
+        for k, (a, b) in vals.items():
+            cols[k][0].append(a)
+            cols[k][1].append(b)
+        fell = {k: vals[k][1] < vals[k][0] for k in ("d_H_rel", "d_M_rel")}
+        falls["d_H_rel"] += fell["d_H_rel"]
+        falls["d_M_rel"] += fell["d_M_rel"]
+        falls["both"] += fell["d_H_rel"] and fell["d_M_rel"]
+        cells = [f"{vals[k][0]:.3f} → {vals[k][1]:.3f}" if k != "scale" and k.endswith("rel")
+                 else f"{vals[k][0]:.2f} → {vals[k][1]:.2f}" for k in ("scale", "d_H", "d_H_rel", "d_M", "d_M_rel")]
+        verdict = ", ".join("yes" if fell[k] else "NO" for k in ("d_H_rel", "d_M_rel"))
+        print(f"| {seed} | {r.n_cycles} | {seconds[seed]:.1f} | {' | '.join(cells)} | {verdict} |")
+    cells = [f"{fmt(cols[k][0], 3 if k.endswith('rel') else 2)} → {fmt(cols[k][1], 3 if k.endswith('rel') else 2)}"
+             for k in ("scale", "d_H", "d_H_rel", "d_M", "d_M_rel")]
+    n = len(runs)
+    print(f"| mean ± sd | {statistics.median(r.n_cycles for _, r in runs):.0f} (median) | "
+          f"{statistics.median(seconds[s] for s, _ in runs):.1f} (median) | {' | '.join(cells)} | "
+          f"{falls['both']} of {n} both |")
+    print(f"\nd_H_rel falls in {falls['d_H_rel']} of {n} seeds, d_M_rel in {falls['d_M_rel']} of {n}, "
+          f"both in {falls['both']} of {n}.")
+    end_dH = np.asarray(cols["d_H"][1])
+    end_scale = np.asarray(cols["scale"][1])
+    print(f"paper: d_H ≈ {PAPER_D_H} box units; here d_H = {fmt(cols['d_H'][0], 2)} box units at cycle 0 and "
+          f"{fmt(end_dH, 2)} at the end, with sqrt(mean interior-cell area) = {fmt(end_scale, 2)} box units "
+          f"(the paper's value is {PAPER_D_H / end_scale.mean():.2f} of it, ours {(end_dH / end_scale).mean():.2f})\n")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=12, help="valid runs to average (default 12)")
+    ap.add_argument("--seeds", type=int, default=10, help="completed runs to average (default 10)")
     ap.add_argument("--img", default=str(ROOT / "docs" / "img"), help="where to write the figures")
+    ap.add_argument("--distances-only", action="store_true", help="print only the d_H / d_M table")
     args = ap.parse_args(argv)
     img = Path(args.img)
     img.mkdir(parents=True, exist_ok=True)
 
-    runs, failed = paper_setup(args.seeds, 4 * args.seeds)
+    print(f"machine: {machine_line(numpy=np.__version__)}")
+    print(f"command: python benchmarks/paper_reproduction.py --seeds {args.seeds}"
+          f"{' --distances-only' if args.distances_only else ''}")
+    runs, failed, seconds = paper_setup(args.seeds, 4 * args.seeds)
     seeds = [s for s, _ in runs]
-    print(f"command: python benchmarks/paper_reproduction.py --seeds {args.seeds}")
     print(f"paper setup: seeds {seeds} ({len(runs)} runs); runs stopped by a cell that turned inside out or "
           f"self-intersected: {[(s, c) for s, c, _ in failed]} (seed, cycle)\n")
+    distance_tables(runs, seconds)
+    if args.distances_only:
+        return
 
-    keys = ("lambda", "n", "v", "D", "p", "d_H_rel")
+    keys = ("lambda", "n", "v", "D", "p", "d_H_rel", "d_M_rel")
     init = {k: [r.trajectory[k][0] for _, r in runs] for k in keys}
     final = {k: [r.trajectory[k][-1] for _, r in runs] for k in keys}
     peaks0 = [angle_peak(r.angle_counts[0], r.angle_bin_edges) for _, r in runs]
@@ -111,16 +182,6 @@ def main(argv=None):
     straight0 = [straight_fraction(r.angle_counts[0], r.angle_bin_edges) for _, r in runs]
     straight1 = [straight_fraction(r.angle_counts[-1], r.angle_bin_edges) for _, r in runs]
     cycles = [r.n_cycles for _, r in runs]
-    beta_E = [r.energy_fit["beta"] for _, r in runs]
-    r2_E = [r.energy_fit["r2"] for _, r in runs]
-    beta_L = [r.crack_length_fit["beta"] for _, r in runs]
-    r2_L = [r.crack_length_fit["r2"] for _, r in runs]
-    # the crack energy per unit crack length, fitted on all runs at once
-    lam_all = np.concatenate([r.trajectory["lambda"] for _, r in runs])
-    L_all = np.concatenate([r.trajectory["crack_length"] for _, r in runs])
-    E_all = np.concatenate([r.trajectory["E"] for _, r in runs])
-    pooled_E = fit_energy_power_law(lam_all, E_all)
-    pooled_L = fit_energy_power_law(lam_all, L_all)
 
     # the same seeds run on to the fixed point itself (metrics every 50 cycles only)
     tight = [run_simulation(rng=s, tol=1e-9, max_cycles=20000, metrics_every=50, hausdorff=False) for s in seeds]
@@ -130,7 +191,7 @@ def main(argv=None):
           "fixed point (tol 1e-9) |")
     print("|---|---|---|---|---|")
     paper = {"lambda": "≈ 0.45 → ≈ 0.83", "n": "2 → towards 3", "v": "4 → towards 6", "D": "–",
-             "p": "falls", "d_H_rel": "falls"}
+             "p": "falls", "d_H_rel": "falls", "d_M_rel": "–"}
     for k in keys:
         fp = fmt(fixed[k]) if k in fixed else "–"
         print(f"| {k} | {paper[k]} | {fmt(init[k])} | {fmt(final[k])} | {fp} |")
@@ -143,20 +204,39 @@ def main(argv=None):
     print(f"| v / n | 2 | {fmt(np.divide(init['v'], init['n']))} | {fmt(np.divide(final['v'], final['n']))} | "
           f"{fmt(np.divide(fixed['v'], fixed['n']))} |")
     print()
-    print("| energy fit over each trajectory | paper β | β (mean ± sd) | R² (mean) | pooled β (R²) |")
-    print("|---|---|---|---|---|")
-    print(f"| E = ΣA + L (γ = η = 1) | 1.13 | {fmt(beta_E)} | {np.mean(r2_E):.3f} | "
-          f"{pooled_E.beta:.3f} ({pooled_E.r2:.3f}) |")
-    print(f"| L alone (γ = 0, η = 1) | 1.13 | {fmt(beta_L)} | {np.mean(r2_L):.3f} | "
-          f"{pooled_L.beta:.3f} ({pooled_L.r2:.3f}) |")
+    print("Fits Q = α λ^(−β) over each trajectory (every cycle), and over all runs' cycles pooled")
+    print("| quantity | paper β | β (mean ± sd) | R² (mean, min) | cycles fitted (median, range of the last) | "
+          "pooled β (R²) |")
+    print("|---|---|---|---|---|---|")
+    lam_all = np.concatenate([r.trajectory["lambda"] for _, r in runs])
+    labels = {"E": "E = L (γ = 0, η = 1)", "epsilon": "ε (interior cells)", "epsilon_hat": "ε̂"}
+    for k, label in labels.items():
+        fits = [r.fits[k] for _, r in runs]
+        last = [f.last_cycle for f in fits]
+        firsts = sorted({f.first_cycle for f in fits})
+        pooled = fit_energy_power_law(lam_all, np.concatenate([r.trajectory[k] for _, r in runs]))
+        r2 = [f.r2 for f in fits]
+        print(f"| {label} | {'1.13 (E)' if k == 'E' else '–'} | {fmt([f.beta for f in fits])} | "
+              f"{np.mean(r2):.3f}, {min(r2):.3f} | {'/'.join(map(str, firsts))}–{statistics.median(last):.0f} "
+              f"({min(last)}–{max(last)}) | {pooled.beta:.3f} ({pooled.r2:.3f}) |")
+    # for comparison: gamma = eta = 1 on the same trajectories (E = box area + L), refitted
+    box = [float(r.initial.cell_areas.sum()) for _, r in runs]
+    fits = [fit_energy_power_law(r.trajectory["lambda"], a + r.trajectory["crack_length"], cycles=r.trajectory["cycle"])
+            for a, (_, r) in zip(box, runs)]
+    pooled = fit_energy_power_law(lam_all, np.concatenate([a + r.trajectory["crack_length"]
+                                                           for a, (_, r) in zip(box, runs)]))
+    r2 = [f.r2 for f in fits]
+    print(f"| E = ΣA + L (γ = η = 1, refitted) | 1.13 (E) | {fmt([f.beta for f in fits])} | {np.mean(r2):.3f}, "
+          f"{min(r2):.3f} | as E = L | {pooled.beta:.3f} ({pooled.r2:.3f}) |")
     print()
 
     # figure: mean trajectories with spread
     T = max(len(r.trajectory["cycle"]) for _, r in runs)
-    fig = figure(10, 7)
-    axes = fig.subplots(2, 3).ravel()
-    for ax, k, label in zip(axes, ("lambda", "n", "v", "p", "d_H_rel", "peak"),
-                            ("λ", "n", "v", "p", "d_H / √⟨A⟩", "junction-angle peak (deg)")):
+    fig = figure(13, 7)
+    axes = fig.subplots(2, 4).ravel()
+    for ax, k, label in zip(axes, ("lambda", "n", "v", "D", "p", "d_H_rel", "d_M_rel", "peak"),
+                            ("λ", "n", "v", "D", "p", "d_H / √⟨A⟩", "d_M / √⟨A⟩",
+                             "junction-angle peak (deg)")):
         if k == "peak":
             data = padded([np.array([angle_peak(c, r.angle_bin_edges) for c in r.angle_counts]) for _, r in runs], T)
         else:

@@ -15,6 +15,12 @@ directories and compares every pair:
   Kolmogorov–Smirnov tests of the per-cell distributions (λ_N, v_N, D_N) and of
   the junction angles.
 
+Both sides of a comparison are measured at one resolution relative to the cell
+size: the coarser one's r_min / sqrt(mean interior-cell area) is applied to the
+other (a photo cannot separate junctions closer than about a crack width; a
+simulation can). A run is re-measured at every recorded cycle from its
+``nodes.npz``; every result says what was done under ``resolution``.
+
 Dimensionless metrics are compared across any units. Metrics with a unit (d_H,
 the mean cell area) are compared only between sources in the same units; two
 sources in different physical units (``px`` and ``mm``) are an error unless a
@@ -44,7 +50,7 @@ __all__ = ["compare", "Comparison", "Observation", "Trajectory", "load_source", 
 #: Metrics of the (n, v, D, λ) domain used to place an observation on a trajectory.
 PLACEMENT_METRICS = ("n", "v", "D", "lambda")
 #: Dimensionless metrics compared between any two sources.
-DIMENSIONLESS = ("n", "v", "D", "lambda", "p", "d_H_rel", "epsilon_hat")
+DIMENSIONLESS = ("n", "v", "D", "lambda", "p", "d_H_rel", "d_M_rel", "epsilon_hat")
 #: Per-cell or per-node distributions tested between two mosaics.
 DISTRIBUTIONS = ("lambda_N", "v_N", "D_N", "junction_angles")
 DELTA_CHI2_95 = 3.841458820694124  # chi-square quantile 0.95, one degree of freedom
@@ -73,6 +79,9 @@ class Observation:
     samples : dict of arrays
         Per-cell λ_N, v_N, D_N of interior cells and the junction angles (degrees).
     mosaic : Mosaic
+        The mosaic measured (at its resolution ``values["r_min"]``).
+    params : dict
+        The parameters of its metrics (``compute_metrics``).
     """
 
     name: str
@@ -83,6 +92,7 @@ class Observation:
     ci: dict
     samples: dict
     mosaic: Mosaic = field(repr=False, default=None)
+    params: dict = field(repr=False, default_factory=dict)
 
 
 @dataclass
@@ -135,10 +145,65 @@ def _observation(name: str, kind: str, mosaic: Mosaic, metrics) -> Observation:
         "D_N": np.asarray(M.cell_regularity(mosaic, tau=d["params"]["tau_deg"])[inner]),
         "junction_angles": np.asarray(M.junction_angles(mosaic)),
     }
-    values = {k: d[k] for k in ("n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "epsilon_hat", "cells")}
+    values = {k: d[k] for k in ("n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel", "epsilon_hat",
+                                "cells")}
     values["mean_cell_area"] = float(mosaic.cell_areas[inner].mean())
+    values["r_min"], values["r_min_rel"] = d["params"]["r_min"], d["params"]["r_min_rel"]
     return Observation(name=name, kind=kind, units=mosaic.units, values=values, se=dict(d.get("se", {})),
-                       ci={k: tuple(v) for k, v in d.get("ci", {}).items()}, samples=samples, mosaic=mosaic)
+                       ci={k: tuple(v) for k, v in d.get("ci", {}).items()}, samples=samples, mosaic=mosaic,
+                       params=d["params"])
+
+
+def _remeasure(obs: Observation, r_min_rel: float) -> Observation:
+    """`obs` measured again at relative resolution `r_min_rel`, if that is coarser than its own."""
+    from .metrics import compute_metrics
+
+    if not r_min_rel > obs.values["r_min_rel"]:
+        return obs
+    p = obs.params
+    scale = math.sqrt(obs.values["mean_cell_area"])
+    m = compute_metrics(obs.mosaic, tau=p["tau_deg"], r_min=r_min_rel * scale, eps_p=p["eps_p"],
+                        n_boot=max(int(p["n_boot"]), 2), rng=p["rng"] if isinstance(p["rng"], int) else 0)
+    return _observation(obs.name, obs.kind, m.resolution.mosaic, m)
+
+
+def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", str]:
+    """The run's trajectory with (n, v, D, λ) of every recorded cycle measured at relative resolution `r_min_rel`.
+
+    Every cycle's mosaic is the initial one with that cycle's node positions
+    (``nodes.npz``: the simulator keeps the topology). Returns the trajectory and
+    a sentence saying what was done.
+    """
+    from .io import read_mosaic, read_node_history
+    from .metrics import compute_metrics
+
+    if not r_min_rel > 0:
+        return traj, "both exact (r_min = 0)"
+    history = Path(traj.name) / "nodes.npz"
+    if not history.is_file() or traj.cycles[0] not in traj.snapshots:
+        return traj, ("NOT matched: the run has no nodes.npz (written by this version of crackvision simulate), "
+                      "so the run is compared at r_min = 0; simulate it again to compare at one resolution")
+    cycles, nodes = read_node_history(history)
+    initial = read_mosaic(traj.snapshots[int(traj.cycles[0])])
+    if nodes.shape[1:] != initial.nodes.shape:
+        raise InputFileError(f"{history}: node positions do not match initial.geojson; the run directory is corrupt")
+    tau = traj.final.params["tau_deg"]
+    table = {k: np.full(len(traj.cycles), np.nan) for k in PLACEMENT_METRICS}
+    row_of = {int(c): i for i, c in enumerate(traj.cycles)}
+    for c, x in zip(cycles, nodes):
+        if int(c) not in row_of:
+            continue
+        m = initial.with_nodes(x)
+        scale = math.sqrt(float(m.cell_areas[m.interior].mean()))
+        r = compute_metrics(m, tau=tau, r_min=r_min_rel * scale, n_boot=0, hausdorff=False)
+        for k, v in zip(PLACEMENT_METRICS, (r.n, r.v, r.D, r.lambda_)):
+            table[k][row_of[int(c)]] = v
+    new_table = {**traj.table, **table}
+    final = _remeasure(traj.final, r_min_rel)
+    from dataclasses import replace
+
+    return replace(traj, table=new_table, final=final), \
+        f"the run re-measured at every recorded cycle at r_min / sqrt(mean cell area) = {r_min_rel:.4g}"
 
 
 def _read_trajectory(path: Path) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:
@@ -219,7 +284,8 @@ def load_source(arg, *, measure_kwargs: dict | None = None):
         if not path.exists():
             raise InputFileError(f"{path}: no such file")
         r = measure(path, **(kw if suffix in PHOTO_SUFFIXES else
-                             {k: v for k, v in kw.items() if k in ("tau", "delta", "n_boot", "rng", "scale")}))
+                             {k: v for k, v in kw.items()
+                              if k in ("tau", "r_min", "eps_p", "delta", "n_boot", "rng", "scale")}))
         return _observation(str(path), r.kind, r.mosaic, r.metrics)
     if not path.exists():
         raise InputFileError(f"{path}: no such file or directory")
@@ -329,7 +395,7 @@ def compare_observations(a: Observation, b: Observation, *, level: float = 0.95)
             f"{a.name} is in {a.units} but {b.name} in {b.units}: give --scale so that both are in the same units"
         )
     diffs = {}
-    keys = list(DIMENSIONLESS) + (["d_H", "mean_cell_area"] if same_units else [])
+    keys = list(DIMENSIONLESS) + (["d_H", "d_M", "mean_cell_area"] if same_units else [])
     for k in keys:
         va, vb = a.values.get(k), b.values.get(k)
         if not (_finite(va) and _finite(vb)):
@@ -389,12 +455,16 @@ class Comparison:
                          f"{p['cycle_range'][1]} of {p['run_cycles'][0]}-{p['run_cycles'][1]}; {p['position']})")
             lines.append(f"  chi2 = {p['chi2']:.2f} on {p['dof']} dof, p = {p['p_value']:.3g}: "
                          f"{'consistent' if p['consistent'] else 'NOT consistent'} with the trajectory")
+            if "resolution" in p:
+                lines.append(f"  resolution: {p['resolution']['how']}")
             lines.append(f"  {'metric':<8} {'photo':>9} {'run':>9} {'diff':>9} {'z':>7}")
             for k, d in p["differences"].items():
                 lines.append(f"  {k:<8} {d['observation']:>9.4f} {d['run']:>9.4f} {d['difference']:>+9.4f} "
                              f"{d['z']:>+7.2f}")
         for c in self.pairs:
             lines.append(f"{c['a']}  vs  {c['b']}")
+            if "resolution" in c:
+                lines.append(f"  resolution: {c['resolution']['how']}")
             lines.append(f"  {'metric':<14} {'a':>9} {'b':>9} {'a - b':>9}   95% CI")
             for k, d in c["differences"].items():
                 ci = f"[{d['ci'][0]:+.4f}, {d['ci'][1]:+.4f}]" if "ci" in d else ""
@@ -460,13 +530,23 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
     for i in range(len(loaded)):
         for j in range(i + 1, len(loaded)):
             a, b = loaded[i], loaded[j]
-            if isinstance(a, Trajectory) and isinstance(b, Trajectory):
-                pairs.append(compare_observations(a.final, b.final, level=level))
-            elif isinstance(a, Trajectory) or isinstance(b, Trajectory):
-                obs, traj = (b, a) if isinstance(a, Trajectory) else (a, b)
-                placements.append(place_on_trajectory(obs, traj))
-            else:
-                pairs.append(compare_observations(a, b, level=level))
+            if isinstance(a, Trajectory) or isinstance(b, Trajectory):
+                if isinstance(a, Trajectory) and isinstance(b, Trajectory):
+                    a, b = a.final, b.final
+                else:
+                    obs, traj = (b, a) if isinstance(a, Trajectory) else (a, b)
+                    r = max(obs.values["r_min_rel"], traj.final.values["r_min_rel"])
+                    traj_r, how = _trajectory_at(traj, r)
+                    placement = place_on_trajectory(_remeasure(obs, r), traj_r)
+                    placement["resolution"] = {"r_min_rel": r, "how": how}
+                    placements.append(placement)
+                    continue
+            # both sides at the coarser of their resolutions relative to the cell size
+            r = max(a.values["r_min_rel"], b.values["r_min_rel"])
+            pair = compare_observations(_remeasure(a, r), _remeasure(b, r), level=level)
+            pair["resolution"] = {"r_min_rel": r, "how": "both measured at r_min / sqrt(mean cell area) = "
+                                                         f"{r:.4g} (the coarser of the two)"}
+            pairs.append(pair)
     params = {"level": level, "delta_chi2": DELTA_CHI2_95, "placement_metrics": list(PLACEMENT_METRICS),
               "measure": {k: (v if isinstance(v, (int, float, str, type(None))) else str(v)) for k, v in kw.items()}}
     return Comparison(sources=loaded, placements=placements, pairs=pairs, params=params)

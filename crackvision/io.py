@@ -9,6 +9,10 @@
   too: the cells are then noded by :meth:`Mosaic.from_polygons`.
 - **JSON** (``.json``): the arrays of the mosaic, compact.
 - **npz** (``.npz``): the same arrays in numpy's format.
+- **Node history** (``nodes.npz`` of a simulation run): the node positions of a
+  mosaic of fixed topology at several cycles, read and written only by
+  :func:`read_node_history` and :func:`write_node_history`; cycle t's mosaic is
+  ``initial.with_nodes(nodes[i])``.
 
 Each round trip is lossless: floats are written with the shortest repr that
 reads back to the same double.
@@ -26,14 +30,17 @@ from pathlib import Path
 import numpy as np
 from shapely.geometry import Polygon, shape
 
-from .errors import InputFileError, MosaicError
+from .errors import InputFileError, MosaicError, ParameterError
 from .mosaic import Mosaic
 
 __all__ = ["atomic_write", "write_mosaic", "read_mosaic", "mosaic_to_geojson", "mosaic_from_geojson",
-           "mosaic_to_dict", "mosaic_from_dict", "FORMAT", "FORMAT_VERSION"]
+           "mosaic_to_dict", "mosaic_from_dict", "write_node_history", "read_node_history", "FORMAT",
+           "FORMAT_VERSION", "NODE_HISTORY_FORMAT", "NODE_HISTORY_VERSION"]
 
 FORMAT = "crackvision.mosaic"
 FORMAT_VERSION = 1
+NODE_HISTORY_FORMAT = "crackvision.node_history"
+NODE_HISTORY_VERSION = 1
 
 
 def usual_permissions(path, *, directory: bool = False) -> None:
@@ -347,3 +354,140 @@ def read_mosaic(path, *, units: str | None = None) -> Mosaic:
             raise type(exc)(f"{path}: {exc}") from None
         raise InputFileError(f"{path}: neither a GeoJSON FeatureCollection nor a crackvision mosaic JSON")
     raise InputFileError(f"{path}: unknown mosaic file type {ext!r}; use .geojson, .json or .npz")
+
+
+# ---------------------------------------------------------------------------
+# node history (per-cycle node positions of a fixed-topology run)
+
+
+def _check_node_history(cycles: np.ndarray, nodes: np.ndarray) -> str | None:
+    """What is wrong with a (cycles, nodes) pair, or None."""
+    if cycles.ndim != 1 or cycles.dtype.kind not in "iu":
+        return f"cycles must be a 1-D integer array, got shape {cycles.shape} of {cycles.dtype}"
+    if nodes.ndim != 3 or nodes.shape[2] != 2 or nodes.dtype.kind != "f":
+        return f"nodes must be a (T, V, 2) float array, got shape {nodes.shape} of {nodes.dtype}"
+    if len(cycles) != len(nodes):
+        return f"{len(cycles)} cycles for {len(nodes)} sets of node positions"
+    if len(cycles) and (cycles[0] < 0 or (np.diff(cycles) <= 0).any()):
+        return "cycles must be non-negative and strictly increasing"
+    if not np.isfinite(nodes).all():
+        return "node positions must be finite"
+    return None
+
+
+def write_node_history(path, cycles, nodes) -> Path:
+    """Write node positions at several cycles of a fixed-topology run (``nodes.npz``), atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write (by convention ``nodes.npz`` in a run directory).
+    cycles : (T,) array_like of int
+        The cycles, non-negative and strictly increasing.
+    nodes : (T, V, 2) array_like of float
+        ``nodes[i]`` are the positions of the V nodes after cycle ``cycles[i]``,
+        in mosaic units, in the node order of the run's initial mosaic.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ParameterError
+        If the arrays do not have these shapes, or the cycles do not increase.
+    InputFileError
+        If the file cannot be written.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "nodes.npz")
+    >>> xy = np.arange(12.0).reshape(3, 2, 2)
+    >>> cycles, nodes = read_node_history(write_node_history(p, [0, 5, 9], xy))
+    >>> cycles.tolist(), bool(np.array_equal(nodes, xy))
+    ([0, 5, 9], True)
+    """
+    c = np.asarray(cycles)
+    if c.size == 0 or (c.dtype.kind == "f" and np.isfinite(c).all() and (c == np.round(c)).all()):
+        c = c.astype(np.int64)  # whole numbers given as floats (a trajectory column) are cycles too
+    x = np.asarray(nodes)
+    if x.dtype.kind in "iu" or x.size == 0:
+        x = x.astype(np.float64)
+    problem = _check_node_history(c, x)
+    if problem:
+        raise ParameterError(f"cannot write a node history: {problem}")
+    path = Path(path)
+    with atomic_write(path, "wb") as f:
+        np.savez(f, format=np.array(NODE_HISTORY_FORMAT), version=np.array(NODE_HISTORY_VERSION),
+                 cycle=c.astype(np.int64), nodes=x.astype(np.float64))
+    return path
+
+
+def read_node_history(path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a node history written by :func:`write_node_history`.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    cycles : (T,) int64 ndarray
+    nodes : (T, V, 2) float64 ndarray
+        Node positions after each cycle, in mosaic units.
+
+    Raises
+    ------
+    InputFileError
+        If the file is missing, not a crackvision node history, of a newer
+        version, or corrupt (arrays missing or inconsistent).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "nodes.npz")
+    >>> _ = write_node_history(p, [0, 1], np.zeros((2, 4, 2)))
+    >>> cycles, nodes = read_node_history(p)
+    >>> cycles.dtype.name, nodes.shape
+    ('int64', (2, 4, 2))
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputFileError(f"{path}: no such file")
+    if not path.is_file():
+        raise InputFileError(f"{path}: not a file")
+    try:
+        # open the file here: np.load leaks its own handle when a zip archive is corrupt
+        with open(path, "rb") as fh:
+            z = np.load(fh, allow_pickle=False)
+            if not isinstance(z, np.lib.npyio.NpzFile):
+                raise InputFileError(f"{path}: not a crackvision node history (a bare .npy array, not an npz "
+                                     "archive)")
+            with z:
+                if "format" not in z.files or str(z["format"]) != NODE_HISTORY_FORMAT:
+                    raise InputFileError(f"{path}: not a crackvision node history (expected format "
+                                         f"{NODE_HISTORY_FORMAT!r}); it is written by crackvision simulate as "
+                                         "nodes.npz")
+                if "version" not in z.files:
+                    raise InputFileError(f"{path}: corrupt node history (no version)")
+                version = int(z["version"])
+                if not 1 <= version <= NODE_HISTORY_VERSION:
+                    raise InputFileError(f"{path}: node history version {version} is not one this crackvision "
+                                         f"reads (1 to {NODE_HISTORY_VERSION}); a newer crackvision wrote it: "
+                                         "update crackvision")
+                missing = [k for k in ("cycle", "nodes") if k not in z.files]
+                if missing:
+                    raise InputFileError(f"{path}: corrupt node history (no {', '.join(missing)} array)")
+                cycles, nodes = z["cycle"], z["nodes"]
+    except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile, EOFError) as exc:
+        if isinstance(exc, InputFileError):
+            raise
+        if isinstance(exc, ValueError) and "pickle" in str(exc):
+            raise InputFileError(f"{path}: corrupt node history (not an npz archive of plain arrays; crackvision "
+                                 "never loads pickled data)") from None
+        raise InputFileError(f"{path}: corrupt node history ({exc.__class__.__name__}: {exc})") from None
+    problem = _check_node_history(cycles, nodes)
+    if problem:
+        raise InputFileError(f"{path}: corrupt node history ({problem})")
+    return cycles.astype(np.int64, copy=False), nodes.astype(np.float64, copy=False)

@@ -332,12 +332,17 @@ def crack_length(mosaic: Mosaic) -> float:
     return float(mosaic.edge_lengths[inside].sum())
 
 
-def crack_energy(mosaic: Mosaic, *, gamma: float = 1.0, eta: float = 1.0) -> float:
+def crack_energy(mosaic: Mosaic, *, gamma: float = 0.0, eta: float = 1.0) -> float:
     """E = γ Σ A_i + η L over all cells of the domain (per unit height).
+
+    Σ A_i is the domain area, a constant along a simulation, so γ only adds a
+    constant: the default γ = 0, η = 1 makes E the crack length L.
 
     Examples
     --------
     >>> from crackvision.synth import square_lattice
+    >>> crack_energy(square_lattice(3, 3))                         # L = 12 inner unit edges
+    12.0
     >>> crack_energy(square_lattice(3, 3), gamma=1.0, eta=2.0)   # 9 + 2 * 12
     33.0
     """
@@ -427,32 +432,92 @@ def hexagon_energy_constant(rho="constant") -> float:
 
 @dataclass(frozen=True)
 class PowerLawFit:
-    """E = α λ^(−β), fitted by least squares on log E against log λ."""
+    """Q = α λ^(−β), fitted by least squares on log Q against log λ over a trajectory.
+
+    Attributes
+    ----------
+    alpha, beta : float
+        The prefactor α (units of Q) and the exponent β.
+    r2 : float
+        Coefficient of determination of the fit in log–log coordinates.
+    n_points : int
+        Number of points fitted (those with finite, positive λ and Q).
+    cycles : tuple of int
+        The cycles fitted, in input order (their positions in the input when
+        no cycles were given).
+    """
 
     alpha: float
     beta: float
     r2: float
     n_points: int
+    cycles: tuple = ()
+
+    @property
+    def first_cycle(self) -> int | None:
+        """The first cycle fitted (None if unknown)."""
+        return int(self.cycles[0]) if self.cycles else None
+
+    @property
+    def last_cycle(self) -> int | None:
+        """The last cycle fitted (None if unknown)."""
+        return int(self.cycles[-1]) if self.cycles else None
 
     def to_dict(self) -> dict:
-        return {"alpha": self.alpha, "beta": self.beta, "r2": self.r2, "n_points": self.n_points}
+        """A JSON-ready dict: alpha, beta, r2, n_points, first_cycle, last_cycle and the list of cycles."""
+        return {"alpha": self.alpha, "beta": self.beta, "r2": self.r2, "n_points": self.n_points,
+                "first_cycle": self.first_cycle, "last_cycle": self.last_cycle,
+                "cycles": [int(c) for c in self.cycles]}
 
 
-def fit_energy_power_law(lambdas, energies) -> PowerLawFit:
-    """Fit E = α λ^(−β) over a sequence of mosaics (a trajectory).
+def fit_energy_power_law(lambdas, energies, *, cycles=None) -> PowerLawFit:
+    """Fit Q = α λ^(−β) over a trajectory: least squares on log Q against log λ.
+
+    Q is any positive per-mosaic quantity: the crack energy E of
+    :func:`crack_energy` (computed with the γ, η of the caller), the
+    geometrical energy ε or its normalised ε̂. Points with a non-finite or
+    non-positive λ or Q are left out; the fit reports which cycles it used.
+
+    Parameters
+    ----------
+    lambdas, energies : (T,) array_like
+        λ and Q of each mosaic of the trajectory.
+    cycles : (T,) array_like of int, optional
+        The cycle of each point (default 0, 1, …, T − 1: the positions).
+
+    Returns
+    -------
+    PowerLawFit
+
+    Raises
+    ------
+    ParameterError
+        If the lengths differ, or fewer than two usable points with distinct λ remain.
 
     Examples
     --------
     >>> lam = np.linspace(0.5, 0.8, 10)
-    >>> fit = fit_energy_power_law(lam, 3.0 * lam ** -1.13)
-    >>> round(fit.alpha, 9), round(fit.beta, 9), round(fit.r2, 9)
-    (3.0, 1.13, 1.0)
+    >>> fit = fit_energy_power_law(lam, 3.0 * lam ** -1.13, cycles=np.arange(10, 20))
+    >>> round(fit.alpha, 9), round(fit.beta, 9), round(fit.r2, 9), fit.n_points
+    (3.0, 1.13, 1.0, 10)
+    >>> fit.first_cycle, fit.last_cycle
+    (10, 19)
     """
     lam = np.asarray(lambdas, dtype=float).ravel()
     E = np.asarray(energies, dtype=float).ravel()
     if lam.shape != E.shape:
-        raise ParameterError("lambdas and energies must have the same length")
-    ok = np.isfinite(lam) & np.isfinite(E) & (lam > 0) & (E > 0)
+        raise ParameterError(f"lambdas and energies must have the same length, got {lam.size} and {E.size}")
+    if cycles is None:
+        cyc = np.arange(lam.size, dtype=np.int64)
+    else:
+        raw = np.asarray(cycles).ravel()
+        if raw.shape != lam.shape:
+            raise ParameterError(f"cycles must give one cycle per point: {raw.size} cycles for {lam.size} points")
+        if raw.size and (raw.dtype.kind not in "iuf" or not np.all(np.isfinite(raw)) or np.any(raw != np.round(raw))):
+            raise ParameterError("cycles must be integers (the cycle number of each point)")
+        cyc = raw.astype(np.int64)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(lam) & np.isfinite(E) & (lam > 0) & (E > 0)
     if ok.sum() < 2 or np.ptp(np.log(lam[ok])) == 0:
         raise ParameterError("the power-law fit needs at least two positive points with different λ")
     x, y = np.log(lam[ok]), np.log(E[ok])
@@ -460,23 +525,40 @@ def fit_energy_power_law(lambdas, energies) -> PowerLawFit:
     resid = y - (slope * x + intercept)
     ss_tot = float(((y - y.mean()) ** 2).sum())
     r2 = 1.0 - float((resid**2).sum()) / ss_tot if ss_tot > 0 else 1.0
-    return PowerLawFit(alpha=float(np.exp(intercept)), beta=float(-slope), r2=r2, n_points=int(ok.sum()))
+    return PowerLawFit(alpha=float(np.exp(intercept)), beta=float(-slope), r2=r2, n_points=int(ok.sum()),
+                       cycles=tuple(int(c) for c in cyc[ok]))
 
 
-def fit_energy(mosaics, *, gamma: float = 1.0, eta: float = 1.0) -> PowerLawFit:
-    """Fit E = α λ^(−β) over a sequence of mosaics (E of :func:`crack_energy`, λ the mean over interior cells).
+def fit_energy(mosaics, *, gamma: float = 0.0, eta: float = 1.0, cycles=None) -> PowerLawFit:
+    """Fit E = α λ^(−β) over a sequence of mosaics (a trajectory).
+
+    E is :func:`crack_energy` with the given γ and η, λ the mean roundness over
+    interior cells. A mosaic without interior cells is left out.
+
+    Parameters
+    ----------
+    mosaics : iterable of Mosaic
+    gamma, eta : float
+        Coefficients of E = γ Σ A + η L (default γ = 0, η = 1: E is the crack length).
+    cycles : (T,) array_like of int, optional
+        The cycle of each mosaic (default their positions 0, 1, …).
+
+    Returns
+    -------
+    PowerLawFit
 
     Examples
     --------
     >>> from crackvision.synth import brick_wall
     >>> walls = [brick_wall(8, 8, width=w, height=1.0) for w in (1.5, 2.0, 3.0, 4.0)]
-    >>> fit_energy(walls).n_points
-    4
+    >>> fit = fit_energy(walls, gamma=0.0, eta=1.0)
+    >>> fit.n_points, fit.cycles
+    (4, (0, 1, 2, 3))
     """
     mosaics = list(mosaics)
     lam = [float(cell_roundness(m)[m.interior].mean()) if m.interior.any() else np.nan for m in mosaics]
     E = [crack_energy(m, gamma=gamma, eta=eta) for m in mosaics]
-    return fit_energy_power_law(lam, E)
+    return fit_energy_power_law(lam, E, cycles=cycles)
 
 
 # ---------------------------------------------------------------------------
@@ -839,6 +921,7 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
     params = {
         "tau_deg": float(tau),
         "r_min": float(r_min),
+        "r_min_rel": float(r_min) / scale,
         "eps_p": float(eps_p),
         "delta": float(delta_used),
         "delta_rel": float(delta_used / scale),

@@ -9,9 +9,13 @@ complete or absent:
   histogram counts, one column per bin (``angle_90_95`` counts angles in
   [90°, 95°));
 - ``run.json``: the parameters (with the RNG seed and the package version),
-  whether the run converged and why it stopped, the fits of E = α λ^(−β) and of
-  L = α λ^(−β), the first and last rows;
+  whether the run converged and why it stopped, the fits Q = α λ^(−β) of
+  Q = E, ε and ε̂ (``fits``: α, β, R² and the cycles fitted), the first and last rows;
 - ``initial.geojson``, ``final.geojson`` and ``snapshots/cycle_NNNNN.geojson``;
+- ``nodes.npz``: the node positions of every cycle whose metrics were recorded
+  (cycle 0 and the last always), :func:`crackvision.io.write_node_history`; the
+  mosaic after cycle t is the initial mosaic ``with_nodes`` of its row
+  (:func:`crackvision.io.read_node_history` reads it back);
 - ``mosaics.png``, ``angles.png``, ``metrics.png``, ``trajectory.png``,
   ``energy.png`` and, when asked, ``evolution.gif``.
 """
@@ -28,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from crackvision.errors import InputFileError
-from crackvision.io import usual_permissions, write_mosaic
+from crackvision.io import usual_permissions, write_mosaic, write_node_history
 
 from . import plots
 from .run import TRAJECTORY_COLUMNS, SimulationResult
@@ -130,10 +134,11 @@ def write_run(result: SimulationResult, out_dir, *, animate: bool = False, snaps
         raise InputFileError(f"cannot write {out}: {exc.strerror or exc}") from None
     usual_permissions(tmp, directory=True)
     try:
-        files = ["trajectory.csv", "initial.geojson", "final.geojson"]
+        files = ["trajectory.csv", "initial.geojson", "final.geojson", "nodes.npz"]
         write_trajectory_csv(result, tmp / "trajectory.csv")
         write_mosaic(result.initial, tmp / "initial.geojson")
         write_mosaic(result.final, tmp / "final.geojson")
+        write_node_history(tmp / "nodes.npz", result.node_cycles, result.node_positions)
         inner = [(c, m) for c, m in result.snapshots if 0 < c < result.n_cycles]
         if snapshots and inner:
             (tmp / "snapshots").mkdir()
@@ -151,10 +156,6 @@ def write_run(result: SimulationResult, out_dir, *, animate: bool = False, snaps
             files.append("evolution.gif")
         summary = result.summary()
         summary["files"] = ["run.json"] + files
-        summary["energy_definition"] = (
-            "E = gamma * sum of cell areas + eta * crack length (crackvision.metrics.crack_energy); "
-            "crack_length_fit fits the crack length L alone"
-        )
         with open(tmp / "run.json", "w", encoding="utf-8") as f:
             json.dump(summary, f, indent=2, allow_nan=False)
         if out.exists():

@@ -88,9 +88,10 @@ def figure_angle_histograms(result) -> Figure:
 
 
 def figure_metrics(result) -> Figure:
-    """λ, p, d_H_rel, n and v against cycle."""
-    fig = _figure(7, 9)
-    names = (("lambda", "λ"), ("p", "p"), ("d_H_rel", "d_H / √⟨A⟩"), ("n", "n"), ("v", "v"))
+    """λ, p, d_H_rel, d_M_rel, n and v against cycle."""
+    fig = _figure(7, 10.5)
+    names = (("lambda", "λ"), ("p", "p"), ("d_H_rel", "d_H / √⟨A⟩"), ("d_M_rel", "d_M / √⟨A⟩"), ("n", "n"),
+             ("v", "v"))
     axes = fig.subplots(len(names), 1, sharex=True)
     t = result.trajectory
     for ax, (key, label) in zip(axes, names):
@@ -124,21 +125,79 @@ def figure_trajectory(result) -> Figure:
     return fig
 
 
+def _tick_label(v: float) -> str:
+    """A round tick value as '0.65', '1800' or '2.5×10⁵' (mathtext), never '2.5e+05'."""
+    if v == 0 or 1e-3 <= abs(v) < 1e5:
+        return np.format_float_positional(float(f"{v:.6g}"), trim="-")
+    exponent = int(np.floor(np.log10(abs(v))))
+    mantissa = f"{v / 10**exponent:.3g}"
+    return rf"${mantissa}\times10^{{{exponent}}}$" if mantissa != "1" else rf"$10^{{{exponent}}}$"
+
+
+def _log_ticks(axis, lo: float, hi: float) -> None:
+    """Label a log axis that spans less than a decade with about five round values.
+
+    Matplotlib labels only powers of ten on a log axis (and crowds its minor
+    labels on a short one), so a range such as λ ∈ [0.45, 0.83] would be hard
+    to read. Wider ranges keep matplotlib's decade labels.
+    """
+    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullFormatter
+
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi) or hi / lo > 10:
+        return
+    ticks = MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi)
+    ticks = ticks[(ticks >= lo * 0.97) & (ticks <= hi * 1.03) & (ticks > 0)]
+    if len(ticks) < 2:
+        ticks = np.array([lo, hi])
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: _tick_label(v)))
+    axis.set_minor_formatter(NullFormatter())
+
+
+#: The fitted quantities of a run, as labelled on the energy figure.
+_ENERGY_LABELS = {"E": "E", "epsilon": "ε (interior cells)", "epsilon_hat": "ε̂ = ε / Σ G_hex A²"}
+
+
 def figure_energy(result) -> Figure:
-    """E against λ on log–log axes with the fit E = α λ^(−β)."""
-    fig = _figure(6, 4.5)
-    ax = fig.subplots()
+    """E, ε and ε̂ against λ on log–log axes, each with its fit Q = α λ^(−β).
+
+    Each panel shows the recorded cycles, the fitted line, and β, R² and the
+    cycles fitted; E is the run's E = γ ΣA + η L (E = L at the defaults γ = 0, η = 1).
+    """
+    fig = _figure(13, 4.4)
+    axes = fig.subplots(1, len(_ENERGY_LABELS))
     t = result.trajectory
-    ok = np.isfinite(t["lambda"]) & np.isfinite(t["E"])
-    ax.loglog(t["lambda"][ok], t["E"][ok], "o", ms=3, color="#4c72b0", label="cycles")
-    fit = result.energy_fit
-    if fit:
-        lam = np.linspace(t["lambda"][ok].min(), t["lambda"][ok].max(), 50)
-        ax.loglog(lam, fit["alpha"] * lam ** -fit["beta"], "-", color="#c44e52",
-                  label=f"E = {fit['alpha']:.4g} λ^(−{fit['beta']:.3f}), R² = {fit['r2']:.3f}")
-    ax.set_xlabel("λ")
-    ax.set_ylabel("E = γ ΣA + η L")
-    ax.legend(fontsize=8)
-    ax.set_title(f"γ = {result.parameters.get('gamma', 1.0):g}, η = {result.parameters.get('eta', 1.0):g}",
-                 fontsize=9)
+    gamma = result.parameters.get("gamma", 0.0)
+    eta = result.parameters.get("eta", 1.0)
+    sc = None
+    for ax, (key, label) in zip(axes, _ENERGY_LABELS.items()):
+        if key == "E":
+            crack = "L" if eta == 1 else f"{eta:g} L"
+            area = "ΣA" if gamma == 1 else f"{gamma:g} ΣA"
+            label = (f"E = {crack}  (γ = 0, η = {eta:g})" if gamma == 0 else
+                     f"E = {area} + {crack}  (γ = {gamma:g}, η = {eta:g})")
+        lam, q = t["lambda"], t[key]
+        ok = np.isfinite(lam) & np.isfinite(q) & (lam > 0) & (q > 0)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        if ok.any():
+            sc = ax.scatter(lam[ok], q[ok], c=t["cycle"][ok], s=12, cmap="viridis", zorder=2)
+            fit = result.fits.get(key)
+            if fit is not None:
+                x = np.geomspace(lam[ok].min(), lam[ok].max(), 50)
+                ax.plot(x, fit.alpha * x ** -fit.beta, "-", color="#c44e52", lw=1.3, zorder=3,
+                        label=f"α λ^(−β): β = {fit.beta:.3f}, R² = {fit.r2:.3f}\n"
+                              f"cycles {fit.first_cycle}–{fit.last_cycle} ({fit.n_points} points)")
+                ax.legend(fontsize=8, loc="best")
+            pad = 1.03
+            ax.set_xlim(lam[ok].min() / pad, lam[ok].max() * pad)
+            ax.set_ylim(q[ok].min() / pad, q[ok].max() * pad)
+            _log_ticks(ax.xaxis, lam[ok].min(), lam[ok].max())
+            _log_ticks(ax.yaxis, q[ok].min(), q[ok].max())
+        ax.set_xlabel("λ (mean roundness, log scale)")
+        ax.set_ylabel(f"{label}, log scale")
+        ax.grid(alpha=0.3, which="major")
+    if sc is not None:
+        fig.colorbar(sc, ax=list(axes), label="cycle")
+    fig.suptitle("Energies against roundness, fitted as Q = α λ^(−β) over the recorded cycles", fontsize=10)
     return fig

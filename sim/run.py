@@ -11,12 +11,16 @@ after `max_cycles`; the result says which.
 A run is reproducible from :attr:`SimulationResult.parameters`: every parameter,
 the integer RNG seed that grew the Gilbert tessellation and the package version
 are recorded (:func:`rerun` repeats a run from them).
+
+The topology never changes during a run, so the mosaic after any recorded
+cycle t is ``result.initial.with_nodes(x_t)``: :attr:`SimulationResult.node_positions`
+keeps x_t for every cycle whose metrics were recorded (:meth:`SimulationResult.mosaic_at`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -29,14 +33,22 @@ from crackvision.mosaic import Mosaic
 from .gilbert import _check_size_and_seeds, gilbert_tessellation
 from .springs import InstabilityError, SpringModel, SpringParameters
 
-__all__ = ["run_simulation", "rerun", "SimulationResult", "load_initial_mosaic", "TRAJECTORY_COLUMNS"]
+__all__ = ["run_simulation", "rerun", "SimulationResult", "load_initial_mosaic", "TRAJECTORY_COLUMNS",
+           "FITTED_QUANTITIES"]
 
 #: Scalar columns of the trajectory, in order (the angle histogram is kept apart).
 TRAJECTORY_COLUMNS = (
-    "cycle", "max_displacement", "max_change", "n", "v", "D", "lambda", "p", "d_H", "d_H_rel",
+    "cycle", "max_displacement", "max_change", "n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel",
     "T_fraction", "Y_fraction", "X_fraction", "crack_length", "E", "epsilon", "epsilon_hat",
     "interior_cells", "interior_nodes",
 )
+
+#: The trajectory columns fitted as Q = α λ^(−β) over a run, with what each is.
+FITTED_QUANTITIES = {
+    "E": "crack energy E = gamma * (sum of cell areas) + eta * (crack length) (crackvision.metrics.crack_energy)",
+    "epsilon": "geometrical energy epsilon, summed over interior cells (crackvision.metrics.geometric_energy)",
+    "epsilon_hat": "normalised geometrical energy epsilon / sum of G_hex A_i^2 over interior cells (1: honeycomb)",
+}
 
 
 @dataclass
@@ -63,10 +75,18 @@ class SimulationResult:
     n_cycles : int
     parameters : dict
         Everything needed to repeat the run (:func:`rerun`).
-    energy_fit : dict or None
-        α, β, R² of E = α λ^(−β) over the trajectory (None without metrics).
-    crack_length_fit : dict or None
-        The same fit with the crack length L in place of E.
+    fits : dict of str to PowerLawFit
+        For each of :data:`FITTED_QUANTITIES` (``"E"``, ``"epsilon"``,
+        ``"epsilon_hat"``), the fit Q = α λ^(−β) over the recorded cycles
+        (:func:`crackvision.metrics.fit_energy_power_law`: α, β, R², the cycles
+        fitted). A quantity is absent when it cannot be fitted (metrics off, fewer
+        than two distinct λ).
+    node_cycles : (T,) int64 ndarray
+        The cycles whose node positions are kept: every cycle whose metrics were
+        recorded, with cycle 0 and the last always.
+    node_positions : (T, V, 2) float64 ndarray
+        The node positions after each of `node_cycles`, in the node order of
+        `initial` (written to ``nodes.npz`` by :func:`sim.output.write_run`).
     error : str or None
         The instability message when ``stop_reason == "inverted"``.
     kappa_bound : float
@@ -83,10 +103,25 @@ class SimulationResult:
     stop_reason: str
     n_cycles: int
     parameters: dict
-    energy_fit: dict | None = None
-    crack_length_fit: dict | None = None
+    fits: dict = field(default_factory=dict)
+    node_cycles: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    node_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
     error: str | None = None
     kappa_bound: float = math.nan
+
+    def mosaic_at(self, cycle: int) -> Mosaic:
+        """The mosaic after `cycle`, one of :attr:`node_cycles` (``initial.with_nodes(x_cycle)``).
+
+        Raises
+        ------
+        ParameterError
+            If the node positions of that cycle were not kept.
+        """
+        hit = np.flatnonzero(self.node_cycles == cycle)
+        if not len(hit):
+            raise ParameterError(f"the node positions of cycle {cycle} were not kept; kept are the cycles whose "
+                                 "metrics were recorded (see node_cycles; use metrics_every=1 for all)")
+        return self.initial.with_nodes(self.node_positions[hit[0]])
 
     def summary(self) -> dict:
         """A JSON-ready dict: parameters, outcome, fits, and the first and last rows."""
@@ -99,8 +134,8 @@ class SimulationResult:
             "stop_reason": self.stop_reason,
             "n_cycles": int(self.n_cycles),
             "kappa_bound": _json(self.kappa_bound),
-            "energy_fit": self.energy_fit,
-            "crack_length_fit": self.crack_length_fit,
+            "fits": {k: {"quantity": k, "definition": FITTED_QUANTITIES[k], **_json_dict(f.to_dict())}
+                     for k, f in self.fits.items()},
             "error": self.error,
             "initial": row(0),
             "final": row(-1),
@@ -112,6 +147,11 @@ def _json(x):
         return int(x)
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def _json_dict(d: dict) -> dict:
+    """Non-finite floats of a flat dict as None (JSON has no NaN)."""
+    return {k: (_json(v) if isinstance(v, float) else v) for k, v in d.items()}
 
 
 def _version() -> str:
@@ -159,7 +199,7 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
                    kappa: float = 1.0, n_seeds: int = 120, size: float = 100.0, rng=None, tol: float = 1e-3,
                    max_cycles: int = 1000, metrics: bool = True, hausdorff: bool = True, metrics_every: int = 1,
                    hausdorff_every: int = 1,
-                   tau: float = 10.0, delta: float | None = None, gamma: float = 1.0, eta: float = 1.0,
+                   tau: float = 10.0, delta: float | None = None, gamma: float = 0.0, eta: float = 1.0,
                    snapshot_every: int = 0, raise_on_inversion: bool = True,
                    callback: Callable[[int, float, float], None] | None = None,
                    source: str | None = None) -> SimulationResult:
@@ -187,13 +227,17 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     metrics : bool
         Record the metrics every `metrics_every` cycles (and for the first and last mosaic).
     hausdorff : bool
-        Include d_H (the costliest metric) in them.
+        Include d_H and d_M (the costliest metrics, computed together) in them.
     metrics_every : int
     hausdorff_every : int
-        Compute d_H only every this many cycles (and for the first and last
-        mosaic); NaN in between. d_H costs several times the other metrics.
-    tau, delta, gamma, eta : float
+        Compute d_H and d_M only every this many cycles (and for the first and
+        last mosaic); NaN in between. They cost several times the other metrics.
+    tau, delta : float
         Passed to :func:`crackvision.metrics.compute_metrics`.
+    gamma, eta : float
+        Coefficients of the crack energy E = γ Σ A + η L recorded every cycle and
+        fitted against λ (default γ = 0, η = 1: E is the crack length; Σ A is
+        the constant domain area, so γ only adds a constant that dilutes β).
     snapshot_every : int
         Keep the mosaic every this many cycles (0: only the initial and final).
     raise_on_inversion : bool
@@ -262,11 +306,13 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     rows: list[dict] = []
     hists: list[np.ndarray] = []
     bin_edges = np.zeros(0)
+    kept: list[tuple[int, np.ndarray]] = []  # (cycle, node positions) of every measured cycle
 
     def measure(m: Mosaic, cycle: int, disp: float, change: float, last: bool = True):
         nonlocal bin_edges
         row = dict.fromkeys(TRAJECTORY_COLUMNS, math.nan)
         row.update(cycle=cycle, max_displacement=disp, max_change=change)
+        kept.append((cycle, np.array(m.nodes, dtype=np.float64)))
         if metrics:
             with_dh = hausdorff and (last or cycle % hausdorff_every == 0)
             try:
@@ -274,7 +320,7 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
             except NoInteriorCellsError:
                 r = None
             if r is not None:
-                row.update(n=r.n, v=r.v, D=r.D, p=r.p, d_H=r.d_H, d_H_rel=r.d_H_rel,
+                row.update(n=r.n, v=r.v, D=r.D, p=r.p, d_H=r.d_H, d_H_rel=r.d_H_rel, d_M=r.d_M, d_M_rel=r.d_M_rel,
                            crack_length=r.crack_length, E=r.E, epsilon=r.epsilon, epsilon_hat=r.epsilon_hat,
                            interior_cells=r.cells, interior_nodes=r.nodes)
                 row["lambda"] = r.lambda_
@@ -309,7 +355,7 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
             cycle -= 1
             if raise_on_inversion:
                 result = _finish(initial, current, rows, hists, bin_edges, snapshots, False, stop_reason, cycle,
-                                 record, model, error, measured_last, measure, metrics)
+                                 record, model, error, measured_last, measure, metrics, kept)
                 exc.result = result
                 raise
             break
@@ -339,7 +385,7 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     else:
         cycle = max_cycles
     return _finish(initial, current, rows, hists, bin_edges, snapshots, converged, stop_reason, cycle, record,
-                   model, error, measured_last, measure, metrics)
+                   model, error, measured_last, measure, metrics, kept)
 
 
 def _draw_seed(rng) -> int:
@@ -353,12 +399,14 @@ def _draw_seed(rng) -> int:
 
 
 def _finish(initial, final, rows, hists, bin_edges, snapshots, converged, stop_reason, n_cycles, record, model,
-            error, measured_last, measure, metrics) -> SimulationResult:
+            error, measured_last, measure, metrics, kept) -> SimulationResult:
     if metrics and not measured_last and rows:
         # the last row must carry metrics: measure the final mosaic in place of the bare row
         last = rows.pop()
         hists.pop()
         measure(final, last["cycle"], last["max_displacement"], last["max_change"])
+    if kept[-1][0] != n_cycles:  # metrics off: keep the final positions beside cycle 0's
+        kept.append((n_cycles, np.array(final.nodes, dtype=np.float64)))
     if not snapshots or snapshots[-1][0] != n_cycles:
         snapshots.append((n_cycles, final))
     traj = {k: np.array([r[k] for r in rows], dtype=float) for k in TRAJECTORY_COLUMNS}
@@ -368,18 +416,18 @@ def _finish(initial, final, rows, hists, bin_edges, snapshots, converged, stop_r
     for i, h in enumerate(hists):
         if h is not None and B:
             counts[i] = h
-    energy_fit = length_fit = None
+    fits = {}
     if metrics:
-        ok = np.isfinite(traj["lambda"]) & np.isfinite(traj["E"])
-        try:
-            energy_fit = fit_energy_power_law(traj["lambda"][ok], traj["E"][ok]).to_dict()
-            length_fit = fit_energy_power_law(traj["lambda"][ok], traj["crack_length"][ok]).to_dict()
-        except ParameterError:
-            pass  # fewer than two distinct λ (e.g. a run that did not move)
+        for k in FITTED_QUANTITIES:
+            try:
+                fits[k] = fit_energy_power_law(traj["lambda"], traj[k], cycles=traj["cycle"])
+            except ParameterError:
+                pass  # fewer than two distinct λ (e.g. a run that did not move)
     return SimulationResult(
         initial=initial, final=final, trajectory=traj, angle_counts=counts, angle_bin_edges=np.asarray(bin_edges),
         snapshots=snapshots, converged=converged, stop_reason=stop_reason, n_cycles=n_cycles, parameters=record,
-        energy_fit=energy_fit, crack_length_fit=length_fit, error=error, kappa_bound=model.kappa_bound,
+        fits=fits, node_cycles=np.array([c for c, _ in kept], dtype=np.int64),
+        node_positions=np.stack([x for _, x in kept]), error=error, kappa_bound=model.kappa_bound,
     )
 
 

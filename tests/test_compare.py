@@ -121,3 +121,45 @@ def test_needs_two_sources(files):
         compare(files["hex"])
     with pytest.raises(InputFileError):
         compare(files["hex"], "/no/such/path.png")
+
+
+# ---------------------------------------------------------------------------
+# one resolution for both sides
+
+
+def test_pair_is_measured_at_the_coarser_relative_resolution(files):
+    from crackvision import metrics as M
+    from crackvision.io import read_mosaic
+    from crackvision.synth import poisson_voronoi
+
+    pv = poisson_voronoi(300, size=100.0, rng=4)
+    g = read_mosaic(files["gilbert"])
+    s_pv, s_g = (float(np.sqrt(m.cell_areas[m.interior].mean())) for m in (pv, g))
+    r_min = 0.15 * s_pv  # the same length in both: relative to the cell size it is coarser on the finer mosaic
+    c = compare(pv, files["gilbert"], measure_kwargs={**KW, "r_min": r_min}).pairs[0]
+    coarser = max(r_min / s_pv, r_min / s_g)
+    assert c["resolution"]["r_min_rel"] == pytest.approx(coarser, rel=0.02)
+    # the side with the larger cells was re-measured at the coarser relative resolution
+    finer, s, side = (pv, s_pv, "a") if s_pv > s_g else (g, s_g, "b")
+    expect = M.compute_metrics(finer, r_min=c["resolution"]["r_min_rel"] * s, n_boot=0)
+    assert expect.resolution.merged_nodes > 0
+    assert c["differences"]["v"][side] == pytest.approx(expect.v, abs=0.02)
+
+
+def test_run_is_re_measured_at_the_photo_resolution(run_dir):
+    from crackvision import metrics as M
+    from crackvision.io import read_mosaic, read_node_history
+
+    initial = read_mosaic(run_dir / "initial.geojson")
+    s0 = float(np.sqrt(initial.cell_areas[initial.interior].mean()))
+    snap = run_dir / "snapshots" / "cycle_00009.geojson"
+    p = compare(snap, run_dir, measure_kwargs={**KW, "r_min": 0.2 * s0}).placements[0]
+    r = p["resolution"]["r_min_rel"]
+    assert r > 0 and "re-measured at every recorded cycle" in p["resolution"]["how"]
+    # the run's cycle 9 re-measured at r gives the same n as the observation (the same mosaic)
+    cycles, nodes = read_node_history(run_dir / "nodes.npz")
+    m9 = initial.with_nodes(nodes[list(cycles).index(9)])
+    s9 = float(np.sqrt(m9.cell_areas[m9.interior].mean()))
+    ref = M.compute_metrics(m9, r_min=r * s9, n_boot=0)
+    assert p["nearest_cycle"] == 9
+    assert p["differences"]["n"]["run"] == pytest.approx(ref.n, abs=1e-12)

@@ -25,14 +25,18 @@ def test_simulate_writes_a_complete_run_directory(tmp_path, capsys):
                  "200", "--snapshot-every", "10", "--animate", "--out", str(out), "--quiet"])
     assert code == 0
     assert "converged after" in capsys.readouterr().out
-    for name in ("trajectory.csv", "run.json", "initial.geojson", "final.geojson", "mosaics.png", "angles.png",
-                 "metrics.png", "trajectory.png", "energy.png", "evolution.gif"):
+    for name in ("trajectory.csv", "run.json", "initial.geojson", "final.geojson", "nodes.npz", "mosaics.png",
+                 "angles.png", "metrics.png", "trajectory.png", "energy.png", "evolution.gif"):
         assert (out / name).is_file(), name
     run = json.loads((out / "run.json").read_text())
     p = run["parameters"]
     assert (p["a"], p["b"], p["N"], p["kappa"], p["n_seeds"], p["size"], p["rng_seed"]) == (0.05, 1.2, 25, 1.0, 40,
                                                                                            20.0, 3)
-    assert run["converged"] is True and set(run["energy_fit"]) >= {"alpha", "beta", "r2"}
+    assert run["converged"] is True and set(run["fits"]) == {"E", "epsilon", "epsilon_hat"}
+    for fit in run["fits"].values():
+        assert set(fit) >= {"alpha", "beta", "r2", "n_points", "first_cycle", "last_cycle", "cycles"}
+        assert (fit["first_cycle"], fit["last_cycle"]) == (0, run["n_cycles"]) and fit["n_points"] == len(fit["cycles"])
+    assert (p["gamma"], p["eta"]) == (0.0, 1.0)
     assert p["version"]
     rows = _read_csv(out / "trajectory.csv")
     assert len(rows) == run["n_cycles"] + 1

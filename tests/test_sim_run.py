@@ -9,6 +9,7 @@ import pytest
 import shapely
 
 from crackvision.errors import ParameterError
+from crackvision.metrics import fit_energy_power_law
 from crackvision.synth import hexagon_lattice
 from sim.gilbert import gilbert_tessellation
 from sim.run import TRAJECTORY_COLUMNS, rerun, run_simulation
@@ -81,11 +82,47 @@ def test_trajectory_matures_towards_a_centroidal_voronoi():
     assert np.array_equal(t["cycle"], np.arange(r.n_cycles + 1))
     assert t["lambda"][-1] > t["lambda"][0] + 0.25
     assert t["n"][0] < 2.05 and t["n"][-1] > 2.6
-    assert t["p"][-1] < t["p"][0] and t["d_H_rel"][-1] < t["d_H_rel"][0]
+    assert t["p"][-1] < t["p"][0] and t["d_H_rel"][-1] < t["d_H_rel"][0] and t["d_M_rel"][-1] < t["d_M_rel"][0]
+    assert (t["d_M"] <= t["d_H"]).all()  # a mean of the distances whose supremum is d_H
     assert abs(t["v"][-1] - 2 * t["n"][-1]) < 0.3  # fixed topology: every node keeps three edges
     assert r.angle_counts.shape == (r.n_cycles + 1, len(r.angle_bin_edges) - 1)
     assert (r.angle_counts.sum(axis=1) == 3 * t["interior_nodes"]).all()
-    assert r.energy_fit is not None and r.energy_fit["n_points"] == r.n_cycles + 1
+    assert set(r.fits) == {"E", "epsilon", "epsilon_hat"}
+    for k, fit in r.fits.items():
+        assert fit.n_points == r.n_cycles + 1 and (fit.first_cycle, fit.last_cycle) == (0, r.n_cycles), k
+        assert fit.cycles == tuple(range(r.n_cycles + 1))
+    # E = gamma * (box area) + eta * L with the defaults gamma = 0, eta = 1: E is the crack length
+    assert r.parameters["gamma"] == 0.0 and r.parameters["eta"] == 1.0
+    np.testing.assert_array_equal(t["E"], t["crack_length"])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_paper_setup_brings_the_cracks_nearer_the_centroidal_voronoi(seed):
+    # the paper: d_H falls with cycles; d_M, the mean of the same distances, falls too (about 2 s a seed)
+    r = run_simulation(rng=seed)
+    t = r.trajectory
+    assert r.converged
+    assert np.isfinite(t["d_H_rel"]).all() and np.isfinite(t["d_M_rel"]).all()
+    assert t["d_H_rel"][-1] < t["d_H_rel"][0] and t["d_M_rel"][-1] < t["d_M_rel"][0]
+    assert t["d_H"][-1] < t["d_H"][0] and t["d_M"][-1] < t["d_M"][0]
+
+
+def test_energy_fits_name_their_cycles_and_follow_gamma_and_eta():
+    r = run_simulation(n_seeds=40, size=20.0, rng=2, tol=0.0, max_cycles=10, metrics_every=4, hausdorff=False,
+                       gamma=0.5, eta=2.0)
+    t = r.trajectory
+    np.testing.assert_allclose(t["E"][[0, 4, 8, 10]], 0.5 * 400.0 + 2.0 * t["crack_length"][[0, 4, 8, 10]],
+                               rtol=1e-12)
+    for k in ("E", "epsilon", "epsilon_hat"):
+        fit = r.fits[k]
+        assert fit.cycles == (0, 4, 8, 10) and fit.n_points == 4 and (fit.first_cycle, fit.last_cycle) == (0, 10)
+        # the same fit as the core's on the recorded rows alone
+        rows = np.isfinite(t["lambda"])
+        again = fit_energy_power_law(t["lambda"][rows], t[k][rows])
+        assert (fit.alpha, fit.beta, fit.r2) == (again.alpha, again.beta, again.r2)
+    summary = r.summary()["fits"]["E"]
+    assert summary["cycles"] == [0, 4, 8, 10] and summary["beta"] == r.fits["E"].beta and "gamma" in summary[
+        "definition"]
 
 
 def test_stopping_rule_and_max_cycles():
