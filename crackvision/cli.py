@@ -77,13 +77,14 @@ def _show_progress(json_out: bool = False, quiet: bool = False) -> bool:
 
 def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int, size: float,
              rng_seed: int | None, tol: float, max_cycles: int, from_file: Path | None, snapshot_every: int,
-             animate: bool, tau: float, hausdorff: bool, metrics_every: int, hausdorff_every: int,
-             quiet: bool) -> None:
+             animate: bool, tau: float, gamma: float, eta: float, hausdorff: bool, metrics_every: int,
+             hausdorff_every: int, quiet: bool) -> None:
     """Run the wetting-drying spring model and write a run directory.
 
     Starts from a Gilbert tessellation, or --from a mosaic file or a photo.
 
-    Writes trajectory.csv, run.json, initial.geojson, final.geojson and plots (docs/simulation.md).
+    Writes trajectory.csv, run.json, nodes.npz (the node positions of every recorded cycle),
+    initial.geojson, final.geojson and plots (docs/simulation.md).
     """
     from sim.output import check_run_directory, write_run
     from sim.run import load_initial_mosaic, run_simulation
@@ -109,7 +110,7 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
         bar.update(cycle, f"max displacement {disp:.3e}  change {change:.3e} (stop at <= {tol:g})")
 
     opts = dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size, rng=rng_seed, tol=tol,
-                max_cycles=max_cycles, tau=tau, hausdorff=hausdorff, metrics_every=metrics_every,
+                max_cycles=max_cycles, tau=tau, gamma=gamma, eta=eta, hausdorff=hausdorff, metrics_every=metrics_every,
                 hausdorff_every=hausdorff_every,
                 snapshot_every=snapshot_every or (1 if animate else 0), callback=progress if show else None,
                 source=source)
@@ -276,10 +277,14 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
         "--snapshot-every is given).")
     arg("--tau", type=float, default=10.0, metavar="DEG",
         help="Corner tolerance tau of the metrics, degrees. Default 10.")
-    arg("--hausdorff", action=argparse.BooleanOptionalAction, default=True, help="Record d_H every cycle (the "
-        "costliest metric). Default on.")
+    arg("--gamma", type=float, default=0.0, help="Crack energy E = gamma * (cell areas) + eta * (crack length): "
+        "gamma. Default 0 (the areas sum to the constant box area).")
+    arg("--eta", type=float, default=1.0, help="Crack energy coefficient eta of the crack length. Default 1.")
+    arg("--hausdorff", action=argparse.BooleanOptionalAction, default=True, help="Record d_H and d_M every cycle "
+        "(the costliest metrics). Default on.")
     arg("--metrics-every", type=int, default=1, metavar="K", help="Record the metrics every k cycles. Default 1.")
-    arg("--hausdorff-every", type=int, default=1, metavar="K", help="Compute d_H only every k cycles. Default 1.")
+    arg("--hausdorff-every", type=int, default=1, metavar="K", help="Compute d_H and d_M only every k cycles. "
+        "Default 1.")
     arg("--quiet", "-q", action="store_true", help="No progress bar.")
 
     arg = command(measure, "Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).")
