@@ -266,9 +266,9 @@ def format_summary(result: MeasureResult) -> str:
     rows.append(f"  {'cells':<10} {d['cells']:>10}   interior of {d['total_cells']}")
     res = d["resolution"]
     if res["r_min"] > 0:
-        where = f" = {res['px']:.3g} px, {res['crack_widths']:.2g} crack widths" if "px" in res else ""
-        rows.append(f"  {'r_min':<10} {res['r_min']:>10.4g}   resolution{where}: shorter edges merged "
-                    f"({res['merged_nodes']} nodes)")
+        where = f" ({res['px']:.3g} px = {res['crack_widths']:.2f} crack widths)" if "px" in res else ""
+        rows.append(f"  {'r_min':<10} {res['r_min']:>10.4g}   resolution{where}: edges shorter than this "
+                    f"merged ({res['merged_nodes']} nodes)")
     rows.append(f"  {'nodes':<10} {d['interior_nodes']:>10}   interior: T {j.get('T', 0)}, Y {j.get('Y', 0)}, "
                 f"X {j.get('X', 0)}")
     near = d.get("near_limit_fraction")

@@ -19,7 +19,6 @@ import cv2
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path.insert(0, os.path.join(ROOT, "tests"))
 
 from crackvision.io import write_mosaic  # noqa: E402
 from crackvision.measure import measure  # noqa: E402
@@ -28,7 +27,7 @@ from crackvision.overlay import write_overlay  # noqa: E402
 from crackvision.render import render_mosaic  # noqa: E402
 from crackvision.synth import hexagon_lattice, poisson_voronoi  # noqa: E402
 
-KEYS = ("n", "v", "D", "lambda", "p", "d_H", "cells")
+KEYS = ("n", "v", "D", "lambda", "p", "d_H", "d_M", "cells")
 
 
 def synthetic():
@@ -78,16 +77,16 @@ def main():
             t = compute_metrics(truth, n_boot=0).to_dict()
             rows.append((name, "true", t))
             if contract:
-                from test_image_accuracy import contract_short_edges
-
-                t2 = compute_metrics(contract_short_edges(truth, d["crack_width"]), n_boot=0).to_dict()
-                rows.append((name, "true, edges < crack width contracted", t2))
+                t2 = compute_metrics(truth, n_boot=0, r_min=d["resolution"]["r_min"]).to_dict()
+                rows.append((name, "true, at the photo's r_min", t2))
         print(f"{name}: done", file=sys.stderr)
-    print("| image | values | n | v | D | λ | p | d_H (px) | interior cells | polarity | crack width (px) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| image | values | n | v | D | λ | p | d_H (px) | d_M (px) | interior cells | polarity | crack width (px) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, kind, d in rows:
         extra = (f"{d['polarity']} | {d['crack_width']:.1f}" if kind == "measured" else " | ")
         print(f"| {name} | {kind} | " + " | ".join(fmt(d[k], k) for k in KEYS) + f" | {extra} |")
+    print("\nd_H_rel and d_M_rel of the photos:", ", ".join(
+        f"{name} {d['d_H_rel']:.2f} / {d['d_M_rel']:.3f}" for name, kind, d in rows if kind == "measured"))
 
 
 if __name__ == "__main__":
