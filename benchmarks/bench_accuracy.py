@@ -7,21 +7,28 @@ three times as large as the tests' (honeycomb side 78 px, squares 120 px, bricks
 192 × 96 px, 178 Poisson–Voronoi and CVT cells, 100 Gilbert seeds on 1920 × 1920 px),
 in every rendering of the tests (cracks 3, 5 and 8 px; blur 1.2 px + noise 0.04;
 lighting gradient + texture; spurs + gaps; light walls + JPEG 85), and compares the
-metrics with the true mosaic's: with edges shorter than the measured crack width
-contracted for Poisson–Voronoi and Gilbert (two junctions closer than a crack width
-are one in a photo, the pipeline's rule), and the interior-cell count with the true
-interior cells farther than w/2 from the frame (as in the tests; ± 1 px).
+metrics with the true mosaic's, as the tests do: the photo's mosaic is measured at the
+resolution its pipeline states (``info["r_min"]``, the junction merge width, about one
+crack width; two junctions closer than that are one in a photo), and so is the true
+mosaic (``docs/metrics.md``, "Resolution"), for every family. The interior-cell count
+is compared with the true interior cells farther than w/2 from the frame (as in the
+tests; ± 1 px).
 
 "Within the bounds" is the issue's: |Δn| ≤ 0.05, |Δv| ≤ 0.1, |ΔD| ≤ 0.05,
-|Δλ| ≤ 0.01, the interior count within 2 %, and on the honeycomb and the CVT p exact
-(Δp = 0), on the honeycomb d_H ≤ 1.5 px.
+|Δλ| ≤ 0.01, the interior count within 2 %, and on the honeycomb, the squares and the
+CVT p exact (Δp = 0), on the honeycomb d_H ≤ 1.5 px. That verdict is against the truth
+at the photo's r_min. The columns marked "(r=0)" compare the same photo measurement
+(still at its r_min) with the true mosaic at r_min = 0, uncontracted, with the same
+bounds in their own verdict column: the difference between the two references is what
+the resolution rule accounts for.
 
 A second table checks invariance: each family's mosaic is made on a square of side
 2600 px around the frame and clipped to the frame (1×), the 1× photo is downsampled
 by 2 (``cv2.INTER_AREA``, 0.5×), and the mosaic rotated by 30° about the frame's
 centre is clipped to the frame and rendered (30°); cracks 6 px wide with blur 0.8 px,
-as in the tests' invariance check. The table gives the spread (largest minus
-smallest of the three) of n, v, D and λ, which the issue bounds like the errors.
+as in the tests' invariance check. Each photo is measured at its own r_min, as
+``crackvision measure`` does. The table gives the spread (largest minus smallest of
+the three) of n, v, D and λ, which the issue bounds like the errors.
 
 Usage::
 
@@ -47,7 +54,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
 from _machine import cpu_model  # noqa: E402  (beside this script)
-from test_image_accuracy import (BOUNDS, VARIANTS, contract_short_edges, metrics, rotated_clipped,  # noqa: E402
+from test_image_accuracy import (BOUNDS, VARIANTS, at_photo_resolution, metrics, rotated_clipped,  # noqa: E402
                                  visible_interior)
 from crackvision.image import extract_mosaic  # noqa: E402
 from crackvision.mosaic import Mosaic  # noqa: E402
@@ -60,15 +67,15 @@ KEYS = tuple(BOUNDS)
 
 
 def scenes() -> dict:
-    """Family -> (true mosaic, contract short edges?, p exact?, d_H bound in px or None)."""
+    """Family -> (true mosaic, p exact?, d_H bound in px or None)."""
     box = (0, 0, W, H)
     return {
-        "honeycomb": (lambda: hexagon_lattice(domain=box, side=78.0, rotation=7, offset=(3, 5)), False, True, 1.5),
-        "squares": (lambda: square_lattice(domain=box, side=120.0, rotation=12, offset=(3, 5)), False, False, None),
-        "bricks": (lambda: brick_wall(domain=box, width=192, height=96, offset=(7, 9)), False, False, None),
-        "voronoi": (lambda: poisson_voronoi(178, size=(W, H), rng=3), True, False, None),
-        "cvt": (lambda: centroidal_voronoi(178, size=(W, H), rng=3, tol=1e-6), False, True, None),
-        "gilbert": (lambda: gilbert_tessellation(100, size=1.0, rng=1).transformed(np.eye(2) * W), True, False, None),
+        "honeycomb": (lambda: hexagon_lattice(domain=box, side=78.0, rotation=7, offset=(3, 5)), True, 1.5),
+        "squares": (lambda: square_lattice(domain=box, side=120.0, rotation=12, offset=(3, 5)), True, None),
+        "bricks": (lambda: brick_wall(domain=box, width=192, height=96, offset=(7, 9)), False, None),
+        "voronoi": (lambda: poisson_voronoi(178, size=(W, H), rng=3), False, None),
+        "cvt": (lambda: centroidal_voronoi(178, size=(W, H), rng=3, tol=1e-6), True, None),
+        "gilbert": (lambda: gilbert_tessellation(100, size=1.0, rng=1).transformed(np.eye(2) * W), False, None),
     }
 
 
@@ -103,7 +110,7 @@ def invariance_table(families) -> int:
         img, _ = render_mosaic(clipped(big, 0.0), crack_width=6, blur=0.8, rng=1)
         half = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
         rot, _ = render_mosaic(clipped(big, 30.0), crack_width=6, blur=0.8, rng=1)
-        res = [metrics(extract_mosaic(x)[0]) for x in (img, half, rot)]
+        res = [metrics(m, info["r_min"]) for m, info in (extract_mosaic(x) for x in (img, half, rot))]
         ok = all(max(r[k] for r in res) - min(r[k] for r in res) <= BOUNDS[k] for k in KEYS)
         ok_all += ok
         cols = [" / ".join(f"{r[k]:.3f}" for r in res) for k in KEYS]
@@ -111,6 +118,16 @@ def invariance_table(families) -> int:
               f"| {'yes' if ok else 'no'} |", flush=True)
     print(f"\n{ok_all} of {len(families)} families within the bounds at 1×, 0.5× and 30°.")
     return ok_all
+
+
+def within(b: dict, ref: dict, visible: tuple[int, int], p_exact: bool, d_H_max: float | None) -> bool:
+    """The issue's bounds on the measured metrics `b` against the reference `ref`."""
+    ok = all(abs(b[k] - ref[k]) <= BOUNDS[k] for k in KEYS) and 0.98 * visible[0] <= b["cells"] <= 1.02 * visible[1]
+    if p_exact:
+        ok &= b["p"] == ref["p"]
+    if d_H_max is not None:
+        ok &= b["d_H"] <= d_H_max
+    return bool(ok)
 
 
 def main(argv=None) -> None:
@@ -121,13 +138,14 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     print(f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}. Balanced preset.\n")
-    print("| family | rendering | cell size (w) | working scale | Δn | Δv | ΔD | Δλ | Δp | d_H (px) "
-          "| interior cells (visible) | within the issue's bounds | s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| family | rendering | cell size (w) | working scale | r_min px (w) | Δn | Δv | ΔD | Δλ | Δp | d_H (px) "
+          "| interior cells (visible) | within the issue's bounds | Δn (r=0) | Δv (r=0) | ΔD (r=0) | Δλ (r=0) "
+          "| Δp (r=0) | within (r=0) | s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     table = scenes()
-    n_ok = n_all = 0
+    n_ok = n_ok0 = n_all = 0
     for family in args.families:
-        make, contract, p_exact, d_H_max = table[family]
+        make, p_exact, d_H_max = table[family]
         mosaic = make()
         for name in args.renderings:
             render = VARIANTS[name]
@@ -136,23 +154,23 @@ def main(argv=None) -> None:
             t = time.perf_counter()
             m, info = extract_mosaic(img)
             dt = time.perf_counter() - t
-            ref = contract_short_edges(truth, info["crack_width_px"]) if contract else truth
-            a, b = metrics(ref), metrics(m)
+            a, b = at_photo_resolution(truth, m, info)   # both at the photo's r_min: the verdict
+            a0 = metrics(truth)                          # the truth uncontracted (r_min = 0)
             lo, hi = visible_interior(truth, w)
-            ok = all(abs(b[k] - a[k]) <= BOUNDS[k] for k in KEYS) and 0.98 * lo <= b["cells"] <= 1.02 * hi
-            if p_exact:
-                ok &= b["p"] == a["p"]
-            if d_H_max is not None:
-                ok &= b["d_H"] <= d_H_max
+            ok, ok0 = (within(b, ref, (lo, hi), p_exact, d_H_max) for ref in (a, a0))
             n_ok += ok
+            n_ok0 += ok0
             n_all += 1
             size = float(np.sqrt(truth.cell_areas[truth.interior].mean())) / w
             vis = f"{lo}" if lo == hi else f"{lo}-{hi}"
             print(f"| {family} | {name} | {size:.0f} | {info['working_scale']:.2f} | "
-                  + " | ".join(f"{b[k] - a[k]:+.3f}" for k in KEYS)
-                  + f" | {b['p'] - a['p']:+.3f} | {b['d_H']:.2f} | {b['cells']} ({vis}) | {'yes' if ok else 'no'} "
-                  f"| {dt:.1f} |", flush=True)
-    print(f"\n{n_ok} of {n_all} renderings within the issue's bounds.")
+                  f"{info['resolution_px']:.1f} ({info['resolution_crack_widths']:.2f}) | "
+                  + " | ".join(f"{b[k] - a[k]:+.3f}" for k in (*KEYS, "p"))
+                  + f" | {b['d_H']:.2f} | {b['cells']} ({vis}) | {'yes' if ok else 'no'} | "
+                  + " | ".join(f"{b[k] - a0[k]:+.3f}" for k in (*KEYS, "p"))
+                  + f" | {'yes' if ok0 else 'no'} | {dt:.1f} |", flush=True)
+    print(f"\n{n_ok} of {n_all} renderings within the issue's bounds against the truth at the photo's r_min; "
+          f"{n_ok0} of {n_all} against the truth at r_min = 0.")
     if not args.no_invariance:
         invariance_table(args.families)
 

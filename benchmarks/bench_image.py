@@ -16,9 +16,12 @@ does: with an editable install and ``PYTHONDONTWRITEBYTECODE=1`` (this machine)
 every process would otherwise compile crackvision's sources again, about 0.1 s,
 which an installed package does not pay.
 
-Reference metrics: the honeycomb's true mosaic; for Poisson–Voronoi, the true
-mosaic with edges shorter than the crack width contracted (two Y's closer than
-the crack width are one X in a photo, the rule of the image pipeline).
+Reference metrics: ``crackvision measure`` measures the photo's mosaic at the
+resolution its pipeline states (``resolution.r_min`` in the JSON, the junction merge
+width, about one crack width: two Y's closer than that are one X in a photo), and the
+reference is the true mosaic measured at the same r_min (``docs/metrics.md``,
+"Resolution"). The columns marked "(r=0)" compare the same measurement with the true
+mosaic at r_min = 0, uncontracted.
 
 Usage::
 
@@ -50,6 +53,7 @@ from crackvision.render import render_mosaic  # noqa: E402
 from crackvision.synth import hexagon_lattice, poisson_voronoi  # noqa: E402
 
 KEYS = ("n", "v", "D", "lambda", "p", "d_H_rel")
+KEYS0 = ("n", "v", "p")   # against the uncontracted truth
 FLOOR = ("import cv2, sys\nfrom skimage.morphology import skeletonize\n"
          "im = cv2.imread(sys.argv[1], cv2.IMREAD_GRAYSCALE)\n"
          "_, m = cv2.threshold(im, 0, 255, cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU)\n"
@@ -78,12 +82,16 @@ def scenes():
     return {"honeycomb": hexes, "voronoi": pv, "voronoi_thin": pv}
 
 
-def reference(name, truth, crack_px):
-    if name.startswith("voronoi"):
-        from test_image_accuracy import contract_short_edges
+def reference(truth, r_min: float, cache: dict) -> dict:
+    """The true mosaic's metrics at resolution `r_min` (px), computed once per r_min."""
+    if r_min not in cache:
+        cache[r_min] = compute_metrics(truth, n_boot=0, r_min=r_min).to_dict()
+    return cache[r_min]
 
-        truth = contract_short_edges(truth, crack_px)
-    return compute_metrics(truth, n_boot=0).to_dict()
+
+def delta(d: dict, ref: dict, keys) -> dict:
+    """measured - true for each of `keys` (NaN where either is undefined)."""
+    return {k: (d[k] - ref[k]) if d[k] is not None and ref[k] is not None else float("nan") for k in keys}
 
 
 def main(argv=None):
@@ -112,11 +120,12 @@ def main(argv=None):
                                        gradient=0.2, jpeg=90, supersample=1, rng=1)
             path = os.path.join(out, f"{name}_{mp:g}mp.jpg")
             cv2.imwrite(path, img, [cv2.IMWRITE_JPEG_QUALITY, 95])
-            ref = reference(name, truth, crack)
+            refs = {}
+            ref0 = reference(truth, 0.0, refs)
             floor = min(timed([sys.executable, "-c", FLOOR, path])[0] for _ in range(args.repeat))
             floor_rss = timed([sys.executable, "-c", FLOOR, path])[1]
             rows.append(dict(scene=name, mp=mp, preset="floor", seconds=floor, ratio=1.0, rss=floor_rss, err={},
-                             cells=None, true_cells=ref["cells"]))
+                             cells=None, true_cells=ref0["cells"]))
             for preset in args.presets:
                 best = None
                 for _ in range(args.repeat):
@@ -126,24 +135,27 @@ def main(argv=None):
                         best = (dt, rss, text)
                 dt, rss, text = best
                 d = json.loads(text)
-                err = {k: (d[k] - ref[k]) if d[k] is not None and ref[k] is not None else float("nan")
-                       for k in KEYS}
-                rows.append(dict(scene=name, mp=mp, preset=preset, seconds=dt, ratio=dt / floor, rss=rss, err=err,
-                                 cells=d["cells"], true_cells=ref["cells"], crack=crack,
-                                 scale=d["working_scale"]))
+                res = d["resolution"]
+                ref = reference(truth, res["r_min"], refs)
+                rows.append(dict(scene=name, mp=mp, preset=preset, seconds=dt, ratio=dt / floor, rss=rss,
+                                 err=delta(d, ref, KEYS), err0=delta(d, ref0, KEYS0), cells=d["cells"],
+                                 true_cells=ref["cells"], true_cells0=ref0["cells"], crack=crack,
+                                 scale=d["working_scale"], r_px=res["px"], r_w=res["crack_widths"]))
                 print(f"  {name} {mp:g} MP {preset}: {dt:.2f} s ({dt / floor:.2f}x floor)", file=sys.stderr)
-    print("| scene | MP | preset | seconds | × floor | peak MB | working scale | Δn | Δv | ΔD | Δλ | Δp "
-          "| Δd_H_rel | interior cells (true) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| scene | MP | preset | seconds | × floor | peak MB | working scale | r_min px (w) | Δn | Δv | ΔD | Δλ | Δp "
+          "| Δd_H_rel | interior cells (true) | Δn (r=0) | Δv (r=0) | Δp (r=0) | true cells (r=0) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if r["preset"] == "floor":
-            print(f"| {r['scene']} | {r['mp']:g} | floor | {r['seconds']:.2f} | 1.00 | {r['rss']:.0f} | | | | | | | "
-                  f"| ({r['true_cells']}) |")
+            print(f"| {r['scene']} | {r['mp']:g} | floor | {r['seconds']:.2f} | 1.00 | {r['rss']:.0f} | | | | | | | | "
+                  f"| | | | | ({r['true_cells']}) |")
             continue
-        e = r["err"]
+        e, e0 = r["err"], r["err0"]
         print(f"| {r['scene']} | {r['mp']:g} | {r['preset']} | {r['seconds']:.2f} | {r['ratio']:.2f} | "
-              f"{r['rss']:.0f} | {r['scale']:.2f} | " + " | ".join(f"{e[k]:+.3f}" for k in KEYS)
-              + f" | {r['cells']} ({r['true_cells']}) |")
+              f"{r['rss']:.0f} | {r['scale']:.2f} | {r['r_px']:.1f} ({r['r_w']:.2f}) | "
+              + " | ".join(f"{e[k]:+.3f}" for k in KEYS)
+              + f" | {r['cells']} ({r['true_cells']}) | " + " | ".join(f"{e0[k]:+.3f}" for k in KEYS0)
+              + f" | ({r['true_cells0']}) |")
     return 0
 
 

@@ -12,6 +12,9 @@ its own size, with the working scale and whether the crack mask ran the black
 top-hat (decided by the Otsu effectiveness of the scene at that scale: below 0.80 it
 runs), since on real photos the presets differ by more than on rendered ones.
 
+Every mosaic is measured at the resolution its pipeline states (``info["r_min"]``,
+about one crack width), as ``crackvision measure`` does.
+
 Usage::
 
     python benchmarks/bench_resolution.py
@@ -53,7 +56,7 @@ def main() -> None:
         for s in (1.0, 0.5):
             im = img if s == 1.0 else cv2.resize(img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
             m, info = extract_mosaic(im)
-            res.append((metrics(m), info["crack_width_px"] / s))
+            res.append((metrics(m, info["r_min"]), info["crack_width_px"] / s))
         (a, wa), (b, wb) = res
         d = {k: b[k] - a[k] for k in KEYS}
         ok = all(abs(d[k]) <= BOUNDS[k] for k in KEYS)
@@ -65,7 +68,7 @@ def main() -> None:
     for f in files:
         for preset in ("fast", "balanced", "accurate"):
             m, info = extract_mosaic(f, preset=preset)
-            a = metrics(m)
+            a = metrics(m, info["r_min"])
             hat = info["stages"]["tophat"]
             eta = hat.split("effectiveness ")[1][:5]
             print(f"| {os.path.basename(f)} | {preset} | {info['working_scale']:.2f} | "
