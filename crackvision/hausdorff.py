@@ -469,7 +469,10 @@ def _clip_segments(segs: np.ndarray, tags: np.ndarray, region, *, convex: bool |
 
 def _clip_to_cells(segs: np.ndarray, polygons: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """The parts of segments inside the union of the given cell polygons (boundary included)."""
-    region = shapely.coverage_union_all(polygons[cells])
+    try:
+        region = shapely.coverage_union_all(polygons[cells])
+    except shapely.errors.GEOSException:  # chord polygons of a photo may overlap a little: not a coverage
+        region = shapely.union_all(polygons[cells])
     if len(segs) == 0 or region.is_empty:
         return segs[:0]
     region = shapely.make_valid(region) if not region.is_valid else region
