@@ -1,19 +1,25 @@
 """The ``crackvision`` command line: a thin layer over the library.
 
 Each command parses its options, calls one library function and writes the
-result. Errors of the package's own types become one line on stderr and a
-non-zero exit code, never a traceback.
+result. :func:`main` is the one error boundary of every command: errors of the
+package's own types, and anything else that escapes, become one line on stderr
+and an exit code, never a traceback; warnings of the libraries used are dropped
+when the command fails and shown as one line each when it succeeds.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import warnings
 from pathlib import Path
 
-from .errors import CrackvisionError
+from .errors import CrackvisionError, UsageError, reading
 
-# Exit codes: 1 bad input or parameters (a CrackvisionError), 2 usage errors.
+# Exit codes: 0 success; 1 bad input or parameters (a CrackvisionError), or some of several photos could not be
+# measured (the others are printed and written); 2 usage errors: an unknown option, a missing argument, a
+# command line that contradicts itself (an output onto an input, a UsageError).
 EXIT_BAD_INPUT = 1
 EXIT_USAGE = 2
 
@@ -44,15 +50,42 @@ class _Progress:
             self._len = 0
 
 
-def _check_outputs(paths, suffixes: dict[str, tuple[str, ...]]) -> None:
+def _refuse_outputs_onto_inputs(outputs, inputs) -> None:
+    """Refuse, before any work, an output that is one of the inputs or a folder holding one.
+
+    `outputs` are (option, path) pairs, `inputs` (option, path) pairs (option "" for the
+    command's positional files). Paths are compared resolved (``os.path.realpath``:
+    ``./p.png``, ``../x/p.png`` and symlinks followed), and as the same file on disk
+    (hard links). Raises a UsageError naming both.
+    """
+    for out_option, out in outputs:
+        out_real = os.path.realpath(out)
+        for in_option, src in inputs:
+            src_real = os.path.realpath(src)
+            same = src_real == out_real or src_real.startswith(out_real.rstrip(os.sep) + os.sep)
+            if not same and os.path.exists(src) and os.path.exists(out):
+                try:
+                    same = os.path.samefile(src, out)
+                except OSError:
+                    same = False
+            if same:
+                what = f"the input {in_option} {src}" if in_option else f"the input {src}"
+                raise UsageError(f"{out_option} {out} is {what}: writing it would destroy the input; "
+                                 f"give {out_option} another name")
+
+
+def _check_outputs(paths, suffixes: dict[str, tuple[str, ...]], *, inputs=()) -> None:
     """Refuse output files that cannot be written, before any work is done.
 
-    `paths` are (option, path) pairs; `suffixes` gives the allowed file endings per option.
-    A target that is a folder, in a folder that does not exist, with an unknown ending,
-    or named twice, is a ParameterError naming the option.
+    `paths` are (option, path) pairs; `suffixes` gives the allowed file endings per option;
+    `inputs` are the (option, path) pairs of the files read. A target that is an input is
+    a UsageError (:func:`_refuse_outputs_onto_inputs`); one that is a folder, in a folder
+    that does not exist, with an unknown ending, or named twice, is a ParameterError
+    naming the option.
     """
     from .errors import ParameterError
 
+    _refuse_outputs_onto_inputs(paths, inputs)
     seen: dict[str, str] = {}
     for option, path in paths:
         path = Path(path)
@@ -90,19 +123,22 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
     from sim.run import load_initial_mosaic, run_simulation
     from sim.springs import InstabilityError
 
+    if from_file is not None:
+        _refuse_outputs_onto_inputs([("--out", out)], [("--from", from_file)])
     check_run_directory(out)
     initial = source = None
     if from_file is not None:
         from .measure import PHOTO_SUFFIXES
 
-        if from_file.suffix.lower() in PHOTO_SUFFIXES:
-            from .image import extract_mosaic
+        with reading(from_file):
+            if from_file.suffix.lower() in PHOTO_SUFFIXES:
+                from .image import extract_mosaic
 
-            initial, _info = extract_mosaic(str(from_file))
-            source = f"{from_file} (photo, measured with the default preset)"
-        else:
-            initial = load_initial_mosaic(from_file)
-            source = str(from_file)
+                initial, _info = extract_mosaic(str(from_file))
+                source = f"{from_file} (photo, measured with the default preset)"
+            else:
+                initial = load_initial_mosaic(from_file)
+                source = str(from_file)
     show = _show_progress(quiet=quiet)
     bar = _Progress("crackvision simulate", max_cycles, enabled=show)
 
@@ -134,8 +170,12 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
 
 def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out: Path | None,
             overlay: Path | None, preset: str, cracks: str, scale: str | None, roi: Path | None, tau: float,
-            r_min: float | None, eps_p: float, n_boot: int, max_pixels: int) -> None:
-    """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells)."""
+            r_min: float | None, eps_p: float, n_boot: int, max_pixels: int) -> int:
+    """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).
+
+    A photo that cannot be measured is one line on stderr; the others are still
+    printed and written, and the exit code is 1.
+    """
     import importlib
     import json as _json
 
@@ -147,25 +187,27 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
     targets = [("--geojson", _m.output_path(geojson, str(p), several)) for p in photos if geojson is not None]
     targets += [("--overlay", _m.output_path(overlay, str(p), several)) for p in photos if overlay is not None]
     targets += [("--csv", csv_out)] if csv_out is not None else []
-    _check_outputs(targets, {"--geojson": (".geojson", ".json"), "--overlay": (".png",), "--csv": (".csv",)})
+    inputs = [("", p) for p in photos] + ([("--roi", roi)] if roi is not None else [])
+    _check_outputs(targets, {"--geojson": (".geojson", ".json"), "--overlay": (".png",), "--csv": (".csv",)},
+                   inputs=inputs)
     bar = _Progress("crackvision measure", len(photos), enabled=_show_progress(json_out))
-    results = []
+    results, failed = [], 0
     for k, photo in enumerate(photos):
         bar.update(k, f"{photo.name} ...")
         try:
-            results.append(_m.measure(photo, preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau,
-                                      r_min=r_min, eps_p=eps_p, n_boot=n_boot, max_pixels=max_pixels,
-                                      keep_image=overlay is not None))
-        except CrackvisionError:
+            with reading(photo):
+                results.append(_m.measure(photo, preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau,
+                                          r_min=r_min, eps_p=eps_p, n_boot=n_boot, max_pixels=max_pixels,
+                                          keep_image=overlay is not None))
+        except CrackvisionError as exc:
             bar.close()
-            raise
-        except MemoryError:
-            raise
-        except Exception as exc:  # never a traceback for a bad photo (cv2.error, decoder errors, ...)
-            bar.close()
-            raise CrackvisionError(f"{photo}: cannot measure this image ({type(exc).__name__}: {exc})") from None
+            if not several:
+                raise
+            failed += 1
+            message = str(exc)
+            _report(message if str(photo) in message else f"{photo}: {message}")
     bar.close()
-    # every photo succeeded: render every output in memory, then write each atomically
+    # the photos measured: render every output in memory, then write each atomically
     outputs: list[tuple[str, str, object]] = []
     for r in results:
         if geojson is not None:
@@ -175,16 +217,17 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
             from .overlay import overlay_png
 
             outputs.append((_m.output_path(overlay, r.source, several), "wb", overlay_png(r)))
-    if csv_out is not None:
+    if csv_out is not None and results:
         outputs.append((str(csv_out), "w", _m.cells_csv_text(results, tau=tau)))
     for path, mode, data in outputs:
         with atomic_write(path, mode) as fh:
             fh.write(data)
-    if json_out:
+    if results and json_out:
         data = [r.to_dict() for r in results]
         print(_json.dumps(data if several else data[0], allow_nan=False))
-    else:
+    elif results:
         print("\n\n".join(_m.format_summary(r) for r in results))
+    return EXIT_BAD_INPUT if failed else 0
 
 
 def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: str, cracks: str,
@@ -195,7 +238,7 @@ def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: s
     from .compare import compare as compare_sources
 
     if plot is not None:
-        _check_outputs([("--plot", plot)], {"--plot": (".png", ".pdf", ".svg")})
+        _check_outputs([("--plot", plot)], {"--plot": (".png", ".pdf", ".svg")}, inputs=[("", s) for s in sources])
     bar = _Progress("crackvision compare", len(sources), enabled=_show_progress(json_out))
     try:
         result = compare_sources(*sources, measure_kwargs={"preset": preset, "cracks": cracks, "scale": scale,
@@ -326,8 +369,21 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; return the exit code (used by the console script)."""
+    """Run the CLI; return the exit code (used by the console script).
+
+    The error boundary of every command: nothing but one line per error reaches stderr.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        code = _main(argv)
+    if code == 0:  # a library's warnings on success: one line each; on failure the error line says it all
+        for text in dict.fromkeys(" ".join(str(w.message).split()) for w in caught):
+            print(f"crackvision: warning: {text}", file=sys.stderr)
+    return code
+
+
+def _main(argv: list[str] | None) -> int:
     parser, subs = _parser()
+    command = None
     try:
         ns, extra = parser.parse_known_args(argv)
         args = vars(ns)
@@ -338,10 +394,14 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_USAGE
         if extra:  # named by the command whose options they are not
             subs[command].error(f"unrecognized arguments: {' '.join(extra)}")
-        func(**args)
+        code = func(**args) or 0
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
     except SystemExit as exc:  # --help (0) or a usage error (2)
         code = exc.code
         return code if isinstance(code, int) else (0 if code is None else 1)
+    except UsageError as exc:
+        return _report(str(exc), prog=f"crackvision {command}", code=EXIT_USAGE)
     except CrackvisionError as exc:
         return _report(str(exc))
     except KeyboardInterrupt:
@@ -349,16 +409,30 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except MemoryError:
         return _report("out of memory: try --preset fast, or a smaller image")
+    except BrokenPipeError:  # the reader went away (| head): not an error; say nothing (Python docs, SIGPIPE)
+        _stdout_to_devnull()
+        return 0
     except OSError as exc:  # the file system refused (permissions, a full disk, ...): one line, no traceback
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         return _report(f"{where}{exc.strerror or exc}")
-    return 0
+    except Exception as exc:  # anything else: still one line, never a traceback
+        return _report(f"{command or 'crackvision'} failed ({type(exc).__name__}: {exc}); an input or parameter "
+                       "outside what crackvision checks: please report it with the command line")
 
 
-def _report(message: str) -> int:
+def _stdout_to_devnull() -> None:
+    """Point stdout at os.devnull, so that the flush at exit does not fail again on the closed pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout is no file (captured, replaced): nothing to redirect
+        pass
+
+
+def _report(message: str, *, prog: str = "crackvision", code: int = EXIT_BAD_INPUT) -> int:
     line = " ".join(str(message).split())
-    print(f"crackvision: error: {line}", file=sys.stderr)
-    return EXIT_BAD_INPUT
+    print(f"{prog}: error: {line}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputFileError, ParameterError
+from .errors import InputFileError, ParameterError, reading
 from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES
 from .mosaic import Mosaic
 
@@ -525,7 +525,8 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
     for k, s in enumerate(sources):
         if progress is not None:
             progress(k, str(s))
-        loaded.append(load_source(s, measure_kwargs=kw))
+        with reading(s if not isinstance(s, Mosaic) else "<mosaic>"):
+            loaded.append(load_source(s, measure_kwargs=kw))
     placements, pairs = [], []
     for i in range(len(loaded)):
         for j in range(i + 1, len(loaded)):

@@ -88,6 +88,22 @@ class MeasureResult:
         return out
 
 
+#: The units of a mosaic that `scale` converts: pixels, or none stated. Any other unit is physical.
+SCALABLE_UNITS = ("px", "1", "")
+
+
+def _scaled(mosaic: Mosaic, scale, *, name: str) -> Mosaic:
+    """`mosaic` with `scale` (units per pixel) applied; refused for a mosaic already in physical units."""
+    from .errors import ParameterError
+    from .image.pipeline import parse_scale
+
+    factor, units = parse_scale(scale)
+    if mosaic.units not in SCALABLE_UNITS:
+        raise ParameterError(f"{name} is already in {mosaic.units}, and scale {scale} ({units} per pixel) would "
+                             f"rescale it: a scale applies to pixels only; leave it out for this file")
+    return mosaic.transformed(factor * np.eye(2), units=units)
+
+
 def _params(preset, cracks, scale, roi, tau, n_boot) -> dict:
     return {"preset": preset, "cracks": cracks, "scale": None if scale is None else str(scale),
             "roi": None if roi is None or not isinstance(roi, (str, os.PathLike)) else os.fspath(roi),
@@ -111,8 +127,9 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
     cracks : {"auto", "dark", "light"}
         Crack polarity (photos only).
     scale : float or str, optional
-        Units per pixel, e.g. ``"0.05mm"``; multiplies photo coordinates and, for
-        a mosaic file, its coordinates.
+        Units per pixel, e.g. ``"0.05mm"``; multiplies photo coordinates and the
+        coordinates of a mosaic in pixels (units ``"px"``, or ``"1"`` / ``""``: none
+        stated). A mosaic already in physical units is a ParameterError naming both.
     roi : optional
         Region of interest for a photo (mask image, GeoJSON polygon, array).
     r_min : float, optional
@@ -147,7 +164,6 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
     """
     from .image import MAX_PIXELS, extract_mosaic
     from .image.load import load_image
-    from .image.pipeline import parse_scale
     from .metrics import compute_metrics
 
     params = _params(preset, cracks, scale, roi, tau, n_boot)
@@ -162,8 +178,7 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
         else:
             mosaic, name = read_mosaic(source), os.fspath(source)
         if scale is not None:
-            factor, units = parse_scale(scale)
-            mosaic = mosaic.transformed(factor * np.eye(2), units=units)
+            mosaic = _scaled(mosaic, scale, name=name)
         kind, info = "mosaic", {}
     else:
         limit = MAX_PIXELS if max_pixels is None else int(max_pixels)

@@ -163,11 +163,14 @@ def test_bad_input_one_line_no_partial_output(case, tmp_path, capsys):
     assert list(out_dir.iterdir()) == []
 
 
-def test_bad_photo_among_good_ones_writes_nothing(photos, tmp_path, capsys):
+def test_bad_photo_among_good_ones_still_writes_the_good(photos, tmp_path, capsys):
     code = run(["measure", str(photos / "hex.png"), str(tmp_path / "missing.jpg"), "--csv", str(tmp_path / "c.csv")])
     assert code == 1
-    assert not (tmp_path / "c.csv").exists()
-    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    with open(tmp_path / "c.csv", newline="") as fh:
+        assert {r["source"] for r in csv.DictReader(fh)} == {str(photos / "hex.png")}
+    out, err = capsys.readouterr()
+    assert "interior of" in out
+    assert len(err.strip().splitlines()) == 1 and "missing.jpg" in err
 
 
 def test_console_script_exit_code_and_stderr(tmp_path):
