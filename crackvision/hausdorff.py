@@ -47,8 +47,8 @@ import numpy as np
 import shapely
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
-from .errors import MosaicError, NoInteriorCellsError, ParameterError
-from .mosaic import Mosaic
+from .errors import MosaicError, ParameterError
+from .mosaic import Mosaic, interior_frame
 
 __all__ = [
     "DEFAULT_DELTA_REL",
@@ -1057,13 +1057,7 @@ def hausdorff_to_voronoi(mosaic: Mosaic, *, delta: float | None = None,
     >>> r.d_H <= r.delta / 2, r.window
     (True, 'core')
     """
-    inner = np.asarray(mosaic.interior)
-    if not inner.any():
-        raise NoInteriorCellsError("the mosaic has no interior cell (every cell touches the domain boundary)")
-    origin = mosaic.cell_centroids[inner].mean(axis=0)
-    scale = float(np.sqrt(mosaic.cell_areas[inner].mean()))
-    if not scale > 0:
-        raise MosaicError("the interior cells have zero total area")
+    origin, scale = interior_frame(mosaic)
     if delta is None:
         delta = DEFAULT_DELTA_REL * scale
     if mean_spacing is None:

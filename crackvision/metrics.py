@@ -22,10 +22,10 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import MosaicError, NoInteriorCellsError, ParameterError
+from .errors import MosaicError, ParameterError
 from .hausdorff import (DEFAULT_DELTA_REL, DEFAULT_MEAN_SPACING_REL, HausdorffResult, hausdorff_to_voronoi,
                         segment_hausdorff)
-from .mosaic import Mosaic
+from .mosaic import Mosaic, interior_frame
 from .resolution import Resolved, at_resolution
 
 __all__ = [
@@ -68,12 +68,9 @@ def _tau_rad(tau: float) -> float:
     return np.deg2rad(float(tau))
 
 
-def _require_interior(mosaic: Mosaic) -> None:
-    if not mosaic.interior.any():
-        raise NoInteriorCellsError(
-            f"the mosaic has no interior cell (all {mosaic.n_cells} cells touch the domain boundary); "
-            "use a larger region, or a photo showing whole cells"
-        )
+def _check_eps_p(eps_p) -> None:
+    if not (np.isfinite(eps_p) and 0 <= eps_p < 1):
+        raise ParameterError(f"eps_p must be a relative tolerance in [0, 1), got {eps_p}")
 
 
 # ---------------------------------------------------------------------------
@@ -231,17 +228,6 @@ class DelaunayEmptiness:
         return len(self.triangles)
 
 
-def _frame(mosaic: Mosaic) -> tuple[np.ndarray, float]:
-    """Origin and length scale for numerically stable work: the interior centroids' mean, sqrt(mean area)."""
-    _require_interior(mosaic)
-    inner = mosaic.interior
-    origin = mosaic.cell_centroids[inner].mean(axis=0)
-    scale = float(np.sqrt(mosaic.cell_areas[inner].mean()))
-    if not scale > 0:
-        raise MosaicError("the interior cells have zero total area")
-    return origin, scale
-
-
 def delaunay_emptiness(mosaic: Mosaic, *, eps_p: float = DEFAULT_EPS_P) -> DelaunayEmptiness:
     """p: the fraction of centroid triangles whose circumcircle holds another interior centroid.
 
@@ -271,9 +257,8 @@ def delaunay_emptiness(mosaic: Mosaic, *, eps_p: float = DEFAULT_EPS_P) -> Delau
     >>> delaunay_emptiness(brick_wall(6, 6, width=3, height=1)).p > 0
     True
     """
-    if not (np.isfinite(eps_p) and 0 <= eps_p < 1):
-        raise ParameterError(f"eps_p must be a relative tolerance in [0, 1), got {eps_p}")
-    origin, scale = _frame(mosaic)
+    _check_eps_p(eps_p)
+    origin, scale = interior_frame(mosaic)
     order, offsets = mosaic.node_corner_order
     nodes = np.flatnonzero(mosaic.interior_nodes)
     k = mosaic.node_cell_counts[nodes]
@@ -869,7 +854,7 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
     """
     resolved = at_resolution(mosaic, r_min)
     mosaic = resolved.mosaic
-    _require_interior(mosaic)
+    _, scale = interior_frame(mosaic)
     inner = mosaic.interior
     inner_nodes = mosaic.interior_nodes
     nk = node_corner_degree(mosaic, tau=tau)
@@ -882,10 +867,8 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
         emptiness = delaunay_emptiness(mosaic, eps_p=eps_p)
         p, n_tri = emptiness.p, emptiness.n_triangles
     else:
-        if not (np.isfinite(eps_p) and 0 <= eps_p < 1):
-            raise ParameterError(f"eps_p must be a relative tolerance in [0, 1), got {eps_p}")
+        _check_eps_p(eps_p)
         p, n_tri = float("nan"), 0
-    scale = float(np.sqrt(mosaic.cell_areas[inner].mean()))
     d_H = d_H_rel = d_err = d_M = d_M_rel = float("nan")
     d_H_at = window = None
     delta_used = DEFAULT_DELTA_REL * scale if delta is None else float(delta)
@@ -895,8 +878,6 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
             h = hausdorff_to_voronoi(mosaic, delta=delta, mean_spacing=mean_spacing)
             d_H, d_H_rel, d_err, d_M, d_M_rel = h.d_H, h.d_H_rel, h.error_bound, h.d_M, h.d_M_rel
             d_H_at, window = h.location, h.window
-        except NoInteriorCellsError:
-            raise
         except MosaicError:  # interior cells exist (checked above) but too few for a window: d_H is null
             pass
     types = junction_types(mosaic, tau=tau)[inner_nodes]

@@ -30,9 +30,9 @@ from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 from shapely.geometry import Polygon, box
 
-from .errors import MosaicError
+from .errors import MosaicError, NoInteriorCellsError
 
-__all__ = ["Mosaic", "as_domain"]
+__all__ = ["Mosaic", "as_domain", "interior_frame"]
 
 # Relative tolerance (times the domain's size) under which two points are one.
 SNAP_RTOL = 1e-9
@@ -88,6 +88,39 @@ def as_domain(domain) -> Polygon:
     if poly.area <= 0:
         raise MosaicError("domain has zero area: give a polygon of positive area")
     return poly
+
+
+def interior_frame(mosaic: "Mosaic") -> tuple[np.ndarray, float]:
+    """Origin and length scale of a mosaic's interior: the interior centroids' mean and sqrt(mean interior-cell area).
+
+    The metrics work in coordinates centred and scaled by these, so that where a mosaic
+    sits and its units change nothing.
+
+    Raises
+    ------
+    NoInteriorCellsError
+        If no cell is interior.
+    MosaicError
+        If the interior cells have zero total area.
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> origin, scale = interior_frame(square_lattice(3, 3, side=2.0))
+    >>> origin.tolist(), scale
+    ([3.0, 3.0], 2.0)
+    """
+    inner = mosaic.interior
+    if not inner.any():
+        raise NoInteriorCellsError(
+            f"the mosaic has no interior cell (all {mosaic.n_cells} cells touch the domain boundary); "
+            "use a larger region, or a photo showing whole cells"
+        )
+    origin = mosaic.cell_centroids[inner].mean(axis=0)
+    scale = float(np.sqrt(mosaic.cell_areas[inner].mean()))
+    if not scale > 0:
+        raise MosaicError("the interior cells have zero total area")
+    return origin, scale
 
 
 class Mosaic:
