@@ -35,7 +35,7 @@ import csv
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -200,8 +200,6 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
             table[k][row_of[int(c)]] = v
     new_table = {**traj.table, **table}
     final = _remeasure(traj.final, r_min_rel)
-    from dataclasses import replace
-
     return replace(traj, table=new_table, final=final), \
         f"the run re-measured at every recorded cycle at r_min / sqrt(mean cell area) = {r_min_rel:.4g}"
 

@@ -312,7 +312,7 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
         nonlocal bin_edges
         row = dict.fromkeys(TRAJECTORY_COLUMNS, math.nan)
         row.update(cycle=cycle, max_displacement=disp, max_change=change)
-        kept.append((cycle, np.array(m.nodes, dtype=np.float64)))
+        kept.append((cycle, m.nodes))  # read-only, never changed: no copy needed
         if metrics:
             with_dh = hausdorff and (last or cycle % hausdorff_every == 0)
             try:
@@ -406,7 +406,7 @@ def _finish(initial, final, rows, hists, bin_edges, snapshots, converged, stop_r
         hists.pop()
         measure(final, last["cycle"], last["max_displacement"], last["max_change"])
     if kept[-1][0] != n_cycles:  # metrics off: keep the final positions beside cycle 0's
-        kept.append((n_cycles, np.array(final.nodes, dtype=np.float64)))
+        kept.append((n_cycles, final.nodes))
     if not snapshots or snapshots[-1][0] != n_cycles:
         snapshots.append((n_cycles, final))
     traj = {k: np.array([r[k] for r in rows], dtype=float) for k in TRAJECTORY_COLUMNS}
