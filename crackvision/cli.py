@@ -170,7 +170,8 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
 
 def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out: Path | None,
             overlay: Path | None, preset: str, cracks: str, scale: str | None, roi: Path | None, tau: float,
-            r_min: float | None, eps_p: float, n_boot: int, max_pixels: int) -> int:
+            r_min: float | None, eps_p: float, n_boot: int, max_pixels: int, network: str = "all",
+            scene: str = "auto", traced: bool = False) -> int:
     """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).
 
     A photo that cannot be measured is one line on stderr; the others are still
@@ -198,6 +199,7 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
             with reading(photo):
                 results.append(_m.measure(photo, preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau,
                                           r_min=r_min, eps_p=eps_p, n_boot=n_boot, max_pixels=max_pixels,
+                                          network=network, scene=scene, traced=traced,
                                           keep_image=overlay is not None))
         except CrackvisionError as exc:
             bar.close()
@@ -212,7 +214,7 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
     for r in results:
         if geojson is not None:
             outputs.append((_m.output_path(geojson, r.source, several), "w",
-                            _json.dumps(mosaic_to_geojson(r.mosaic, tau=tau), allow_nan=False)))
+                            _json.dumps(mosaic_to_geojson(r.mosaic, tau=tau, network=r.network), allow_nan=False)))
         if overlay is not None:
             from .overlay import overlay_png
 
@@ -350,6 +352,12 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     arg("--n-boot", type=int, default=1000, metavar="K",
         help="Bootstrap resamples for the CIs (0: none). Default 1000.")
     arg("--max-pixels", type=int, default=100_000_000, metavar="N", help="Refuse larger images. Default 100000000.")
+    arg("--network", default="all", metavar="LEVEL", help="Crack generations that bound the cells: all | primary "
+        "| a generation number (younger cracks removed, their cells merged). Default all.")
+    arg("--scene", default="auto", metavar="KIND", help="Read photos as cracks | packing (walled cells: comb, "
+        "foam) | auto. Default auto.")
+    arg("--traced", action="store_true", help="Also measure the polygons along the traced cracks (lambda, area, "
+        "perimeter); the core metrics use the chord polygons.")
 
     arg = command(compare, "Place photos on simulated trajectories, and compare photos or runs.")
     arg("sources", type=Path, nargs="+", metavar="SOURCE", help="Two or more photos, mosaic files (.geojson, "

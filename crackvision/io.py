@@ -140,7 +140,14 @@ def _ring(coords: np.ndarray) -> list:
     return np.vstack([c, c[:1]]).tolist()
 
 
-def mosaic_to_geojson(mosaic: Mosaic, *, tau: float | None = None, cell_properties: dict | None = None) -> dict:
+def _finite(x) -> float | None:
+    """A float for JSON, None for NaN."""
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def mosaic_to_geojson(mosaic: Mosaic, *, tau: float | None = None, cell_properties: dict | None = None,
+                      network=None) -> dict:
     """A GeoJSON FeatureCollection of the mosaic's cells, nodes, edges and domain.
 
     Parameters
@@ -151,6 +158,11 @@ def mosaic_to_geojson(mosaic: Mosaic, *, tau: float | None = None, cell_properti
         as properties; default that of :mod:`crackvision.metrics`.
     cell_properties : dict of (F,) arrays, optional
         Extra per-cell columns.
+    network : crackvision.image.network.CrackNetwork, optional
+        The traced cracks of the mosaic's edges (:attr:`MeasureResult.network`): each
+        edge's LineString then follows its crack, and carries its ``width``,
+        ``generation``, ``evidence`` and ``traced_length`` beside the chord's ``length``.
+        Cells stay the chord polygons.
 
     Examples
     --------
@@ -183,10 +195,19 @@ def mosaic_to_geojson(mosaic: Mosaic, *, tau: float | None = None, cell_properti
                          "properties": props})
     ec = mosaic.edge_cells.tolist()
     lengths = mosaic.edge_lengths.tolist()
+    if network is not None and len(network.edges) != mosaic.n_edges:
+        raise ValueError("the network was traced for another mosaic (its edges differ)")
     for e, (a, b) in enumerate(mosaic.edges.tolist()):
-        features.append({"type": "Feature",
-                         "geometry": {"type": "LineString", "coordinates": [mosaic.nodes[a].tolist(), mosaic.nodes[b].tolist()]},
-                         "properties": {"role": "edge", "id": e, "u": a, "v": b, "cells": ec[e], "length": lengths[e]}})
+        props = {"role": "edge", "id": e, "u": a, "v": b, "cells": ec[e], "length": lengths[e]}
+        coords = [mosaic.nodes[a].tolist(), mosaic.nodes[b].tolist()]
+        if network is not None:
+            path = network.path(e)
+            coords = path.tolist()
+            props.update(traced_length=float(np.hypot(*np.diff(path, axis=0).T).sum()),
+                         width=_finite(network.width[e]), generation=int(network.generation[e]),
+                         evidence=_finite(network.ridge[e]))
+        features.append({"type": "Feature", "geometry": {"type": "LineString", "coordinates": coords},
+                         "properties": props})
     dom = _domain_to_lists(mosaic.domain)
     features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [dom["exterior"], *dom["holes"]]},
                      "properties": {"role": "domain"}})

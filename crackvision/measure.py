@@ -23,6 +23,8 @@ __all__ = ["MeasureResult", "measure", "write_cells_csv", "cells_csv_text", "for
            "is_mosaic_file"]
 
 MOSAIC_SUFFIXES = (".geojson", ".json", ".npz")
+TRACED_KEYS = ("lambda", "mean_area", "mean_perimeter", "cells")
+PRIMARY_KEYS = ("cells", "n", "v", "D", "lambda", "p", "d_H_rel")
 PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 
 
@@ -54,6 +56,16 @@ class MeasureResult:
         The parameters used (preset, cracks, scale, roi, tau, ...).
     image : (H, W) float32 or None
         The grey photo (for overlays), when kept.
+    network : crackvision.image.network.CrackNetwork or None
+        For a photo, the traced crack of every edge of :attr:`mosaic` (path, width,
+        evidence, generation).
+    generations : dict
+        For a photo: ``levels``, ``split_width`` (units of the mosaic), ``t_junctions``
+        and ``primary``, the metrics of the first generation's network alone (when
+        the photo has younger cracks).
+    traced : dict or None
+        With ``traced=True``: the cell areas, perimeters and λ of the polygons that
+        follow the traced cracks instead of the chords.
     """
 
     source: str
@@ -63,6 +75,9 @@ class MeasureResult:
     info: dict = field(default_factory=dict)
     params: dict = field(default_factory=dict)
     image: np.ndarray | None = None
+    network: object = None
+    generations: dict = field(default_factory=dict)
+    traced: dict | None = None
 
     def to_dict(self) -> dict:
         """A JSON-ready dict: the core metric keys first, then the image report and parameters."""
@@ -83,6 +98,11 @@ class MeasureResult:
             out["image_size"] = self.info["image_size"]
             out["working_scale"] = self.info["working_scale"]
             out["near_limit_fraction"] = self.info["near_limit_fraction"]
+            out["scene"] = self.info.get("scene", "cracks")
+            out["confidence"] = self.info.get("confidence")
+            out["generations"] = self.generations
+            if self.traced is not None:
+                out["traced"] = {k: v for k, v in self.traced.items() if k in TRACED_KEYS}
             out["stages"] = self.info["stages"]
             out["seconds"] = self.info["seconds"]
         return out
@@ -112,7 +132,8 @@ def _params(preset, cracks, scale, roi, tau, n_boot) -> dict:
 
 def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=None, roi=None, tau: float = 10.0,
             r_min: float | None = None, eps_p: float = 0.01, delta: float | None = None, n_boot: int = 1000,
-            rng=0, max_pixels: int | None = None, keep_image: bool = False) -> MeasureResult:
+            rng=0, max_pixels: int | None = None, keep_image: bool = False, network="all", scene: str = "auto",
+            traced: bool = False) -> MeasureResult:
     """Extract (or read) the mosaic of `source` and compute its metrics.
 
     Parameters
@@ -143,6 +164,15 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
         Pixel limit for photos (default :data:`crackvision.image.MAX_PIXELS`).
     keep_image : bool
         Keep the grey photo in the result (for :func:`crackvision.overlay.write_overlay`).
+    network : {"all", "primary"} or int
+        Photos: the crack generations that bound the cells
+        (:func:`~crackvision.image.pipeline.extract_mosaic`).
+    scene : {"auto", "cracks", "packing"}
+        Photos: read as a crack network or as a packing of walled cells.
+    traced : bool
+        Photos: also measure the polygons that follow the traced cracks (λ, area,
+        perimeter; :attr:`MeasureResult.traced`). The core metrics use the chord
+        polygons, as the paper does.
 
     Returns
     -------
@@ -182,20 +212,41 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
         kind, info = "mosaic", {}
     else:
         limit = MAX_PIXELS if max_pixels is None else int(max_pixels)
+        options = dict(preset=preset, cracks=cracks, scale=scale, roi=roi, max_pixels=limit, network=network,
+                       scene=scene)
         if keep_image:
             loaded = load_image(source, max_pixels=limit)
             image = loaded.grey
-            mosaic, info = extract_mosaic(loaded, preset=preset, cracks=cracks, scale=scale, roi=roi,
-                                          max_pixels=limit)
+            mosaic, info = extract_mosaic(loaded, **options)
         else:
-            mosaic, info = extract_mosaic(source, preset=preset, cracks=cracks, scale=scale, roi=roi,
-                                          max_pixels=limit)
+            mosaic, info = extract_mosaic(source, **options)
         name = info["source"] if isinstance(source, (str, os.PathLike)) else "<array>"
         kind = "photo"
     if r_min is None:
         r_min = info.get("r_min", 0.0)
     metrics = compute_metrics(mosaic, tau=tau, r_min=r_min, eps_p=eps_p, delta=delta, n_boot=n_boot, rng=rng)
-    return MeasureResult(name, kind, metrics.resolution.mosaic, metrics, info, params, image)
+    measured = metrics.resolution.mosaic
+    net, generations, traced_cells_ = None, {}, None
+    if kind == "photo":
+        from .image.network import network_for, traced_cells
+
+        net = network_for(measured, info["crack_network"], metrics.resolution.input_cells)
+        report = info.get("generations", {})
+        generations = {k: report.get(k) for k in ("levels", "split_width", "t_junctions")}
+        primary = report.get("level_mosaics", {}).get(1)
+        if primary is not None:
+            pm = compute_metrics(primary, tau=tau, r_min=r_min, eps_p=eps_p, delta=delta, n_boot=0, rng=rng).to_dict()
+            generations["primary"] = {k: pm.get(k) for k in PRIMARY_KEYS}
+        if traced:
+            areas, perims = traced_cells(measured, net)
+            inner = measured.interior
+            lam = 4.0 * np.pi * areas[inner] / np.maximum(perims[inner], 1e-300) ** 2
+            traced_cells_ = {"lambda": float(lam.mean()) if lam.size else None,
+                             "mean_area": float(areas[inner].mean()) if lam.size else None,
+                             "mean_perimeter": float(perims[inner].mean()) if lam.size else None,
+                             "cells": int(inner.sum()), "areas": areas, "perimeters": perims}
+    params.update(network=network, scene=scene, traced=bool(traced))
+    return MeasureResult(name, kind, measured, metrics, info, params, image, net, generations, traced_cells_)
 
 
 CSV_COLUMNS = ("cell", "interior", "area", "perimeter", "centroid_x", "centroid_y", "n_sides", "neighbours",
@@ -286,10 +337,29 @@ def format_summary(result: MeasureResult) -> str:
                     f"merged ({res['merged_nodes']} nodes)")
     rows.append(f"  {'nodes':<10} {d['interior_nodes']:>10}   interior: T {j.get('T', 0)}, Y {j.get('Y', 0)}, "
                 f"X {j.get('X', 0)}")
+    gen = d.get("generations") or {}
+    if gen.get("levels", 1) and gen.get("levels", 1) > 1:
+        prim = gen.get("primary") or {}
+        rows.append(f"  {'network':<10} {gen['levels']:>10}   crack generations (cracks thinner than "
+                    f"{gen['split_width']:.3g} {d['units']} that end on older ones are younger)"
+                    + (f"; primary alone: {prim['cells']} cells, n {prim['n']:.3f}, v {prim['v']:.3f}, "
+                       f"lambda {prim['lambda']:.3f}" if prim.get("n") is not None else ""))
+    if d.get("traced"):
+        t = d["traced"]
+        rows.append(f"  {'traced':<10} {t['lambda']:>10.4g}   lambda of the polygons along the traced cracks "
+                    f"(mean area {t['mean_area']:.4g}, perimeter {t['mean_perimeter']:.4g})")
     near = d.get("near_limit_fraction")
     if near:
         from .image.pipeline import NEAR_LIMIT_WIDTHS
 
         rows.append(f"  {'narrow':<10} {100 * near:>9.0f}%   of the interior cells are less than "
                     f"{NEAR_LIMIT_WIDTHS:g} crack widths across; cells under ~2.5 are not resolved (docs/image.md)")
+    conf = d.get("confidence")
+    if conf:
+        rows.append(f"  {'confidence':<10} {conf['confidence']:>10.2f}   "
+                    + ("the weakest of " + ", ".join(f"{k} {v:.2f}" for k, v in conf["scores"].items()
+                                                     if v is not None)))
+        if not conf["reliable"]:
+            rows.append("  NOT RELIABLE: this photo is not understood well enough for these numbers to be "
+                        "trusted: " + "; ".join(conf["reasons"]) + ".")
     return "\n".join(rows)

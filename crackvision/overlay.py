@@ -21,8 +21,11 @@ __all__ = ["draw_overlay", "overlay_png", "write_overlay"]
 TYPE_COLOURS = {"T": "#1f77ff", "Y": "#ff8c00", "X": "#ff00ff"}
 
 
+GENERATION_COLOURS = {0: "deepskyblue", 1: "yellow", 2: "orange", 3: "magenta", 4: "white"}
+
+
 def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10.0, ax=None,
-                 circles: bool | None = None, title: str | None = None):
+                 circles: bool | None = None, title: str | None = None, network=None):
     """Draw a mosaic (optionally over its photo) on a matplotlib axes.
 
     Parameters
@@ -40,6 +43,9 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
         Draw the circumcircles of the centroid triangles (default: when there are
         at most 300 triangles, so that dense scenes stay readable).
     title : str, optional
+    network : crackvision.image.network.CrackNetwork, optional
+        The mosaic's traced cracks: the edges are drawn along them, coloured by
+        crack generation (yellow the first, then orange, magenta, ...).
 
     Returns
     -------
@@ -88,8 +94,18 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
     ec = mosaic.edge_cells
     e = mosaic.edges
     touches_inner = ((ec >= 0) & inner[np.maximum(ec, 0)]).any(axis=1)
-    segs = np.stack([P[e[:, 0]], P[e[:, 1]]], axis=1)
-    ax.add_collection(LineCollection(segs[touches_inner], colors="yellow", linewidths=lw, label="crack edges"))
+    if network is None:
+        segs = np.stack([P[e[:, 0]], P[e[:, 1]]], axis=1)
+        ax.add_collection(LineCollection(segs[touches_inner], colors="yellow", linewidths=lw, label="crack edges"))
+    else:
+        paths = network.paths
+        gen = np.asarray(network.generation)
+        for g in sorted(set(gen[touches_inner].tolist())):
+            sel = np.flatnonzero(touches_inner & (gen == g))
+            label = "traced cracks" if gen[touches_inner].max() <= 1 else (
+                f"generation {g}" if g > 0 else "frame")
+            ax.add_collection(LineCollection([paths[k] for k in sel], colors=GENERATION_COLOURS[min(g, 4)],
+                                             linewidths=lw, label=label))
     cen = mosaic.cell_centroids
     if inner.any():
         try:
@@ -160,7 +176,8 @@ def overlay_png(result, *, dpi: int | None = None, tau: float | None = None) -> 
         name = os.path.basename(str(result.source))
         title = (f"{name}: n={d['n']:.3f} v={d['v']:.3f} D={d['D']:.3f} λ={d['lambda']:.3f} "
                  f"p={d['p']:.3f} cells={d['cells']}") if d["n"] is not None and d["p"] is not None else name
-    fig = draw_overlay(mosaic, image=image, pixel_size=pixel_size, tau=tau_, title=title)
+    network = None if isinstance(result, Mosaic) else getattr(result, "network", None)
+    fig = draw_overlay(mosaic, image=image, pixel_size=pixel_size, tau=tau_, title=title, network=network)
     if dpi is None:
         w = image.shape[1] if image is not None else 900
         dpi = int(np.clip(w / 9.0, 100, 200))

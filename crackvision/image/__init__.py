@@ -2,8 +2,13 @@
 
 Stages, one module each: :mod:`~crackvision.image.load` (files → grey + ROI),
 :mod:`~crackvision.image.mask` (polarity, flattening, threshold, specks),
+:mod:`~crackvision.image.ridge` (ridge response and line evidence),
+:mod:`~crackvision.image.gaps` (dead ends joined along minimum-cost paths),
 :mod:`~crackvision.image.skeleton` (cells and the medial-axis boundaries between
-them), :mod:`~crackvision.image.graph` (junctions, rings, refinement, Mosaic), and
+them), :mod:`~crackvision.image.packing` (scenes of walled cells: comb, foam),
+:mod:`~crackvision.image.graph` (junctions, rings, refinement, Mosaic),
+:mod:`~crackvision.image.network` (traced cracks, widths, generations),
+:mod:`~crackvision.image.confidence` (how far a photo is understood), and
 :mod:`~crackvision.image.pipeline`, whose :func:`extract_mosaic` runs them all.
 """
 

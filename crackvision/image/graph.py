@@ -18,7 +18,8 @@ x = column and y = row (:func:`corner_xy` is the one place that converts).
   is checked, with a contour trace as the fallback.
 - Refinement (optional): near each end of each edge, a straight line is fitted to
   the medial-axis points (the mid-points of the pixel sides between the two
-  labels) between 0.75 w + 1 and half the edge from the node; each interior node
+  labels) between 0.75 w + 1 and half the edge from the node (4 w farther at most where
+  the crack curves: its points stray from the line by over 0.5 px RMS); each interior node
   moves to the least-squares intersection of its lines. At the tip of an acute
   wedge (two cracks meeting at a small angle, as at most T-junctions of young
   mud cracks) the node moves instead to the intersection of the wedge's two
@@ -49,6 +50,10 @@ STRAIGHT_TURN = 20.0
 # Nodes whose two closest crack directions are less than this many degrees apart are wedge
 # tips: they may move farther than their shortest edge in the refinement.
 WEDGE_ANGLE = 60.0
+# Where the centre line strays from its fitted line by more than this (RMS, pixels), the crack
+# curves, and the line near that end covers at most FIT_WIDTHS crack widths of it.
+CURVED_PX = 0.5
+FIT_WIDTHS = 4.0
 
 
 def corner_xy(ij: np.ndarray) -> np.ndarray:
@@ -74,6 +79,8 @@ class GraphInfo:
     n_nodes_refined: int = 0
     n_nodes_untangled: int = 0
     stages: dict = field(default_factory=dict)
+    labels: np.ndarray | None = None        # the label image the mosaic was built from (after absorptions)
+    cell_labels: np.ndarray | None = None   # (F,) the label of each cell of the mosaic
 
 
 def junction_corners(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -299,8 +306,8 @@ def _trace_ring(labels: np.ndarray, f: int, node_xy: np.ndarray):
     return np.argsort(idx, kind="stable")
 
 
-def _fit_lines(gid: np.ndarray, q: np.ndarray, m: int, wts: np.ndarray | None = None):
-    """Total-least-squares line per group: (centre x, y, direction angle, ok)."""
+def _fit_lines(gid: np.ndarray, q: np.ndarray, m: int, wts: np.ndarray | None = None, spread: bool = False):
+    """Total-least-squares line per group: (centre x, y, direction angle, ok[, variance across the line])."""
     wts = np.ones(len(gid)) if wts is None else wts
     n = np.bincount(gid, wts, minlength=m)
     cnt = np.bincount(gid, minlength=m)
@@ -317,6 +324,8 @@ def _fit_lines(gid: np.ndarray, q: np.ndarray, m: int, wts: np.ndarray | None = 
     disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0))
     l1, l2 = tr / 2 + disc, tr / 2 - disc
     ok = (cnt >= 4) & np.isfinite(theta) & (l1 > 4.0 * np.maximum(l2, 1e-12))
+    if spread:
+        return mx, my, theta, ok, l2
     return mx, my, theta, ok
 
 
@@ -369,7 +378,8 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     """Move nodes to the intersection of lines fitted to the crack centre lines near them.
 
     Each edge end gets a line fitted to the medial-axis points of the edge between
-    0.75 w + 1 and half the edge from the node; with `grey` (cracks dark), each point is
+    0.75 w + 1 and half the edge from the node (where those points stray from their
+    line by more than 0.5 px RMS, the crack curves: only up to 4 w farther); with `grey` (cracks dark), each point is
     first moved across the crack to the darkness-weighted centre of the crack's
     profile (w + 2 px each side, ground level a straight line through the
     profile's outer quarters; twice, the second time centred on the first), which is sub-pixel.
@@ -411,6 +421,9 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     half = w + 2.0                # crack profile half-length: the crack and w/2 + 2 px of ground each side
     d0 = 0.75 * w + 1.0           # clear of the junction's own blob
     d1 = np.maximum(d0 + 3.0, np.minimum(0.5 * elen, elen - d0))
+    # on a curved crack, only 4 w beyond the start: the crack's tangent near the node (a
+    # line fitted farther along it meets the others off the junction)
+    d1_curved = np.maximum(d0 + 3.0, np.minimum(d1, d0 + FIT_WIDTHS * w))
     new = pos.copy()
     A = np.zeros((len(pos), 2, 2))
     bvec = np.zeros((len(pos), 2))
@@ -420,6 +433,9 @@ def _refine(pos, rings_cell, rings_nodes, rings_sizes, node_sets, labels, w, mov
     for end in (ea, eb):
         dist = np.hypot(*(p - pos[end[edge_id]]).T)
         sel = (dist >= d0) & (dist <= d1[edge_id])
+        _, _, _, _, spread = _fit_lines(edge_id[sel], p[sel], m, spread=True)
+        curved = np.sqrt(np.nan_to_num(spread)) > CURVED_PX
+        sel = (dist >= d0) & (dist <= np.where(curved, d1_curved, d1)[edge_id])
         gid, q = edge_id[sel], p[sel]
         mx, my, theta, good = _fit_lines(gid, q, m)
         if grey is not None and len(q):
@@ -945,8 +961,12 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
                                                                    r_sizes, wm, kind)
         pos, info.n_nodes_untangled = _untangle(both[:, 2:], both[:, :2], r_nodes, r_sizes)
         if info.n_nodes_untangled:   # a node pulled back may now lie within w of a neighbour
-            r_nodes, r_sizes, r_cell, pos, kind, n_u = _contract_short(pos, r_cell, r_nodes, r_sizes, wm, kind)
+            both = np.hstack([pos, both[:, 2:]])
+            r_nodes, r_sizes, r_cell, both, kind, n_u = _contract_short(both, r_cell, r_nodes, r_sizes, wm, kind)
             n_c += n_u
+            # merging moves nodes to their mean: untangle what that crossed
+            pos, n_again = _untangle(both[:, 2:], both[:, :2], r_nodes, r_sizes)
+            info.n_nodes_untangled += n_again
         info.n_nodes_merged += n_c
     # cells touching label 0 (frame or ROI edge) are not interior
     lp = np.pad(labels, 1)
@@ -987,4 +1007,6 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     else:
         domain = box(0.0, 0.0, W * sxy[0], H * sxy[1])
     mosaic = Mosaic(nodes, cell_nodes, offsets, domain=domain, units=units, interior=interior)
+    info.labels = labels
+    info.cell_labels = np.asarray(r_cell)[good]
     return mosaic, info

@@ -12,6 +12,7 @@ import os
 import warnings
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ..errors import InputFileError
@@ -165,6 +166,30 @@ def _apply_orientation(a: np.ndarray, orientation: int) -> np.ndarray:
     return a
 
 
+# PNG modes that OpenCV decodes as Pillow does (about twice as fast on large photos); palette
+# and other modes go through Pillow
+CV2_PNG_MODES = ("L", "LA", "RGB", "RGBA", "I;16", "I;16B")
+
+
+class _Decoded(Exception):
+    """Raised inside the Pillow block once OpenCV has decoded the PNG (leaves the block, keeps the array)."""
+
+
+def _png_with_cv2(path: str, mode: str) -> np.ndarray | None:
+    """The PNG's pixels in Pillow's channel order (grey, RGB, RGBA; 16 bits kept); None if OpenCV cannot."""
+    a = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    if a is None:
+        return None
+    if a.ndim == 3 and a.shape[2] == 3:
+        a = cv2.cvtColor(a, cv2.COLOR_BGR2RGB)
+    elif a.ndim == 3 and a.shape[2] == 4:
+        a = cv2.cvtColor(a, cv2.COLOR_BGRA2RGBA)
+    want = {"L": 2, "I;16": 2, "I;16B": 2, "LA": 3, "RGB": 3, "RGBA": 3}[mode]
+    if a.ndim != want:   # OpenCV expanded grey + alpha to BGRA, or similar: let Pillow decode it
+        return None
+    return a
+
+
 def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> LoadedImage:
     """Read a photo from a path (or take an array) and return it as grey + ROI.
 
@@ -223,6 +248,11 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
                 if fmt not in ("PNG", "JPEG", "BMP", "MPO", "TIFF"):
                     raise InputFileError(f"{path}: {fmt} images are not supported; use PNG, JPEG, TIFF or BMP")
                 orientation = im.getexif().get(0x0112, 1)
+                if fmt == "PNG" and im.mode in CV2_PNG_MODES:
+                    a = _png_with_cv2(path, im.mode)
+                    if a is not None:
+                        mode = im.mode
+                        raise _Decoded
                 if fmt in ("JPEG", "MPO") and reduce > 1:
                     im.draft("L" if im.mode in ("L", "RGB", "YCbCr", "CMYK") else None, (w // reduce, h // reduce))
                 mode = im.mode
@@ -238,6 +268,8 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
                 a = np.asarray(im)
                 if mode in ("I;16B",):
                     a = a.astype(np.uint16)
+    except _Decoded:
+        pass
     except InputFileError:
         raise
     except UnidentifiedImageError:

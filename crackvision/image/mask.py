@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputFileError, ParameterError
 
-__all__ = ["CrackMask", "crack_mask", "detect_polarity", "crack_width", "bridge_gaps"]
+__all__ = ["CrackMask", "crack_mask", "detect_polarity", "crack_width", "bridge_gaps", "lone_crack_ends"]
 
 # Thresholds of the stage decisions (dimensionless, not lengths).
 FLAT_TOL = 0.08          # background variation (relative) below which flattening is skipped
@@ -222,22 +222,12 @@ def bridge_gaps(mask: np.ndarray, crack_width: float, *, reach: float = 3.5) -> 
         small = mask
     w = w_full / f
     sk = skeletonize(small)
-    nb = cv2.filter2D(sk.astype(np.uint8), -1, np.ones((3, 3), np.float32), borderType=cv2.BORDER_CONSTANT)
-    ends = np.argwhere(sk & (nb == 2))
     pts = np.argwhere(sk)
-    if len(ends) == 0 or len(pts) < 2:
+    lone_ends, d = lone_crack_ends(sk, w)
+    if len(lone_ends) == 0 or len(pts) < 2:
         return mask, 0
     tree = cKDTree(pts)
-    count, mean = _branches(sk, ends, 2.0 * w)
-    # lone crack ends (not hairs of the skeleton near a junction or in a wide crack) and
-    # the way their branch points
-    d = -mean
-    nd = np.hypot(d[:, 0], d[:, 1])
-    lone = np.flatnonzero((count <= 2.6 * w) & (nd >= 0.5))
-    if len(lone) == 0:
-        return mask, 0
-    d = d[lone] / nd[lone, None]
-    lone_ends = ends[lone]
+    lone = np.arange(len(lone_ends))
     ahead = tree.query_ball_point(lone_ends, reach * w)
     sizes = np.fromiter((len(a) for a in ahead), np.int64, len(ahead))
     owner = np.repeat(np.arange(len(lone)), sizes)
@@ -258,6 +248,48 @@ def bridge_gaps(mask: np.ndarray, crack_width: float, *, reach: float = 3.5) -> 
         cv2.line(out, (int(e[1]), int(e[0])), (int(t[1]), int(t[0])), 1, thick)
     bridges = len(first)
     return out.astype(bool), bridges
+
+
+def lone_crack_ends(skeleton: np.ndarray, crack_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """The skeleton's end points that are lone crack ends, and the way each crack points.
+
+    An end point (one skeleton neighbour) with more than 2.6 w skeleton pixels joined
+    to it within 2 w is a hair of the skeleton in a wide crack or near a junction,
+    not the end of a crack. The direction is from the mean of its branch's pixels
+    within 2 w to the end: the way the crack would go on.
+
+    Parameters
+    ----------
+    skeleton : (H, W) bool
+        A one-pixel skeleton of the crack mask.
+    crack_width : float
+        w, pixels of `skeleton`.
+
+    Returns
+    -------
+    ends : (K, 2) int64
+        (row, column) of each lone end.
+    directions : (K, 2) float
+        Unit vectors (row, column).
+
+    Examples
+    --------
+    >>> sk = np.zeros((20, 30), bool); sk[10, 5:25] = True
+    >>> ends, dirs = lone_crack_ends(sk, 2.0)
+    >>> ends.tolist(), np.round(dirs).tolist()
+    ([[10, 5], [10, 24]], [[0.0, -1.0], [0.0, 1.0]])
+    """
+    sk = np.asarray(skeleton, bool)
+    nb = cv2.filter2D(sk.astype(np.uint8), -1, np.ones((3, 3), np.float32), borderType=cv2.BORDER_CONSTANT)
+    ends = np.argwhere(sk & (nb == 2))
+    if len(ends) == 0:
+        return ends.reshape(0, 2).astype(np.int64), np.zeros((0, 2))
+    w = float(crack_width)
+    count, mean = _branches(sk, ends, 2.0 * w)
+    d = -mean
+    nd = np.hypot(d[:, 0], d[:, 1])
+    lone = np.flatnonzero((count <= 2.6 * w) & (nd >= 0.5))
+    return ends[lone].astype(np.int64), d[lone] / nd[lone, None]
 
 
 def _branches(sk: np.ndarray, ends: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:

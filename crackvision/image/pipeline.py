@@ -1,14 +1,20 @@
-"""The photo → Mosaic pipeline: load, mask, cells, graph, in one call.
+"""The photo → Mosaic pipeline: load, mask, evidence, cells, graph, network, in one call.
 
 :func:`extract_mosaic` runs the stages of :mod:`crackvision.image` with the
-lengths measured on the scene (crack width, cell size) and a preset that trades
-speed for accuracy:
+lengths measured on the scene (crack width, cell size): the scene is read as a
+crack network or as a packing of walled cells (:mod:`~crackvision.image.packing`);
+the crack mask (:mod:`~crackvision.image.mask`) is checked against the line
+evidence of a ridge response (:mod:`~crackvision.image.ridge`), dead ends are joined
+along supported minimum-cost paths (:mod:`~crackvision.image.gaps`), edges without
+evidence are removed, and every edge's crack is traced and ordered into generations
+(:mod:`~crackvision.image.network`); :mod:`~crackvision.image.confidence` says how far
+the result can be trusted. A preset trades speed for accuracy:
 
 - fast: cells ≈ 24 px across (cracks kept ≥ 1.5 px), at most 2 MP; JPEGs above
-  8 MP are decoded at half size; pilot at 0.5 MP; no gap bridging (the closing
-  only) and no node refinement.
-- balanced (default): cells ≈ 48 px across (cracks kept ≥ 1.5 px); sub-pixel
-  node refinement by line fits.
+  8 MP are decoded at half size; pilot at 0.5 MP; no ridge evidence, gap bridging
+  (the closing only) or node refinement.
+- balanced (default): cells ≈ 48 px across (cracks kept ≥ 1.5 px); ridge
+  evidence, gap paths, texture removal; sub-pixel node refinement by line fits.
 - accurate: full resolution; node refinement.
 
 The working scale (photos above 1.5 MP) comes from a pilot pass at about one
@@ -20,6 +26,7 @@ resolution.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import time
@@ -30,7 +37,9 @@ import numpy as np
 from ..errors import InputFileError, NoInteriorCellsError, ParameterError
 from .graph import mosaic_from_labels
 from .load import MAX_PIXELS, LoadedImage, load_image
+from .confidence import contrast_to_noise, photo_confidence
 from .mask import crack_mask
+from .ridge import crack_contrast, ridge_response
 from .skeleton import count_closed_cells, partition_cells
 
 __all__ = ["extract_mosaic", "PRESETS", "parse_scale", "load_roi"]
@@ -50,6 +59,16 @@ RESOLVED_CRACK = 3.0   # pilot pixels: thinner cracks are measured on a full-res
 # tells how close a photo is to losing cells.
 NEAR_LIMIT_WIDTHS = 3.5
 SMALL_PIXELS = 1_500_000
+SCENES = ("auto", "cracks", "packing")
+# A regular packing is read as one when the crack reading's cells are this many times larger (in area).
+PACKING_AREA_RATIO = 2.0
+# ... and its cells are at least this many pixels apart, and this many of the crack reading's
+# crack widths (a finer spectral peak is grain or noise).
+MIN_PACKING_SPACING = 10.0
+PACKING_CRACK_RATIO = 1.5
+# Read as cracks, a packing's "cracks" are the dark cell fills, about as wide as the cells: at
+# least a quarter of their spacing. A crack network's cracks are thin lines far narrower.
+PACKING_FILL_RATIO = 4.0
 
 
 def parse_scale(scale) -> tuple[float, str]:
@@ -342,8 +361,262 @@ def _crop_crack_width(im: LoadedImage, cracks: str, origin: tuple[int, int], ch:
     return float(cm.crack_width)
 
 
+@dataclasses.dataclass(frozen=True)
+class _Evidence:
+    """The crack evidence the later stages use.
+
+    Gap joins follow `strength` and count pixels above `support` as crack; an edge whose
+    median `edge_strength` is at most `edge_support` is texture.
+    """
+
+    strength: np.ndarray
+    support: float
+    edge_strength: np.ndarray
+    edge_support: float
+    source: str
+    scale: np.ndarray | None = None
+    edge_clear: float = 1.0
+
+
+def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
+    """The crack mask with the line evidence's faint cracks added, or replaced by them over texture.
+
+    The line evidence (:func:`~crackvision.image.ridge.crack_evidence`, over 4 w)
+    marks the pixels of long line-like cracks. When at least half of the thresholded
+    crack pixels lie within w of it, the threshold has read the cracks: the evidence's
+    centre lines are added (faint cracks the threshold missed then separate their
+    cells), and the later stages weigh the ridge strength against the scene's texture
+    level (:func:`~crackvision.image.gaps.texture_level`). Otherwise the threshold has
+    read the texture (grain, lichen, shading): the evidence mask replaces it (if it holds
+    at least a tenth as many pixels; else the scene has no line evidence to go by), and the
+    later stages use the line evidence, whose level is the mask's low hysteresis
+    level. Returns the mask, the evidence and the stage note.
+    """
+    from skimage.morphology import skeletonize
+
+    from .gaps import texture_level
+    from .mask import _remove_small
+    from .ridge import MIN_EVIDENCE, crack_evidence
+
+    w = cm.crack_width
+    ev = crack_evidence(ridge, w, roi)
+    r = max(1, int(round(w)))
+    near = cv2.dilate(ev.mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    thr = cm.mask
+    n_thr = max(1, int(thr.sum()))
+    share = float((thr & (near > 0)).sum()) / n_thr
+    if share < 0.5 and ev.mask.sum() >= 0.1 * n_thr:
+        mask = ev.mask
+        evidence = _Evidence(ev.strength, ev.support, ev.strength, ev.support, "line evidence", ridge.scale,
+                             ev.levels[0] / ev.levels[1])
+        how = (f"the thresholded cracks are texture ({100 * share:.0f} % lie near line evidence): "
+               f"cracks from the line evidence alone")
+    else:
+        # the evidence's centre lines outside the thresholded cracks, in pieces at least 3 w long
+        # (shorter ones are the skeleton's hairs around junctions and wide cracks)
+        grown = cv2.dilate(thr.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        added = skeletonize(ev.mask) & ~grown
+        n_add, lab, stats, _ = cv2.connectedComponentsWithStats(added.astype(np.uint8), connectivity=8)
+        long_enough = stats[:, cv2.CC_STAT_AREA] >= 3.0 * w
+        long_enough[0] = False
+        added = long_enough[lab]
+        mask = thr | added
+        # an edge is texture when its line evidence is below a quarter of a typical crack's
+        evidence = _Evidence(ridge.strength, texture_level(ridge.strength, thr, w, roi), ev.strength,
+                             MIN_EVIDENCE / ev.levels[1], "line evidence", ridge.scale, ev.levels[0] / ev.levels[1])
+        how = (f"{100 * share:.0f} % of the thresholded pixels lie within w of line evidence; added "
+               f"{int(long_enough.sum())} faint cracks from the evidence's centre lines")
+    mask, _ = _remove_small(mask, (2.0 * w) ** 2)
+    note = (f"run (line evidence over {ev.length / w:g} w, ridge scales σ {ridge.scales[0]:.1f}-{ridge.scales[-1]:.1f} px, "
+            f"hysteresis {ev.levels[0]:.2f}/{ev.levels[1]:.2f}: {how})")
+    return mask, evidence, note
+
+
+def _scene_choice(scene: str, pilot, cracks: str, trial) -> str:
+    """``"packing (...)"`` or ``"cracks (...)"``: how to read the scene, and why."""
+    if scene == "cracks":
+        return "cracks (given)"
+    from .packing import packing_evidence
+
+    g, roi, f0 = pilot
+    ev = packing_evidence(g, roi=roi)
+    if scene == "packing":
+        return f"packing (given; cell spacing {ev.spacing / f0:.1f} px)"
+    if not ev.is_packing:
+        return f"cracks (auto: no regular packing in the spectrum, regularity {ev.regularity:.1f})"
+    if trial is None:
+        try:
+            cm = crack_mask(g, cracks=cracks, roi=roi)
+            trial = (cm, partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi, bridge=False))
+        except (InputFileError, NoInteriorCellsError):
+            trial = None
+    hex_area = np.sqrt(3.0) / 2.0 * ev.spacing ** 2
+    crack_area = float(trial[1].cell_size) ** 2 if trial is not None else np.inf
+    crack_w = float(trial[0].crack_width) if trial is not None else 0.0
+    if ev.spacing / f0 < MIN_PACKING_SPACING or ev.spacing < PACKING_CRACK_RATIO * crack_w:
+        return (f"cracks (auto: the spectrum's peak, {ev.spacing / f0:.1f} px, is finer than a resolvable packing "
+                f"of cells with walls: at least {MIN_PACKING_SPACING:g} px and {PACKING_CRACK_RATIO:g} crack widths)")
+    if ev.spacing > PACKING_FILL_RATIO * crack_w:
+        return (f"cracks (auto: a regular pattern in the spectrum, regularity {ev.regularity:.1f}, but its cracks "
+                f"are thin lines ({crack_w / f0:.1f} px against cells {ev.spacing / f0:.1f} px apart), not cell fills)")
+    if crack_area >= PACKING_AREA_RATIO * hex_area:
+        return (f"packing (auto: a regular packing in the spectrum, regularity {ev.regularity:.1f}, cells "
+                f"{ev.spacing / f0:.1f} px apart; read as cracks its cells would be "
+                f"{crack_area / hex_area:.1f} times larger)")
+    return (f"cracks (auto: the spectrum shows a regular packing, regularity {ev.regularity:.1f}, whose cells "
+            f"the crack reading closes)")
+
+
+def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seconds: dict, note: str,
+                     preset: str):
+    """The mosaic of a packing of walled cells (:func:`~crackvision.image.packing.packing_partition`)."""
+    from .network import crack_generations, trace_network
+    from .packing import packing_partition
+
+    t = time.perf_counter()
+    try:
+        part = packing_partition(im.grey, roi=im.roi)
+    except (InputFileError, NoInteriorCellsError) as exc:
+        raise type(exc)(f"{im.source}: {exc}") from None
+    seconds["cells"] = time.perf_counter() - t
+    t = time.perf_counter()
+    H, W = im.grey.shape
+    FW, FH = im.file_size
+    sx, sy = FW / W, FH / H
+    wall = float(part.wall_width)
+    # the refinement reads dark crack centre lines from the photo: walls are light, so not
+    mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=wall, refine=cfg["refine"],
+                                       scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
+    if not mosaic.interior.any():
+        raise NoInteriorCellsError(
+            f"{im.source}: no interior cell (every cell touches the image border or the ROI edge); "
+            "use a photo that shows several whole cells")
+    net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
+                        crack_width=wall)
+    net, report = crack_generations(mosaic, net)
+    report["level_mosaics"] = {}
+    seconds["graph"] = time.perf_counter() - t
+    stages = {"scene": note, **part.stages,
+              "merge_junctions": (f"run (merged {ginfo.n_nodes_merged} close junction pairs < the wall width)"
+                                  if ginfo.n_nodes_merged else "skipped: no junctions closer than the wall width"),
+              "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections)" if cfg["refine"]
+                         else "skipped: fast preset")}
+    info = {
+        "source": im.source, "preset": preset, "scene": "packing", "polarity": "walls",
+        "crack_width_px": wall * sx, "cell_size_px": float(part.cell_size * sx), "resolution_px": wall * sx,
+        "image_size": [int(FW), int(FH)], "working_scale": float(1.0 / sx), "scale": factor, "units": units,
+        "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
+        "crack_network": net, "generations": report,
+    }
+    info["resolution_crack_widths"] = 1.0
+    info["r_min"] = info["resolution_px"] * factor
+    info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * factor)
+    info["confidence"] = photo_confidence(mosaic, evidence_share=None, contrast_to_noise=None,
+                                          near_limit_fraction=info["near_limit_fraction"])
+    return mosaic, info
+
+
+def _network_option(network) -> int | None:
+    """The deepest crack generation kept: None for all."""
+    if network == "all" or network is None:
+        return None
+    if network == "primary":
+        return 1
+    if isinstance(network, (int, np.integer)) and not isinstance(network, bool) and network >= 1:
+        return int(network)
+    if isinstance(network, str) and network.isdigit() and int(network) >= 1:
+        return int(network)
+    raise ParameterError(f"network must be 'all', 'primary' or a generation number >= 1, got {network!r}")
+
+
+def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
+    """Trace the cracks, remove edges without line evidence, order the generations, keep those asked for.
+
+    Returns the mosaic, its GraphInfo, the CrackNetwork, the stages and the generations' report.
+    """
+    from .network import crack_generations, merge_cells_across, trace_network
+
+    keep_levels = _network_option(network)
+    stages = {}
+    strength = None if evidence is None else evidence.edge_strength
+    rscale = None if evidence is None else evidence.scale
+    net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale, scale=scale,
+                        crack_width=cm.crack_width)
+    if evidence is not None:
+        inner = (net.edge_cells >= 0).all(axis=1)
+        weak = inner & (net.ridge <= evidence.edge_support)
+        if weak.any():
+            labels = merge_cells_across(ginfo.labels, ginfo.cell_labels, net.edge_cells, weak)
+            mosaic, ginfo = build(labels)
+            net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
+                                scale=scale, crack_width=cm.crack_width)
+        stages["texture"] = (f"run (removed {int(weak.sum())} of {int(inner.sum())} edges whose median "
+                             f"{evidence.source} is at most {evidence.edge_support:.2f} of the scene's crack level: "
+                             f"their cells merged)" if weak.any()
+                             else f"skipped: every edge's median {evidence.source} is above "
+                                  f"{evidence.edge_support:.2f} of the scene's crack level")
+    else:
+        stages["texture"] = "skipped: fast preset (no ridge response)"
+    net, report = crack_generations(mosaic, net)
+    sw = report["split_width"]
+    stages["generations"] = (f"run ({report['levels']} generations; cracks thinner than {sw:.3g} {mosaic.units} "
+                             f"are younger; {report['t_junctions']} T-junctions)" if sw is not None
+                             else "run (one generation: the crack widths do not split into two classes)")
+
+    def keep(k):
+        """The mosaic, GraphInfo and network of the generations up to k."""
+        young = net.generation > k
+        labels = merge_cells_across(ginfo.labels, ginfo.cell_labels, net.edge_cells, young)
+        m_k, g_k = build(labels)
+        n_k = trace_network(m_k, g_k.labels, g_k.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale, scale=scale,
+                            crack_width=cm.crack_width)
+        gen = _carry_generations(ginfo.labels, ginfo.cell_labels, net.edge_cells, net.generation, g_k, n_k)
+        return m_k, g_k, n_k.with_generation(gen), int(young.sum())
+
+    # the primary network (and the one asked for) beside the whole one
+    levels = {}
+    for k in sorted({1, keep_levels or 1}):
+        if k < report["levels"]:
+            try:
+                levels[k] = keep(k)
+            except NoInteriorCellsError:
+                continue
+    report["level_mosaics"] = {k: v[0] for k, v in levels.items()}
+    if keep_levels is not None and report["levels"] > keep_levels and keep_levels in levels:
+        mosaic, ginfo, net, n_young = levels[keep_levels]
+        stages["network"] = (f"run (kept generations <= {keep_levels}: removed {n_young} younger edges, "
+                             f"their cells merged)")
+    else:
+        stages["network"] = ("skipped: all generations kept" if keep_levels is None
+                             else f"skipped: the network has {report['levels']} generation(s) only")
+    return mosaic, ginfo, net, stages, report
+
+
+def _carry_generations(old_labels, old_cells, old_pairs, old_gen, ginfo, net) -> np.ndarray:
+    """Generations of the rebuilt mosaic's edges: the oldest among the old edges between the same cells."""
+    # each old label lies in one new label
+    n_old = int(old_labels.max()) + 1
+    to_new = np.zeros(n_old, np.int64)
+    to_new[old_labels.ravel()] = ginfo.labels.ravel()
+    new_cell_of_label = np.full(int(ginfo.labels.max()) + 1, -1, np.int64)
+    new_cell_of_label[ginfo.cell_labels] = np.arange(len(ginfo.cell_labels))
+    inner = (old_pairs >= 0).all(axis=1)
+    la = to_new[np.asarray(old_cells)[np.maximum(old_pairs, 0)]]
+    ca, cb = new_cell_of_label[la[:, 0]], new_cell_of_label[la[:, 1]]
+    best = {}
+    for a, b, g, ok in zip(ca.tolist(), cb.tolist(), old_gen.tolist(), inner.tolist()):
+        if ok and a != b and a >= 0 and b >= 0:
+            key = (min(a, b), max(a, b))
+            best[key] = min(best.get(key, g), g)
+    out = np.asarray(net.generation).copy()
+    for e, (a, b) in enumerate(np.asarray(net.edge_cells).tolist()):
+        if a >= 0 and b >= 0:
+            out[e] = best.get((min(a, b), max(a, b)), 1)
+    return out
+
+
 def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", scale=None, roi=None,
-                   max_pixels: int = MAX_PIXELS):
+                   max_pixels: int = MAX_PIXELS, network="all", scene: str = "auto"):
     """Extract the polygonal crack mosaic of a photo.
 
     Parameters
@@ -362,6 +635,19 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         polygon); combined with the photo's alpha channel.
     max_pixels : int
         Refuse larger images (decompression-bomb guard).
+    network : {"all", "primary"} or int
+        Which cracks bound the cells: all of them, the first generation only (the
+        cells of younger cracks merge), or generations up to the number given
+        (:func:`~crackvision.image.network.crack_generations`).
+    scene : {"auto", "cracks", "packing"}
+        How the photo is read: as a crack network (cells are the ground between
+        thin cracks), as a packing of walled cells (comb, foam:
+        :func:`~crackvision.image.packing.packing_partition`), or chosen from the
+        scene: a packing when its spectrum shows a regular packing
+        (:func:`~crackvision.image.packing.packing_evidence`) whose cells are at
+        least twice smaller (in area) than the cells the crack reading closes, and
+        the crack reading's "cracks" are cell fills (at least a quarter of the cell
+        spacing wide), not thin lines.
 
     Returns
     -------
@@ -397,6 +683,9 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         raise ParameterError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")
     if cracks not in ("auto", "dark", "light"):
         raise ParameterError(f"cracks must be 'auto', 'dark' or 'light', got {cracks!r}")
+    _network_option(network)
+    if scene not in SCENES:
+        raise ParameterError(f"scene must be one of {', '.join(SCENES)}, got {scene!r}")
     factor, units = parse_scale(scale)
     cfg = PRESETS[preset]
     seconds = {}
@@ -422,6 +711,10 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     if cracks == "auto":
         cracks, polarity_note, trials = _choose_polarity(im, pilot)
         trial = trials.get(cracks)
+    packing_note = _scene_choice(scene, pilot, cracks, trial)
+    if packing_note.startswith("packing"):
+        seconds["pilot"] = time.perf_counter() - t
+        return _extract_packing(im, cfg, factor, units, seconds, packing_note, preset)
     s, why, fine_crack = _working_scale(im, cracks, cfg, pilot, trial)
     if s >= 1.0:
         fine_crack = None   # at full resolution the mask measures the cracks as they are
@@ -435,7 +728,17 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         cm = crack_mask(g, cracks=cracks, roi=roi_w)
         seconds["mask"] = time.perf_counter() - t
         t = time.perf_counter()
-        part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi_w, bridge=cfg["bridge"])
+        evidence = None
+        if cfg["bridge"]:
+            t_r = time.perf_counter()
+            ridge = ridge_response(cm.dark, cm.crack_width, contrast=crack_contrast(cm.dark, cm.mask, roi_w),
+                                   roi=roi_w)
+            mask, evidence, note = _with_ridge_evidence(cm, ridge, roi_w)
+            cm = dataclasses.replace(cm, mask=mask, stages={**cm.stages, "ridge": note})
+            seconds["ridge"] = time.perf_counter() - t_r
+        part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi_w, bridge=cfg["bridge"],
+                               ridge=None if evidence is None else evidence.strength,
+                               support=None if evidence is None else evidence.support)
     except (InputFileError, NoInteriorCellsError) as exc:
         if str(exc).startswith(im.source):
             raise
@@ -448,17 +751,25 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     sx, sy = FW / ws, FH / hs
     # junctions closer than the merge width are one node: the resolution of this photo's mosaic
     merge_width = cm.crack_width if fine_crack is None else fine_crack * s
-    mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=cm.crack_width, refine=cfg["refine"],
-                                       scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None,
-                                       grey=cm.dark, merge_width=merge_width)
+    def build(labels):
+        return mosaic_from_labels(labels, crack_width=cm.crack_width, refine=cfg["refine"],
+                                  scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None,
+                                  grey=cm.dark, merge_width=merge_width)
+
+    mosaic, ginfo = build(part.labels)
     seconds["graph"] = time.perf_counter() - t
+    t = time.perf_counter()
+    mosaic, ginfo, network, net_stages, net_report = _network_stage(
+        mosaic, ginfo, build, cm, evidence, roi_w, scale=(sx * factor, sy * factor), network=network)
+    seconds["network"] = time.perf_counter() - t
     if not mosaic.interior.any():
         raise NoInteriorCellsError(
             f"{im.source}: no interior cell (every cell touches the image border or the ROI edge); "
             "use a photo that shows several whole cells")
     if polarity_note is not None:
         cm.stages["polarity"] = polarity_note
-    stages = {"working_scale": why, **cm.stages, **part.stages,
+    stages = {"scene": packing_note, "working_scale": why, **cm.stages, **part.stages,
+              **net_stages,
               "merge_junctions": (f"run (merged {ginfo.n_nodes_merged} close junction pairs < w)"
                                   if ginfo.n_nodes_merged else "skipped: no junctions closer than w"),
               "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections"
@@ -468,6 +779,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     info = {
         "source": im.source,
         "preset": preset,
+        "scene": "cracks",
         "polarity": cm.polarity,
         # thin cracks are measured best at full resolution, when that was done
         "crack_width_px": float(cm.crack_width * sx if fine_crack is None else fine_crack * FW / W),
@@ -481,10 +793,27 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         "stages": stages,
         "seconds": {k: round(v, 4) for k, v in seconds.items()},
     }
+    info["crack_network"] = network
+    info["generations"] = net_report
     info["resolution_crack_widths"] = info["resolution_px"] / info["crack_width_px"]
     info["r_min"] = info["resolution_px"] * factor
     info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * factor)
+    info["confidence"] = photo_confidence(
+        mosaic, evidence_share=_evidence_share(mosaic, network, evidence),
+        contrast_to_noise=contrast_to_noise(cm.dark, cm.mask, roi_w), near_limit_fraction=info["near_limit_fraction"])
     return mosaic, info
+
+
+def _evidence_share(mosaic, network, evidence) -> float | None:
+    """Share of the inner crack length (edges long enough to judge) whose line evidence reaches clear cracks'."""
+    if evidence is None:
+        return None
+    inner = (network.edge_cells >= 0).all(axis=1) & np.isfinite(network.ridge)
+    length = np.asarray(mosaic.edge_lengths)
+    total = float(length[inner].sum())
+    if total <= 0:
+        return None
+    return float(length[inner & (network.ridge >= evidence.edge_clear)].sum() / total)
 
 
 def near_limit_fraction(mosaic, crack_width: float) -> float:

@@ -52,7 +52,8 @@ class CellPartition:
 
 
 def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | None = None,
-                    bridge: bool = True) -> CellPartition:
+                    bridge: bool = True, ridge: np.ndarray | None = None,
+                    cell_size: float | None = None, support: float | None = None) -> CellPartition:
     """Label the cells separated by a crack mask and give every pixel to one.
 
     Gaps in the cracks up to about 1.5 crack widths are closed by a morphological
@@ -73,7 +74,16 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
         Measured crack width w, pixels.
     roi : (H, W) bool, optional
     bridge : bool
-        Join crack ends to the crack ahead first (:func:`~crackvision.image.mask.bridge_gaps`).
+        Join dead-end cracks to the network first: along supported minimum-cost paths
+        through `ridge` when it is given (:func:`~crackvision.image.gaps.join_dead_ends`),
+        else by straight strokes to the crack ahead (:func:`~crackvision.image.mask.bridge_gaps`).
+    ridge : (H, W) float, optional
+        Ridge strength (:func:`~crackvision.image.ridge.ridge_response`).
+    cell_size : float, optional
+        Typical cell size in pixels, for the reach of the joins (default: the square
+        root of the median ground region between the cracks as they are).
+    support : float, optional
+        The `ridge` value above which a pixel is crack evidence (default: its texture level).
 
     Returns
     -------
@@ -96,7 +106,19 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     r = max(0, int(round(CLOSE_WIDTHS * w)))
     from .mask import bridge_gaps
 
-    if bridge:
+    if bridge and ridge is not None:
+        from .gaps import join_dead_ends
+
+        if cell_size is None:
+            cell_size = _ground_cell_size(mask, w, roi)
+        mask, n_bridges = bridge_gaps(mask, w)
+        joins = join_dead_ends(mask, ridge, w, cell_size=cell_size, roi=roi, support=support)
+        mask = joins.mask
+        stages["bridge_gaps"] = (f"run (joined {n_bridges} crack ends to the crack ahead across gaps up to ~2.5 w, "
+                                 f"then {len(joins.paths)} of {joins.n_ends} dead ends along "
+                                 f"minimum-cost paths of crack evidence, reach {joins.reach:.0f} px; "
+                                 f"support above evidence {joins.support:.2f})")
+    elif bridge:
         mask, n_bridges = bridge_gaps(mask, w)
         stages["bridge_gaps"] = (f"run (joined {n_bridges} crack ends to the crack ahead: gaps up to ~2.5 w)"
                                  if n_bridges else "skipped: no crack end points at another crack")
@@ -187,6 +209,22 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
         raise NoInteriorCellsError("the cracks enclose no cell inside the region of interest")
     ground_areas = areas[keep[1:]]
     return CellPartition(labels, n_cells, float(np.sqrt(np.median(cell_areas))), stages, ground_areas)
+
+
+def _ground_cell_size(mask: np.ndarray, w: float, roi: np.ndarray | None) -> float:
+    """Square root of the area-weighted median ground region between the cracks, at most 50 w.
+
+    Weighting by area (the region a typical ground pixel lies in) keeps the many
+    islands of a textured or broken mask from making the cells look small; cells
+    merged by gaps make them look large, hence the cap.
+    """
+    ground = ~mask if roi is None else (~mask & roi)
+    _, _, stats, _ = cv2.connectedComponentsWithStats(ground.astype(np.uint8), connectivity=4)
+    areas = np.sort(stats[1:, cv2.CC_STAT_AREA].astype(np.float64))
+    if len(areas) == 0:
+        return 50.0 * w
+    c = np.cumsum(areas)
+    return float(min(np.sqrt(areas[np.searchsorted(c, 0.5 * c[-1])]), 50.0 * w))
 
 
 def count_closed_cells(part: CellPartition) -> tuple[int, float]:

@@ -1,0 +1,568 @@
+"""The crack network of an extracted mosaic: each edge's traced crack, width, evidence and generation.
+
+The mosaic of a photo (:func:`~crackvision.image.graph.mosaic_from_labels`) has
+straight chords between junctions, as the paper's polygons do. The crack itself
+runs along the line where the two cells' labels meet, the medial axis of the
+crack. :func:`trace_network` keeps, for every edge of the mosaic:
+
+- **its traced path**: the mid-points of the pixel sides between the two cells,
+  ordered along the chord and smoothed over one crack width, from node to node
+  (sub-pixel; edges along the frame are their chords);
+- **its width**: the median over the path of the crack mask's width across it
+  (the two distances to the ground on either side of the medial axis);
+- **its ridge evidence**: the median ridge strength along it
+  (:mod:`crackvision.image.ridge`; NaN without a ridge response).
+
+:func:`crack_generations` orders the cracks: edges that continue each other
+straight through a junction are one crack; a crack that ends in a T on another is
+younger; when the widths split into a wide and a thin class, wide cracks are the
+first generation and a thin crack is one generation younger than the youngest
+crack it ends on. :func:`merge_cells_across` removes chosen edges by merging the
+labels on their two sides, so the mosaic without them can be rebuilt.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+
+__all__ = ["CrackNetwork", "trace_network", "crack_generations", "merge_cells_across", "width_classes",
+           "network_for", "traced_cells"]
+
+# Edges that turn by less than this at a junction continue one crack through it.
+THROUGH_TURN = 40.0
+# A thin class of cracks exists when the two classes' widths differ by at least this factor...
+WIDTH_RATIO = 1.5
+# ... and each holds at least this share of the network's length.
+CLASS_SHARE = 0.1
+# A thin crack ending on another is younger when narrower than this share of its width.
+THINNER = 0.8
+
+
+@dataclass(frozen=True, eq=False)
+class CrackNetwork:
+    """The traced cracks of a mosaic, one per edge of :attr:`Mosaic.edges`.
+
+    Attributes
+    ----------
+    edges : (E, 2) int64
+        Node pairs, as :attr:`Mosaic.edges` of the mosaic they were traced for.
+    edge_cells : (E, 2) int64
+        The cells on either side (-1 outside), as :attr:`Mosaic.edge_cells`.
+    path_coords : (P, 2) float64
+        All paths' points (x, y) in the mosaic's units, path after path.
+    path_offsets : (E + 1,) int64
+        Path e is ``path_coords[path_offsets[e]:path_offsets[e + 1]]``.
+    width : (E,) float64
+        Crack width along the edge, in the mosaic's units (NaN along the frame).
+    ridge : (E,) float64
+        Median ridge strength along the edge (crack contrast units; NaN if unknown).
+    generation : (E,) int64
+        1 for the first (oldest) generation; 0 for edges along the frame or ROI edge.
+    """
+
+    edges: np.ndarray
+    edge_cells: np.ndarray
+    path_coords: np.ndarray
+    path_offsets: np.ndarray
+    width: np.ndarray
+    ridge: np.ndarray
+    generation: np.ndarray
+
+    def path(self, e: int) -> np.ndarray:
+        """(k, 2) the traced path of edge `e`, from ``edges[e, 0]`` to ``edges[e, 1]``."""
+        return self.path_coords[self.path_offsets[e]:self.path_offsets[e + 1]]
+
+    @property
+    def paths(self) -> list:
+        """Every edge's path, as a list of (k, 2) arrays."""
+        return np.split(self.path_coords, self.path_offsets[1:-1])
+
+    def with_generation(self, generation) -> "CrackNetwork":
+        """The same network with new generations."""
+        return CrackNetwork(self.edges, self.edge_cells, self.path_coords, self.path_offsets, self.width,
+                            self.ridge, np.asarray(generation, np.int64))
+
+
+def _side_pixels(labels: np.ndarray):
+    """Pixel sides between two labels: mid-point (x, y), the two pixels' flat indices, the label pair."""
+    L = labels
+    H, W = L.shape
+    i, j = np.nonzero(L[:, :-1] != L[:, 1:])
+    i2, j2 = np.nonzero(L[:-1, :] != L[1:, :])
+    xy = np.concatenate([np.column_stack([j + 1.0, i + 0.5]), np.column_stack([j2 + 0.5, i2 + 1.0])])
+    pa = np.concatenate([i * W + j, i2 * W + j2])
+    pb = np.concatenate([i * W + j + 1, (i2 + 1) * W + j2])
+    la, lb = L.ravel()[pa], L.ravel()[pb]
+    return xy, pa, pb, np.minimum(la, lb).astype(np.int64), np.maximum(la, lb).astype(np.int64)
+
+
+def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: np.ndarray,
+                  strength: np.ndarray | None = None, ridge_scale: np.ndarray | None = None, scale=1.0,
+                  crack_width: float = 1.0) -> CrackNetwork:
+    """Trace every edge of a mosaic built from `labels` along its crack.
+
+    Parameters
+    ----------
+    mosaic : Mosaic
+        Built by :func:`~crackvision.image.graph.mosaic_from_labels` from `labels`.
+    labels : (H, W) int
+        The label image it was built from (:attr:`GraphInfo.labels`).
+    cell_labels : (F,) int
+        The label of each cell of `mosaic` (:attr:`GraphInfo.cell_labels`).
+    mask : (H, W) bool or None
+        The crack mask (for the widths when `ridge_scale` is not given; None: no widths).
+    strength : (H, W) float, optional
+        Ridge strength (for the evidence).
+    ridge_scale : (H, W) float, optional
+        The σ at which the ridge response peaked (:attr:`RidgeResponse.scale`): the
+        widths are then 2 σ (a dark bar of width w responds most at σ = w/2), which
+        does not depend on where a threshold cut the crack's sides.
+    scale : float or (sx, sy)
+        Mosaic units per pixel of `labels`.
+    crack_width : float
+        w, pixels of `labels`: the paths are smoothed over w.
+
+    Returns
+    -------
+    CrackNetwork
+        Generations all 1 (0 along the frame); see :func:`crack_generations`.
+
+    Examples
+    --------
+    Two cells split by a crack that bows 4 px to the right of its chord:
+
+    >>> from crackvision.image.graph import mosaic_from_labels
+    >>> yy, xx = np.mgrid[:40, :40]
+    >>> lab = np.where(xx < 20 + 4 * np.sin(np.pi * yy / 40), 1, 2).astype(np.int32)
+    >>> m, gi = mosaic_from_labels(lab, crack_width=2.0, refine=False)
+    >>> net = trace_network(m, gi.labels, gi.cell_labels, mask=np.zeros(lab.shape, bool), crack_width=2.0)
+    >>> inner = int(np.flatnonzero((net.edge_cells >= 0).all(axis=1))[0])
+    >>> p = net.path(inner); round(float(p[:, 0].max()), 1)   # the chord is x = 20
+    24.0
+    """
+    labels = np.asarray(labels)
+    H, W = labels.shape
+    sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
+    edges = np.asarray(mosaic.edges, np.int64)
+    ecells = np.asarray(mosaic.edge_cells, np.int64)
+    E = len(edges)
+    nodes_px = np.asarray(mosaic.nodes) / sxy
+    cell_labels = np.asarray(cell_labels, np.int64)
+    # the label pair of each edge (0 for a side outside the mosaic)
+    elab = np.where(ecells >= 0, cell_labels[np.maximum(ecells, 0)], 0)
+    e_lo, e_hi = np.minimum(elab[:, 0], elab[:, 1]), np.maximum(elab[:, 0], elab[:, 1])
+    nl = int(max(labels.max(), cell_labels.max() if len(cell_labels) else 0)) + 1
+    e_key = e_lo * nl + e_hi
+    xy, pa, pb, lo, hi = _side_pixels(labels)
+    p_key = lo * nl + hi
+    dt = (cv2.distanceTransform(np.asarray(mask, np.uint8), cv2.DIST_L2, 3).ravel() if mask is not None
+          else np.full(labels.size, np.nan, np.float32))
+    if ridge_scale is not None:
+        rs = ridge_scale.ravel()
+        p_width = 2.0 * np.maximum(rs[pa], rs[pb])
+    else:
+        p_width = dt[pa] + dt[pb]
+    p_ridge = (np.maximum(strength.ravel()[pa], strength.ravel()[pb]) if strength is not None
+               else np.full(len(pa), np.nan))
+    # points of each label pair, and the edges of each pair (usually one)
+    o_e = np.argsort(e_key, kind="stable")
+    sorted_keys = e_key[o_e]
+    first = np.searchsorted(sorted_keys, p_key, side="left")
+    last = np.searchsorted(sorted_keys, p_key, side="right")
+    has = last > first
+    # assign each point to the nearest chord among its pair's edges
+    owner = np.full(len(p_key), -1, np.int64)
+    single = has & (last - first == 1)
+    owner[single] = o_e[first[single]]
+    multi = np.flatnonzero(has & (last - first > 1))
+    if len(multi):
+        for k in multi.tolist():
+            cand = o_e[first[k]:last[k]]
+            a, b = nodes_px[edges[cand, 0]], nodes_px[edges[cand, 1]]
+            owner[k] = cand[int(np.argmin(_segment_distance(xy[k], a, b)))]
+    sel = np.flatnonzero(owner >= 0)
+    own = owner[sel]
+    a, b = nodes_px[edges[own, 0]], nodes_px[edges[own, 1]]
+    d = b - a
+    dd = np.maximum((d * d).sum(axis=1), 1e-12)
+    t = ((xy[sel] - a) * d).sum(axis=1) / dd
+    inside = (t > 0.0) & (t < 1.0)
+    sel, own, t = sel[inside], own[inside], t[inside]
+    order = np.lexsort((t, own))
+    sel, own = sel[order], own[order]
+    counts = np.bincount(own, minlength=E)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    k_smooth = max(1, int(round(float(crack_width))))
+    clear_of = 0.75 * float(crack_width) + 1.0
+    pts = xy[sel]
+    width = _group_median(p_width[sel], own, E)
+    # the evidence away from the junctions at its ends (blob-like, so weak on any crack)
+    clear = ((np.hypot(*(pts - nodes_px[edges[own, 0]]).T) >= clear_of)
+             & (np.hypot(*(pts - nodes_px[edges[own, 1]]).T) >= clear_of))
+    ridge = _group_median(p_ridge[sel][clear], own[clear], E)
+    # running mean over k_smooth points within each edge, its ends repeated (edges longer than k)
+    if k_smooth > 1 and len(pts):
+        j_local = np.arange(len(own)) - starts[own]
+        c_own = counts[own]
+        acc = np.zeros_like(pts)
+        for o in range(-(k_smooth // 2), k_smooth - k_smooth // 2):
+            acc += pts[starts[own] + np.clip(j_local + o, 0, c_own - 1)]
+        pts = np.where((c_own > k_smooth)[:, None], acc / k_smooth, pts)
+    # each path: its first node, the points, its last node
+    total = len(pts) + 2 * E
+    path_start = starts[:-1] + 2 * np.arange(E)
+    coords = np.empty((total, 2))
+    coords[path_start] = nodes_px[edges[:, 0]]
+    coords[path_start + counts + 1] = nodes_px[edges[:, 1]]
+    inner_pos = np.repeat(path_start + 1, counts) + (np.arange(len(own)) - starts[own])
+    coords[inner_pos] = pts
+    coords, offsets = _simplify_paths(coords, np.repeat(np.arange(E), counts + 2), E, 0.25)
+    coords = coords * sxy
+    frame = (ecells < 0).any(axis=1)
+    width = width * float(np.sqrt(sxy[0] * sxy[1]))
+    generation = np.where(frame, 0, 1).astype(np.int64)
+    return CrackNetwork(edges, ecells, coords, offsets, width, ridge, generation)
+
+
+def _group_median(values: np.ndarray, group: np.ndarray, n: int) -> np.ndarray:
+    """(n,) median of `values` per group (NaN for an empty group)."""
+    out = np.full(n, np.nan)
+    ok = np.isfinite(values)
+    values, group = values[ok], group[ok]
+    if len(values) == 0:
+        return out
+    o = np.lexsort((values, group))
+    v, g = values[o], group[o]
+    cnt = np.bincount(g, minlength=n)
+    st = np.concatenate([[0], np.cumsum(cnt)])[:-1]
+    has = cnt > 0
+    lo = st[has] + (cnt[has] - 1) // 2
+    hi = st[has] + cnt[has] // 2
+    out[has] = 0.5 * (v[lo] + v[hi])
+    return out
+
+
+def _simplify_paths(coords: np.ndarray, index: np.ndarray, n: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Douglas-Peucker (shapely, all paths at once), ends kept: coordinates and offsets."""
+    import shapely
+
+    lines = shapely.linestrings(coords, indices=index)
+    simple = shapely.simplify(lines, tol, preserve_topology=False)
+    out, idx = shapely.get_coordinates(simple, return_index=True)
+    cnt = np.bincount(idx, minlength=n)
+    if (cnt < 2).any():   # a closed or degenerate path simplified away: keep it as it was
+        return coords, np.concatenate([[0], np.cumsum(np.bincount(index, minlength=n))]).astype(np.int64)
+    return out, np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = b - a
+    t = np.clip(((p - a) * d).sum(axis=1) / np.maximum((d * d).sum(axis=1), 1e-12), 0.0, 1.0)
+    q = a + t[:, None] * d
+    return np.hypot(*(p - q).T)
+
+
+def width_classes(width: np.ndarray, length: np.ndarray) -> float | None:
+    """The width separating thin from wide cracks, or None when the widths do not split.
+
+    Otsu's threshold on the length-weighted log widths; the split holds when the two
+    classes' length-weighted median widths differ by at least 1.5 times and each
+    holds at least 10 % of the length.
+
+    Examples
+    --------
+    >>> w = np.r_[np.full(50, 8.0), np.full(50, 3.0)]; L = np.ones(100)
+    >>> 3.0 < width_classes(w, L) < 8.0, width_classes(np.full(100, 5.0), L)
+    (True, None)
+    """
+    ok = np.isfinite(width) & (width > 0) & (length > 0)
+    if ok.sum() < 10:
+        return None
+    lw, L = np.log(width[ok]), length[ok]
+    o = np.argsort(lw)
+    lw, L = lw[o], L[o]
+    c = np.cumsum(L)
+    total = c[-1]
+    m = np.cumsum(L * lw)
+    w0 = c[:-1] / total
+    mu0 = m[:-1] / c[:-1]
+    mu1 = (m[-1] - m[:-1]) / (total - c[:-1])
+    between = w0 * (1 - w0) * (mu1 - mu0) ** 2
+    between[np.diff(lw) <= 0] = -1.0   # split only between distinct values
+    k = int(np.argmax(between))
+    if between[k] <= 0:
+        return None
+    thin, wide = slice(0, k + 1), slice(k + 1, None)
+    share = c[k] / total
+
+    def wmedian(x, wt):
+        cw = np.cumsum(wt)
+        return float(np.exp(x[np.searchsorted(cw, 0.5 * cw[-1])]))
+
+    if not (CLASS_SHARE <= share <= 1 - CLASS_SHARE):
+        return None
+    if wmedian(lw[wide], L[wide]) < WIDTH_RATIO * wmedian(lw[thin], L[thin]):
+        return None
+    return float(np.exp(0.5 * (lw[k] + lw[k + 1])))
+
+
+def _through_pairs(mosaic, inner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs of edges that continue each other straight through a node, and the stems of T's.
+
+    Returns (pairs (K, 2) of edge ids, t_stems (S, 2) of [stem edge, through edge]).
+    At each node, edges are paired greedily, most opposite first, while they turn by
+    less than THROUGH_TURN; at a node with one pair and one edge left over, that edge
+    is the stem of a T and ends on the pair.
+    """
+    edges = np.asarray(mosaic.edges)
+    nodes = np.asarray(mosaic.nodes)
+    ends = np.concatenate([edges[:, 0], edges[:, 1]])
+    eid = np.concatenate([np.arange(len(edges)), np.arange(len(edges))])
+    other = np.concatenate([edges[:, 1], edges[:, 0]])
+    keep = inner[eid]
+    ends, eid, other = ends[keep], eid[keep], other[keep]
+    vec = nodes[other] - nodes[ends]
+    ang = np.arctan2(vec[:, 1], vec[:, 0])
+    order = np.argsort(ends, kind="stable")
+    ends, eid, ang = ends[order], eid[order], ang[order]
+    bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
+    pairs, stems = [], []
+    cos_lim = np.cos(np.deg2rad(180.0 - THROUGH_TURN))
+    for s0, s1 in zip(bounds[:-1], bounds[1:]):
+        k = s1 - s0
+        if k < 3:
+            if k == 2 and np.cos(ang[s0] - ang[s0 + 1]) <= cos_lim:
+                pairs.append((eid[s0], eid[s0 + 1]))
+            continue
+        a = ang[s0:s1]
+        cosm = np.cos(a[:, None] - a[None, :])
+        np.fill_diagonal(cosm, 2.0)
+        used = np.zeros(k, bool)
+        found = []
+        while True:
+            cm = np.where(used[:, None] | used[None, :], 2.0, cosm)
+            i, j = np.unravel_index(int(np.argmin(cm)), cm.shape)
+            if cm[i, j] > cos_lim:
+                break
+            used[i] = used[j] = True
+            found.append((eid[s0 + i], eid[s0 + j]))
+        pairs.extend(found)
+        if len(found) == 1 and k == 3:
+            stems.append((eid[s0 + int(np.flatnonzero(~used)[0])], found[0][0]))
+    return np.asarray(pairs, np.int64).reshape(-1, 2), np.asarray(stems, np.int64).reshape(-1, 2)
+
+
+def crack_generations(mosaic, network: CrackNetwork) -> tuple[CrackNetwork, dict]:
+    """Order the cracks into generations (1 oldest) from their T-junctions and widths.
+
+    Cracks are chains of edges continuing each other through junctions (turn < 40°).
+    A crack's width is the length-weighted median of its edges'. A crack is younger
+    than another when it ends on it in a T and is thinner: when the widths split into
+    two classes (:func:`width_classes`), a crack of the thin class that ends in a T on
+    a crack of which it is less than 0.8 times as wide is one generation younger
+    than it; ending on one about as wide, it is of that one's
+    generation. Every other crack (wide, or thin but ending on no crack: a narrow
+    stretch of an old crack) is generation 1, and so is every crack of a network whose
+    widths do not split (one generation).
+
+    Returns
+    -------
+    network : CrackNetwork
+        With :attr:`~CrackNetwork.generation` set (0 along the frame).
+    report : dict
+        ``levels`` (number of generations), ``split_width`` (mosaic units, or None),
+        ``cracks`` (number of chains), ``t_junctions``.
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> m = hexagon_lattice(domain=(0, 0, 100, 90), side=10.0)
+    >>> net = CrackNetwork(m.edges, m.edge_cells, np.zeros((0, 2)), np.zeros(m.n_edges + 1, np.int64),
+    ...                    np.full(m.n_edges, 2.0), np.full(m.n_edges, np.nan), np.ones(m.n_edges, np.int64))
+    >>> crack_generations(m, net)[1]["levels"]
+    1
+    """
+    edge_cells = np.asarray(network.edge_cells)
+    inner = (edge_cells >= 0).all(axis=1)
+    E = len(inner)
+    length = np.asarray(mosaic.edge_lengths, np.float64)
+    pairs, stems = _through_pairs(mosaic, inner)
+    g = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(E, E))
+    n_chain, chain = csgraph.connected_components(g, directed=False)
+    width = np.asarray(network.width, np.float64)
+    # chain width: length-weighted median of its edges' widths
+    ok = inner & np.isfinite(width)
+    cw = np.full(n_chain, np.nan)
+    o = np.lexsort((width, chain))
+    o = o[ok[o]]
+    if len(o):
+        ch = chain[o]
+        cl = np.cumsum(length[o])
+        bounds = np.flatnonzero(np.r_[True, ch[1:] != ch[:-1], True])
+        for s0, s1 in zip(bounds[:-1], bounds[1:]):
+            base = cl[s0 - 1] if s0 > 0 else 0.0
+            half = base + 0.5 * (cl[s1 - 1] - base)
+            cw[ch[s0]] = width[o[s0 + int(np.searchsorted(cl[s0:s1], half))]]
+    chain_len = np.bincount(chain[inner], weights=length[inner], minlength=n_chain)
+    split = width_classes(cw, chain_len)
+    level = np.ones(n_chain, np.int64)
+    if split is not None and len(stems):
+        thin = np.isfinite(cw) & (cw < split)
+        s_chain, t_chain = chain[stems[:, 0]], chain[stems[:, 1]]
+        ts = (s_chain != t_chain) & thin[s_chain] & np.isfinite(cw[t_chain])
+        s_chain, t_chain = s_chain[ts], t_chain[ts]
+        # a thin crack that ends in a T on a wider one (less than 0.8 of its width) is a
+        # generation younger; ending on one about as wide, it is of that one's generation.
+        # Widths fall strictly along the first rule, so the levels settle.
+        step = (cw[s_chain] < THINNER * cw[t_chain]).astype(np.int64)
+        for _ in range(8):
+            new = level.copy()
+            np.maximum.at(new, s_chain, level[t_chain] + step)
+            if (new == level).all():
+                break
+            level = new
+    gen = np.where(inner, level[chain], 0).astype(np.int64)
+    report = {"levels": int(gen.max()) if gen.any() else 1, "split_width": split, "cracks": int(n_chain),
+              "t_junctions": int(len(stems))}
+    return network.with_generation(gen), report
+
+
+def merge_cells_across(labels: np.ndarray, cell_labels: np.ndarray, edge_cells: np.ndarray,
+                       remove: np.ndarray) -> np.ndarray:
+    """The label image with the cells on either side of each removed edge merged into one.
+
+    Parameters
+    ----------
+    labels : (H, W) int
+    cell_labels : (F,) int
+        The label of each mosaic cell.
+    edge_cells : (E, 2) int
+        The cells on either side of each edge (-1 outside).
+    remove : (E,) bool
+        Edges to remove (edges with a side outside are never removed).
+
+    Returns
+    -------
+    (H, W) int32
+
+    Examples
+    --------
+    >>> lab = np.array([[1, 1, 2, 2], [3, 3, 4, 4]])
+    >>> merge_cells_across(lab, np.array([1, 2, 3, 4]), np.array([[0, 1], [2, 3], [0, 2]]),
+    ...                    np.array([True, False, False])).tolist()
+    [[1, 1, 1, 1], [2, 2, 3, 3]]
+    """
+    labels = np.asarray(labels)
+    edge_cells = np.asarray(edge_cells)
+    rm = np.asarray(remove, bool) & (edge_cells >= 0).all(axis=1)
+    n = int(labels.max()) + 1
+    cl = np.asarray(cell_labels, np.int64)
+    a, b = cl[edge_cells[rm, 0]], cl[edge_cells[rm, 1]]
+    g = sparse.coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
+    _, comp = csgraph.connected_components(g, directed=False)
+    # renumber 1..k in order of first appearance, keeping 0 outside
+    present = np.zeros(n, bool)
+    present[np.unique(labels)] = True
+    present[0] = False
+    roots = np.unique(comp[present])
+    new_id = np.zeros(comp.max() + 1, np.int32)
+    new_id[roots] = np.arange(1, len(roots) + 1)
+    remap = new_id[comp]
+    remap[0] = 0
+    return remap[labels].astype(np.int32)
+
+
+def network_for(mosaic, network: CrackNetwork, input_cells=None) -> CrackNetwork:
+    """The network's traced cracks on the edges of another mosaic with the same cells.
+
+    The measured mosaic of a photo is the extracted one at a resolution r_min
+    (:func:`crackvision.resolution.at_resolution`): some short edges contracted, cells
+    the same (``input_cells`` gives, for each cell of `mosaic`, its cell in the
+    network's mosaic). Each edge of `mosaic` takes the path, width, evidence and
+    generation of the network's edge between the same two cells (the one whose chord
+    lies nearest, if they share several), with its ends moved onto the edge's nodes;
+    an edge with no counterpart keeps its chord.
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> m = square_lattice(2, 2)
+    >>> net = CrackNetwork(m.edges, m.edge_cells, m.nodes[m.edges].reshape(-1, 2), np.arange(0, 2 * m.n_edges + 1, 2),
+    ...                    np.ones(m.n_edges), np.ones(m.n_edges), np.ones(m.n_edges, np.int64))
+    >>> network_for(m, net).path(0).tolist() == m.nodes[m.edges[0]].tolist()
+    True
+    """
+    edges = np.asarray(mosaic.edges, np.int64)
+    ecells = np.asarray(mosaic.edge_cells, np.int64)
+    cells = ecells if input_cells is None else np.where(ecells >= 0, np.asarray(input_cells)[np.maximum(ecells, 0)], -1)
+    src = np.asarray(network.edge_cells, np.int64)
+    lookup: dict = {}
+    for k, (a, b) in enumerate(src.tolist()):
+        lookup.setdefault((min(a, b), max(a, b)), []).append(k)
+    nodes = np.asarray(mosaic.nodes)
+    E = len(edges)
+    width = np.full(E, np.nan)
+    ridge = np.full(E, np.nan)
+    gen = np.where((ecells < 0).any(axis=1), 0, 1).astype(np.int64)
+    coords, offsets = [], [0]
+    for e, ((u, v), (a, b)) in enumerate(zip(edges.tolist(), cells.tolist())):
+        pu, pv = nodes[u], nodes[v]
+        cand = lookup.get((min(a, b), max(a, b)), [])
+        path = np.vstack([pu, pv])
+        if cand:
+            mid = 0.5 * (pu + pv)
+            k = cand[0] if len(cand) == 1 else min(cand, key=lambda c: float(np.hypot(*(network.path(c).mean(axis=0) - mid))))
+            q = network.path(k)
+            if np.hypot(*(q[0] - pu)) + np.hypot(*(q[-1] - pv)) > np.hypot(*(q[-1] - pu)) + np.hypot(*(q[0] - pv)):
+                q = q[::-1]
+            path = np.vstack([pu, q[1:-1], pv])
+            width[e], ridge[e], gen[e] = network.width[k], network.ridge[k], network.generation[k]
+        coords.append(path)
+        offsets.append(offsets[-1] + len(path))
+    return CrackNetwork(edges, ecells, np.concatenate(coords) if coords else np.zeros((0, 2)),
+                        np.asarray(offsets, np.int64), width, ridge, gen)
+
+
+def traced_cells(mosaic, network: CrackNetwork) -> tuple[np.ndarray, np.ndarray]:
+    """Areas and perimeters of the cells bounded by the traced cracks instead of the chords.
+
+    Each cell's ring is walked edge by edge along :meth:`CrackNetwork.path` (the network
+    must be of `mosaic`: :func:`network_for`). Returns (F,) areas and perimeters in the
+    mosaic's units.
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> m = square_lattice(2, 2)
+    >>> net = CrackNetwork(m.edges, m.edge_cells, m.nodes[m.edges].reshape(-1, 2), np.arange(0, 2 * m.n_edges + 1, 2),
+    ...                    np.ones(m.n_edges), np.ones(m.n_edges), np.ones(m.n_edges, np.int64))
+    >>> a, p = traced_cells(m, net)
+    >>> np.allclose(a, m.cell_areas), np.allclose(p, m.cell_perimeters)
+    (True, True)
+    """
+    edges = np.asarray(network.edges)
+    index = {(int(a), int(b)): k for k, (a, b) in enumerate(edges.tolist())}
+    seg_len = np.array([float(np.hypot(*np.diff(network.path(k), axis=0).T).sum()) for k in range(len(edges))])
+    areas = np.zeros(mosaic.n_cells)
+    perims = np.zeros(mosaic.n_cells)
+    for f in range(mosaic.n_cells):
+        ring = mosaic.cell(f).tolist()
+        pts = []
+        per = 0.0
+        for u, v in zip(ring, ring[1:] + ring[:1]):
+            k = index.get((min(u, v), max(u, v)))
+            q = network.path(k) if k is not None else np.asarray(mosaic.nodes)[[u, v]]
+            if k is not None and edges[k, 0] != u:
+                q = q[::-1]
+            pts.append(q[:-1])
+            per += seg_len[k] if k is not None else float(np.hypot(*(q[1] - q[0])))
+        xy = np.vstack(pts)
+        x, y = xy[:, 0], xy[:, 1]
+        areas[f] = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+        perims[f] = per
+    return areas, perims

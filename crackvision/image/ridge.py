@@ -1,0 +1,319 @@
+"""Crack evidence: a multi-scale ridge (valley) response that tells a crack from texture.
+
+A crack is a line: across it the intensity has a narrow minimum (dark cracks), along
+it almost none. The Hessian of the image smoothed at scale σ has then one large
+positive eigenvalue λ₁ (across) and one near zero λ₂ (along); a dark speck or a
+grain has two large positive ones, a shading gradient none. The response at σ is
+
+    R_σ = σ² · λ₁ · exp(−(λ₂⁺ / λ₁)² / (2 β²)),   λ₁ > 0, β = 0.5
+
+(λ₂⁺ = max(λ₂, 0): a saddle, as in a junction, is not penalised; the blob term is
+Frangi's). σ² makes the responses of different scales comparable; the maximum over
+σ ∈ [max(0.7, w/6), w] (w the measured crack width, four scales in geometric steps)
+is kept. For a dark bar of depth c and width w the maximum lies at σ = w/2 and is
+2 e^(−1/2) / √(2π) · c ≈ 0.484 c, so :func:`ridge_response` divides by 0.484 times
+the crack contrast: a crack as dark as the typical crack and as wide as w reads 1,
+a faint crack of half that contrast 0.5, texture and grain much less.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["RidgeResponse", "ridge_response", "ridge_scales", "crack_contrast", "ridge_mask", "line_evidence", "evidence_mask", "CrackEvidence", "crack_evidence", "LINE_WIDTHS",
+           "MIN_EVIDENCE"]
+
+BAR_PEAK = 2.0 * np.exp(-0.5) / np.sqrt(2.0 * np.pi)   # scale-normalised peak response of a unit bar
+BLOB_BETA = 0.5
+
+
+@dataclass(frozen=True)
+class RidgeResponse:
+    """Result of :func:`ridge_response`.
+
+    Attributes
+    ----------
+    strength : (H, W) float32
+        Ridge strength in units of the crack contrast (≈ 1 on a typical crack, 0
+        off lines).
+    scale : (H, W) float32
+        The σ (pixels) at which each pixel's strength peaked.
+    contrast : float
+        The crack contrast used to normalise (intensity units of the input).
+    scales : tuple of float
+        The σ values tried.
+    coherence : (H, W) float32
+        Agreement of the line directions within about 2 w (the strength-weighted
+        mean of e^{2iφ}, its modulus): near 1 along a crack, low in texture.
+    """
+
+    strength: np.ndarray
+    scale: np.ndarray
+    contrast: float
+    scales: tuple
+    coherence: np.ndarray | None = None
+    across_cos2: np.ndarray | None = None
+    across_sin2: np.ndarray | None = None
+
+
+def ridge_scales(crack_width: float) -> tuple[float, ...]:
+    """The four σ (pixels) of the ridge response for cracks about `crack_width` wide.
+
+    Examples
+    --------
+    >>> [round(s, 2) for s in ridge_scales(6.0)]
+    [1.0, 1.82, 3.3, 6.0]
+    """
+    w = float(crack_width)
+    lo, hi = max(0.7, w / 6.0), max(w, 1.0)
+    return tuple(float(s) for s in np.geomspace(lo, max(hi, lo), 4))
+
+
+def _hessian_line(g: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """σ²-normalised line measure of `g` (valleys positive) at one scale, and cos 2φ, sin 2φ of its direction."""
+    s = cv2.GaussianBlur(g, (0, 0), sigma)
+    dxx = cv2.Sobel(s, cv2.CV_32F, 2, 0, ksize=3)
+    dyy = cv2.Sobel(s, cv2.CV_32F, 0, 2, ksize=3)
+    dxy = cv2.Sobel(s, cv2.CV_32F, 1, 1, ksize=3)
+    # a 3x3 Sobel second derivative is [1, -2, 1] across times [1, 2, 1] along: 4 times d²/dx²
+    dxx *= 0.25
+    dyy *= 0.25
+    dxy *= 0.25
+    half = 0.5 * (dxx + dyy)
+    root = np.sqrt(0.25 * (dxx - dyy) ** 2 + dxy * dxy)
+    l1 = half + root
+    l2 = np.maximum(half - root, 0.0)
+    # doubled angle of the direction across the line (the eigenvector of l1)
+    c2 = (dxx - dyy) / np.maximum(2.0 * root, 1e-12)
+    s2 = 2.0 * dxy / np.maximum(2.0 * root, 1e-12)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(l1 > 0, l2 / np.maximum(l1, 1e-12), 1.0)
+    out = np.where(l1 > 0, l1 * np.exp(-0.5 * (ratio / BLOB_BETA) ** 2), 0.0)
+    return (np.float32(sigma * sigma) * out).astype(np.float32), c2.astype(np.float32), s2.astype(np.float32)
+
+
+def ridge_response(dark: np.ndarray, crack_width: float, *, contrast: float,
+                   roi: np.ndarray | None = None) -> RidgeResponse:
+    """Multi-scale valley response of an image whose cracks are dark.
+
+    Parameters
+    ----------
+    dark : (H, W) float
+        The photo with cracks dark (the flattened image of
+        :func:`~crackvision.image.mask.crack_mask`).
+    crack_width : float
+        Measured crack width w, pixels: the scales run from max(0.7, w/6) to w.
+    contrast : float
+        Ground minus crack intensity of a typical crack (same units as `dark`).
+    roi : (H, W) bool, optional
+        Strength is 0 outside.
+
+    Returns
+    -------
+    RidgeResponse
+
+    Examples
+    --------
+    >>> g = np.ones((60, 60), np.float32); g[:, 28:32] = 0.0   # a dark crack 4 px wide
+    >>> r = ridge_response(g, 4.0, contrast=1.0)
+    >>> bool(r.strength[30, 29] > 0.8), bool(r.strength[30, 10] < 0.01)
+    (True, True)
+    >>> yy, xx = np.mgrid[:60, :60]
+    >>> g2 = np.where(np.hypot(yy - 30, xx - 30) < 3, 0.0, 1.0).astype(np.float32)   # a round speck
+    >>> float(ridge_response(g2, 4.0, contrast=1.0).strength.max()) < 0.5   # less than half a crack
+    True
+    """
+    g = np.ascontiguousarray(dark, dtype=np.float32)
+    scales = ridge_scales(crack_width)
+    best = np.zeros(g.shape, np.float32)
+    at = np.full(g.shape, scales[0], np.float32)
+    cos2 = np.zeros(g.shape, np.float32)
+    sin2 = np.zeros(g.shape, np.float32)
+    for s in scales:
+        r, c2, s2 = _hessian_line(g, s)
+        better = r > best
+        best[better] = r[better]
+        at[better] = s
+        cos2[better] = c2[better]
+        sin2[better] = s2[better]
+    c = float(contrast) if contrast > 0 else 1.0
+    best /= np.float32(BAR_PEAK * c)
+    if roi is not None:
+        best[~roi] = 0.0
+    # coherence: how well the directions of the responses within ~2 w agree (1 along a line,
+    # low in texture, whose short ridges point every way)
+    sc = 2.0 * max(float(crack_width), 1.0)
+    num_c = cv2.GaussianBlur(best * cos2, (0, 0), sc)
+    num_s = cv2.GaussianBlur(best * sin2, (0, 0), sc)
+    den = cv2.GaussianBlur(best, (0, 0), sc)
+    coherence = np.sqrt(num_c * num_c + num_s * num_s) / np.maximum(den, np.float32(1e-12))
+    return RidgeResponse(best, at, c, scales, np.clip(coherence, 0.0, 1.0).astype(np.float32), cos2, sin2)
+
+
+def crack_contrast(dark: np.ndarray, mask: np.ndarray, roi: np.ndarray | None = None) -> float:
+    """Median ground intensity minus median crack intensity (cracks dark).
+
+    Examples
+    --------
+    >>> g = np.ones((40, 40), np.float32); m = np.zeros((40, 40), bool); m[:, 18:22] = True; g[m] = 0.25
+    >>> crack_contrast(g, m)
+    0.75
+    """
+    inside = mask if roi is None else (mask & roi)
+    outside = ~mask if roi is None else (~mask & roi)
+    if not inside.any() or not outside.any():
+        return 0.0
+    a, b = dark[outside], dark[inside]
+    return float(np.median(a[:: max(1, a.size // 300_000)]) - np.median(b[:: max(1, b.size // 300_000)]))
+
+
+def ridge_mask(strength: np.ndarray, *, low: float, high: float) -> np.ndarray:
+    """Pixels whose ridge strength exceeds `low` and that connect (8-neighbours) to one above `high`.
+
+    Examples
+    --------
+    >>> s = np.zeros((10, 10), np.float32); s[5, 1:9] = 0.3; s[5, 4] = 0.9; s[1, 1:4] = 0.3
+    >>> int(ridge_mask(s, low=0.2, high=0.6).sum())   # the weak line touching a strong pixel, not the other
+    8
+    """
+    weak = (strength > low).astype(np.uint8)
+    n, lab = cv2.connectedComponents(weak, connectivity=8)
+    strong = np.zeros(n, bool)
+    strong[np.unique(lab[strength > high])] = True
+    strong[0] = False
+    return strong[lab]
+
+
+LINE_ORIENTATIONS = 12
+# The line evidence averages the ridge strength over segments this many crack widths long.
+LINE_WIDTHS = 4.0
+# Hysteresis levels of the evidence mask, in robust standard deviations above the scene's median.
+EVIDENCE_LOW, EVIDENCE_HIGH = 2.0, 3.0
+# No level of evidence is below this share of a typical crack's (strength 1): on a clean
+# scene the texture's spread is nil, and the blur around every crack would pass.
+MIN_EVIDENCE = 0.25
+
+
+def line_evidence(ridge: RidgeResponse, length: float) -> np.ndarray:
+    """Ridge strength averaged along straight lines of `length` pixels, the best of 12 directions.
+
+    Each pixel's strength is shared between the directions by how well its line
+    points along them (cos² of the angle), then averaged over a segment of `length`
+    in each direction; the maximum over directions is kept. Along a crack longer than
+    `length` (straight or gently curved) this is about its ridge strength; texture,
+    whose ridges are short and point every way, averages down to its mean.
+
+    Parameters
+    ----------
+    ridge : RidgeResponse
+    length : float
+        Segment length, pixels.
+
+    Returns
+    -------
+    (H, W) float32
+
+    Examples
+    --------
+    >>> g = np.ones((80, 80), np.float32); g[:, 38:42] = 0.0
+    >>> yy, xx = np.mgrid[:80, :80]; g[np.hypot(yy - 20, xx - 15) < 3] = 0.0   # a speck
+    >>> r = ridge_response(g, 4.0, contrast=1.0); e = line_evidence(r, 24.0)
+    >>> bool(e[40, 40] > 0.7), bool(e[20, 15] < 0.25)
+    (True, True)
+    """
+    R = ridge.strength
+    half = max(1, int(round(length / 2.0)))
+    side = 2 * half + 1
+    best = np.zeros(R.shape, np.float32)
+    for k in range(LINE_ORIENTATIONS):
+        th = np.pi * k / LINE_ORIENTATIONS
+        # share of each pixel's strength along direction th: cos² of (line direction - th);
+        # the line runs at 90° to the across direction, whose doubled angle is stored
+        share = 0.5 * (1.0 - (ridge.across_cos2 * np.float32(np.cos(2 * th)) + ridge.across_sin2 * np.float32(np.sin(2 * th))))
+        kernel = np.zeros((side, side), np.float32)
+        cv2.line(kernel, (int(round(half - half * np.cos(th))), int(round(half - half * np.sin(th)))),
+                 (int(round(half + half * np.cos(th))), int(round(half + half * np.sin(th)))), 1.0, 1, cv2.LINE_AA)
+        kernel /= kernel.sum()
+        np.maximum(best, cv2.filter2D(R * share, -1, kernel, borderType=cv2.BORDER_REFLECT), out=best)
+    return best
+
+
+def evidence_mask(evidence: np.ndarray, roi: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
+    """Pixels of strong line evidence: hysteresis at 2 and 3 robust σ above the scene's median.
+
+    The levels are at least 0.25 and 0.5 (in units of a typical crack's strength).
+
+    Most of a scene is ground, so the median of the line evidence (:func:`line_evidence`)
+    and the spread of its lower half (σ = (median − first quartile) / 0.6745, as for a
+    normal distribution) describe the texture; cracks stand out above it. Returns the
+    mask and its low and high levels.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> e = rng.normal(0.2, 0.05, (60, 60)).astype(np.float32); e[:, 30] = 1.0
+    >>> m, lo, hi = evidence_mask(e)
+    >>> bool(m[:, 30].all()), float(m[:, :25].mean()) < 0.05
+    (True, True)
+    """
+    vals = evidence[roi] if roi is not None else evidence.ravel()
+    vals = vals[:: max(1, vals.size // 500_000)]
+    q25, med = (float(v) for v in np.percentile(vals, (25, 50)))
+    # the spread of the ground's side of the distribution (cracks lie above the median and
+    # would inflate a two-sided spread where they cover much of the scene)
+    sigma = (med - q25) / 0.6745
+    low = max(med + EVIDENCE_LOW * sigma, MIN_EVIDENCE)
+    high = max(med + EVIDENCE_HIGH * sigma, 2.0 * MIN_EVIDENCE)
+    m = ridge_mask(evidence, low=low, high=high)
+    if roi is not None:
+        m &= roi
+    return m, low, high
+
+
+@dataclass(frozen=True)
+class CrackEvidence:
+    """Line evidence of a scene, scaled so that its high hysteresis level reads 1.
+
+    Attributes
+    ----------
+    strength : (H, W) float32
+        :func:`line_evidence` divided by the high level of :func:`evidence_mask`.
+    support : float
+        One robust standard deviation above the scene's median (at least 0.25 of a
+        typical crack), on the same scale: pixels above it are crack evidence.
+    mask : (H, W) bool
+        :func:`evidence_mask`.
+    levels : (float, float)
+        The low and high levels of the unscaled line evidence.
+    length : float
+        The segment length of the line evidence, pixels.
+    """
+
+    strength: np.ndarray
+    support: float
+    mask: np.ndarray
+    levels: tuple
+    length: float
+
+
+def crack_evidence(ridge: RidgeResponse, crack_width: float, roi: np.ndarray | None = None) -> CrackEvidence:
+    """The line evidence over 4 crack widths, its mask and levels (:func:`line_evidence`, :func:`evidence_mask`).
+
+    Examples
+    --------
+    >>> g = np.ones((80, 80), np.float32); g[:, 38:42] = 0.0
+    >>> ev = crack_evidence(ridge_response(g, 4.0, contrast=1.0), 4.0)
+    >>> bool(ev.mask[:, 40].all()), bool(ev.strength[40, 40] >= 1.0), 0 < ev.support < 1
+    (True, True, True)
+    """
+    length = LINE_WIDTHS * float(crack_width)
+    e = line_evidence(ridge, length)
+    m, low, high = evidence_mask(e, roi)
+    scale = np.float32(1.0 / high) if high > 0 else np.float32(1.0)
+    vals = e[roi] if roi is not None else e.ravel()
+    q25, med = (float(v) for v in np.percentile(vals[:: max(1, vals.size // 500_000)], (25, 50)))
+    support = max(med + (med - q25) / 0.6745, MIN_EVIDENCE)
+    return CrackEvidence(e * scale, float(support * scale), m, (low, high), length)

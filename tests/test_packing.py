@@ -1,0 +1,186 @@
+"""Cell packings (crackvision.image.packing): walled cells segmented by a watershed.
+
+- A rendered hexagonal comb of walled cells (random dark/light fills, thin light
+  walls, noise) with a known number of whole cells: the segmentation finds each
+  of them, hexagons all.
+- Crack networks (rendered, and the sample photos of cracks) are no packing.
+- A crop of a real honeybee brood frame (``tests/data/brood_crop.png``, grey,
+  400 x 400 px: rows 260-660, columns 747-1147 of ``honeycomb_brood_frame.jpg``,
+  from FJ-Rodriguez-Lozano/HoneySeg, image samples/_DSC0309-small.JPG, MIT): the
+  number of cells whose centre lies in the window x in [50, 350), y in [44, 355)
+  was counted by eye (zoomed views, row by row): 14 horizontal rows of cells
+  about 22 px apart, alternately 11 and 12 cells whose centres fall inside
+  (cells about 26 px apart along a row), 7 x 11 + 7 x 12 = 161. The window's
+  edges run midway between cell centres, so no cell is on the fence.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from scipy import ndimage as ndi
+
+from crackvision.errors import ParameterError
+from crackvision.image.graph import mosaic_from_labels
+from crackvision.image.load import load_image
+from crackvision.image.packing import PackingPartition, packing_evidence, packing_partition
+from crackvision.render import render_mosaic
+from crackvision.synth import poisson_voronoi
+
+DATA = Path(__file__).resolve().parent / "data"
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_images"
+SQ3 = np.sqrt(3.0)
+
+# The brood crop's counting window (crop pixels, x = column, y = row) and the count by eye.
+BROOD_WINDOW = (50, 350, 44, 355)
+BROOD_EYE_COUNT = 161
+
+
+def comb(nx: int = 14, ny: int = 14, *, spacing: float = 22.0, wall: float = 2.0, noise: float = 0.04,
+         seed: int = 0) -> tuple[np.ndarray, int]:
+    """A comb of pointy-top hexagonal cells, `spacing` px apart, and its number of whole cells.
+
+    Rows of cells run along x, ``spacing * sqrt(3) / 2`` apart; the frame passes
+    through the centres of the first and last rows and of the first and last cells
+    of the even rows (those cells are cut in half), and along the outer walls of
+    the odd rows (their first and last cells touch it). Fills are dark, mid or
+    light grey at random, walls light (0.85) and `wall` px thick; blur 0.7 px and
+    Gaussian noise. Returns the uint8 image and the number of cells that do not
+    touch the frame.
+    """
+    rng = np.random.default_rng(seed)
+    W = int(round(nx * spacing))
+    H = int(round(ny * spacing * SQ3 / 2))
+    ss = 4   # drawn at 4x and averaged down
+    img = np.full((H * ss, W * ss), 0.85, np.float32)
+    ang = np.deg2rad(30.0 + 60.0 * np.arange(6))
+    R = spacing / SQ3                    # circumradius of the cell (wall centre line)
+    inset = R - wall / SQ3               # the fill stops wall/2 short of the centre line
+    whole = 0
+    for j in range(ny + 1):
+        for i in range(-1, nx + 2):
+            x, y = (i + 0.5 * (j % 2)) * spacing, j * spacing * SQ3 / 2
+            vx, vy = x + R * np.cos(ang), y + R * np.sin(ang)
+            if vx.max() < 0 or vx.min() > W or vy.max() < 0 or vy.min() > H:
+                continue
+            margin = min(vx.min(), vy.min(), W - vx.max(), H - vy.max())
+            assert margin < -1 or abs(margin) < 1e-6 or margin > 2, "a cell lies on the fence"
+            whole += margin > 2
+            fill = rng.choice([0.15, 0.4, 0.65, 0.7], p=[0.35, 0.15, 0.3, 0.2])
+            pts = np.column_stack([x + inset * np.cos(ang), y + inset * np.sin(ang)]) * ss
+            cv2.fillPoly(img, [np.round(pts * 16).astype(np.int32)], float(fill), lineType=cv2.LINE_AA, shift=4)
+    img = cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA)
+    img = cv2.GaussianBlur(img, (0, 0), 0.7) + rng.normal(0.0, noise, img.shape).astype(np.float32)
+    return np.clip(np.rint(img * 255), 0, 255).astype(np.uint8), whole
+
+
+def interior_labels(labels: np.ndarray) -> np.ndarray:
+    """Labels of the cells that touch neither the frame nor label 0."""
+    lp = np.pad(labels, 1)
+    near0 = (lp[1:-1, :-2] == 0) | (lp[1:-1, 2:] == 0) | (lp[:-2, 1:-1] == 0) | (lp[2:, 1:-1] == 0)
+    return np.setdiff1d(np.unique(labels), np.unique(labels[near0]))
+
+
+@pytest.fixture(scope="module")
+def comb_case():
+    img, whole = comb()
+    return img, whole, packing_partition(img)
+
+
+def test_comb_evidence():
+    img, _ = comb()
+    ev = packing_evidence(img)
+    assert ev.is_packing, ev.reason
+    assert ev.spacing == pytest.approx(22.0, rel=0.03)
+
+
+def test_comb_count_and_sides(comb_case):
+    img, whole, part = comb_case
+    assert isinstance(part, PackingPartition)
+    assert part.labels.shape == img.shape and (part.labels > 0).all()   # the cells tile the image
+    assert part.labels.max() == part.n_cells == len(part.ground_areas)
+    assert len(interior_labels(part.labels)) == whole == 162
+    # the cell size is that of the whole hexagons: sqrt(sqrt(3)/2) * spacing
+    assert part.cell_size == pytest.approx(np.sqrt(SQ3 / 2) * 22.0, rel=0.05)
+    mosaic, _ = mosaic_from_labels(part.labels, crack_width=part.wall_width, refine=True)
+    assert int(mosaic.interior.sum()) == whole
+    assert abs(mosaic.cell_sizes[mosaic.interior].mean() - 6.0) <= 0.1
+    assert "cell spacing" in part.stages["packing"]
+
+
+def test_comb_one_cell_per_true_cell(comb_case):
+    """Every whole cell's centre lies in its own segmented cell, and near its centroid."""
+    _, _, part = comb_case
+    inner = interior_labels(part.labels)
+    cy, cx = np.array(ndi.center_of_mass(np.ones_like(part.labels), part.labels, inner)).T + 0.5
+    # nearest lattice site of each centroid: row j, then column in that row
+    j = np.rint(cy / (22.0 * SQ3 / 2))
+    i = np.rint(cx / 22.0 - 0.5 * (j % 2))
+    site_x, site_y = (i + 0.5 * (j % 2)) * 22.0, j * 22.0 * SQ3 / 2
+    assert np.hypot(cx - site_x, cy - site_y).max() < 0.1 * 22.0
+    assert len(set(zip(i.tolist(), j.tolist()))) == len(inner)
+
+
+def test_cell_size_given_and_roi():
+    img, _ = comb(8, 8, seed=1)
+    roi = np.zeros(img.shape, bool)
+    roi[20:-20, 30:-30] = True
+    part = packing_partition(img, roi=roi, cell_size=np.sqrt(SQ3 / 2) * 22.0)
+    assert part.spacing == pytest.approx(22.0)
+    assert "given" in part.stages["cell_spacing"]
+    assert (part.labels[~roi] == 0).all() and (part.labels[roi] > 0).all()
+    with pytest.raises(ParameterError):
+        packing_partition(img, cell_size="big")
+    with pytest.raises(ParameterError):
+        packing_partition(img, cell_size=-3)
+    with pytest.raises(ParameterError):
+        packing_partition(np.zeros((20, 20, 3)))
+    with pytest.raises(ParameterError):   # a uniform image has no spacing
+        packing_partition(np.full((64, 64), 0.5))
+
+
+def test_large_cells_reduced_copy():
+    """Cells farther apart than 32 px are segmented on a reduced copy; the ROI is still tiled."""
+    big, whole = comb(9, 9, spacing=44.0, wall=3.0, seed=2)
+    ev = packing_evidence(big)
+    assert ev.is_packing and ev.spacing == pytest.approx(44.0, rel=0.03)
+    part = packing_partition(big)
+    assert part.stages["working_scale"].startswith("run")
+    assert len(interior_labels(part.labels)) == whole
+    roi = np.zeros(big.shape, bool)
+    roi[:, : big.shape[1] // 2 + 7] = True
+    part = packing_partition(big, roi=roi, cell_size=np.sqrt(SQ3 / 2) * 44.0)
+    assert (part.labels[~roi] == 0).all() and (part.labels[roi] > 0).all()
+
+
+def test_crack_network_is_no_packing():
+    cracks = poisson_voronoi(120, size=(1.4, 1.0), rng=3)
+    img, _ = render_mosaic(cracks, px_per_unit=300, crack_width=3, blur=0.7, noise=0.03, rng=3)
+    ev = packing_evidence(img)
+    assert not ev.is_packing, ev.reason
+    assert ev.regularity < 3.0
+
+
+@pytest.mark.parametrize("name", ["craquelure_nga_crop.png", "craquelure_ge230.jpg", "mud_nobiax_desert_cracks.jpg",
+                                  "mud_polyhaven_dry03.jpg", "synthetic_mudcrack.jpg"])
+def test_crack_photos_are_no_packing(name):
+    im = load_image(SAMPLES / name)
+    ev = packing_evidence(im.grey, roi=im.roi)
+    assert not ev.is_packing, ev.reason
+
+
+def test_brood_crop_count():
+    grey = cv2.imread(str(DATA / "brood_crop.png"), cv2.IMREAD_GRAYSCALE)
+    ev = packing_evidence(grey)
+    assert ev.is_packing, ev.reason
+    part = packing_partition(grey)
+    n = part.n_cells
+    cy, cx = np.array(ndi.center_of_mass(np.ones_like(part.labels), part.labels, np.arange(1, n + 1))).T + 0.5
+    x0, x1, y0, y1 = BROOD_WINDOW
+    count = int(((cx >= x0) & (cx < x1) & (cy >= y0) & (cy < y1)).sum())
+    assert abs(count - BROOD_EYE_COUNT) <= 0.05 * BROOD_EYE_COUNT, count
+    mosaic, _ = mosaic_from_labels(part.labels, crack_width=part.wall_width, refine=True)
+    assert abs(mosaic.cell_sizes[mosaic.interior].mean() - 6.0) <= 0.1

@@ -1,0 +1,212 @@
+"""Real photos traced as a careful person would: gaps, dead ends, crack generations, confidence.
+
+The crops in tests/data are cut from the sample photos; the expected values were
+established by eye on the crops (enlarged 2x), not from the pipeline's output:
+
+- ``ge230_gap.png`` (craquelure_ge230.jpg, columns 230-530, rows 60-360): a vertical
+  crack at x ~ 160 runs from the upper horizontal crack (y ~ 62) down to the lower
+  one (y ~ 215), faint and broken over its lowest 15 px. A person closes it: the
+  ground left of it (100, 130) and right of it (200, 130) are two cells. A short hair
+  crack leaves the left crack at (50, 150) and stops after ~20 px in the left cell,
+  and another stops in the right cell near (215, 200): both are dead ends, so
+  (70, 130) and (70, 165) lie in one cell, and so do (215, 160) and (215, 185).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import shapely
+
+from crackvision.image import extract_mosaic
+from crackvision.image.network import crack_generations, merge_cells_across, trace_network
+from crackvision.measure import measure
+
+DATA = Path(__file__).parent / "data"
+
+
+def cell_at(mosaic, x: float, y: float) -> int:
+    """The cell whose chord polygon holds (x, y); -1 if none."""
+    k = np.flatnonzero(shapely.contains_xy(mosaic.to_polygons(), x, y))
+    return int(k[0]) if len(k) else -1
+
+
+@pytest.fixture(scope="module", params=["balanced", "accurate"])
+def ge230_gap(request):
+    return extract_mosaic(DATA / "ge230_gap.png", preset=request.param)
+
+
+def test_a_faint_broken_crack_is_closed(ge230_gap):
+    m, info = ge230_gap
+    left, right = cell_at(m, 100, 130), cell_at(m, 200, 130)
+    assert left >= 0 and right >= 0 and left != right
+    assert m.interior[left] and m.interior[right]
+    assert "dead ends along minimum-cost paths" in info["stages"]["bridge_gaps"]
+
+
+def test_a_dead_end_crack_stays_open(ge230_gap):
+    m, _ = ge230_gap
+    assert cell_at(m, 70, 130) == cell_at(m, 70, 165) >= 0
+    assert cell_at(m, 215, 160) == cell_at(m, 215, 185) >= 0
+
+
+def test_traced_paths_follow_the_crack_not_the_chord(ge230_gap):
+    """Traced paths run along dark pixels: darker than the chords, and dark on nearly every edge."""
+    m, info = ge230_gap
+    grey = cv2.imread(str(DATA / "ge230_gap.png"), cv2.IMREAD_GRAYSCALE).astype(float)
+    net = info["crack_network"]
+    ground, darkest = np.median(grey), np.percentile(grey, 1)
+
+    def median_along(p):
+        seg = np.concatenate([np.linspace(a, b, max(2, int(np.hypot(*(b - a))) + 1)) for a, b in zip(p[:-1], p[1:])])
+        r = np.clip(seg[:, 1].astype(int), 0, grey.shape[0] - 1)
+        c = np.clip(seg[:, 0].astype(int), 0, grey.shape[1] - 1)
+        return float(np.median(grey[r, c]))
+
+    dark, checked = 0, 0
+    for e in np.flatnonzero((net.edge_cells >= 0).all(axis=1)):
+        p = net.path(e)
+        if np.hypot(*(p[-1] - p[0])) < 20:
+            continue
+        checked += 1
+        traced, chord = median_along(p), median_along(p[[0, -1]])
+        assert traced <= chord + 5, f"edge {e}: the traced path is lighter than its chord"
+        dark += traced < ground - 0.25 * (ground - darkest)
+    assert checked >= 8 and dark >= 0.85 * checked
+
+
+def _two_generation_scene(rng=0, thin=2):
+    """Squares 96 px cut by wide cracks (9 px); in 5 of the 16 squares a thin crack (`thin` px) from side to side.
+
+    Returns the image (cracks dark) and, for each thin crack, a point on either side of it.
+    """
+    r = np.random.default_rng(rng)
+    img = np.full((4 * 96 + 40, 4 * 96 + 40), 200, np.uint8)
+    for k in range(5):
+        c = 20 + 96 * k
+        img[:, c - 4:c + 5] = 40
+        img[c - 4:c + 5, :] = 40
+    sides = []
+    for (i, j) in [(0, 0), (1, 2), (2, 1), (3, 3), (2, 3)]:
+        x0, y0 = 20 + 96 * j, 20 + 96 * i
+        if (i + j) % 2:   # vertical thin crack
+            x = x0 + 40 + int(r.integers(0, 16))
+            img[y0:y0 + 96, x - thin // 2:x - thin // 2 + thin] = 60
+            sides.append(((x - 20, y0 + 48), (x + 20, y0 + 48)))
+        else:
+            y = y0 + 40 + int(r.integers(0, 16))
+            img[y - thin // 2:y - thin // 2 + thin, x0:x0 + 96] = 60
+            sides.append(((x0 + 48, y - 20), (x0 + 48, y + 20)))
+    img = cv2.GaussianBlur(img, (0, 0), 0.8)
+    noise = r.normal(0, 4, img.shape)
+    return np.clip(img + noise, 0, 255).astype(np.uint8), sides
+
+
+def test_network_primary_removes_the_thin_cracks_that_end_on_wide_ones():
+    img, sides = _two_generation_scene()
+    m_all, info = extract_mosaic(img)
+    assert info["generations"]["levels"] == 2
+    for a, b in sides:   # the thin cracks split their squares
+        assert cell_at(m_all, *a) != cell_at(m_all, *b)
+    m_prim, info_p = extract_mosaic(img, network="primary")
+    for a, b in sides:   # ... and are gone from the primary network
+        assert cell_at(m_prim, *a) == cell_at(m_prim, *b) >= 0
+    assert int(m_prim.interior.sum()) == 16   # the 4 x 4 squares, whole again
+    assert "kept generations <= 1" in info_p["stages"]["network"]
+    # the wide cracks are all of the first generation, the thin ones of the second
+    net = info["crack_network"]
+    inner = (net.edge_cells >= 0).all(axis=1)
+    assert set(net.generation[inner].tolist()) == {1, 2}
+
+
+def test_one_generation_when_the_widths_do_not_split():
+    img, _ = _two_generation_scene(thin=9)   # every crack 9 px wide
+    m, info = extract_mosaic(img)
+    assert info["generations"]["levels"] == 1
+    assert info["generations"]["split_width"] is None
+
+
+def test_merge_cells_across_keeps_the_labels_tiling():
+    lab = np.array([[1, 1, 2, 2], [1, 1, 2, 2], [3, 3, 4, 4]], np.int32)
+    out = merge_cells_across(lab, np.array([1, 2, 3, 4]), np.array([[0, 1], [2, 3], [0, 2], [1, 3]]),
+                             np.array([True, True, False, False]))
+    assert sorted(np.unique(out).tolist()) == [1, 2]
+    assert (out[:2] == out[0, 0]).all() and (out[2] == out[2, 0]).all()
+    assert np.array_equal(lab, np.array([[1, 1, 2, 2], [1, 1, 2, 2], [3, 3, 4, 4]]))   # input unchanged
+
+
+def test_traced_cells_of_a_bowed_crack_have_the_area_of_the_curve():
+    """Two cells split by a sine-shaped crack: traced areas follow the curve, chords do not."""
+    from crackvision.image.graph import mosaic_from_labels
+    from crackvision.image.network import traced_cells
+
+    yy, xx = np.mgrid[:80, :120]
+    amp = 8.0
+    lab = np.where(xx < 60 + amp * np.sin(np.pi * yy / 80.0), 1, 2).astype(np.int32)
+    m, gi = mosaic_from_labels(lab, crack_width=2.0, refine=False)
+    net = trace_network(m, gi.labels, gi.cell_labels, mask=np.zeros(lab.shape, bool), crack_width=2.0)
+    net, _ = crack_generations(m, net)
+    areas, perims = traced_cells(m, net)
+    left = cell_at(m, 10, 40)
+    # the left cell holds the pixels with x < 60 + 8 sin(pi y / 80): 60 * 80 + 8 * 80 * 2 / pi
+    truth = float((lab == 1).sum())
+    assert abs(areas[left] - truth) < 0.01 * truth
+    assert abs(m.cell_areas[left] - truth) > 0.05 * truth   # the chord misses the bulge
+    assert abs(areas.sum() - m.domain.area) < 1e-6 * m.domain.area
+
+
+def test_noise_is_not_a_mosaic_it_can_trust():
+    rng = np.random.default_rng(3)
+    noise = rng.uniform(0, 255, (300, 300)).astype(np.uint8)
+    try:
+        r = measure(noise, n_boot=0)
+    except Exception as exc:   # refusing is fine too
+        assert "cell" in str(exc) or "crack" in str(exc)
+        return
+    conf = r.to_dict()["confidence"]
+    assert not conf["reliable"] and conf["reasons"]
+
+
+def test_a_clean_photo_is_reliable_and_says_so():
+    r = measure(DATA / "ge230_gap.png", n_boot=0)
+    d = r.to_dict()
+    assert d["confidence"]["scores"]["evidence"] > 0.8 and d["confidence"]["scores"]["contrast"] == 1.0
+
+
+def test_geojson_edges_follow_the_traced_cracks(tmp_path):
+    import json
+
+    from crackvision.io import mosaic_to_geojson
+
+    r = measure(DATA / "ge230_gap.png", n_boot=0)
+    fc = mosaic_to_geojson(r.mosaic, network=r.network)
+    edges = [f for f in fc["features"] if f["properties"]["role"] == "edge"]
+    assert len(edges) == r.mosaic.n_edges
+    curved = [f for f in edges if len(f["geometry"]["coordinates"]) > 2]
+    assert curved, "no edge follows its crack"
+    for f in edges:
+        pr = f["properties"]
+        assert pr["traced_length"] >= pr["length"] - 1e-9
+        assert set(pr) >= {"width", "generation", "evidence"}
+        c = f["geometry"]["coordinates"]
+        assert np.allclose(c[0], r.mosaic.nodes[pr["u"]]) and np.allclose(c[-1], r.mosaic.nodes[pr["v"]])
+    json.dumps(fc, allow_nan=False)
+
+
+def test_brood_comb_is_read_as_a_packing():
+    m, info = extract_mosaic(DATA / "brood_crop.png")
+    assert info["scene"] == "packing" and info["stages"]["scene"].startswith("packing (auto")
+    sides = m.cell_sizes[m.interior]
+    assert abs(sides.mean() - 6.0) < 0.1
+
+
+def test_scene_option_is_checked():
+    from crackvision.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="scene"):
+        extract_mosaic(DATA / "ge230_gap.png", scene="foam")
+    with pytest.raises(ParameterError, match="network"):
+        extract_mosaic(DATA / "ge230_gap.png", network="secondary")
