@@ -102,8 +102,7 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
         gen = np.asarray(network.generation)
         for g in sorted(set(gen[touches_inner].tolist())):
             sel = np.flatnonzero(touches_inner & (gen == g))
-            label = "traced cracks" if gen[touches_inner].max() <= 1 else (
-                f"generation {g}" if g > 0 else "frame")
+            label = "frame" if g == 0 else ("traced cracks" if gen[touches_inner].max() <= 1 else f"generation {g}")
             ax.add_collection(LineCollection([paths[k] for k in sel], colors=GENERATION_COLOURS[min(g, 4)],
                                              linewidths=lw, label=label))
     cen = mosaic.cell_centroids

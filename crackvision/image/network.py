@@ -6,8 +6,9 @@ runs along the line where the two cells' labels meet, the medial axis of the
 crack. :func:`trace_network` keeps, for every edge of the mosaic:
 
 - **its traced path**: the mid-points of the pixel sides between the two cells,
-  ordered along the chord and smoothed over one crack width, from node to node
-  (sub-pixel; edges along the frame are their chords);
+  ordered along the chord (by a nearest-neighbour walk where the crack bends back
+  along it) and smoothed over one crack width, from node to node (sub-pixel; edges
+  along the frame are their chords);
 - **its width**: the median over the path of the crack mask's width across it
   (the two distances to the ground on either side of the medial axis);
 - **its ridge evidence**: the median ridge strength along it
@@ -39,6 +40,8 @@ THROUGH_TURN = 40.0
 WIDTH_RATIO = 1.5
 # ... and each holds at least this share of the network's length.
 CLASS_SHARE = 0.1
+# Consecutive traced points farther apart than this (pixels) show a misordered path.
+JUMP_PX = 2.5
 # A thin crack ending on another is younger when narrower than this share of its width.
 THINNER = 0.8
 
@@ -197,6 +200,17 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     sel, own = sel[order], own[order]
     counts = np.bincount(own, minlength=E)
     starts = np.concatenate([[0], np.cumsum(counts)])
+    # a crack that bends back along its chord is misordered by the projection: consecutive
+    # points (pixel-side mid-points, under 1 px apart along the crack) then jump; such edges
+    # are ordered by walking from the point nearest the first node to its nearest unvisited one
+    step = np.hypot(*np.diff(xy[sel], axis=0).T) if len(sel) > 1 else np.zeros(0)
+    jump = np.zeros(E, bool)
+    if len(step):
+        same = own[1:] == own[:-1]
+        jump[own[1:][same & (step > JUMP_PX)]] = True
+    for e in np.flatnonzero(jump):
+        seg = sel[starts[e]:starts[e + 1]]
+        sel[starts[e]:starts[e + 1]] = seg[_walk(xy[seg], nodes_px[edges[e, 0]])]
     k_smooth = max(1, int(round(float(crack_width))))
     clear_of = 0.75 * float(crack_width) + 1.0
     pts = xy[sel]
@@ -227,6 +241,24 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     width = width * float(np.sqrt(sxy[0] * sxy[1]))
     generation = np.where(frame, 0, 1).astype(np.int64)
     return CrackNetwork(edges, ecells, coords, offsets, width, ridge, generation)
+
+
+def _walk(pts: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Order of `pts` by a nearest-neighbour walk from the point nearest `start`."""
+    n = len(pts)
+    d = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1]) if n <= 3000 else None
+    if d is None:
+        return np.lexsort((pts[:, 1], pts[:, 0]))
+    seen = np.zeros(n, bool)
+    k = int(np.argmin(np.hypot(*(pts - start).T)))
+    out = np.empty(n, np.int64)
+    for i in range(n):
+        out[i] = k
+        seen[k] = True
+        if i + 1 < n:
+            row = np.where(seen, np.inf, d[k])
+            k = int(np.argmin(row))
+    return out
 
 
 def _group_median(values: np.ndarray, group: np.ndarray, n: int) -> np.ndarray:

@@ -544,17 +544,18 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
                         crack_width=cm.crack_width)
     if evidence is not None:
         inner = (net.edge_cells >= 0).all(axis=1)
-        weak = inner & (net.ridge <= evidence.edge_support)
+        level = evidence.edge_support
+        weak = inner & (net.ridge <= level)
         if weak.any():
             labels = merge_cells_across(ginfo.labels, ginfo.cell_labels, net.edge_cells, weak)
             mosaic, ginfo = build(labels)
             net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
                                 scale=scale, crack_width=cm.crack_width)
         stages["texture"] = (f"run (removed {int(weak.sum())} of {int(inner.sum())} edges whose median "
-                             f"{evidence.source} is at most {evidence.edge_support:.2f} of the scene's crack level: "
+                             f"{evidence.source} is at most {level:.2f} of the scene's crack level: "
                              f"their cells merged)" if weak.any()
                              else f"skipped: every edge's median {evidence.source} is above "
-                                  f"{evidence.edge_support:.2f} of the scene's crack level")
+                                  f"{level:.2f} of the scene's crack level")
     else:
         stages["texture"] = "skipped: fast preset (no ridge response)"
     net, report = crack_generations(mosaic, net)
