@@ -5,7 +5,10 @@ within the stated accuracy. The tests check it on rendered scenes (a CVT mosaic 
 1x, 0.5x and rotated by 30°). This script runs every photo of sample_images/ (real
 and synthetic) through the balanced preset as it is and downsampled by 2
 (cv2.INTER_AREA), and prints the differences, the interior cell counts and the crack
-widths measured (at half resolution, times 2).
+widths measured (at half resolution, times 2), and whether each difference lies within
+the two measurements' confidence intervals (|Δ| ≤ 2 √(se₁² + se₂²), the standard
+errors from 300 bootstrap resamples). A photo that cannot be measured at both sizes
+says why.
 
 A second table runs every photo through each preset (fast, balanced, accurate) at
 its own size, with the working scale and whether the crack mask ran the black
@@ -34,43 +37,70 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+sys.path.insert(0, os.path.join(HERE, ".."))
 
 from _machine import cpu_model  # noqa: E402  (beside this script)
 from test_image_accuracy import BOUNDS, metrics  # noqa: E402
+from crackvision.errors import CrackvisionError  # noqa: E402
 from crackvision.image import extract_mosaic  # noqa: E402
+from crackvision.image.load import load_image  # noqa: E402
+from crackvision.metrics import compute_metrics  # noqa: E402
 
 KEYS = tuple(BOUNDS)
+
+
+def measured(img_or_path, **kw):
+    """(metrics at the photo's r_min, standard errors, info), or (None, None, message) when it cannot be measured."""
+    try:
+        m, info = extract_mosaic(img_or_path, **kw)
+    except CrackvisionError as exc:
+        return None, None, str(exc).split(": ", 1)[-1]
+    r = compute_metrics(m, r_min=info["r_min"], n_boot=300, rng=0)
+    d = r.to_dict()
+    se = {k: (None if k not in d.get("ci", {}) or d["ci"][k][0] is None
+              else (d["ci"][k][1] - d["ci"][k][0]) / (2 * 1.96)) for k in KEYS}
+    return metrics(m, info["r_min"]), se, info
 
 
 def main() -> None:
     print(f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
           "Balanced preset; half = cv2.resize(..., fx=0.5, fy=0.5, INTER_AREA).\n")
     print("| photo | pixels | Δn | Δv | ΔD | Δλ | interior cells 1x / 0.5x | crack width 1x / 0.5x (px of 1x) "
-          "| within the issue's bounds |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    files = sorted(glob.glob(os.path.join(HERE, "..", "sample_images", "*.jpg"))
-                   + glob.glob(os.path.join(HERE, "..", "sample_images", "*.png")))
+          "| within the issue's bounds | within the CIs (\\|Δ\\| ≤ 2 √(se₁² + se₂²)) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    files = sorted(sum((glob.glob(os.path.join(HERE, "..", "sample_images", f"*.{e}")) for e in ("jpg", "png", "tiff")),
+                       []))
     for f in files:
-        img = cv2.imread(f, cv2.IMREAD_COLOR)[:, :, ::-1].copy()
+        img = load_image(f)
         res = []
         for s in (1.0, 0.5):
-            im = img if s == 1.0 else cv2.resize(img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
-            m, info = extract_mosaic(im)
-            res.append((metrics(m, info["r_min"]), info["crack_width_px"] / s))
-        (a, wa), (b, wb) = res
+            im = img.grey if s == 1.0 else cv2.resize(img.grey, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+            res.append(measured(im))
+        (a, sa, ia), (b, sb, ib) = res
+        name = os.path.basename(f)
+        if a is None or b is None or any(v is None for v in (*a.values(), *b.values())):
+            why = ia if a is None else ib if b is None else "too few cells for every metric"
+            print(f"| {name} | {img.grey.shape[1]}×{img.grey.shape[0]} | not measured at both sizes: {why} "
+                  "| | | | | | | |", flush=True)
+            continue
         d = {k: b[k] - a[k] for k in KEYS}
         ok = all(abs(d[k]) <= BOUNDS[k] for k in KEYS)
-        print(f"| {os.path.basename(f)} | {img.shape[1]}×{img.shape[0]} | "
+        in_ci = all(sa[k] is not None and sb[k] is not None and abs(d[k]) <= 2 * np.hypot(sa[k], sb[k]) for k in KEYS)
+        print(f"| {name} | {img.grey.shape[1]}×{img.grey.shape[0]} | "
               + " | ".join(f"{d[k]:+.3f}" for k in KEYS)
-              + f" | {a['cells']} / {b['cells']} | {wa:.1f} / {wb:.1f} | {'yes' if ok else 'no'} |", flush=True)
+              + f" | {a['cells']} / {b['cells']} | {ia['crack_width_px']:.1f} / {2 * ib['crack_width_px']:.1f} "
+                f"| {'yes' if ok else 'no'} | {'yes' if in_ci else 'no'} |", flush=True)
     print("\n| photo | preset | working scale | top-hat | n | v | D | λ | interior cells |")
     print("|---|---|---|---|---|---|---|---|---|")
     for f in files:
         for preset in ("fast", "balanced", "accurate"):
-            m, info = extract_mosaic(f, preset=preset)
-            a = metrics(m, info["r_min"])
-            hat = info["stages"]["tophat"]
-            eta = hat.split("effectiveness ")[1][:5]
+            a, _, info = measured(f, preset=preset)
+            if a is None or any(v is None for v in a.values()):
+                print(f"| {os.path.basename(f)} | {preset} | not measured: "
+                      f"{info if a is None else 'too few cells'} | | | | | | |", flush=True)
+                continue
+            hat = info["stages"].get("tophat", "skipped: packing (no crack mask)")
+            eta = hat.split("effectiveness ")[1][:5] if "effectiveness " in hat else "–"
             print(f"| {os.path.basename(f)} | {preset} | {info['working_scale']:.2f} | "
                   f"{'run' if hat.startswith('run') else 'skipped'} (η {eta}) | "
                   + " | ".join(f"{a[k]:.3f}" for k in KEYS) + f" | {a['cells']} |", flush=True)
