@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputFileError, ParameterError
+from .ridge import ridge_mask
 
 __all__ = ["CrackMask", "crack_mask", "detect_polarity", "crack_width", "bridge_gaps", "lone_crack_ends"]
 
@@ -174,16 +175,6 @@ def _background(g: np.ndarray, factor: int) -> np.ndarray:
     small = cv2.resize(g, (max(2, w // factor), max(2, h // factor)), interpolation=cv2.INTER_AREA)
     small = cv2.GaussianBlur(small, (0, 0), 1.0)
     return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
-
-
-def _hysteresis(img: np.ndarray, low: float, high: float) -> np.ndarray:
-    """Pixels above `low` connected (8-neighbours) to a pixel above `high`."""
-    weak = (img > low).astype(np.uint8)
-    n, lab = cv2.connectedComponents(weak, connectivity=8)
-    strong = np.zeros(n, bool)
-    strong[np.unique(lab[img > high])] = True
-    strong[0] = False
-    return strong[lab]
 
 
 def bridge_gaps(mask: np.ndarray, crack_width: float, *, reach: float = 3.5) -> tuple[np.ndarray, int]:
@@ -427,7 +418,7 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
         ru8 = _to_u8(ridge)
         t2, _ = _otsu(ru8, roi)
         strong = ru8 > t2
-        mask = _hysteresis(ru8, 0.7 * t2, t2)
+        mask = ridge_mask(ru8, low=0.7 * t2, high=t2)
         grown = float(mask.sum()) / max(float(strong.sum()), 1.0)
         if grown > 1.5:  # the weak level floods texture: keep the Otsu mask
             mask = strong

@@ -85,6 +85,24 @@ class CrackNetwork:
         """Every edge's path, as a list of (k, 2) arrays."""
         return np.split(self.path_coords, self.path_offsets[1:-1])
 
+    @classmethod
+    def of_chords(cls, mosaic) -> "CrackNetwork":
+        """The network of a mosaic's chords: straight paths, no width or evidence, generation 1 (0 on the frame).
+
+        Examples
+        --------
+        >>> from crackvision.synth import square_lattice
+        >>> m = square_lattice(2, 2)
+        >>> net = CrackNetwork.of_chords(m)
+        >>> net.path(0).tolist() == m.nodes[m.edges[0]].tolist(), int(net.generation.max())
+        (True, 1)
+        """
+        edges = np.asarray(mosaic.edges, np.int64)
+        ecells = np.asarray(mosaic.edge_cells, np.int64)
+        E = len(edges)
+        return cls(edges, ecells, np.asarray(mosaic.nodes)[edges].reshape(-1, 2), np.arange(0, 2 * E + 1, 2),
+                   np.full(E, np.nan), np.full(E, np.nan), np.where((ecells < 0).any(axis=1), 0, 1).astype(np.int64))
+
     def with_generation(self, generation) -> "CrackNetwork":
         """The same network with new generations."""
         return CrackNetwork(self.edges, self.edge_cells, self.path_coords, self.path_offsets, self.width,
@@ -414,9 +432,7 @@ def crack_generations(mosaic, network: CrackNetwork) -> tuple[CrackNetwork, dict
     --------
     >>> from crackvision.synth import hexagon_lattice
     >>> m = hexagon_lattice(domain=(0, 0, 100, 90), side=10.0)
-    >>> net = CrackNetwork(m.edges, m.edge_cells, np.zeros((0, 2)), np.zeros(m.n_edges + 1, np.int64),
-    ...                    np.full(m.n_edges, 2.0), np.full(m.n_edges, np.nan), np.ones(m.n_edges, np.int64))
-    >>> crack_generations(m, net)[1]["levels"]
+    >>> crack_generations(m, CrackNetwork.of_chords(m))[1]["levels"]   # no widths: one generation
     1
     """
     edge_cells = np.asarray(network.edge_cells)
@@ -524,9 +540,7 @@ def network_for(mosaic, network: CrackNetwork, input_cells=None) -> CrackNetwork
     --------
     >>> from crackvision.synth import square_lattice
     >>> m = square_lattice(2, 2)
-    >>> net = CrackNetwork(m.edges, m.edge_cells, m.nodes[m.edges].reshape(-1, 2), np.arange(0, 2 * m.n_edges + 1, 2),
-    ...                    np.ones(m.n_edges), np.ones(m.n_edges), np.ones(m.n_edges, np.int64))
-    >>> network_for(m, net).path(0).tolist() == m.nodes[m.edges[0]].tolist()
+    >>> network_for(m, CrackNetwork.of_chords(m)).path(0).tolist() == m.nodes[m.edges[0]].tolist()
     True
     """
     edges = np.asarray(mosaic.edges, np.int64)
@@ -571,9 +585,7 @@ def traced_cells(mosaic, network: CrackNetwork) -> tuple[np.ndarray, np.ndarray]
     --------
     >>> from crackvision.synth import square_lattice
     >>> m = square_lattice(2, 2)
-    >>> net = CrackNetwork(m.edges, m.edge_cells, m.nodes[m.edges].reshape(-1, 2), np.arange(0, 2 * m.n_edges + 1, 2),
-    ...                    np.ones(m.n_edges), np.ones(m.n_edges), np.ones(m.n_edges, np.int64))
-    >>> a, p = traced_cells(m, net)
+    >>> a, p = traced_cells(m, CrackNetwork.of_chords(m))
     >>> np.allclose(a, m.cell_areas), np.allclose(p, m.cell_perimeters)
     (True, True)
     """
