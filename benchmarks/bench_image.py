@@ -4,12 +4,23 @@ For each scene (a honeycomb and a Poisson–Voronoi mud-crack pattern, the same 
 rendered at each resolution with cracks 0.35 % of the width wide, light blur,
 noise, a lighting gradient and JPEG compression; and the Poisson–Voronoi pattern
 with cracks 3 px wide at every resolution, which keeps the working scale of the
-fast and balanced presets high) and each preset, the whole
+fast and balanced presets high; and two Poisson–Voronoi mosaics whose cells keep the
+same size in pixels at every resolution, ``voronoi_90px`` with cells about 90 px across
+(sqrt of the mean cell area) and cracks 6 px wide, ``voronoi_50px`` with cells about
+50 px across and cracks 4 px wide: the number of cells grows with the image, about
+1500 and 4800 cells at 12 MP), each file format (``--formats``: JPEG by default; PNG
+and TIFF are written by cv2.imwrite from the same rendered pixels, lossless; the TIFF
+uncompressed, since OpenCV's default LZW needs the optional ``imagecodecs`` package in
+tifffile, which crackvision reads TIFFs with) and each preset, the whole
 ``crackvision measure PHOTO --json`` process (defaults: 1000 bootstrap resamples, d_H) is timed (wall clock, imports
 included) and its peak memory read; the metrics it prints are compared with the
 true mosaic's. The floor, measured in the same run on the same files, is a minimal
 Python process that reads the photo with cv2.imread, thresholds it (Otsu) and runs
-skimage.morphology.skeletonize.
+skimage.morphology.skeletonize; it is measured on every file (each scene, size and format).
+
+Targets (issue 3) for the whole process, as a ratio to the floor: fast ≤ 1×, balanced
+≤ 2×, accurate ≤ 4× (column "target": ✓ met, ✗ not met; they are stated for 12 MP
+photos, and the mark is printed at every size).
 
 The package's bytecode is compiled first (``compileall``), as ``pip install .``
 does: with an editable install and ``PYTHONDONTWRITEBYTECODE=1`` (this machine)
@@ -26,8 +37,12 @@ mosaic at r_min = 0, uncontracted.
 Usage::
 
     python benchmarks/bench_image.py [--sizes 1 4 12] [--repeat 2] [--out DIR]
+        [--formats jpg png tif] [--scenes honeycomb voronoi voronoi_thin voronoi_90px voronoi_50px]
 
-Prints a Markdown table (docs/performance.md quotes it).
+Prints a Markdown table (docs/performance.md quotes it), then the ratios to the floor
+with the targets per (scene, MP, format), and the pipeline's own stage times (the
+``seconds`` of the JSON, of the fastest run) per preset. The load average
+(/proc/loadavg) is printed before and after the run.
 """
 
 from __future__ import annotations
@@ -45,7 +60,11 @@ import cv2
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+# the package from this checkout, here and in the timed child processes (also without an install)
+sys.path.insert(0, ROOT)
+os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (ROOT, os.environ.get("PYTHONPATH")) if p)
 
 from _machine import cpu_model  # noqa: E402  (beside this script)
 from crackvision.metrics import compute_metrics  # noqa: E402
@@ -75,11 +94,55 @@ def timed(cmd: list[str]) -> tuple[float, float, str]:
     return float(dt), float(rss) / 1024.0, p.stdout.decode()
 
 
+#: Target ratio to the floor per preset (issue 3).
+TARGETS = {"fast": 1.0, "balanced": 2.0, "accurate": 4.0}
+#: File formats: extension -> cv2.imwrite parameters.
+FORMATS = {"jpg": [cv2.IMWRITE_JPEG_QUALITY, 95], "png": [],
+           "tif": [cv2.IMWRITE_TIFF_COMPRESSION, cv2.IMWRITE_TIFF_COMPRESSION_NONE]}
+#: Scenes whose cells keep their size in pixels at every resolution: name -> (cell size px, crack width px).
+FIXED_PX = {"voronoi_90px": (90.0, 6.0), "voronoi_50px": (50.0, 4.0)}
+SCENES = ("honeycomb", "voronoi", "voronoi_thin", *FIXED_PX)
+
+
 def scenes():
     # the same cells at every resolution: a 4 x 3 box
     hexes = hexagon_lattice(domain=(0, 0, 4.0, 3.0), side=0.085, rotation=9.0, offset=(0.013, 0.021))
     pv = poisson_voronoi(500, size=(4.0, 3.0), rng=11)
     return {"honeycomb": hexes, "voronoi": pv, "voronoi_thin": pv}
+
+
+def fixed_px_scene(cell_px: float, k: float):
+    """A Poisson–Voronoi mosaic in the 4 x 3 box whose cells are `cell_px` px across at `k` px per unit.
+
+    The box is 12 k² px², so n = 12 k² / cell_px² cells make sqrt(mean cell area) = cell_px.
+    """
+    n = max(2, round(12.0 * k * k / cell_px ** 2))
+    return poisson_voronoi(n, size=(4.0, 3.0), rng=11)
+
+
+def scene_at(name: str, mp: float, fixed: dict):
+    """(mosaic, px per unit, crack width px) of scene `name` at `mp` megapixels."""
+    k = float(np.sqrt(mp * 1e6 / 12.0))  # px per unit: the box is 4 x 3
+    if name in FIXED_PX:
+        cell_px, crack = FIXED_PX[name]
+        return fixed_px_scene(cell_px, k), k, crack
+    crack = 3.0 if name == "voronoi_thin" else 0.0035 * 4.0 * k   # thin: 3 px at every size
+    return fixed[name], k, crack
+
+
+def mark(preset: str, ratio: float) -> str:
+    """'≤ 2× ✓' when `ratio` meets the preset's target, '≤ 2× ✗' when not, '' for other presets."""
+    if preset not in TARGETS:
+        return ""
+    return f"≤ {TARGETS[preset]:g}× {'✓' if ratio <= TARGETS[preset] else '✗'}"
+
+
+def loadavg() -> str:
+    try:
+        with open("/proc/loadavg") as f:
+            return f.read().strip()
+    except OSError:
+        return "unknown"
 
 
 def reference(truth, r_min: float, cache: dict) -> dict:
@@ -100,6 +163,10 @@ def main(argv=None):
     ap.add_argument("--presets", nargs="+", default=["fast", "balanced", "accurate"])
     ap.add_argument("--repeat", type=int, default=2, help="timings per run (the minimum is kept)")
     ap.add_argument("--out", default=None, help="folder for the rendered photos (default: a temporary one)")
+    ap.add_argument("--formats", nargs="+", default=["jpg"], choices=list(FORMATS),
+                    help="file formats each scene is written and timed in (default: jpg)")
+    ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES),
+                    help="scenes to run (default: all)")
     args = ap.parse_args(argv)
     # timed as installed: pip compiles the package's bytecode at install time
     compileall.compile_dir(os.path.join(HERE, "..", "crackvision"), quiet=1)
@@ -108,55 +175,106 @@ def main(argv=None):
     cpu = cpu_model()
     print(f"machine: {os.cpu_count()} CPUs, {cpu}, Python {platform.python_version()}, "
           f"OpenCV {cv2.__version__}, numpy {np.__version__}")
+    print(f"load average before: {loadavg()}")
     print(f"command: python benchmarks/bench_image.py --sizes {' '.join(f'{s:g}' for s in args.sizes)} "
-          f"--repeat {args.repeat}")
+          f"--repeat {args.repeat} --formats {' '.join(args.formats)} --scenes {' '.join(args.scenes)}")
     print()
     rows = []
-    for name, mos in scenes().items():
+    fixed = scenes()
+    for name in args.scenes:
         for mp in args.sizes:
-            k = float(np.sqrt(mp * 1e6 / 12.0))  # px per unit: the box is 4 x 3
-            crack = 3.0 if name == "voronoi_thin" else 0.0035 * 4.0 * k   # thin: 3 px at every size
+            mos, k, crack = scene_at(name, mp, fixed)
             img, truth = render_mosaic(mos, px_per_unit=k, crack_width=crack, blur=0.25 * crack, noise=0.02,
                                        gradient=0.2, jpeg=90, supersample=1, rng=1)
-            path = os.path.join(out, f"{name}_{mp:g}mp.jpg")
-            cv2.imwrite(path, img, [cv2.IMWRITE_JPEG_QUALITY, 95])
             refs = {}
             ref0 = reference(truth, 0.0, refs)
-            floor = min(timed([sys.executable, "-c", FLOOR, path])[0] for _ in range(args.repeat))
-            floor_rss = timed([sys.executable, "-c", FLOOR, path])[1]
-            rows.append(dict(scene=name, mp=mp, preset="floor", seconds=floor, ratio=1.0, rss=floor_rss, err={},
-                             cells=None, true_cells=ref0["cells"]))
-            for preset in args.presets:
-                best = None
-                for _ in range(args.repeat):
-                    dt, rss, text = timed([sys.executable, "-m", "crackvision.cli", "measure", path, "--json",
-                                           "--preset", preset])
-                    if best is None or dt < best[0]:
-                        best = (dt, rss, text)
-                dt, rss, text = best
-                d = json.loads(text)
-                res = d["resolution"]
-                ref = reference(truth, res["r_min"], refs)
-                rows.append(dict(scene=name, mp=mp, preset=preset, seconds=dt, ratio=dt / floor, rss=rss,
-                                 err=delta(d, ref, KEYS), err0=delta(d, ref0, KEYS0), cells=d["cells"],
-                                 true_cells=ref["cells"], true_cells0=ref0["cells"], crack=crack,
-                                 scale=d["working_scale"], r_px=res["px"], r_w=res["crack_widths"]))
-                print(f"  {name} {mp:g} MP {preset}: {dt:.2f} s ({dt / floor:.2f}x floor)", file=sys.stderr)
-    print("| scene | MP | preset | seconds | × floor | peak MB | working scale | r_min px (w) | Δn | Δv | ΔD | Δλ | Δp "
+            cell_px = float(np.sqrt(truth.cell_areas.mean()))
+            for fmt in args.formats:
+                path = os.path.join(out, f"{name}_{mp:g}mp.{fmt}")
+                cv2.imwrite(path, img, FORMATS[fmt])
+                floor = min(timed([sys.executable, "-c", FLOOR, path])[0] for _ in range(args.repeat))
+                floor_rss = timed([sys.executable, "-c", FLOOR, path])[1]
+                print(f"  {name} {mp:g} MP {fmt} ({os.path.getsize(path) / 1e6:.1f} MB file, {mos.n_cells} cells "
+                      f"{cell_px:.1f} px across, cracks {crack:.1f} px): floor {floor:.2f} s", file=sys.stderr)
+                rows.append(dict(scene=name, mp=mp, fmt=fmt, preset="floor", seconds=floor, ratio=1.0, rss=floor_rss,
+                                 err={}, cells=None, true_cells=ref0["cells"]))
+                for preset in args.presets:
+                    best = None
+                    for _ in range(args.repeat):
+                        dt, rss, text = timed([sys.executable, "-m", "crackvision.cli", "measure", path, "--json",
+                                               "--preset", preset])
+                        if best is None or dt < best[0]:
+                            best = (dt, rss, text)
+                    dt, rss, text = best
+                    d = json.loads(text)
+                    res = d["resolution"]
+                    ref = reference(truth, res["r_min"], refs)
+                    rows.append(dict(scene=name, mp=mp, fmt=fmt, preset=preset, seconds=dt, ratio=dt / floor, rss=rss,
+                                     err=delta(d, ref, KEYS), err0=delta(d, ref0, KEYS0), cells=d["cells"],
+                                     true_cells=ref["cells"], true_cells0=ref0["cells"], crack=crack,
+                                     scale=d["working_scale"], r_px=res["px"], r_w=res["crack_widths"],
+                                     stages=d.get("seconds") or {}))
+                    print(f"  {name} {mp:g} MP {fmt} {preset}: {dt:.2f} s ({dt / floor:.2f}x floor)", file=sys.stderr)
+    print("| scene | MP | format | preset | seconds | × floor | target | peak MB | working scale | r_min px (w) "
+          "| Δn | Δv | ΔD | Δλ | Δp "
           "| Δd_H_rel | interior cells (true) | Δn (r=0) | Δv (r=0) | Δp (r=0) | true cells (r=0) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if r["preset"] == "floor":
-            print(f"| {r['scene']} | {r['mp']:g} | floor | {r['seconds']:.2f} | 1.00 | {r['rss']:.0f} | | | | | | | | "
-                  f"| | | | | ({r['true_cells']}) |")
+            print(f"| {r['scene']} | {r['mp']:g} | {r['fmt']} | floor | {r['seconds']:.2f} | 1.00 | | {r['rss']:.0f} "
+                  f"| | | | | | | | | | | | | ({r['true_cells']}) |")
             continue
         e, e0 = r["err"], r["err0"]
-        print(f"| {r['scene']} | {r['mp']:g} | {r['preset']} | {r['seconds']:.2f} | {r['ratio']:.2f} | "
-              f"{r['rss']:.0f} | {r['scale']:.2f} | {r['r_px']:.1f} ({r['r_w']:.2f}) | "
+        print(f"| {r['scene']} | {r['mp']:g} | {r['fmt']} | {r['preset']} | {r['seconds']:.2f} | {r['ratio']:.2f} | "
+              f"{mark(r['preset'], r['ratio'])} | {r['rss']:.0f} | {r['scale']:.2f} | "
+              f"{r['r_px']:.1f} ({r['r_w']:.2f}) | "
               + " | ".join(f"{e[k]:+.3f}" for k in KEYS)
               + f" | {r['cells']} ({r['true_cells']}) | " + " | ".join(f"{e0[k]:+.3f}" for k in KEYS0)
               + f" | ({r['true_cells0']}) |")
+    print_targets(rows, args.presets)
+    print_stages(rows)
+    print()
+    print(f"load average after: {loadavg()}")
     return 0
+
+
+def print_targets(rows, presets):
+    """Per (scene, MP, format): the floor's seconds and each preset's ratio to it, with its target."""
+    print()
+    print("| scene | MP | format | floor s | " + " | ".join(f"{p} × floor (target)" for p in presets) + " |")
+    print("|---|---|---|---|" + "---|" * len(presets))
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["scene"], r["mp"], r["fmt"]), {})[r["preset"]] = r
+    for (scene, mp, fmt), g in groups.items():
+        cells = [f"{g[p]['ratio']:.2f} ({mark(p, g[p]['ratio'])})".replace(" ()", "") if p in g else ""
+                 for p in presets]
+        print(f"| {scene} | {mp:g} | {fmt} | {g['floor']['seconds']:.2f} | " + " | ".join(cells) + " |")
+
+
+def print_stages(rows):
+    """The pipeline's stage seconds (JSON "seconds" of the fastest run); "rest" = the process minus the
+    top-level stages (imports, metrics with bootstrap and d_H, JSON). "ridge" runs inside "cells"."""
+    keys = [k for k in ("load", "pilot", "mask", "ridge", "cells", "graph", "network")
+            if any(k in r.get("stages", {}) for r in rows)]
+    for r in rows:
+        for k in r.get("stages", {}):
+            if k not in keys:
+                keys.append(k)
+    if not keys:
+        return
+    print()
+    print("| scene | MP | format | preset | seconds | "
+          + " | ".join("ridge (in cells)" if k == "ridge" else k for k in keys) + " | rest |")
+    print("|---|---|---|---|---|" + "---|" * len(keys) + "---|")
+    for r in rows:
+        st = r.get("stages")
+        if r["preset"] == "floor" or st is None:
+            continue
+        top = sum(v for k, v in st.items() if k != "ridge")   # ridge is timed inside cells
+        print(f"| {r['scene']} | {r['mp']:g} | {r['fmt']} | {r['preset']} | {r['seconds']:.2f} | "
+              + " | ".join(f"{st[k]:.2f}" if k in st else "" for k in keys)
+              + f" | {r['seconds'] - top:.2f} |")
 
 
 if __name__ == "__main__":

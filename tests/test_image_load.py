@@ -138,3 +138,15 @@ def test_float_images_are_scaled_to_unit_range():
     assert grey.min() == 0.0 and grey.max() == 1.0
     unit = as_grey(raw / 4000).grey  # already in [0, 1]: unchanged
     np.testing.assert_allclose(unit, raw / 4000, rtol=1e-6)
+
+
+def test_lzw_tiff_is_read_without_imagecodecs(tmp_path):
+    """OpenCV writes LZW-compressed TIFFs, which tifffile alone cannot decode: they still load, pixel for pixel."""
+    rng = np.random.default_rng(0)
+    grey = (rng.random((40, 50)) * 255).astype(np.uint8)
+    path = tmp_path / "lzw.tif"
+    cv2.imwrite(str(path), grey)
+    im = load_image(path)
+    assert im.grey.shape == (40, 50)
+    back = np.round(im.grey * 255) if im.grey.max() <= 1.0 else im.grey
+    assert np.array_equal(back.astype(np.uint8), grey)

@@ -139,7 +139,13 @@ def _load_tiff(path: str, max_pixels: int) -> LoadedImage:
     except InputFileError:
         raise
     except Exception as exc:  # tifffile raises many kinds
-        raise InputFileError(f"{path}: cannot read this TIFF ({exc}); is the file complete?") from None
+        # compressions tifffile needs imagecodecs for (LZW, Deflate, ...): OpenCV's libtiff reads them
+        a = cv2.imread(path, cv2.IMREAD_UNCHANGED) if "imagecodecs" in str(exc) else None
+        if a is None:
+            raise InputFileError(f"{path}: cannot read this TIFF ({exc}); is the file complete?") from None
+        if a.ndim == 3 and a.shape[2] in (3, 4):
+            a = cv2.cvtColor(a, cv2.COLOR_BGR2RGB if a.shape[2] == 3 else cv2.COLOR_BGRA2RGBA)
+        orientation = 1   # OpenCV has applied it
     if a.ndim == 3 and a.shape[0] <= 4 and a.shape[2] > 4:  # planar configuration
         a = np.moveaxis(a, 0, -1)
     a = _apply_orientation(a, orientation)
