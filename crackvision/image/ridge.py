@@ -45,16 +45,15 @@ class RidgeResponse:
         The crack contrast used to normalise (intensity units of the input).
     scales : tuple of float
         The σ values tried.
-    coherence : (H, W) float32
-        Agreement of the line directions within about 2 w (the strength-weighted
-        mean of e^{2iφ}, its modulus): near 1 along a crack, low in texture.
+    across_cos2, across_sin2 : (H, W) float32
+        cos 2φ and sin 2φ of the direction φ across the line at each pixel's best scale
+        (for :func:`line_evidence`).
     """
 
     strength: np.ndarray
     scale: np.ndarray
     contrast: float
     scales: tuple
-    coherence: np.ndarray | None = None
     across_cos2: np.ndarray | None = None
     across_sin2: np.ndarray | None = None
 
@@ -75,24 +74,23 @@ def ridge_scales(crack_width: float) -> tuple[float, ...]:
 def _hessian_line(g: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """σ²-normalised line measure of `g` (valleys positive) at one scale, and cos 2φ, sin 2φ of its direction."""
     s = cv2.GaussianBlur(g, (0, 0), sigma)
-    dxx = cv2.Sobel(s, cv2.CV_32F, 2, 0, ksize=3)
-    dyy = cv2.Sobel(s, cv2.CV_32F, 0, 2, ksize=3)
-    dxy = cv2.Sobel(s, cv2.CV_32F, 1, 1, ksize=3)
     # a 3x3 Sobel second derivative is [1, -2, 1] across times [1, 2, 1] along: 4 times d²/dx²
-    dxx *= 0.25
-    dyy *= 0.25
-    dxy *= 0.25
-    half = 0.5 * (dxx + dyy)
-    root = np.sqrt(0.25 * (dxx - dyy) ** 2 + dxy * dxy)
-    l1 = half + root
-    l2 = np.maximum(half - root, 0.0)
+    dxx = cv2.Sobel(s, cv2.CV_32F, 2, 0, ksize=3, scale=0.25)
+    dyy = cv2.Sobel(s, cv2.CV_32F, 0, 2, ksize=3, scale=0.25)
+    dxy = cv2.Sobel(s, cv2.CV_32F, 1, 1, ksize=3, scale=0.25)
+    half = cv2.addWeighted(dxx, 0.5, dyy, 0.5, 0.0)
+    diff = cv2.addWeighted(dxx, 0.5, dyy, -0.5, 0.0)
+    root = cv2.magnitude(diff, dxy)
+    l1 = cv2.add(half, root)
+    l2 = cv2.max(cv2.subtract(half, root), 0.0)
     # doubled angle of the direction across the line (the eigenvector of l1)
-    c2 = (dxx - dyy) / np.maximum(2.0 * root, 1e-12)
-    s2 = 2.0 * dxy / np.maximum(2.0 * root, 1e-12)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(l1 > 0, l2 / np.maximum(l1, 1e-12), 1.0)
-    out = np.where(l1 > 0, l1 * np.exp(-0.5 * (ratio / BLOB_BETA) ** 2), 0.0)
-    return (np.float32(sigma * sigma) * out).astype(np.float32), c2.astype(np.float32), s2.astype(np.float32)
+    inv_root = 1.0 / cv2.max(root, 1e-12)
+    c2 = cv2.multiply(diff, inv_root)
+    s2 = cv2.multiply(dxy, inv_root)
+    pos = cv2.max(l1, 0.0)
+    ratio = cv2.multiply(l2, 1.0 / cv2.max(pos, 1e-12))
+    blob = cv2.exp(cv2.multiply(ratio, ratio, scale=-0.5 / (BLOB_BETA * BLOB_BETA)))
+    return cv2.multiply(pos, blob, scale=float(sigma * sigma)), c2, s2
 
 
 def ridge_response(dark: np.ndarray, crack_width: float, *, contrast: float,
@@ -134,23 +132,16 @@ def ridge_response(dark: np.ndarray, crack_width: float, *, contrast: float,
     sin2 = np.zeros(g.shape, np.float32)
     for s in scales:
         r, c2, s2 = _hessian_line(g, s)
-        better = r > best
-        best[better] = r[better]
-        at[better] = s
-        cos2[better] = c2[better]
-        sin2[better] = s2[better]
+        better = cv2.compare(r, best, cv2.CMP_GT)   # 255 where this scale responds more
+        cv2.copyTo(r, better, best)
+        at[better > 0] = s
+        cv2.copyTo(c2, better, cos2)
+        cv2.copyTo(s2, better, sin2)
     c = float(contrast) if contrast > 0 else 1.0
-    best /= np.float32(BAR_PEAK * c)
+    best *= np.float32(1.0 / (BAR_PEAK * c))
     if roi is not None:
         best[~roi] = 0.0
-    # coherence: how well the directions of the responses within ~2 w agree (1 along a line,
-    # low in texture, whose short ridges point every way)
-    sc = 2.0 * max(float(crack_width), 1.0)
-    num_c = cv2.GaussianBlur(best * cos2, (0, 0), sc)
-    num_s = cv2.GaussianBlur(best * sin2, (0, 0), sc)
-    den = cv2.GaussianBlur(best, (0, 0), sc)
-    coherence = np.sqrt(num_c * num_c + num_s * num_s) / np.maximum(den, np.float32(1e-12))
-    return RidgeResponse(best, at, c, scales, np.clip(coherence, 0.0, 1.0).astype(np.float32), cos2, sin2)
+    return RidgeResponse(best, at, c, scales, cos2, sin2)
 
 
 def crack_contrast(dark: np.ndarray, mask: np.ndarray, roi: np.ndarray | None = None) -> float:
@@ -228,16 +219,18 @@ def line_evidence(ridge: RidgeResponse, length: float) -> np.ndarray:
     half = max(1, int(round(length / 2.0)))
     side = 2 * half + 1
     best = np.zeros(R.shape, np.float32)
+    # share of each pixel's strength along direction th: cos² of (line direction - th) =
+    # (1 - cos 2(across - th)) / 2; the line runs at 90° to the across direction
+    half_r = cv2.multiply(R, 0.5)
+    rc, rs = cv2.multiply(half_r, ridge.across_cos2), cv2.multiply(half_r, ridge.across_sin2)
     for k in range(LINE_ORIENTATIONS):
         th = np.pi * k / LINE_ORIENTATIONS
-        # share of each pixel's strength along direction th: cos² of (line direction - th);
-        # the line runs at 90° to the across direction, whose doubled angle is stored
-        share = 0.5 * (1.0 - (ridge.across_cos2 * np.float32(np.cos(2 * th)) + ridge.across_sin2 * np.float32(np.sin(2 * th))))
+        along = cv2.subtract(half_r, cv2.addWeighted(rc, float(np.cos(2 * th)), rs, float(np.sin(2 * th)), 0.0))
         kernel = np.zeros((side, side), np.float32)
         cv2.line(kernel, (int(round(half - half * np.cos(th))), int(round(half - half * np.sin(th)))),
                  (int(round(half + half * np.cos(th))), int(round(half + half * np.sin(th)))), 1.0, 1, cv2.LINE_AA)
         kernel /= kernel.sum()
-        np.maximum(best, cv2.filter2D(R * share, -1, kernel, borderType=cv2.BORDER_REFLECT), out=best)
+        best = cv2.max(best, cv2.filter2D(along, -1, kernel, borderType=cv2.BORDER_REFLECT))
     return best
 
 
