@@ -74,8 +74,14 @@ def _workers(n: int) -> int:
 # distances from points to segments
 
 
-def _point_segment_distance(p: np.ndarray, ab: np.ndarray) -> np.ndarray:
-    """Distances from the points p (M, 2) to the segments ab (M, 4: x0, y0, x1, y1)."""
+def point_segment_distance(p: np.ndarray, ab: np.ndarray) -> np.ndarray:
+    """Distances from the points p (M, 2) to the segments ab (M, 4: x0, y0, x1, y1).
+
+    Examples
+    --------
+    >>> point_segment_distance(np.array([[0.5, 1.0], [3.0, 0.0]]), np.array([[0, 0, 1, 0], [0, 0, 1, 0.]])).tolist()
+    [1.0, 2.0]
+    """
     abx, aby = ab[:, 2] - ab[:, 0], ab[:, 3] - ab[:, 1]
     ux, uy = p[:, 0] - ab[:, 0], p[:, 1] - ab[:, 1]
     L2 = abx * abx + aby * aby
@@ -143,7 +149,7 @@ class _NearestSegment:
             r, j = tree.query(x[todo], k=k, workers=_workers(len(todo)))
             r, j = r.reshape(len(todo), -1), j.reshape(len(todo), -1)
             pts = np.repeat(x[todo], j.shape[1], axis=0)
-            d = _point_segment_distance(pts, pab[j.ravel()]).reshape(j.shape)
+            d = point_segment_distance(pts, pab[j.ravel()]).reshape(j.shape)
             arg = d.argmin(axis=1)
             rows = np.arange(len(todo))
             u = d[rows, arg]
@@ -466,8 +472,8 @@ def _directed_sup(P: np.ndarray, nearest, tol: float, ends, cells: np.ndarray | 
     for _ in range(64):
         h = np.hypot(*(p1 - p0).T)
         lip = 0.5 * (f0 + f1 + h)
-        via0 = np.maximum(f0, _point_segment_distance(p1, Q4[q0]))
-        via1 = np.maximum(f1, _point_segment_distance(p0, Q4[q1]))
+        via0 = np.maximum(f0, point_segment_distance(p1, Q4[q0]))
+        via1 = np.maximum(f1, point_segment_distance(p0, Q4[q1]))
         upper = np.minimum(lip, np.minimum(via0, via1))
         active = upper > best + tol
         if (~active).any():

@@ -141,6 +141,7 @@ def join_dead_ends(mask: np.ndarray, strength: np.ndarray, crack_width: float, *
     >>> len(join_dead_ends(m, s, 3.0, cell_size=60.0).paths)
     0
     """
+    from scipy.spatial import cKDTree
     from skimage.graph import MCP, MCP_Geometric
     from skimage.morphology import skeletonize
 
@@ -150,9 +151,9 @@ def join_dead_ends(mask: np.ndarray, strength: np.ndarray, crack_width: float, *
         support = texture_level(strength, mask, w, roi)
     sk = skeletonize(mask)
     ends, d = lone_crack_ends(sk, w)
-    out = mask.copy()
     if len(ends) == 0:
-        return GapJoins(out, [], 0, reach, support)
+        return GapJoins(mask.copy(), [], 0, reach, support)
+    out = mask.astype(np.uint8)   # the joins are drawn into it
     H, W = mask.shape
     R = np.clip(strength, 0.0, 1.0).astype(np.float64)
     cost = 1.0 / (R + COST_FLOOR)
@@ -162,8 +163,6 @@ def join_dead_ends(mask: np.ndarray, strength: np.ndarray, crack_width: float, *
     rad = int(np.ceil(reach))
     thick = max(1, int(round(w / 2)))
     paths = []
-    from scipy.spatial import cKDTree
-
     sk_pts = np.argwhere(sk)
     tree = cKDTree(sk_pts)
     half = rad // 2 + 2
@@ -215,8 +214,5 @@ def join_dead_ends(mask: np.ndarray, strength: np.ndarray, crack_width: float, *
         paths.append(path)
         # later ends see this join: the crack across the gap is now near along the skeleton
         sk[path[:, 0], path[:, 1]] = True
-        pts = path[:, ::-1].reshape(-1, 1, 2).astype(np.int32)
-        tmp = out.astype(np.uint8)
-        cv2.polylines(tmp, [pts], False, 1, thick)
-        out = tmp.astype(bool)
-    return GapJoins(out, paths, int(len(ends)), reach, support)
+        cv2.polylines(out, [path[:, ::-1].reshape(-1, 1, 2).astype(np.int32)], False, 1, thick)
+    return GapJoins(out.astype(bool), paths, int(len(ends)), reach, support)

@@ -42,7 +42,7 @@ from shapely.geometry import Polygon, box
 from ..errors import NoInteriorCellsError
 from ..mosaic import Mosaic
 
-__all__ = ["corner_xy", "junction_corners", "mosaic_from_labels", "GraphInfo"]
+__all__ = ["corner_xy", "junction_corners", "label_sides", "mosaic_from_labels", "GraphInfo"]
 
 # An edge too short to fit borrows the line of the next edge when the crack turns less than
 # this many degrees between them (twice the default corner tolerance τ).
@@ -126,20 +126,39 @@ def _label_sets(corner_labels: np.ndarray, group: np.ndarray, n_groups: int) -> 
     return key // np.int64(2**31), key % np.int64(2**31)
 
 
+def label_sides(labels: np.ndarray):
+    """The pixel sides between two different labels.
+
+    Returns
+    -------
+    xy : (S, 2) float
+        Mid-point (x, y) of each side.
+    pa, pb : (S,) int64
+        Flat indices of the pixels on its two sides.
+    lo, hi : (S,) int64
+        The smaller and the larger of their two labels.
+
+    Examples
+    --------
+    >>> xy, pa, pb, lo, hi = label_sides(np.array([[1, 2], [1, 2]]))
+    >>> xy.tolist(), lo.tolist(), hi.tolist()
+    ([[1.0, 0.5], [1.0, 1.5]], [1, 1], [2, 2])
+    """
+    L = np.asarray(labels)
+    W = L.shape[1]
+    i, j = np.nonzero(L[:, :-1] != L[:, 1:])
+    i2, j2 = np.nonzero(L[:-1, :] != L[1:, :])
+    xy = np.concatenate([np.column_stack([j + 1.0, i + 0.5]), np.column_stack([j2 + 0.5, i2 + 1.0])])
+    pa = np.concatenate([i * W + j, i2 * W + j2]).astype(np.int64)
+    pb = np.concatenate([i * W + j + 1, (i2 + 1) * W + j2]).astype(np.int64)
+    la, lb = L.ravel()[pa], L.ravel()[pb]
+    return xy, pa, pb, np.minimum(la, lb).astype(np.int64), np.maximum(la, lb).astype(np.int64)
+
+
 def _boundary_points(labels: np.ndarray):
     """Mid-points of the pixel sides between two different labels, with the label pair."""
-    L = labels
-    hz = L[:, :-1] != L[:, 1:]
-    i, j = np.nonzero(hz)
-    la, lb = L[i, j], L[i, j + 1]
-    xy_h = np.column_stack([j + 1.0, i + 0.5])
-    vt = L[:-1, :] != L[1:, :]
-    i2, j2 = np.nonzero(vt)
-    la2, lb2 = L[i2, j2], L[i2 + 1, j2]
-    xy_v = np.column_stack([j2 + 0.5, i2 + 1.0])
-    lo = np.concatenate([np.minimum(la, lb), np.minimum(la2, lb2)]).astype(np.int64)
-    hi = np.concatenate([np.maximum(la, lb), np.maximum(la2, lb2)]).astype(np.int64)
-    return np.concatenate([xy_h, xy_v]), lo, hi
+    xy, _, _, lo, hi = label_sides(labels)
+    return xy, lo, hi
 
 
 def _merge_close(pos: np.ndarray, sets: list[frozenset], radius: float) -> tuple[np.ndarray, int]:

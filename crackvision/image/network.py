@@ -109,19 +109,6 @@ class CrackNetwork:
                             self.ridge, np.asarray(generation, np.int64))
 
 
-def _side_pixels(labels: np.ndarray):
-    """Pixel sides between two labels: mid-point (x, y), the two pixels' flat indices, the label pair."""
-    L = labels
-    H, W = L.shape
-    i, j = np.nonzero(L[:, :-1] != L[:, 1:])
-    i2, j2 = np.nonzero(L[:-1, :] != L[1:, :])
-    xy = np.concatenate([np.column_stack([j + 1.0, i + 0.5]), np.column_stack([j2 + 0.5, i2 + 1.0])])
-    pa = np.concatenate([i * W + j, i2 * W + j2])
-    pb = np.concatenate([i * W + j + 1, (i2 + 1) * W + j2])
-    la, lb = L.ravel()[pa], L.ravel()[pb]
-    return xy, pa, pb, np.minimum(la, lb).astype(np.int64), np.maximum(la, lb).astype(np.int64)
-
-
 def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: np.ndarray,
                   strength: np.ndarray | None = None, ridge_scale: np.ndarray | None = None, scale=1.0,
                   crack_width: float = 1.0) -> CrackNetwork:
@@ -166,8 +153,10 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     >>> p = net.path(inner); round(float(p[:, 0].max()), 1)   # the chord is x = 20
     24.0
     """
+    from ..hausdorff import point_segment_distance
+    from .graph import label_sides
+
     labels = np.asarray(labels)
-    H, W = labels.shape
     sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
     edges = np.asarray(mosaic.edges, np.int64)
     ecells = np.asarray(mosaic.edge_cells, np.int64)
@@ -179,15 +168,16 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     e_lo, e_hi = np.minimum(elab[:, 0], elab[:, 1]), np.maximum(elab[:, 0], elab[:, 1])
     nl = int(max(labels.max(), cell_labels.max() if len(cell_labels) else 0)) + 1
     e_key = e_lo * nl + e_hi
-    xy, pa, pb, lo, hi = _side_pixels(labels)
+    xy, pa, pb, lo, hi = label_sides(labels)
     p_key = lo * nl + hi
-    dt = (cv2.distanceTransform(np.asarray(mask, np.uint8), cv2.DIST_L2, 3).ravel() if mask is not None
-          else np.full(labels.size, np.nan, np.float32))
     if ridge_scale is not None:
         rs = ridge_scale.ravel()
         p_width = 2.0 * np.maximum(rs[pa], rs[pb])
-    else:
+    elif mask is not None:
+        dt = cv2.distanceTransform(np.asarray(mask, np.uint8), cv2.DIST_L2, 3).ravel()
         p_width = dt[pa] + dt[pb]
+    else:
+        p_width = np.full(len(pa), np.nan)
     p_ridge = (np.maximum(strength.ravel()[pa], strength.ravel()[pb]) if strength is not None
                else np.full(len(pa), np.nan))
     # points of each label pair, and the edges of each pair (usually one)
@@ -204,8 +194,8 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     if len(multi):
         for k in multi.tolist():
             cand = o_e[first[k]:last[k]]
-            a, b = nodes_px[edges[cand, 0]], nodes_px[edges[cand, 1]]
-            owner[k] = cand[int(np.argmin(_segment_distance(xy[k], a, b)))]
+            ab = np.hstack([nodes_px[edges[cand, 0]], nodes_px[edges[cand, 1]]])
+            owner[k] = cand[int(np.argmin(point_segment_distance(np.broadcast_to(xy[k], (len(cand), 2)), ab)))]
     sel = np.flatnonzero(owner >= 0)
     own = owner[sel]
     a, b = nodes_px[edges[own, 0]], nodes_px[edges[own, 1]]
@@ -297,6 +287,35 @@ def _group_median(values: np.ndarray, group: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+def _group_weighted_median(values: np.ndarray, weights: np.ndarray, group: np.ndarray, n: int) -> np.ndarray:
+    """(n,) weighted median per group (NaN for an empty group).
+
+    The smallest value at which the group's cumulative weight, in increasing order of
+    value, reaches half its total.
+
+    Examples
+    --------
+    >>> _group_weighted_median(np.array([1.0, 2.0, 9.0, 5.0]), np.array([1.0, 1.0, 3.0, 1.0]),
+    ...                        np.array([0, 0, 0, 2]), 3).tolist()
+    [9.0, nan, 5.0]
+    """
+    out = np.full(n, np.nan)
+    if len(values) == 0:
+        return out
+    o = np.lexsort((values, group))
+    v, g = values[o], group[o]
+    c = np.cumsum(weights[o])
+    cnt = np.bincount(g, minlength=n)
+    end = np.cumsum(cnt)
+    start = end - cnt
+    has = np.flatnonzero(cnt > 0)
+    base = np.where(start[has] > 0, c[np.maximum(start[has] - 1, 0)], 0.0)
+    half = base + 0.5 * (c[end[has] - 1] - base)
+    idx = np.clip(np.searchsorted(c, half, side="left"), start[has], end[has] - 1)
+    out[has] = v[idx]
+    return out
+
+
 def _simplify_paths(coords: np.ndarray, index: np.ndarray, n: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """Douglas-Peucker (shapely, all paths at once), ends kept: coordinates and offsets."""
     import shapely
@@ -308,13 +327,6 @@ def _simplify_paths(coords: np.ndarray, index: np.ndarray, n: int, tol: float) -
     if (cnt < 2).any():   # a closed or degenerate path simplified away: keep it as it was
         return coords, np.concatenate([[0], np.cumsum(np.bincount(index, minlength=n))]).astype(np.int64)
     return out, np.concatenate([[0], np.cumsum(cnt)]).astype(np.int64)
-
-
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d = b - a
-    t = np.clip(((p - a) * d).sum(axis=1) / np.maximum((d * d).sum(axis=1), 1e-12), 0.0, 1.0)
-    q = a + t[:, None] * d
-    return np.hypot(*(p - q).T)
 
 
 def width_classes(width: np.ndarray, length: np.ndarray) -> float | None:
@@ -350,13 +362,12 @@ def width_classes(width: np.ndarray, length: np.ndarray) -> float | None:
     thin, wide = slice(0, k + 1), slice(k + 1, None)
     share = c[k] / total
 
-    def wmedian(x, wt):
-        cw = np.cumsum(wt)
-        return float(np.exp(x[np.searchsorted(cw, 0.5 * cw[-1])]))
-
     if not (CLASS_SHARE <= share <= 1 - CLASS_SHARE):
         return None
-    if wmedian(lw[wide], L[wide]) < WIDTH_RATIO * wmedian(lw[thin], L[thin]):
+    one = np.zeros(len(lw), np.int64)
+    median_thin = _group_weighted_median(lw[thin], L[thin], one[thin], 1)[0]
+    median_wide = _group_weighted_median(lw[wide], L[wide], one[wide], 1)[0]
+    if np.exp(median_wide) < WIDTH_RATIO * np.exp(median_thin):
         return None
     return float(np.exp(0.5 * (lw[k] + lw[k + 1])))
 
@@ -445,17 +456,7 @@ def crack_generations(mosaic, network: CrackNetwork) -> tuple[CrackNetwork, dict
     width = np.asarray(network.width, np.float64)
     # chain width: length-weighted median of its edges' widths
     ok = inner & np.isfinite(width)
-    cw = np.full(n_chain, np.nan)
-    o = np.lexsort((width, chain))
-    o = o[ok[o]]
-    if len(o):
-        ch = chain[o]
-        cl = np.cumsum(length[o])
-        bounds = np.flatnonzero(np.r_[True, ch[1:] != ch[:-1], True])
-        for s0, s1 in zip(bounds[:-1], bounds[1:]):
-            base = cl[s0 - 1] if s0 > 0 else 0.0
-            half = base + 0.5 * (cl[s1 - 1] - base)
-            cw[ch[s0]] = width[o[s0 + int(np.searchsorted(cl[s0:s1], half))]]
+    cw = _group_weighted_median(width[ok], length[ok], chain[ok], n_chain)
     chain_len = np.bincount(chain[inner], weights=length[inner], minlength=n_chain)
     split = width_classes(cw, chain_len)
     level = np.ones(n_chain, np.int64)

@@ -39,7 +39,7 @@ from .graph import mosaic_from_labels
 from .load import MAX_PIXELS, LoadedImage, load_image
 from .confidence import contrast_to_noise, photo_confidence
 from .mask import crack_mask
-from .ridge import crack_contrast, ridge_response
+from .ridge import CrackEvidence, RidgeResponse, crack_contrast, ridge_response
 from .skeleton import count_closed_cells, partition_cells
 
 __all__ = ["extract_mosaic", "PRESETS", "parse_scale", "load_roi"]
@@ -365,17 +365,21 @@ def _crop_crack_width(im: LoadedImage, cracks: str, origin: tuple[int, int], ch:
 class _Evidence:
     """The crack evidence the later stages use.
 
-    Gap joins follow `strength` and count pixels above `support` as crack; an edge whose
-    median `edge_strength` is at most `edge_support` is texture.
+    Gap joins follow `gap_strength` and count pixels above `gap_support` as crack; an
+    edge whose median line evidence (`line.strength`) is at most `edge_support` is
+    texture, and one that reaches the line evidence mask's low level is a clear crack.
     """
 
-    strength: np.ndarray
-    support: float
-    edge_strength: np.ndarray
+    line: CrackEvidence
+    ridge: RidgeResponse
+    gap_strength: np.ndarray
+    gap_support: float
     edge_support: float
-    source: str
-    scale: np.ndarray | None = None
-    edge_clear: float = 1.0
+
+    @property
+    def edge_clear(self) -> float:
+        """The low hysteresis level of the line evidence mask, on the scale of `line.strength`."""
+        return self.line.levels[0] / self.line.levels[1]
 
 
 def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
@@ -407,8 +411,7 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
     share = float((thr & (near > 0)).sum()) / n_thr
     if share < 0.5 and ev.mask.sum() >= 0.1 * n_thr:
         mask = ev.mask
-        evidence = _Evidence(ev.strength, ev.support, ev.strength, ev.support, "line evidence", ridge.scale,
-                             ev.levels[0] / ev.levels[1])
+        evidence = _Evidence(ev, ridge, ev.strength, ev.support, ev.support)
         how = (f"the thresholded cracks are texture ({100 * share:.0f} % lie near line evidence): "
                f"cracks from the line evidence alone")
     else:
@@ -422,8 +425,8 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
         added = long_enough[lab]
         mask = thr | added
         # an edge is texture when its line evidence is below a quarter of a typical crack's
-        evidence = _Evidence(ridge.strength, texture_level(ridge.strength, thr, w, roi), ev.strength,
-                             MIN_EVIDENCE / ev.levels[1], "line evidence", ridge.scale, ev.levels[0] / ev.levels[1])
+        evidence = _Evidence(ev, ridge, ridge.strength, texture_level(ridge.strength, thr, w, roi),
+                             MIN_EVIDENCE / ev.levels[1])
         how = (f"{100 * share:.0f} % of the thresholded pixels lie within w of line evidence; added "
                f"{int(long_enough.sum())} faint cracks from the evidence's centre lines")
     mask, _ = _remove_small(mask, (2.0 * w) ** 2)
@@ -487,10 +490,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
     # the refinement reads dark crack centre lines from the photo: walls are light, so not
     mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=wall, refine=cfg["refine"],
                                        scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
-    if not mosaic.interior.any():
-        raise NoInteriorCellsError(
-            f"{im.source}: no interior cell (every cell touches the image border or the ROI edge); "
-            "use a photo that shows several whole cells")
+    _require_interior(mosaic, im.source)
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
                         crack_width=wall)
     net, report = crack_generations(mosaic, net)
@@ -508,11 +508,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
         "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
         "crack_network": net, "generations": report,
     }
-    info["resolution_crack_widths"] = 1.0
-    info["r_min"] = info["resolution_px"] * factor
-    info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * factor)
-    info["confidence"] = photo_confidence(mosaic, evidence_share=None, contrast_to_noise=None,
-                                          near_limit_fraction=info["near_limit_fraction"])
+    _finish_info(info, mosaic, evidence_share=None, cnr=None)
     return mosaic, info
 
 
@@ -538,23 +534,29 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
 
     keep_levels = _network_option(network)
     stages = {}
-    strength = None if evidence is None else evidence.edge_strength
-    rscale = None if evidence is None else evidence.scale
-    net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale, scale=scale,
-                        crack_width=cm.crack_width)
+    strength = None if evidence is None else evidence.line.strength
+    rscale = None if evidence is None else evidence.ridge.scale
+
+    def trace(m, g):
+        return trace_network(m, g.labels, g.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
+                             scale=scale, crack_width=cm.crack_width)
+
+    def without(g, net, remove):
+        """The mosaic, GraphInfo and network with the cells across the removed edges merged."""
+        m_k, g_k = build(merge_cells_across(g.labels, g.cell_labels, net.edge_cells, remove))
+        return m_k, g_k, trace(m_k, g_k)
+
+    net = trace(mosaic, ginfo)
     if evidence is not None:
         inner = (net.edge_cells >= 0).all(axis=1)
         level = evidence.edge_support
         weak = inner & (net.ridge <= level)
         if weak.any():
-            labels = merge_cells_across(ginfo.labels, ginfo.cell_labels, net.edge_cells, weak)
-            mosaic, ginfo = build(labels)
-            net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
-                                scale=scale, crack_width=cm.crack_width)
+            mosaic, ginfo, net = without(ginfo, net, weak)
         stages["texture"] = (f"run (removed {int(weak.sum())} of {int(inner.sum())} edges whose median "
-                             f"{evidence.source} is at most {level:.2f} of the scene's crack level: "
+                             f"line evidence is at most {level:.2f} of the scene's crack level: "
                              f"their cells merged)" if weak.any()
-                             else f"skipped: every edge's median {evidence.source} is above "
+                             else f"skipped: every edge's median line evidence is above "
                                   f"{level:.2f} of the scene's crack level")
     else:
         stages["texture"] = "skipped: fast preset (no ridge response)"
@@ -563,25 +565,17 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     stages["generations"] = (f"run ({report['levels']} generations; cracks thinner than {sw:.3g} {mosaic.units} "
                              f"are younger; {report['t_junctions']} T-junctions)" if sw is not None
                              else "run (one generation: the crack widths do not split into two classes)")
-
-    def keep(k):
-        """The mosaic, GraphInfo and network of the generations up to k."""
-        young = net.generation > k
-        labels = merge_cells_across(ginfo.labels, ginfo.cell_labels, net.edge_cells, young)
-        m_k, g_k = build(labels)
-        n_k = trace_network(m_k, g_k.labels, g_k.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale, scale=scale,
-                            crack_width=cm.crack_width)
-        gen = _carry_generations(ginfo.labels, ginfo.cell_labels, net.edge_cells, net.generation, g_k, n_k)
-        return m_k, g_k, n_k.with_generation(gen), int(young.sum())
-
     # the primary network (and the one asked for) beside the whole one
     levels = {}
     for k in sorted({1, keep_levels or 1}):
         if k < report["levels"]:
+            young = net.generation > k
             try:
-                levels[k] = keep(k)
+                m_k, g_k, n_k = without(ginfo, net, young)
             except NoInteriorCellsError:
                 continue
+            gen = _carry_generations(ginfo.labels, ginfo.cell_labels, net.edge_cells, net.generation, g_k, n_k)
+            levels[k] = (m_k, g_k, n_k.with_generation(gen), int(young.sum()))
     report["level_mosaics"] = {k: v[0] for k, v in levels.items()}
     if keep_levels is not None and report["levels"] > keep_levels and keep_levels in levels:
         mosaic, ginfo, net, n_young = levels[keep_levels]
@@ -738,8 +732,8 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
             cm = dataclasses.replace(cm, mask=mask, stages={**cm.stages, "ridge": note})
             seconds["ridge"] = time.perf_counter() - t_r
         part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi_w, bridge=cfg["bridge"],
-                               ridge=None if evidence is None else evidence.strength,
-                               support=None if evidence is None else evidence.support)
+                               ridge=None if evidence is None else evidence.gap_strength,
+                               support=None if evidence is None else evidence.gap_support)
     except (InputFileError, NoInteriorCellsError) as exc:
         if str(exc).startswith(im.source):
             raise
@@ -763,10 +757,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     mosaic, ginfo, network, net_stages, net_report = _network_stage(
         mosaic, ginfo, build, cm, evidence, roi_w, scale=(sx * factor, sy * factor), network=network)
     seconds["network"] = time.perf_counter() - t
-    if not mosaic.interior.any():
-        raise NoInteriorCellsError(
-            f"{im.source}: no interior cell (every cell touches the image border or the ROI edge); "
-            "use a photo that shows several whole cells")
+    _require_interior(mosaic, im.source)
     if polarity_note is not None:
         cm.stages["polarity"] = polarity_note
     stages = {"scene": packing_note, "working_scale": why, **cm.stages, **part.stages,
@@ -796,13 +787,26 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     }
     info["crack_network"] = network
     info["generations"] = net_report
-    info["resolution_crack_widths"] = info["resolution_px"] / info["crack_width_px"]
-    info["r_min"] = info["resolution_px"] * factor
-    info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * factor)
-    info["confidence"] = photo_confidence(
-        mosaic, evidence_share=_evidence_share(mosaic, network, evidence),
-        contrast_to_noise=contrast_to_noise(cm.dark, cm.mask, roi_w), near_limit_fraction=info["near_limit_fraction"])
+    _finish_info(info, mosaic, evidence_share=_evidence_share(mosaic, network, evidence),
+                 cnr=contrast_to_noise(cm.dark, cm.mask, roi_w))
     return mosaic, info
+
+
+def _require_interior(mosaic, source: str) -> None:
+    """NoInteriorCellsError naming `source` when no cell of the mosaic is interior."""
+    if not mosaic.interior.any():
+        raise NoInteriorCellsError(
+            f"{source}: no interior cell (every cell touches the image border or the ROI edge); "
+            "use a photo that shows several whole cells")
+
+
+def _finish_info(info: dict, mosaic, *, evidence_share, cnr) -> None:
+    """Add the resolution, the near-limit share and the confidence (contrast-to-noise `cnr`) to a photo's report."""
+    info["resolution_crack_widths"] = info["resolution_px"] / info["crack_width_px"]
+    info["r_min"] = info["resolution_px"] * info["scale"]
+    info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * info["scale"])
+    info["confidence"] = photo_confidence(mosaic, evidence_share=evidence_share, contrast_to_noise=cnr,
+                                          near_limit_fraction=info["near_limit_fraction"])
 
 
 def _evidence_share(mosaic, network, evidence) -> float | None:
