@@ -361,7 +361,7 @@ def test_auto_polarity_skips_the_light_trial_only_when_dark_cells_cover_most_of_
     _, a = extract_mosaic(dark)
     _, b = extract_mosaic(light)
     assert a["polarity"] == "dark" and "more than light cracks could" in a["stages"]["polarity"]
-    assert b["polarity"] == "light" and "as light" in b["stages"]["polarity"]
+    assert b["polarity"] == "light" and "more than light cracks could" not in b["stages"]["polarity"]
     # the trial it skipped would have lost: read as light cracks, the dark photo's closed
     # cells cover less than its dark cells do
     from crackvision.image.mask import crack_mask

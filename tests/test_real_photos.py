@@ -210,3 +210,34 @@ def test_scene_option_is_checked():
         extract_mosaic(DATA / "ge230_gap.png", scene="foam")
     with pytest.raises(ParameterError, match="network"):
         extract_mosaic(DATA / "ge230_gap.png", network="secondary")
+
+
+SAMPLES = Path(__file__).parent.parent / "sample_images"
+
+
+@pytest.mark.parametrize("photo, polarity", [
+    # by eye: dark joints between grey rock speckled with light lichen (the lichen's light
+    # specks close more "cells" than the joints do, so coverage alone reads light cracks)
+    ("rock_joints_orkney.tiff", "dark"),
+    # light cracks in dark varnish
+    ("craquelure_nga_crop.png", "light"),
+    # dark cracks between light mud plates
+    ("mud_polyhaven_dry03.jpg", "dark"),
+])
+def test_the_polarity_is_the_one_the_cracks_are_lines_in(photo, polarity):
+    _, info = extract_mosaic(SAMPLES / photo, preset="fast")
+    assert info["polarity"] == polarity
+    assert "line evidence" in info["stages"]["polarity"]
+
+
+def test_fast_preset_does_not_trust_texture_read_as_cracks():
+    # Orkney: with no ridge stage, fast's threshold reads the lichen; most of those
+    # "cracks" have no line evidence, and the confidence says so
+    r = measure(SAMPLES / "rock_joints_orkney.tiff", preset="fast", n_boot=0)
+    conf = r.to_dict()["confidence"]
+    assert not conf["reliable"]
+    assert conf["scores"]["evidence"] < 0.5 and any("line evidence" in s for s in conf["reasons"])
+    # a clean craquelure (its network within 3 px of the published skeleton: bench_real.py)
+    # keeps its evidence in fast too
+    clean = measure(SAMPLES / "craquelure_fl187.jpg", preset="fast", n_boot=0).to_dict()["confidence"]
+    assert clean["reliable"] and clean["scores"]["evidence"] > 0.8

@@ -7,7 +7,10 @@ takes the weakest as the photo's confidence:
   (:class:`~crackvision.image.network.CrackNetwork` ``ridge``) reaches the level of
   clear cracks (the low level of :func:`~crackvision.image.ridge.evidence_mask`).
   Cracks a person would trace have it; boundaries drawn through texture, shading
-  or noise, or across gaps, do not.
+  or noise, or across gaps, do not. The fast preset has no ridge stage: there it
+  is the share of the pilot's thresholded crack pixels within a crack width of line
+  evidence (:func:`~crackvision.image.ridge.polarity_evidence`, measured when the
+  polarity is detected on the evidence; not measured otherwise).
 - **contrast**: the crack contrast over the noise (median ground minus median crack
   intensity, over the robust noise level): 0 at a contrast-to-noise ratio of 2, 1 from 6.
 - **resolution**: 1 − the share of interior cells less than 3.5 crack widths
@@ -40,7 +43,7 @@ DRIFT_T = 3.0         # the drift counts when the fitted gradient is this many s
 DRIFT_MIN_CELLS = 20
 
 REASONS = {
-    "evidence": "{:.0f} % of the network's crack length has no clear line evidence "
+    "evidence": "{:.0f} % of the cracks found have no clear line evidence "
                 "(the boundaries may follow texture, shading or noise, or cross gaps)",
     "contrast": "the cracks stand out from the noise by a contrast-to-noise ratio of {:.1f} only",
     "resolution": "{:.0f} % of the cells are within 3.5 crack widths of the resolution limit "

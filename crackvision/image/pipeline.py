@@ -206,45 +206,73 @@ def _pilot(im: LoadedImage, pixels: int = PILOT_PIXELS):
     return g, roi, f0
 
 
-def _choose_polarity(im: LoadedImage, pilot) -> tuple[str, str, dict]:
-    """Try both polarities (at about one megapixel) and keep the one whose closed cells cover more ground.
+def _choose_polarity(im: LoadedImage, pilot) -> tuple[str, str, dict, float | None]:
+    """Decide the crack polarity on line evidence (at about one megapixel).
 
-    A real crack network closes cells that cover most of the image; the wrong
-    polarity takes the cracks (and dark or light specks) for cells, which cover
-    little. Dark is tried first: when its cells cover more than half the image and
-    one Otsu threshold made its mask (no top-hat), light is not tried, since its
-    cells would lie in the other phase. Returns the polarity, the reason, and the
-    trial results for reuse.
+    Dark is tried first: when its closed cells cover more than half the image and one
+    Otsu threshold made its mask (no top-hat), light is not tried, since its cells
+    would lie in the other phase. Otherwise both readings are thresholded, and the
+    one whose cracks hold more line evidence wins
+    (:func:`~crackvision.image.ridge.polarity_evidence`, each reading at the crack
+    width it measured): cracks are long dark (or light) lines, while the other
+    reading sees only the cracks' flanks and the blobs of grain and texture. Returns
+    the polarity, the reason, the trial (mask, cells) of the chosen polarity for
+    reuse, and the share of its thresholded crack pixels near line evidence (None when
+    the evidence was not needed).
     """
+    from .ridge import polarity_evidence
+
     g, roi, f0 = pilot
     total = float(g.size if roi is None else roi.sum())
-    found, trials, errors = {}, {}, []
+    masks, trials, errors = {}, {}, []
+    support = None
+
+    def trial(pol):
+        try:
+            trials[pol] = (masks[pol], partition_cells(masks[pol].mask, crack_width=masks[pol].crack_width,
+                                                       roi=roi, bridge=False))
+        except NoInteriorCellsError:
+            pass
+        return trials.get(pol)
+
     for pol in ("dark", "light"):
         try:
-            cm = crack_mask(g, cracks=pol, roi=roi)
-            part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi, bridge=False)
-            found[pol] = count_closed_cells(part)
-            trials[pol] = (cm, part)
-        except (InputFileError, NoInteriorCellsError) as exc:
-            found[pol] = (0, 0.0)
+            masks[pol] = crack_mask(g, cracks=pol, roi=roi)
+        except InputFileError as exc:
             errors.append(exc)
-        if pol == "dark" and pol in trials and cm.stages["tophat"].startswith("skipped") \
-                and found["dark"][1] > 0.5 * total:
-            # one Otsu threshold splits the photo into the two phases, and each reading's
-            # cells lie in one of them: light cracks could close at most the other half
-            return "dark", (f"dark (auto: closed cells cover {100 * found['dark'][1] / total:.0f} % as dark "
-                            f"cracks ({found['dark'][0]} cells), more than light cracks could)"), trials
-    if len(errors) == 2 and isinstance(errors[0], InputFileError):
+            continue
+        if pol == "dark" and masks[pol].stages["tophat"].startswith("skipped") and trial("dark") is not None:
+            covered = count_closed_cells(trials["dark"][1])
+            if covered[1] > 0.5 * total:
+                # one Otsu threshold splits the photo into the two phases, and each reading's
+                # cells lie in one of them: light cracks could close at most the other half
+                return "dark", (f"dark (auto: closed cells cover {100 * covered[1] / total:.0f} % as dark "
+                                f"cracks ({covered[0]} cells), more than light cracks could)"), trials, None
+    if not masks:
         raise InputFileError(f"{im.source}: {errors[0]}")  # uniform, no contrast: either way
-    frac = {k: v[1] / total for k, v in found.items()}
-    if found["dark"][0] == found["light"][0] == 0:
-        from .mask import detect_polarity
+    if len(masks) == 1:
+        pol = next(iter(masks))
+        why = f"{pol} (auto: no {'light' if pol == 'dark' else 'dark'} cracks found)"
+    else:
+        ev = polarity_evidence(masks["dark"].dark, {k: m.crack_width for k, m in masks.items()}, roi,
+                               masks={k: m.mask for k, m in masks.items()})
+        if max(ev.mass.values()) <= 0.0:
+            from .mask import detect_polarity
 
-        pol = detect_polarity(g, roi)
-        return pol, f"{pol} (auto: no closed cell either way; the thinner phase is {pol})", trials
-    pol = "dark" if frac["dark"] >= frac["light"] else "light"
-    return pol, (f"{pol} (auto: closed cells cover {100 * frac['dark']:.0f} % as dark cracks "
-                 f"({found['dark'][0]} cells), {100 * frac['light']:.0f} % as light ({found['light'][0]}))"), trials
+            pol = detect_polarity(g, roi)
+            why = f"{pol} (auto: no line evidence either way; the thinner phase is {pol})"
+        else:
+            pol = ev.polarity
+            other = "light" if pol == "dark" else "dark"
+            if ev.mass[other] > 0:
+                why = (f"{pol} (auto: the scene holds {ev.mass[pol] / ev.mass[other]:.1f} times more line "
+                       f"evidence as {pol} cracks than as {other})")
+            else:
+                why = f"{pol} (auto: the scene holds line evidence as {pol} cracks, none as {other})"
+            support = ev.support.get(pol)
+    if pol not in trials:
+        trial(pol)
+    return pol, why, ({pol: trials[pol]} if pol in trials else {}), support
 
 
 def _working_scale(im: LoadedImage, cracks: str, cfg: dict, pilot, trial=None) -> tuple[float, str, float | None]:
@@ -394,13 +422,14 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
     read the texture (grain, lichen, shading): the evidence mask replaces it (if it holds
     at least a tenth as many pixels; else the scene has no line evidence to go by), and the
     later stages use the line evidence, whose level is the mask's low hysteresis
-    level. Returns the mask, the evidence and the stage note.
+    level; over texture the evidence is taken along segments twice as long (8 w), since
+    the ridges of grain and lichen are short and a crack's are not. Returns the mask, the evidence and the stage note.
     """
     from skimage.morphology import skeletonize
 
     from .gaps import texture_level
     from .mask import _remove_small
-    from .ridge import MIN_EVIDENCE, crack_evidence
+    from .ridge import LINE_WIDTHS, MIN_EVIDENCE, TEXTURE_LINE_WIDTHS, crack_evidence
 
     w = cm.crack_width
     ev = crack_evidence(ridge, w, roi)
@@ -410,10 +439,12 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
     n_thr = max(1, int(thr.sum()))
     share = float((thr & (near > 0)).sum()) / n_thr
     if share < 0.5 and ev.mask.sum() >= 0.1 * n_thr:
+        # texture's ridges are short: over it, only longer lines are taken for cracks
+        ev = crack_evidence(ridge, w, roi, widths=TEXTURE_LINE_WIDTHS)
         mask = ev.mask
         evidence = _Evidence(ev, ridge, ev.strength, ev.support, ev.support)
-        how = (f"the thresholded cracks are texture ({100 * share:.0f} % lie near line evidence): "
-               f"cracks from the line evidence alone")
+        how = (f"the thresholded cracks are texture ({100 * share:.0f} % lie near line evidence over "
+               f"{LINE_WIDTHS:g} w): cracks from the line evidence alone")
     else:
         # the evidence's centre lines outside the thresholded cracks, in pieces at least 3 w long
         # (shorter ones are the skeleton's hairs around junctions and wide cracks)
@@ -701,10 +732,10 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         raise InputFileError(f"{im.source}: the region of interest is empty (fully transparent or blank mask)")
     seconds["load"] = time.perf_counter() - t0
     t = time.perf_counter()
-    polarity_note, trial = None, None
+    polarity_note, trial, pilot_support = None, None, None
     pilot = _pilot(im, cfg["pilot"])
     if cracks == "auto":
-        cracks, polarity_note, trials = _choose_polarity(im, pilot)
+        cracks, polarity_note, trials, pilot_support = _choose_polarity(im, pilot)
         trial = trials.get(cracks)
     packing_note = _scene_choice(scene, pilot, cracks, trial)
     if packing_note.startswith("packing"):
@@ -787,8 +818,10 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     }
     info["crack_network"] = network
     info["generations"] = net_report
-    _finish_info(info, mosaic, evidence_share=_evidence_share(mosaic, network, evidence),
-                 cnr=contrast_to_noise(cm.dark, cm.mask, roi_w))
+    # without the ridge stage (fast), the evidence is the pilot's: how much of the
+    # thresholded crack lies near line evidence
+    share = _evidence_share(mosaic, network, evidence) if evidence is not None else pilot_support
+    _finish_info(info, mosaic, evidence_share=share, cnr=contrast_to_noise(cm.dark, cm.mask, roi_w))
     return mosaic, info
 
 

@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 __all__ = ["RidgeResponse", "ridge_response", "ridge_scales", "crack_contrast", "ridge_mask", "line_evidence", "evidence_mask", "CrackEvidence", "crack_evidence", "LINE_WIDTHS",
-           "MIN_EVIDENCE"]
+           "MIN_EVIDENCE", "TEXTURE_LINE_WIDTHS", "line_mass", "polarity_evidence", "PolarityEvidence"]
 
 BAR_PEAK = 2.0 * np.exp(-0.5) / np.sqrt(2.0 * np.pi)   # scale-normalised peak response of a unit bar
 BLOB_BETA = 0.5
@@ -179,8 +179,10 @@ def ridge_mask(strength: np.ndarray, *, low: float, high: float) -> np.ndarray:
 
 
 LINE_ORIENTATIONS = 12
-# The line evidence averages the ridge strength over segments this many crack widths long.
+# The line evidence averages the ridge strength over segments this many crack widths long;
+# over texture (where the threshold read grain or lichen), twice as long: texture's ridges are short.
 LINE_WIDTHS = 4.0
+TEXTURE_LINE_WIDTHS = 8.0
 # Hysteresis levels of the evidence mask, in robust standard deviations above the scene's median.
 EVIDENCE_LOW, EVIDENCE_HIGH = 2.0, 3.0
 # No level of evidence is below this share of a typical crack's (strength 1): on a clean
@@ -292,8 +294,11 @@ class CrackEvidence:
     length: float
 
 
-def crack_evidence(ridge: RidgeResponse, crack_width: float, roi: np.ndarray | None = None) -> CrackEvidence:
-    """The line evidence over 4 crack widths, its mask and levels (:func:`line_evidence`, :func:`evidence_mask`).
+def crack_evidence(ridge: RidgeResponse, crack_width: float, roi: np.ndarray | None = None, *,
+                   widths: float = LINE_WIDTHS) -> CrackEvidence:
+    """The line evidence over `widths` crack widths (default 4), its mask and levels.
+
+    See :func:`line_evidence` and :func:`evidence_mask`.
 
     Examples
     --------
@@ -302,7 +307,7 @@ def crack_evidence(ridge: RidgeResponse, crack_width: float, roi: np.ndarray | N
     >>> bool(ev.mask[:, 40].all()), bool(ev.strength[40, 40] >= 1.0), 0 < ev.support < 1
     (True, True, True)
     """
-    length = LINE_WIDTHS * float(crack_width)
+    length = float(widths) * float(crack_width)
     e = line_evidence(ridge, length)
     m, low, high = evidence_mask(e, roi)
     scale = np.float32(1.0 / high) if high > 0 else np.float32(1.0)
@@ -310,3 +315,141 @@ def crack_evidence(ridge: RidgeResponse, crack_width: float, roi: np.ndarray | N
     q25, med = (float(v) for v in np.percentile(vals[:: max(1, vals.size // 500_000)], (25, 50)))
     support = max(med + (med - q25) / 0.6745, MIN_EVIDENCE)
     return CrackEvidence(e * scale, float(support * scale), m, (low, high), length)
+
+
+# The polarity's line evidence is measured on at most this many pixels (cracks kept >= 2 px wide).
+POLARITY_PIXELS = 300_000
+
+
+def line_mass(dark: np.ndarray, crack_width: float, contrast: float, roi: np.ndarray | None = None) -> float:
+    """Line evidence along the centre lines of the evidence mask, per pixel of the scene.
+
+    The scene's dark lines (:func:`ridge_response` in units of `contrast`, then
+    :func:`line_evidence` over 4 crack widths) are thresholded by
+    :func:`evidence_mask` and thinned to centre lines; the evidence summed along them,
+    divided by the number of pixels, measures how much crack-like line the scene holds
+    for this polarity: long, continuous, high-contrast lines count, specks and grain
+    (blob-like, short) count little.
+
+    Parameters
+    ----------
+    dark : (H, W) float
+        The image with the candidate cracks dark.
+    crack_width : float
+        Crack width, pixels.
+    contrast : float
+        Intensity difference that reads 1 (the same for both polarities when they are compared).
+    roi : (H, W) bool, optional
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> g = np.ones((80, 80), np.float32); g[:, 38:42] = 0.0   # one dark line
+    >>> bool(line_mass(g, 4.0, 1.0) > 5 * line_mass(1.0 - g, 4.0, 1.0))  # far more line as dark than as light
+    True
+    """
+    return _line_mass(dark, crack_width, contrast, roi)[0]
+
+
+def _line_mass(dark, crack_width, contrast, roi):
+    """:func:`line_mass` and the evidence mask it was taken on."""
+    from skimage.morphology import skeletonize
+
+    r = ridge_response(dark, crack_width, contrast=contrast, roi=roi)
+    e = line_evidence(r, LINE_WIDTHS * float(crack_width))
+    m, _, _ = evidence_mask(e, roi)
+    n = float(e.size if roi is None else max(int(roi.sum()), 1))
+    return float(e[skeletonize(m)].sum() / n), m
+
+
+@dataclass(frozen=True)
+class PolarityEvidence:
+    """Result of :func:`polarity_evidence`.
+
+    Attributes
+    ----------
+    mass : dict
+        ``{"dark": m, "light": m}``: the line evidence of each reading (:func:`line_mass`).
+    support : dict
+        For each reading whose threshold mask was given: the share of its thresholded
+        crack pixels within one crack width of its line evidence mask. Below one half,
+        the threshold has read texture (grain, lichen, shading) rather than lines.
+    """
+
+    mass: dict
+    support: dict
+
+    @property
+    def polarity(self) -> str:
+        """The reading with more line evidence (dark on a tie)."""
+        return "dark" if self.mass["dark"] >= self.mass["light"] else "light"
+
+
+def polarity_evidence(flat: np.ndarray, crack_width: float, roi: np.ndarray | None = None, *,
+                      masks: dict | None = None) -> PolarityEvidence:
+    """Line evidence of the scene read with dark and with light cracks (:func:`line_mass`).
+
+    `flat` is the photo divided by its background (ground about 1,
+    :attr:`~crackvision.image.mask.CrackMask.dark` of the dark reading); the light
+    reading is its negative, so both are in the same units: a crack half as dark (or
+    half as bright again) as its surroundings reads 0.5 in either. The image is reduced
+    to at most about 300 000 pixels first, but never below cracks 2 px wide (each reading's
+    own cracks). A crack
+    network holds far more line as its own polarity than as the other: the other
+    reading sees the cracks' flanks and the blobs of grain and texture.
+
+    Parameters
+    ----------
+    flat : (H, W) float
+        The flattened photo.
+    crack_width : float or dict
+        The crack width of each reading (``{"dark": w, "light": w}``, pixels; one
+        float for both): each reading is looked at with the scales and segment
+        length of the cracks it measured.
+    roi : (H, W) bool, optional
+    masks : dict, optional
+        ``{"dark": mask, "light": mask}`` (either may be missing): the readings'
+        threshold masks, whose support by the line evidence is measured.
+
+    Returns
+    -------
+    PolarityEvidence
+
+    Examples
+    --------
+    >>> g = np.ones((120, 120), np.float32)
+    >>> for k in range(10, 120, 30): g[k:k + 3, :] = 0.2; g[:, k:k + 3] = 0.2   # dark grid lines 3 px wide
+    >>> ev = polarity_evidence(g, 3.0, masks={"dark": g < 0.5})
+    >>> ev.polarity, bool(ev.mass["dark"] > 2 * ev.mass["light"]), round(ev.support["dark"], 2)
+    ('dark', True, 1.0)
+    >>> polarity_evidence(2 - g, 3.0).polarity
+    'light'
+    """
+    flat = np.ascontiguousarray(flat, dtype=np.float32)
+    h, w = flat.shape
+    widths = crack_width if isinstance(crack_width, dict) else {"dark": crack_width, "light": crack_width}
+    masks = dict(masks or {})
+    mass, support = {}, {}
+    for pol, sign in (("dark", 1.0), ("light", -1.0)):
+        cw = float(widths[pol])
+        f = min(1.0, max(float(np.sqrt(POLARITY_PIXELS / float(h * w))), 2.0 / max(cw, 1e-6)))
+        g, r_roi, thr = flat, roi, masks.get(pol)
+        if f < 1.0:
+            size = (max(2, int(round(w * f))), max(2, int(round(h * f))))
+            g = cv2.resize(flat, size, interpolation=cv2.INTER_AREA)
+            if roi is not None:
+                r_roi = cv2.resize(roi.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
+            if thr is not None:
+                thr = cv2.resize(thr.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
+        mass[pol], ev_mask = _line_mass(sign * g, cw * f, 1.0, r_roi)
+        if thr is not None:
+            if r_roi is not None:
+                thr = thr & r_roi
+            r = max(1, int(round(cw * f)))
+            near = cv2.dilate(ev_mask.astype(np.uint8),
+                              cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))) > 0
+            support[pol] = float((thr & near).sum()) / max(int(thr.sum()), 1)
+    return PolarityEvidence(mass, support)
