@@ -31,7 +31,7 @@ import numpy as np
 from shapely.geometry import Polygon, shape
 
 from .errors import InputFileError, MosaicError, ParameterError
-from .mosaic import Mosaic
+from .mosaic import Mosaic, as_domain
 
 __all__ = ["atomic_write", "write_mosaic", "read_mosaic", "mosaic_to_geojson", "mosaic_from_geojson",
            "mosaic_to_dict", "mosaic_from_dict", "write_node_history", "read_node_history", "FORMAT",
@@ -116,19 +116,70 @@ def mosaic_to_dict(mosaic: Mosaic) -> dict:
 
 
 def mosaic_from_dict(d: dict) -> Mosaic:
-    """Inverse of :func:`mosaic_to_dict`."""
+    """Inverse of :func:`mosaic_to_dict`; the mosaic passes :meth:`Mosaic.validate`.
+
+    Raises
+    ------
+    InputFileError
+        If `d` is not a crackvision mosaic of a version this crackvision reads, or is corrupt.
+    MosaicError
+        If its arrays do not make a valid mosaic.
+    """
+    if not isinstance(d, dict):
+        raise InputFileError(f"a crackvision mosaic is a JSON object, got {type(d).__name__}")
+    if d.get("format") != FORMAT:
+        raise InputFileError(f"not a crackvision mosaic (format is {d.get('format')!r}, expected {FORMAT!r})")
+    _check_version(d.get("version"))
     try:
-        if d.get("format") != FORMAT:
-            raise InputFileError(f"not a crackvision mosaic (format is {d.get('format')!r}, expected {FORMAT!r})")
-        domain = Polygon(d["domain"]["exterior"], d["domain"].get("holes") or None)
+        dom = d["domain"]
+        domain = _polygon_of(dom["exterior"], dom.get("holes") or [])
         interior = d["interior"] if d.get("interior_explicit") else None
-        return Mosaic(np.asarray(d["nodes"], dtype=float).reshape(-1, 2), np.asarray(d["cell_nodes"], dtype=np.int64),
-                      np.asarray(d["cell_offsets"], dtype=np.int64), domain=domain, units=d.get("units", "1"),
-                      interior=interior)
-    except (KeyError, TypeError, ValueError) as exc:
-        if isinstance(exc, MosaicError):
-            raise
+        nodes = np.asarray(d["nodes"], dtype=float)
+        m = Mosaic(nodes.reshape(-1, 2) if nodes.size == 0 else nodes, _int_list(d["cell_nodes"], "cell_nodes"),
+                   _int_list(d["cell_offsets"], "cell_offsets"), domain=domain, units=_file_units(d.get("units")),
+                   interior=interior)
+    except (InputFileError, MosaicError):
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
         raise InputFileError(f"corrupt crackvision mosaic: {exc.__class__.__name__}: {exc}") from None
+    return m.validate()
+
+
+def _check_version(version) -> None:
+    if version is None:
+        return
+    if isinstance(version, bool) or not isinstance(version, (int, np.integer)) or not 1 <= version <= FORMAT_VERSION:
+        raise InputFileError(f"crackvision mosaic version {version!r} is not one this crackvision reads (1 to "
+                             f"{FORMAT_VERSION}); a newer crackvision wrote it: update crackvision")
+
+
+def _file_units(units) -> str:
+    """The units a file declares: a non-empty string, or '1' (unitless) when it declares none."""
+    if units is None:
+        return "1"
+    if not isinstance(units, str) or not units.strip():
+        raise InputFileError(f"the file's units must be a non-empty string such as 'px' or 'mm', got {units!r}")
+    return units
+
+
+def _int_list(values, name: str) -> np.ndarray:
+    """A JSON list of whole numbers as int64, or an InputFileError (floats, strings, booleans refused)."""
+    arr = np.asarray(values)
+    if arr.size and arr.dtype.kind not in "iu":
+        raise InputFileError(f"corrupt crackvision mosaic: {name} must be a list of integers, got {arr.dtype} values")
+    return arr.astype(np.int64)
+
+
+def _polygon_of(exterior, holes) -> Polygon:
+    """A shapely polygon from ring coordinates read from a file; MosaicError if they are not numbers."""
+    ext = np.asarray(exterior, dtype=float)
+    hs = [np.asarray(h, dtype=float) for h in holes]
+    for r in [ext, *hs]:
+        if r.ndim != 2 or r.shape[1] < 2 or len(r) < 3:
+            raise MosaicError(f"the domain's rings must be lists of at least 3 (x, y) points, got shape {r.shape}")
+        if not np.isfinite(r).all():
+            raise MosaicError("the domain has non-finite coordinates")
+    return Polygon(ext[:, :2], [h[:, :2] for h in hs] or None)
 
 
 # ---------------------------------------------------------------------------
@@ -232,45 +283,77 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
     if not isinstance(fc, dict) or fc.get("type") != "FeatureCollection":
         raise InputFileError("a GeoJSON mosaic must be a FeatureCollection of cell polygons")
     meta = fc.get("crackvision") or {}
+    if not isinstance(meta, dict):
+        raise InputFileError("the GeoJSON's 'crackvision' member must be an object")
+    if meta.get("format") == FORMAT:
+        _check_version(meta.get("version"))
     feats = fc.get("features")
     if not isinstance(feats, list):
         raise InputFileError("GeoJSON FeatureCollection has no 'features' list")
-    units = units or meta.get("units") or "1"
-    cells, domain, node_xy = [], None, {}
+    if units is None:
+        units = _file_units(meta.get("units"))
+    cells, domain, domain_k, node_xy = [], None, None, {}
     for k, feat in enumerate(feats):
         try:
+            if not isinstance(feat, dict):
+                raise InputFileError(f"GeoJSON feature {k} is not an object")
             props = feat.get("properties") or {}
             geom = feat.get("geometry")
             role = props.get("role", "cell")
+            gtype = geom.get("type") if isinstance(geom, dict) else None
+            if role == "cell" and gtype not in ("Polygon", "MultiPolygon"):
+                raise InputFileError(f"GeoJSON feature {k} is a cell but its geometry is {gtype or 'missing'}; a cell "
+                                     "is a Polygon (give other features a role such as 'node' or 'edge', or remove "
+                                     "them)")
             if geom is None:
                 continue
             if role == "domain":
-                domain = shape(geom)
+                if domain is not None:
+                    raise InputFileError(f"GeoJSON features {domain_k} and {k} both have role 'domain'; keep one")
+                domain, domain_k = _shape(geom, k), k
+                if domain.geom_type == "MultiPolygon" and len(domain.geoms) == 1:
+                    domain = domain.geoms[0]
+                if domain.geom_type != "Polygon":
+                    raise InputFileError(f"GeoJSON feature {k} (the domain) is a {domain.geom_type}; the domain is "
+                                         "one Polygon")
             elif role == "node":
-                node_xy[int(props["id"])] = geom["coordinates"]
-            elif role == "cell" and geom.get("type") in ("Polygon", "MultiPolygon"):
-                g = shape(geom)
+                node_id = props["id"]
+                if isinstance(node_id, bool) or not isinstance(node_id, int) or node_id < 0:
+                    raise InputFileError(f"GeoJSON feature {k} (a node) has id {node_id!r}; node ids are 0..V-1")
+                node_xy[node_id] = geom["coordinates"]
+            elif role == "cell":
+                g = _shape(geom, k)
                 if g.geom_type == "MultiPolygon":
                     if len(g.geoms) != 1:
-                        raise InputFileError(f"feature {k} is a MultiPolygon of {len(g.geoms)} parts; one cell per feature")
+                        raise InputFileError(f"GeoJSON feature {k} is a MultiPolygon of {len(g.geoms)} parts; one cell "
+                                             "per feature")
                     g = g.geoms[0]
-                cells.append((g, props))
-        except InputFileError:
+                cells.append((g, props, k))
+        except (InputFileError, MosaicError):
             raise
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise InputFileError(f"GeoJSON feature {k} is malformed: {exc}") from None
     if not cells:
         raise InputFileError("the GeoJSON has no cell polygon; a mosaic needs at least one Polygon feature")
-    exact = meta.get("format") == FORMAT and node_xy and all("nodes" in p for _, p in cells)
+    labels = [f"GeoJSON feature {k}" for _, _, k in cells]
+    if domain is not None:
+        try:
+            domain = as_domain(domain)
+        except MosaicError as exc:
+            raise MosaicError(f"GeoJSON feature {domain_k} (the domain): {exc}") from None
+    exact = meta.get("format") == FORMAT and node_xy and all("nodes" in p for _, p, _ in cells)
     if exact:
         n_nodes = max(node_xy) + 1
-        if sorted(node_xy) != list(range(n_nodes)):
+        if len(node_xy) != n_nodes:  # ids are distinct and >= 0: 0..V-1 exactly when the largest is V-1
             raise InputFileError("GeoJSON node ids are not 0..V-1; the file is corrupt")
-        nodes = np.array([node_xy[u] for u in range(n_nodes)], dtype=float)
-        order = sorted(range(len(cells)), key=lambda i: cells[i][1].get("id", i))
-        rings = [np.asarray(cells[i][1]["nodes"], dtype=np.int64) for i in order]
+        try:
+            nodes = np.array([node_xy[u] for u in range(n_nodes)], dtype=float)
+            order = sorted(range(len(cells)), key=lambda i: cells[i][1].get("id", i))
+            rings = [_int_list(cells[i][1]["nodes"], "a cell's nodes").ravel() for i in order]
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise InputFileError(f"GeoJSON nodes or cells are malformed: {exc}") from None
         # cells edited after writing (in QGIS, say) no longer match the node list: rebuild from the polygons
-        edited = any(
+        edited = nodes.ndim != 2 or nodes.shape[1] != 2 or any(
             len(r) != len(cells[i][0].exterior.coords) - 1 or r.max(initial=-1) >= n_nodes or r.min(initial=0) < 0
             or not np.array_equal(nodes[r], np.asarray(cells[i][0].exterior.coords)[:-1])
             for i, r in zip(order, rings)
@@ -279,10 +362,37 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
     if exact:
         sizes = [len(r) for r in rings]
         interior = [bool(cells[i][1].get("interior")) for i in order] if meta.get("interior_explicit") else None
-        return Mosaic(nodes, np.concatenate(rings), np.concatenate([[0], np.cumsum(sizes)]),
-                      domain=domain if domain is not None else _union_outline([c for c, _ in cells]),
-                      units=units, interior=interior)
-    return Mosaic.from_polygons([c for c, _ in cells], domain=domain, units=units).to_junctions()
+        m = Mosaic(nodes, np.concatenate(rings), np.concatenate([[0], np.cumsum(sizes)]),
+                   domain=domain if domain is not None else _union_outline([c for c, _, _ in cells]),
+                   units=units, interior=interior)
+        problems = m._problems(names=lambda f: labels[order[f]])
+        if problems:
+            raise MosaicError("the GeoJSON's cells do not make a valid mosaic: " + "; ".join(problems))
+        return m
+    traced = Mosaic.from_polygons([c for c, _, _ in cells], domain=domain, units=units, labels=labels)
+    m = traced.to_junctions()
+    problems = m._problems(names=lambda f: labels[f])
+    if problems:
+        raise MosaicError("the cells, with their traced cracks straightened into chords between junctions, do not "
+                          "make a valid mosaic (trace the cracks with vertices at their bends and junctions): "
+                          + "; ".join(problems))
+    return m
+
+
+def _shape(geom: dict, k: int):
+    """shapely's geometry of a GeoJSON geometry, or an InputFileError naming feature `k`."""
+    import shapely
+
+    try:
+        g = shape(geom)
+    except shapely.errors.GEOSException as exc:
+        raise InputFileError(f"GeoJSON feature {k} has a malformed geometry ({exc})") from None
+    if g.is_empty:
+        raise InputFileError(f"GeoJSON feature {k} has an empty geometry")
+    xy = shapely.get_coordinates(g)
+    if not np.isfinite(xy).all():
+        raise MosaicError(f"GeoJSON feature {k} has non-finite coordinates")
+    return g
 
 
 def _union_outline(polys):
@@ -337,7 +447,40 @@ def write_mosaic(mosaic: Mosaic, path, *, tau: float | None = None, cell_propert
 
 
 def read_mosaic(path, *, units: str | None = None) -> Mosaic:
-    """Read a mosaic written by :func:`write_mosaic`, or a GeoJSON of hand-traced cell polygons."""
+    """Read a mosaic written by :func:`write_mosaic`, or a GeoJSON of hand-traced cell polygons.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.geojson``, ``.json`` or ``.npz`` file.
+    units : str, optional
+        The length unit of the coordinates; by default the one the file declares.
+
+    Returns
+    -------
+    Mosaic
+        A mosaic that passes :meth:`Mosaic.validate`.
+
+    Raises
+    ------
+    InputFileError
+        If the file is missing, unreadable, of an unknown kind or corrupt.
+    MosaicError
+        If its cells do not make a valid mosaic (a cell that is not simple, a
+        duplicate, overlapping cells, a domain that does not hold them, ...): the
+        message names the feature and a point. Nothing is dropped silently.
+
+    Examples
+    --------
+    >>> read_mosaic(123)
+    Traceback (most recent call last):
+    ...
+    crackvision.errors.InputFileError: a mosaic file must be a path (str or os.PathLike), got int
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputFileError(f"a mosaic file must be a path (str or os.PathLike), got {type(path).__name__}")
+    if units is not None and (not isinstance(units, str) or not units.strip()):
+        raise ParameterError(f"units must be a non-empty string such as 'px' or 'mm', got {units!r}")
     path = Path(path)
     if not path.exists():
         raise InputFileError(f"{path}: no such file")
@@ -346,24 +489,37 @@ def read_mosaic(path, *, units: str | None = None) -> Mosaic:
     ext = path.suffix.lower()
     if ext == ".npz":
         try:
+            _check_npz_size(path)
             with np.load(path, allow_pickle=False) as z:
-                if str(z["format"]) != FORMAT:
+                if not isinstance(z, np.lib.npyio.NpzFile):
+                    raise InputFileError(f"{path}: not a crackvision mosaic (a bare .npy array, not an npz archive)")
+                if "format" not in z.files or str(z["format"]) != FORMAT:
                     raise InputFileError(f"{path}: not a crackvision mosaic")
+                if "version" in z.files:
+                    _check_version(int(z["version"]))
                 sizes = z["domain_hole_sizes"]
                 holes = np.split(z["domain_holes"], np.cumsum(sizes)[:-1]) if len(sizes) else []
-                domain = Polygon(z["domain_exterior"], [h for h in holes] or None)
+                domain = _polygon_of(z["domain_exterior"], holes)
                 interior = z["interior"] if bool(z["interior_explicit"]) else None
-                return Mosaic(z["nodes"], z["cell_nodes"], z["cell_offsets"], domain=domain,
-                              units=units or str(z["units"]), interior=interior)
-        except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            if isinstance(exc, (InputFileError, MosaicError)):
-                raise
-            raise InputFileError(f"{path}: corrupt npz mosaic ({exc.__class__.__name__})") from None
+                m = Mosaic(z["nodes"], z["cell_nodes"], z["cell_offsets"], domain=domain,
+                           units=units or _file_units(str(z["units"])), interior=interior)
+            return m.validate()
+        except (InputFileError, MosaicError) as exc:
+            raise type(exc)(f"{path}: {exc}") from None
+        except (OSError, KeyError, ValueError, TypeError, IndexError, zipfile.BadZipFile, EOFError) as exc:
+            if isinstance(exc, ValueError) and "pickle" in str(exc):
+                raise InputFileError(f"{path}: corrupt npz mosaic (an object array; crackvision never loads "
+                                     "pickled data)") from None
+            raise InputFileError(f"{path}: corrupt npz mosaic ({exc.__class__.__name__}: {exc})") from None
     if ext in (".json", ".geojson"):
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise InputFileError(f"{path}: not valid JSON ({exc})") from None
+        except RecursionError:
+            raise InputFileError(f"{path}: JSON nested too deeply to be a mosaic") from None
+        except OSError as exc:
+            raise InputFileError(f"{path}: cannot read it ({exc.strerror or exc})") from None
         try:
             if isinstance(data, dict) and data.get("type") == "FeatureCollection":
                 return mosaic_from_geojson(data, units=units)
@@ -373,8 +529,36 @@ def read_mosaic(path, *, units: str | None = None) -> Mosaic:
                                                       units=units, interior=m.interior if m._explicit_interior else None)
         except (InputFileError, MosaicError) as exc:
             raise type(exc)(f"{path}: {exc}") from None
+        except RecursionError:
+            raise InputFileError(f"{path}: JSON nested too deeply to be a mosaic") from None
         raise InputFileError(f"{path}: neither a GeoJSON FeatureCollection nor a crackvision mosaic JSON")
     raise InputFileError(f"{path}: unknown mosaic file type {ext!r}; use .geojson, .json or .npz")
+
+
+# More array elements than this in a mosaic npz are refused before loading (about 16 GB of float64).
+NPZ_MAX_ELEMENTS = 2**31
+
+
+def _check_npz_size(path: Path) -> None:
+    """Refuse an npz whose array headers declare more than :data:`NPZ_MAX_ELEMENTS` elements, before allocating."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            total = 0
+            for info in zf.infolist():
+                if not info.filename.endswith(".npy"):
+                    continue
+                with zf.open(info) as f:
+                    version = np.lib.format.read_magic(f)
+                    if version == (1, 0):
+                        shape, _, _ = np.lib.format.read_array_header_1_0(f)
+                    else:
+                        shape, _, _ = np.lib.format.read_array_header_2_0(f)
+                total += int(np.prod(shape, dtype=object))
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
+        raise InputFileError(f"{path}: corrupt npz mosaic ({exc.__class__.__name__}: {exc})") from None
+    if total > NPZ_MAX_ELEMENTS:
+        raise InputFileError(f"{path}: the npz declares {total:.3g} array elements, more than any mosaic crackvision "
+                             f"measures ({NPZ_MAX_ELEMENTS:.3g}); the file is corrupt or crafted")
 
 
 # ---------------------------------------------------------------------------

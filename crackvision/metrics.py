@@ -16,6 +16,7 @@ the functions it calls are public for those who need one quantity.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -62,15 +63,63 @@ DEFAULT_EPS_P = 0.01  # p: a centroid is inside a circumcircle when closer than 
 DEFAULT_ANGLE_BIN = 5.0  # degrees
 
 
+def _check_mosaic(mosaic, function: str) -> None:
+    """Refuse anything but a Mosaic as the data argument, with the package's error."""
+    if not isinstance(mosaic, Mosaic):
+        raise ParameterError(f"{function} needs a Mosaic, got {type(mosaic).__name__}; build one with "
+                             "Mosaic.from_polygons, Mosaic.from_segments or crackvision.io.read_mosaic")
+
+
+def _is_real(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
+def _real(name: str, x, *, lo: float = -np.inf, hi: float = np.inf, lo_open: bool = False, hi_open: bool = False,
+          what: str = "a finite number") -> float:
+    """`x` as a float if it is a real number (not a bool or string) in the range; else a ParameterError."""
+    ok = _is_real(x) and np.isfinite(x)
+    if ok:
+        x = float(x)
+        ok = (x > lo if lo_open else x >= lo) and (x < hi if hi_open else x <= hi)
+    if not ok:
+        raise ParameterError(f"{name} must be {what}, got {x!r}")
+    return x
+
+
 def _tau_rad(tau: float) -> float:
-    if not (np.isfinite(tau) and 0 <= tau < 180):
-        raise ParameterError(f"tau must be an angle in degrees in [0, 180), got {tau}")
+    _real("tau", tau, lo=0, hi=180, hi_open=True, what="an angle in degrees in [0, 180)")
     return np.deg2rad(float(tau))
 
 
 def _check_eps_p(eps_p) -> None:
-    if not (np.isfinite(eps_p) and 0 <= eps_p < 1):
-        raise ParameterError(f"eps_p must be a relative tolerance in [0, 1), got {eps_p}")
+    _real("eps_p", eps_p, lo=0, hi=1, hi_open=True, what="a relative tolerance in [0, 1)")
+
+
+# Resamples above this are refused: no interval needs them, and they cost memory and time.
+MAX_N_BOOT = 10**7
+
+
+def _check_options(*, r_min, delta, mean_spacing, n_boot, ci_level, rng, gamma, eta, angle_bin, hausdorff,
+                   ci_method) -> None:
+    """The options of :func:`compute_metrics`, checked at the door."""
+    _real("r_min", r_min, lo=0, what="a length >= 0 in mosaic units")
+    for name, x in (("delta", delta), ("mean_spacing", mean_spacing)):
+        if x is not None:
+            _real(name, x, lo=0, lo_open=True, what="a positive length in mosaic units, or None")
+    if isinstance(n_boot, (bool, np.bool_)) or not isinstance(n_boot, numbers.Integral) or not (
+            n_boot == 0 or 2 <= n_boot <= MAX_N_BOOT):
+        raise ParameterError(f"n_boot must be an integer: 0 (no intervals) or 2 to {MAX_N_BOOT:.0e}, got {n_boot!r}")
+    _real("ci_level", ci_level, lo=0, hi=1, lo_open=True, hi_open=True, what="a confidence level in (0, 1)")
+    if not (rng is None or isinstance(rng, np.random.Generator)
+            or (isinstance(rng, numbers.Integral) and not isinstance(rng, (bool, np.bool_)) and rng >= 0)):
+        raise ParameterError(f"rng must be None, an integer >= 0 or a numpy.random.Generator, got {rng!r}")
+    _real("gamma", gamma)
+    _real("eta", eta)
+    _real("angle_bin", angle_bin, lo=0, hi=360, lo_open=True, what="a bin width in (0, 360] degrees")
+    if not isinstance(hausdorff, (bool, np.bool_)):
+        raise ParameterError(f"hausdorff must be True or False, got {hausdorff!r}")
+    if ci_method not in ("auto", "bootstrap", "normal"):
+        raise ParameterError(f"ci_method must be 'auto', 'bootstrap' or 'normal', got {ci_method!r}")
 
 
 # ---------------------------------------------------------------------------
@@ -97,17 +146,20 @@ def corner_mask(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
     >>> int(corner_mask(m)[m.cell_offsets[5]:m.cell_offsets[6]].sum())   # an interior brick
     4
     """
+    _check_mosaic(mosaic, 'corner_mask')
     return mosaic.corner_angles < np.pi - _tau_rad(tau)
 
 
 def node_corner_degree(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
     """(V,) int: for each node, the number of incident cells of which it is a corner (n_k)."""
+    _check_mosaic(mosaic, 'node_corner_degree')
     corner = corner_mask(mosaic, tau=tau)
     return np.bincount(mosaic.cell_nodes[corner], minlength=mosaic.n_nodes)
 
 
 def cell_corner_degree(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
     """(F,) int: for each cell, its number of corners (v_N)."""
+    _check_mosaic(mosaic, 'cell_corner_degree')
     corner = corner_mask(mosaic, tau=tau).astype(np.int64)
     return np.add.reduceat(corner, mosaic.cell_offsets[:-1])
 
@@ -125,6 +177,7 @@ def cell_regularity(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
     >>> np.allclose(cell_regularity(m), 1.0)
     True
     """
+    _check_mosaic(mosaic, 'cell_regularity')
     corner = corner_mask(mosaic, tau=tau)
     v = np.add.reduceat(corner.astype(np.int64), mosaic.cell_offsets[:-1])
     ideal = np.where(v > 0, (v - 2) * np.pi / np.maximum(v, 1), 0.0)
@@ -134,6 +187,7 @@ def cell_regularity(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
 
 def cell_roundness(mosaic: Mosaic) -> np.ndarray:
     """(F,) λ_N = 4π A / l² of each cell's chord polygon (1 for a circle, π/4 for a square)."""
+    _check_mosaic(mosaic, 'cell_roundness')
     return 4.0 * np.pi * mosaic.cell_areas / mosaic.cell_perimeters**2
 
 
@@ -150,6 +204,7 @@ def junction_types(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
     >>> sorted(set(junction_types(s)[s.interior_nodes].tolist()))
     ['X']
     """
+    _check_mosaic(mosaic, 'junction_types')
     nk = node_corner_degree(mosaic, tau=tau)
     k = mosaic.node_cell_counts
     out = np.full(mosaic.n_nodes, "", dtype="<U1")
@@ -165,6 +220,7 @@ def junction_angles(mosaic: Mosaic) -> np.ndarray:
     A T-junction contributes 90°, 90° and 180° (for a perfect T); a Y three
     angles near 120°.
     """
+    _check_mosaic(mosaic, 'junction_angles')
     entries = mosaic.interior_nodes[mosaic.cell_nodes]
     return np.rad2deg(mosaic.corner_angles[entries])
 
@@ -184,8 +240,8 @@ def junction_angle_histogram(mosaic: Mosaic, *, bin_width: float = DEFAULT_ANGLE
     >>> [float(edges[i]) for i in np.flatnonzero(counts)]
     [90.0, 180.0]
     """
-    if not (np.isfinite(bin_width) and 0 < bin_width <= 360):
-        raise ParameterError(f"bin_width must be in (0, 360] degrees, got {bin_width}")
+    _check_mosaic(mosaic, 'junction_angle_histogram')
+    _real("bin_width", bin_width, lo=0, hi=360, lo_open=True, what="in (0, 360] degrees")
     edges = np.arange(0.0, 360.0 + bin_width / 2, bin_width)
     if edges[-1] < 360.0:  # a width that does not divide 360: the last bin is narrower
         edges = np.append(edges, 360.0)
@@ -257,6 +313,7 @@ def delaunay_emptiness(mosaic: Mosaic, *, eps_p: float = DEFAULT_EPS_P) -> Delau
     >>> delaunay_emptiness(brick_wall(6, 6, width=3, height=1)).p > 0
     True
     """
+    _check_mosaic(mosaic, 'delaunay_emptiness')
     _check_eps_p(eps_p)
     origin, scale = interior_frame(mosaic)
     order, offsets = mosaic.node_corner_order
@@ -313,6 +370,7 @@ def delaunay_emptiness(mosaic: Mosaic, *, eps_p: float = DEFAULT_EPS_P) -> Delau
 
 def crack_length(mosaic: Mosaic) -> float:
     """Total length L of the cracks: edges between two cells (the domain boundary is not a crack)."""
+    _check_mosaic(mosaic, 'crack_length')
     inside = (mosaic.edge_cells >= 0).all(axis=1)
     return float(mosaic.edge_lengths[inside].sum())
 
@@ -331,6 +389,9 @@ def crack_energy(mosaic: Mosaic, *, gamma: float = 0.0, eta: float = 1.0) -> flo
     >>> crack_energy(square_lattice(3, 3), gamma=1.0, eta=2.0)   # 9 + 2 * 12
     33.0
     """
+    _check_mosaic(mosaic, 'crack_energy')
+    _real("gamma", gamma)
+    _real("eta", eta)
     return float(gamma * mosaic.cell_areas.sum() + eta * crack_length(mosaic))
 
 
@@ -349,7 +410,10 @@ def _rho_moments(rho) -> tuple[np.ndarray, str]:
         raise ParameterError(f"rho must be 'constant', 'linear' or a function of t in [0, 1], got {rho!r}")
     if not callable(rho):
         raise ParameterError("rho must be 'constant', 'linear' or a function of t in [0, 1]")
-    vals = np.asarray(rho(_GAUSS_T), dtype=float)
+    try:
+        vals = np.asarray(rho(_GAUSS_T), dtype=float)
+    except (TypeError, ValueError, ArithmeticError) as exc:
+        raise ParameterError(f"rho(t) failed on an array of t in [0, 1] ({type(exc).__name__}: {exc})") from None
     if vals.shape != _GAUSS_T.shape or not np.isfinite(vals).all() or (vals < 0).any():
         raise ParameterError("rho(t) must return finite non-negative values for an array of t in [0, 1]")
     return np.array([np.sum(_GAUSS_W * vals * _GAUSS_T**k) for k in (1, 2, 3)]), getattr(rho, "__name__", "user")
@@ -377,6 +441,7 @@ def geometric_energy(mosaic: Mosaic, *, rho="constant") -> np.ndarray:
     >>> float(geometric_energy(square_lattice(1, 1))[0]) == 1 / 6
     True
     """
+    _check_mosaic(mosaic, 'geometric_energy')
     M1, M2, M3 = _rho_moments(rho)[0]
     c = mosaic.cell_centroids[mosaic.corner_cell]
     p = mosaic.nodes[mosaic.cell_nodes] - c
@@ -597,16 +662,21 @@ def bootstrap_ci(samples, *, n_boot: int = 1000, level: float = 0.95, rng=None, 
     """
     from scipy.special import ndtri
 
-    x = np.asarray(samples, dtype=float)
+    try:
+        x = np.asarray(samples, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"samples must be an array of numbers ({type(exc).__name__}: {exc})") from None
+    if x.ndim == 0 or x.ndim > 2:
+        raise ParameterError(f"samples must be (N,) or (N, k), got shape {x.shape}")
     if x.ndim == 1:
         x = x[:, None]
     n = len(x)
     if n == 0:
         raise ParameterError("bootstrap_ci needs at least one sample")
-    if int(n_boot) < 2:
-        raise ParameterError(f"n_boot must be at least 2, got {n_boot}")
-    if not (0 < level < 1):
-        raise ParameterError(f"level must be in (0, 1), got {level}")
+    if isinstance(n_boot, (bool, np.bool_)) or not isinstance(n_boot, numbers.Integral) or not (
+            2 <= n_boot <= MAX_N_BOOT):
+        raise ParameterError(f"n_boot must be an integer from 2 to {MAX_N_BOOT:.0e}, got {n_boot!r}")
+    _real("level", level, lo=0, hi=1, lo_open=True, hi_open=True, what="in (0, 1)")
     if method not in ("auto", "bootstrap", "normal"):
         raise ParameterError(f"method must be 'auto', 'bootstrap' or 'normal', got {method!r}")
     B = int(n_boot)
@@ -664,6 +734,7 @@ def cell_table(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, rho="constant") -> d
     >>> t["v_N"].tolist()
     [4, 4, 4, 4, 4, 4, 4, 4, 4]
     """
+    _check_mosaic(mosaic, 'cell_table')
     return {
         "cell": np.arange(mosaic.n_cells),
         "interior": np.asarray(mosaic.interior),
@@ -690,6 +761,7 @@ def node_table(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> dict[str, np.ndar
     >>> sorted(set(t["type"][t["interior"]].tolist()))
     ['Y']
     """
+    _check_mosaic(mosaic, 'node_table')
     return {
         "node": np.arange(mosaic.n_nodes),
         "x": np.asarray(mosaic.nodes[:, 0]),
@@ -852,6 +924,12 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
     >>> r["n"], r["v"], round(r["D"], 12), round(r["lambda"], 4), r["p"]
     (3.0, 6.0, 1.0, 0.9069, 0.0)
     """
+    _check_mosaic(mosaic, 'compute_metrics')
+    _tau_rad(tau)
+    _check_eps_p(eps_p)
+    _check_options(r_min=r_min, delta=delta, mean_spacing=mean_spacing, n_boot=n_boot, ci_level=ci_level, rng=rng,
+                   gamma=gamma, eta=eta, angle_bin=angle_bin, hausdorff=hausdorff, ci_method=ci_method)
+    _rho_moments(rho)
     resolved = at_resolution(mosaic, r_min)
     mosaic = resolved.mosaic
     _, scale = interior_frame(mosaic)

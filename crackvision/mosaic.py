@@ -18,6 +18,8 @@ values are cached, and changes return a new mosaic (:meth:`Mosaic.with_nodes`).
 
 from __future__ import annotations
 
+import numbers
+import warnings
 from functools import cached_property
 from typing import Iterable, Sequence
 
@@ -30,12 +32,18 @@ from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 from shapely.geometry import Polygon, box
 
-from .errors import MosaicError, NoInteriorCellsError
+from .errors import MosaicError, NoInteriorCellsError, ParameterError
 
-__all__ = ["Mosaic", "as_domain", "interior_frame"]
+__all__ = ["Mosaic", "as_domain", "interior_frame", "MAX_COORDINATE", "MIN_EXTENT"]
 
 # Relative tolerance (times the domain's size) under which two points are one.
 SNAP_RTOL = 1e-9
+# Coordinates beyond this magnitude are refused: areas (products of two coordinates) and
+# distances must stay far from float overflow, and positions keep a resolution below 1e-3.
+MAX_COORDINATE = 1e12
+# A domain whose size (square root of its area) is below this is refused: areas of its cells
+# would underflow.
+MIN_EXTENT = 1e-100
 
 # Cached values that depend on the rings alone, not on node positions (shared by with_nodes).
 _TOPOLOGY_CACHE = ("cell_sizes", "corner_cell", "_ring_next", "_ring_prev", "_ring_first", "_edge_index", "edges",
@@ -69,25 +77,125 @@ def as_domain(domain) -> Polygon:
     """
     if isinstance(domain, Polygon):
         poly = domain
+    elif isinstance(domain, shapely.Geometry):
+        raise MosaicError(f"domain must be a Polygon, got a {domain.geom_type}; give one polygon (its holes are allowed)")
     else:
-        arr = np.asarray(domain, dtype=float)
+        arr = _float_array(domain, "domain")
         if arr.shape == (4,):
             if not (arr[2] > arr[0] and arr[3] > arr[1]):
                 raise MosaicError(f"domain bounds {tuple(arr)} must satisfy xmin < xmax and ymin < ymax")
             poly = box(*arr)
-        elif arr.ndim == 2 and arr.shape[1] == 2 and len(arr) >= 3:
+        elif arr.ndim == 2 and arr.shape[1] == 2 and len(arr) >= 3 and np.isfinite(arr).all():
             poly = Polygon(arr)
+        elif arr.ndim == 2 and arr.shape[1] == 2 and len(arr) >= 3:
+            raise MosaicError("domain has non-finite coordinates; remove NaN/inf vertices")
         else:
             raise MosaicError(
                 "domain must be a shapely Polygon, a (K, 2) ring of vertices or (xmin, ymin, xmax, ymax)"
             )
     if poly.is_empty or not np.isfinite(poly.bounds).all():
         raise MosaicError("domain is empty or not finite: give a polygon of positive area")
-    if not poly.is_valid:
-        raise MosaicError(f"domain polygon is invalid ({shapely.is_valid_reason(poly)}); fix or simplify it")
-    if poly.area <= 0:
+    _check_magnitude(np.asarray(poly.bounds).reshape(2, 2), "domain")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # GEOS warns on degenerate input; the reason below says what is wrong
+        valid = bool(shapely.is_valid(poly))
+        reason = None if valid else shapely.is_valid_reason(poly)
+    if not valid:
+        raise MosaicError(f"domain polygon is invalid ({reason}); fix or simplify it")
+    if not poly.area > 0:
         raise MosaicError("domain has zero area: give a polygon of positive area")
+    if np.sqrt(poly.area) < MIN_EXTENT:
+        raise MosaicError(f"domain is too small (area {poly.area:.3g}); give coordinates in a unit where cells "
+                          f"are larger than {MIN_EXTENT:g}")
     return poly
+
+
+def _float_array(data, name: str) -> np.ndarray:
+    """`data` as a new float64 array, or a MosaicError naming `name` (never numpy's own error)."""
+    if isinstance(data, (str, bytes)) or data is None:
+        raise MosaicError(f"{name} must be an array of numbers, got {type(data).__name__}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # complex numbers and the like: refused, not silently truncated
+            arr = np.array(data, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError, Warning) as exc:
+        raise MosaicError(f"{name} must be an array of numbers ({type(exc).__name__}: {exc})") from None
+    return arr
+
+
+def _check_magnitude(xy: np.ndarray, name: str) -> None:
+    """Refuse coordinates beyond :data:`MAX_COORDINATE` (finite ones; NaN/inf are checked elsewhere)."""
+    if xy.size:
+        big = np.abs(xy) > MAX_COORDINATE
+        if big.any():
+            k = int(np.flatnonzero(big.reshape(len(xy), -1).any(axis=1))[0])
+            raise MosaicError(
+                f"{name} has a coordinate of magnitude {float(np.abs(xy).max()):.3g} (first at {_xy(xy[k])}), beyond "
+                f"{MAX_COORDINATE:g}; shift the coordinates to an origin near the mosaic or use a larger unit"
+            )
+
+
+def _xy(p) -> str:
+    """A point as ``(x, y)`` with 6 significant digits, for messages."""
+    return f"({float(p[0]):.6g}, {float(p[1]):.6g})"
+
+
+def _index_array(data, name: str) -> np.ndarray:
+    """`data` as an int64 array; refuses anything that is not integers (floats, strings, booleans, objects)."""
+    if isinstance(data, (str, bytes)) or data is None:
+        raise MosaicError(f"{name} must be an integer array, got {type(data).__name__}")
+    try:
+        arr = np.asarray(data)
+    except (TypeError, ValueError) as exc:
+        raise MosaicError(f"{name} must be an integer array ({type(exc).__name__}: {exc})") from None
+    if arr.size == 0:
+        return arr.astype(np.int64).ravel()
+    if arr.dtype.kind not in "iu":
+        raise MosaicError(f"cell_nodes and cell_offsets must be integer arrays; {name} holds {arr.dtype}")
+    if arr.dtype.kind == "u" and arr.max() > np.iinfo(np.int64).max:
+        raise MosaicError(f"{name} holds an index too large for int64")
+    return arr.astype(np.int64)
+
+
+def _units(units) -> str:
+    if not isinstance(units, str) or not units.strip() or not units.isprintable():
+        raise ParameterError(f"units must be a non-empty string such as 'px', 'mm' or '1' (unitless), got {units!r}")
+    return units
+
+
+def _flags(interior, n_cells: int) -> np.ndarray:
+    """Interior flags as a bool array: booleans, or integers 0 and 1; anything else is refused."""
+    if isinstance(interior, (str, bytes)):
+        raise ParameterError(f"interior must be an array of booleans, one per cell, got {interior!r}")
+    arr = np.asarray(interior)
+    if arr.dtype != bool:
+        if arr.dtype.kind not in "iu" or not np.isin(arr, (0, 1)).all():
+            raise ParameterError(f"interior must be an array of booleans, one per cell, got {arr.dtype} values")
+        arr = arr.astype(bool)
+    arr = arr.ravel()
+    if arr.shape != (n_cells,):
+        raise MosaicError(f"interior must have one flag per cell ({n_cells}), got {arr.shape}")
+    return arr
+
+
+def _point_reason(reason: str) -> str:
+    """GEOS's validity reason with its point written as ``(x, y)``: 'Self-intersection[0.5 0.5]' -> '... at (0.5, 0.5)'."""
+    head, sep, rest = reason.partition("[")
+    if not sep:
+        return reason
+    try:
+        x, y = map(float, rest.rstrip("]").split()[:2])
+    except ValueError:
+        return reason
+    return f"{head} at {_xy((x, y))}"
+
+
+def _snap_distance(snap) -> float | None:
+    if snap is None:
+        return None
+    if isinstance(snap, bool) or not isinstance(snap, numbers.Real) or not (np.isfinite(snap) and snap >= 0):
+        raise ParameterError(f"snap must be a finite distance >= 0 or None, got {snap!r}")
+    return float(snap)
 
 
 def interior_frame(mosaic: "Mosaic") -> tuple[np.ndarray, float]:
@@ -161,7 +269,7 @@ class Mosaic:
     """
 
     def __init__(self, nodes, cell_nodes, cell_offsets, *, domain, units: str = "1", interior=None):
-        nodes = np.array(nodes, dtype=np.float64)  # a copy: the caller's array is never frozen or changed
+        nodes = _float_array(nodes, "nodes")  # a copy: the caller's array is never frozen or changed
         if nodes.size == 0 and nodes.ndim < 2:
             nodes = nodes.reshape(0, 2)
         if nodes.ndim != 2 or nodes.shape[1] != 2:
@@ -172,14 +280,12 @@ class Mosaic:
                 f"{len(bad)} node(s) have non-finite coordinates (first: node {bad[0]}); "
                 "remove NaN/inf points before building a mosaic"
             )
-        cell_nodes = np.asarray(cell_nodes)
-        cell_offsets = np.asarray(cell_offsets)
+        _check_magnitude(nodes.reshape(-1, 2) if nodes.ndim == 2 and nodes.shape[1] == 2 else nodes.reshape(-1, 1),
+                         "nodes")
+        cell_nodes = _index_array(cell_nodes, "cell_nodes").ravel()
+        cell_offsets = _index_array(cell_offsets, "cell_offsets").ravel()
         if cell_nodes.size == 0 or cell_offsets.size < 2:
             raise MosaicError("the mosaic is empty: it has no cell; give at least one polygon")
-        if not (np.issubdtype(cell_nodes.dtype, np.integer) and np.issubdtype(cell_offsets.dtype, np.integer)):
-            raise MosaicError("cell_nodes and cell_offsets must be integer arrays")
-        cell_nodes = cell_nodes.astype(np.int64).ravel()
-        cell_offsets = cell_offsets.astype(np.int64).ravel()
         if cell_offsets[0] != 0 or cell_offsets[-1] != len(cell_nodes):
             raise MosaicError("cell_offsets must start at 0 and end at len(cell_nodes)")
         sizes = np.diff(cell_offsets)
@@ -188,15 +294,14 @@ class Mosaic:
             raise MosaicError(f"cell {f} has {sizes[f]} node(s); every cell needs at least 3")
         if cell_nodes.min() < 0 or cell_nodes.max() >= len(nodes):
             raise MosaicError(f"cell_nodes refer to nodes outside 0..{len(nodes) - 1}")
+        self._units = _units(units)
+        if interior is not None:
+            interior = _flags(interior, len(sizes))
         self._nodes = _readonly(nodes)
         self._cell_nodes = _readonly(cell_nodes)
         self._cell_offsets = _readonly(cell_offsets)
         self._domain = as_domain(domain)
-        self._units = str(units)
         if interior is not None:
-            interior = np.array(interior, dtype=bool).ravel()
-            if interior.shape != (len(sizes),):
-                raise MosaicError(f"interior must have one flag per cell ({len(sizes)}), got {interior.shape}")
             self.__dict__["interior"] = _readonly(interior)
         self._explicit_interior = interior is not None
 
@@ -422,8 +527,14 @@ class Mosaic:
     def node_on_boundary(self) -> np.ndarray:
         """(V,) whether a node lies on the domain boundary (within 1e-9 of its size)."""
         tol = SNAP_RTOL * np.sqrt(self._domain.area)
-        pts = shapely.points(self._nodes)
-        return _readonly(shapely.dwithin(pts, self._domain.boundary, tol))
+        # against the boundary's sides through a tree: a long boundary (a union of traced cells) costs little
+        rings = [np.asarray(r.coords) for r in (self._domain.exterior, *self._domain.interiors)]
+        ends = np.concatenate([np.stack([c[:-1], c[1:]], axis=1) for c in rings])[:, :, :2]
+        sides = shapely.linestrings(ends.reshape(-1, 2), indices=np.repeat(np.arange(len(ends)), 2))
+        near = shapely.STRtree(sides).query(shapely.points(self._nodes), predicate="dwithin", distance=tol)[0]
+        out = np.zeros(self.n_nodes, bool)
+        out[near] = True
+        return _readonly(out)
 
     @cached_property
     def interior(self) -> np.ndarray:
@@ -550,78 +661,145 @@ class Mosaic:
     def validate(self) -> "Mosaic":
         """Check the invariants of a planar mosaic; return self or raise.
 
-        Checks: every cell counter-clockwise with positive area; no repeated node
-        in a ring; every edge bounds one or two cells, and an edge with a single
-        cell lies on the domain boundary; no two edges cross or overlap; the cell
-        areas sum to the domain area; Euler's formula V - E + F = 1 holds for the
-        connected mosaic (1 − h for a domain with h holes).
+        Checks: every cell counter-clockwise with positive area and a simple
+        polygon (its ring does not touch or cross itself, and visits no node
+        twice); every edge bounds one or two cells, traversed in opposite
+        directions, and an edge with a single cell lies on the domain boundary;
+        the cell areas sum to the domain area; no node outside every cell; Euler's
+        formula V - E + F = 1 holds for the connected mosaic (1 − h for a domain
+        with h holes). Together these imply that no two edges cross or overlap
+        (every point of the domain is then inside exactly one cell); when a check
+        fails, crossing edges are counted too.
 
         Raises
         ------
         MosaicError
-            Listing every broken invariant and how to fix it.
+            Listing every broken invariant, where (the first cell or point), and how
+            to fix it.
 
         Examples
         --------
         >>> from crackvision.synth import hexagon_lattice
         >>> hexagon_lattice(4, 4).validate().n_cells
         16
+        >>> Mosaic([[0, 0], [1, 0], [1, 1], [0, 1]], [0, 2, 1, 3], [0, 4], domain=(0, 0, 1, 1)).validate()
+        Traceback (most recent call last):
+        ...
+        crackvision.errors.MosaicError: invalid mosaic: ...cell 0 is not a simple polygon (Self-intersection at (0.5, 0.5))...
         """
+        problems = self._problems()
+        if problems:
+            raise MosaicError("invalid mosaic: " + "; ".join(problems))
+        return self
+
+    def _problems(self, names=None) -> list[str]:
+        """What :meth:`validate` finds wrong, one message per broken invariant (empty if none).
+
+        `names`, if given, is a function from a cell index to how messages call it
+        (for example the polygon or file feature it came from).
+        """
+        name = names or (lambda f: f"cell {f}")
         problems: list[str] = []
         scale = np.sqrt(self._domain.area)
         tol = SNAP_RTOL * scale
+        nodes, cn, corner_cell = self._nodes, self._cell_nodes, self.corner_cell
         sa = self.cell_signed_areas
-        bad = np.flatnonzero(sa <= 0)
+        bad = np.flatnonzero(~(sa > 0))
         if len(bad):
+            f = int(bad[0])
             problems.append(
-                f"{len(bad)} cell(s) are clockwise or have zero area (first: cell {bad[0]}); "
+                f"{len(bad)} cell(s) are clockwise or have zero area (first: {name(f)}, at {_xy(nodes[self.cell(f)[0]])}); "
                 "rings must be counter-clockwise with positive area"
             )
-        order = np.lexsort((self._cell_nodes, self.corner_cell))
-        sc = self._cell_nodes[order]
-        dup = (sc[1:] == sc[:-1]) & (self.corner_cell[order][1:] == self.corner_cell[order][:-1])
+        order = np.lexsort((cn, corner_cell))
+        sc = cn[order]
+        dup = (sc[1:] == sc[:-1]) & (corner_cell[order][1:] == corner_cell[order][:-1])
         if dup.any():
-            problems.append("a cell ring visits the same node twice; split it into simple polygons")
+            k = int(np.flatnonzero(dup)[0])
+            problems.append(f"{name(int(corner_cell[order][k]))} visits the node at {_xy(nodes[sc[k]])} twice; "
+                            "split it into simple polygons")
+        e = self.corner_edge
+        forward = cn == self.edges[e, 0]
+        n_fwd = np.bincount(e[forward], minlength=self.n_edges)
+        n_bwd = np.bincount(e[~forward], minlength=self.n_edges)
+        twice = np.flatnonzero((n_fwd > 1) | (n_bwd > 1))
+        if len(twice):
+            k = int(twice[0])
+            cells = np.unique(corner_cell[(e == k) & (forward == (n_fwd[k] > 1))])
+            u, v = self.edges[k]
+            problems.append(
+                f"{len(twice)} edge(s) are bounded on the same side by two or more cells, so the cells overlap "
+                f"(first: the edge {_xy(nodes[u])}-{_xy(nodes[v])} of {' and '.join(name(int(c)) for c in cells[:2])}"
+                f"{'; the same cell twice?' if self._same_rings(cells[:2]) else ''})"
+            )
         ec = self.edge_cells
-        counts = np.bincount(self.corner_edge, minlength=self.n_edges)
-        if (counts > 2).any():
-            problems.append(f"{int((counts > 2).sum())} edge(s) are used by more than two cells; cells overlap")
         single = np.flatnonzero((ec < 0).any(axis=1))
         if len(single):
             on_bd = self.node_on_boundary[self.edges[single]].all(axis=1)
-            if len(single) and not on_bd.all():
-                mid = 0.5 * (self._nodes[self.edges[single, 0]] + self._nodes[self.edges[single, 1]])
-                ok = shapely.dwithin(shapely.points(mid), self._domain.boundary, tol)
-                n_bad = int((~ok).sum())
-                if n_bad:
+            if not on_bd.all():
+                cand = single[~on_bd]
+                mid = 0.5 * (nodes[self.edges[cand, 0]] + nodes[self.edges[cand, 1]])
+                off = cand[~shapely.dwithin(shapely.points(mid), self._domain.boundary, tol)]
+                if len(off):
+                    u, v = self.edges[off[0]]
                     problems.append(
-                        f"{n_bad} edge(s) bound only one cell but are not on the domain boundary: "
-                        "the cells leave gaps or a node lies on a neighbour's side without being in its ring"
+                        f"{len(off)} edge(s) bound only one cell but are not on the domain boundary (first: "
+                        f"{_xy(nodes[u])}-{_xy(nodes[v])} of {name(int(ec[off[0]].max()))}): the cells leave gaps, "
+                        "reach outside the domain, or a node lies on a neighbour's side without being in its ring"
                     )
+        not_simple = self._non_simple_cells()
+        if not_simple:
+            f, reason = not_simple[0]
+            problems.append(f"{name(f)} is not a simple polygon ({reason}); "
+                            "its ring must not cross or touch itself")
         total = float(self.cell_areas.sum())
         if not np.isclose(total, self._domain.area, rtol=1e-7, atol=0):
             problems.append(
                 f"cell areas sum to {total:.9g} but the domain area is {self._domain.area:.9g}: "
                 "cells overlap, leave gaps or do not fill the domain"
             )
-        crossing = self._crossing_edges()
-        if crossing:
-            problems.append(
-                f"{crossing} pair(s) of edges cross or overlap away from a shared node; "
-                "node the segments at their intersections (Mosaic.from_segments does this)"
-            )
         n_comp = csgraph.connected_components(self._node_graph, directed=False)[0]
         euler = self.n_nodes - self.n_edges + self.n_cells
         used = np.zeros(self.n_nodes, bool)
-        used[self._cell_nodes] = True
+        used[cn] = True
         if not used.all():
-            problems.append(f"{int((~used).sum())} node(s) belong to no cell; drop them")
+            problems.append(f"{int((~used).sum())} node(s) belong to no cell (first: {_xy(nodes[np.argmin(used)])}); "
+                            "drop them")
         elif euler != n_comp - len(self._domain.interiors):  # each hole of the domain is a face, not a cell
             problems.append(f"Euler's formula fails: V - E + F = {euler}, "
                             f"expected {n_comp - len(self._domain.interiors)}")
         if problems:
-            raise MosaicError("invalid mosaic: " + "; ".join(problems))
-        return self
+            crossing = self._crossing_edges()
+            if crossing:
+                problems.append(
+                    f"{crossing} pair(s) of edges cross or overlap away from a shared node; "
+                    "node the segments at their intersections (Mosaic.from_segments does this)"
+                )
+        return problems
+
+    def _same_rings(self, cells) -> bool:
+        """Whether the given cells have the same set of nodes."""
+        sets = [frozenset(self.cell(int(c)).tolist()) for c in cells]
+        return len(sets) > 1 and all(x == sets[0] for x in sets)
+
+    def _non_simple_cells(self) -> list[tuple[int, str]]:
+        """Cells whose ring is not a simple polygon, with GEOS's reason (it gives the point).
+
+        A ring whose interior angles all lie in (0, π] and sum to (n − 2)π turns
+        once round, so it is convex and simple: only the other cells go to GEOS.
+        """
+        theta = self.corner_angles
+        convex_corner = (theta > 0) & (theta <= np.pi + 1e-9)
+        n_convex = np.add.reduceat(convex_corner.astype(np.int64), self._cell_offsets[:-1])
+        turning = np.add.reduceat(theta, self._cell_offsets[:-1]) - (self.cell_sizes - 2) * np.pi
+        check = np.flatnonzero((n_convex < self.cell_sizes) | ~(np.abs(turning) < 1e-6))
+        if not len(check):
+            return []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            polys = self.to_polygons()[check]
+            ok = shapely.is_valid(polys)
+            return [(int(f), _point_reason(shapely.is_valid_reason(p))) for f, p in zip(check[~ok], polys[~ok])]
 
     @cached_property
     def _node_graph(self) -> sparse.csr_matrix:
@@ -655,12 +833,22 @@ class Mosaic:
     # --------------------------------------------------------- constructors
     @classmethod
     def from_polygons(cls, polygons: Iterable, *, domain=None, units: str = "1", interior=None,
-                      snap: float | None = None) -> "Mosaic":
+                      snap: float | None = None, labels: Sequence[str] | None = None) -> "Mosaic":
         """Build a mosaic from polygons that tile a region.
 
         Vertices closer than `snap` are merged into one node, and a node lying on
         another polygon's side is inserted into that polygon's ring, so polygons
         whose neighbours meet them in T-junctions (bricks) are handled.
+
+        Every polygon becomes a cell, or the mosaic is refused: a polygon that is
+        not simple (a bow-tie, a ring through one point twice), empty, of zero
+        area, a duplicate of another, overlapping another or reaching outside the
+        domain, and cells that leave a gap in the domain, raise
+        :class:`~crackvision.errors.MosaicError` naming the polygon and a point.
+        The one exception is a sliver thinner than `snap` (area at most `snap`
+        times its perimeter, as clipping a lattice to a domain leaves), which is
+        below the mosaic's resolution and merges away with its vertices. The
+        mosaic returned passes :meth:`validate`.
 
         Parameters
         ----------
@@ -673,6 +861,16 @@ class Mosaic:
             Interior flags; by default computed from the domain.
         snap : float, optional
             Merge distance; default 1e-9 times the square root of the total area.
+        labels : sequence of str, optional
+            How error messages name each polygon (default ``"polygon k"``), e.g.
+            the feature of a file it came from.
+
+        Raises
+        ------
+        MosaicError
+            If the polygons do not tile the domain as simple cells (see above).
+        ParameterError
+            If `units`, `interior` or `snap` are not of the documented types.
 
         Examples
         --------
@@ -680,48 +878,93 @@ class Mosaic:
         >>> m = Mosaic.from_polygons([box(0, 0, 2, 1), box(0, 1, 1, 2), box(1, 1, 2, 2)])
         >>> m.cell_sizes.tolist()   # the lower box gains the node (1, 1)
         [5, 4, 4]
+        >>> Mosaic.from_polygons([box(0, 0, 1, 1), box(0, 0, 1, 1)])
+        Traceback (most recent call last):
+        ...
+        crackvision.errors.MosaicError: polygon 0 and polygon 1 are the same cell (duplicate polygons at (0.5, 0.5)); remove one
         """
-        rings = []
-        for k, poly in enumerate(polygons):
-            if isinstance(poly, Polygon):
-                if poly.is_empty:
-                    continue
-                if len(poly.interiors):
-                    raise MosaicError(f"polygon {k} has a hole; a cell must be a simple polygon")
-                xy = np.asarray(poly.exterior.coords, dtype=float)[:-1]
-            else:
-                xy = np.asarray(poly, dtype=float)
-                if xy.ndim != 2 or xy.shape[1] != 2:
-                    raise MosaicError(f"polygon {k} must be a shapely Polygon or a (k, 2) array")
-                if len(xy) > 1 and np.array_equal(xy[0], xy[-1]):
-                    xy = xy[:-1]
-            rings.append(xy)
+        units = _units(units)
+        snap = _snap_distance(snap)
+        if labels is not None:
+            labels = [str(x) for x in labels]
+        label = (lambda k: labels[k] if k < len(labels) else f"polygon {k}") if labels else (lambda k: f"polygon {k}")
+        if polygons is None or isinstance(polygons, (str, bytes, shapely.Geometry, np.ndarray)) and (
+                not isinstance(polygons, np.ndarray) or polygons.ndim == 0):
+            raise MosaicError(f"polygons must be a list of polygons, got {type(polygons).__name__}")
+        try:
+            polygons = list(polygons)
+        except TypeError:
+            raise MosaicError(f"polygons must be a list of polygons, got {type(polygons).__name__}") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # complex numbers and the like: refused, not silently truncated
+            rings = [_polygon_ring(poly, label, k) for k, poly in enumerate(polygons)]
         if not rings:
             raise MosaicError("the mosaic is empty: no polygon was given")
         sizes = np.array([len(r) for r in rings])
+        if (sizes < 3).any():
+            k = int(np.argmax(sizes < 3))
+            raise MosaicError(f"{label(k)} has {sizes[k]} vertices; a cell needs at least 3")
         pts = np.concatenate(rings)
-        if not np.isfinite(pts).all():
-            raise MosaicError("a polygon has non-finite coordinates; remove NaN/inf vertices")
-        if snap is None:
-            extent = np.ptp(pts, axis=0).max() if domain is None else np.sqrt(as_domain(domain).area)
-            snap = SNAP_RTOL * extent
-        nodes, index = _snap_points(pts, snap)
-        offsets = np.concatenate([[0], np.cumsum(sizes)])
-        ring_lists = [index[offsets[k] : offsets[k + 1]] for k in range(len(rings))]
-        ring_lists = _insert_hanging_nodes(nodes, ring_lists, snap)
-        cell_nodes, cell_offsets = _clean_rings(nodes, ring_lists)
-        if domain is None:
-            ring_of = np.repeat(np.arange(len(cell_offsets) - 1), np.diff(cell_offsets))
-            cells = shapely.polygons(shapely.linearrings(nodes[cell_nodes], indices=ring_of))
-            try:
-                union = shapely.coverage_union_all(cells)
-            except shapely.errors.GEOSException:
-                union = shapely.union_all(cells)
-            if not isinstance(union, Polygon):
-                raise MosaicError("the polygons do not form one connected region; pass domain= explicitly")
-            domain = union
-        domain = as_domain(domain)
-        return cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
+        finite = np.isfinite(pts).all(axis=1)
+        if not finite.all():
+            k = int(np.searchsorted(np.cumsum(sizes), np.argmin(finite), side="right"))
+            raise MosaicError(f"{label(k)} has non-finite coordinates; remove NaN/inf vertices")
+        big = np.abs(pts).max(axis=1) > MAX_COORDINATE
+        if big.any():
+            k = int(np.searchsorted(np.cumsum(sizes), np.argmax(big), side="right"))
+            _check_magnitude(rings[k], label(k))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # GEOS's warnings on degenerate input: the checks below say what is wrong
+            if domain is not None:
+                domain = as_domain(domain)
+            if snap is None:
+                extent = np.ptp(pts, axis=0).max() if domain is None else np.sqrt(domain.area)
+                snap = SNAP_RTOL * extent
+            nodes, index = _snap_points(pts, snap)
+            offsets = np.concatenate([[0], np.cumsum(sizes)])
+            ring_lists = [index[offsets[k] : offsets[k + 1]] for k in range(len(rings))]
+            ring_lists = _insert_hanging_nodes(nodes, ring_lists, snap)
+            cell_nodes, cell_offsets, kept = _clean_rings(nodes, ring_lists, return_kept=True)
+            source = np.flatnonzero(kept)  # the input polygon of each cell
+            if len(source) < len(rings):
+                # a polygon thinner than snap collapses and is merged away; anything else that collapses is refused
+                lost = np.flatnonzero(~kept)
+                polys = shapely.polygons(shapely.linearrings(np.concatenate([rings[k] for k in lost]),
+                                                             indices=np.repeat(np.arange(len(lost)), sizes[lost])))
+                valid = shapely.is_valid(polys)
+                thin = valid & (shapely.area(polys) > 0) & (shapely.area(polys) <= snap * shapely.length(polys))
+                if not thin.all():
+                    i = int(np.argmin(thin))
+                    k = int(lost[i])
+                    if not valid[i]:
+                        raise MosaicError(
+                            f"{label(k)} is not a simple polygon ({_point_reason(shapely.is_valid_reason(polys[i]))}); "
+                            "its outline must not cross or touch itself: fix the vertex order or split it")
+                    raise MosaicError(f"{label(k)} has zero area once vertices closer than {snap:.3g} are merged "
+                                      f"(at {_xy(rings[k][0])}); remove it or fix its vertices")
+            cell_label = lambda f: label(int(source[f]))  # noqa: E731
+            if domain is None:
+                ring_of = np.repeat(np.arange(len(cell_offsets) - 1), np.diff(cell_offsets))
+                cells = shapely.polygons(shapely.linearrings(nodes[cell_nodes], indices=ring_of))
+                try:
+                    union = shapely.coverage_union_all(cells)
+                except shapely.errors.GEOSException:
+                    try:
+                        union = shapely.union_all(cells)
+                    except shapely.errors.GEOSException:
+                        raise _polygon_error([rings[k] for k in source], None, cell_label) or MosaicError(
+                            "the polygons cannot be merged into one region (GEOS failed); check them for "
+                            "self-intersections") from None
+                if not isinstance(union, Polygon) or not union.is_valid:
+                    raise _polygon_error([rings[k] for k in source], None, cell_label) or MosaicError(
+                        "the polygons do not form one connected region; pass domain= explicitly")
+                domain = as_domain(union)
+            mosaic = cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
+            problems = mosaic._problems(names=cell_label)
+            if problems:
+                raise _polygon_error([rings[k] for k in source], domain, cell_label) or MosaicError(
+                    "the polygons do not make a valid mosaic: " + "; ".join(problems))
+        return mosaic
 
     @classmethod
     def from_segments(cls, segments, *, domain, units: str = "1", interior=None,
@@ -733,6 +976,7 @@ class Mosaic:
         X); dead-end segments (spurs) and bridges (a crack with the same cell on
         both sides) are removed, since they bound no cell; the faces are then
         found by a half-edge walk. Faces in a hole of the domain are not cells.
+        The mosaic returned passes :meth:`validate`.
 
         Parameters
         ----------
@@ -744,6 +988,14 @@ class Mosaic:
         snap : float, optional
             Merge distance for nodes; default 1e-9 times the domain's size.
 
+        Raises
+        ------
+        MosaicError
+            If a segment has zero length (not longer than `snap`) or non-finite
+            coordinates, the segments enclose no cell, or the cells they make are
+            not simple polygons (cracks that meet the domain boundary or each other
+            at a single point, so that a cell touches itself there).
+
         Examples
         --------
         A box cut by a full-width crack and a half crack ending on it (a T):
@@ -752,34 +1004,57 @@ class Mosaic:
         >>> sorted(m.cell_areas.tolist())
         [1.0, 1.0, 2.0]
         """
+        units = _units(units)
+        snap = _snap_distance(snap)
         domain = as_domain(domain)
-        seg = np.asarray(segments, dtype=float)
+        seg = _float_array(segments, "segments")
         if seg.size == 0:
             seg = seg.reshape(0, 2, 2)
         if seg.ndim != 3 or seg.shape[1:] != (2, 2):
             raise MosaicError(f"segments must have shape (S, 2, 2), got {seg.shape}")
-        if not np.isfinite(seg).all():
-            raise MosaicError("a segment has non-finite coordinates; remove NaN/inf segments")
+        finite = np.isfinite(seg).all(axis=(1, 2))
+        if not finite.all():
+            raise MosaicError(f"segment {int(np.argmin(finite))} has non-finite coordinates; remove NaN/inf segments")
+        _check_magnitude(seg.reshape(-1, 2), "segments")
         if snap is None:
             snap = SNAP_RTOL * np.sqrt(domain.area)
-        lines = shapely.linestrings(seg.reshape(-1, 2), indices=np.repeat(np.arange(len(seg)), 2))
-        lines = lines[shapely.length(lines) > snap]
-        boundary = domain.boundary
-        clipped = shapely.intersection(lines, domain) if len(lines) else lines
-        noded = shapely.union_all(np.concatenate([clipped, [boundary]]))
-        parts = shapely.get_parts(noded)
-        coords, idx = shapely.get_coordinates(parts, return_index=True)
-        # every noded part is a polyline; take its consecutive pairs as edges
-        same = idx[1:] == idx[:-1]
-        a = coords[:-1][same]
-        b = coords[1:][same]
-        pts = np.concatenate([a, b])
-        nodes, index = _snap_points(pts, snap)
-        ea, eb = index[: len(a)], index[len(a) :]
-        keep = ea != eb
-        edges = np.unique(np.sort(np.column_stack([ea[keep], eb[keep]]), axis=1), axis=0)
-        cell_nodes, cell_offsets, nodes = _cells_of_graph(nodes, edges, domain)
-        return cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
+        length = np.hypot(*(seg[:, 1] - seg[:, 0]).T)
+        short = np.flatnonzero(~(length > snap))
+        if len(short):
+            k = int(short[0])
+            raise MosaicError(
+                f"{len(short)} segment(s) have zero length (first: segment {k}, from {_xy(seg[k, 0])} to "
+                f"{_xy(seg[k, 1])}); remove them (a crack needs two distinct ends)"
+            )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                lines = shapely.linestrings(seg.reshape(-1, 2), indices=np.repeat(np.arange(len(seg)), 2))
+                boundary = domain.boundary
+                clipped = shapely.intersection(lines, domain) if len(lines) else lines
+                noded = shapely.union_all(np.concatenate([clipped, [boundary]]))
+            except shapely.errors.GEOSException as exc:
+                raise MosaicError(f"the segments cannot be noded ({exc}); check for nearly coincident cracks") from None
+            parts = shapely.get_parts(noded)
+            coords, idx = shapely.get_coordinates(parts, return_index=True)
+            # every noded part is a polyline; take its consecutive pairs as edges
+            same = idx[1:] == idx[:-1]
+            a = coords[:-1][same]
+            b = coords[1:][same]
+            pts = np.concatenate([a, b])
+            nodes, index = _snap_points(pts, snap)
+            ea, eb = index[: len(a)], index[len(a) :]
+            keep = ea != eb
+            edges = np.unique(np.sort(np.column_stack([ea[keep], eb[keep]]), axis=1), axis=0)
+            cell_nodes, cell_offsets, nodes = _cells_of_graph(nodes, edges, domain)
+            mosaic = cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
+            problems = mosaic._problems()
+            if problems:
+                raise MosaicError(
+                    "the segments do not make a valid mosaic (cracks that meet each other or the domain boundary at "
+                    "a single point make a cell that touches itself there): " + "; ".join(problems)
+                )
+        return mosaic
 
 
 # ---------------------------------------------------------------------------
@@ -848,19 +1123,97 @@ def _insert_hanging_nodes(nodes: np.ndarray, rings: list[np.ndarray], tol: float
     return out
 
 
-def _clean_rings(nodes: np.ndarray, rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def _polygon_ring(poly, label, k: int) -> np.ndarray:
+    """The (n, 2) vertices of input polygon `k` (not closed), or a MosaicError naming it by ``label(k)``.
+
+    Called once per polygon: only what cannot be checked on all polygons at once is checked here.
+    """
+    if isinstance(poly, Polygon):
+        if poly.is_empty:
+            raise MosaicError(f"{label(k)} is empty; remove it")
+        if len(poly.interiors):
+            raise MosaicError(f"{label(k)} has a hole; a cell must be a simple polygon")
+        return np.asarray(poly.exterior.coords, dtype=float)[:-1, :2]
+    if isinstance(poly, (shapely.Geometry, str, bytes)) or poly is None:
+        kind = poly.geom_type if isinstance(poly, shapely.Geometry) else type(poly).__name__
+        raise MosaicError(f"{label(k)} is a {kind}; a cell must be a Polygon or a (n, 2) array of vertices")
+    try:
+        xy = np.array(poly, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError, Warning) as exc:
+        raise MosaicError(f"{label(k)} must be an array of numbers ({type(exc).__name__}: {exc})") from None
+    if xy.ndim != 2 or xy.shape[1] != 2:
+        raise MosaicError(f"{label(k)} must be a shapely Polygon or a (n, 2) array, got shape {xy.shape}")
+    if len(xy) > 1 and (xy[0] == xy[-1]).all():
+        xy = xy[:-1]
+    return xy
+
+
+def _polygon_error(rings: list[np.ndarray], domain, label) -> MosaicError | None:
+    """Why polygons do not tile `domain` (or their union), naming the first culprit and a point; None if not found.
+
+    In order: a polygon that is not simple; two polygons that are the same cell or
+    overlap; a polygon reaching outside the domain; a gap the cells leave. Only run
+    once a mosaic has failed, so its cost does not matter.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        polys = shapely.polygons(shapely.linearrings(np.concatenate(rings), indices=np.repeat(
+            np.arange(len(rings)), [len(r) for r in rings])))
+        ok = shapely.is_valid(polys)
+        if not ok.all():
+            k = int(np.argmin(ok))
+            return MosaicError(f"{label(k)} is not a simple polygon ({_point_reason(shapely.is_valid_reason(polys[k]))}); "
+                               "its outline must not cross or touch itself: fix the vertex order or split it")
+        area = shapely.area(polys)
+        scale = np.sqrt(area.sum()) if domain is None else np.sqrt(domain.area)
+        tiny = 1e-9 * scale**2
+        i, j = shapely.STRtree(polys).query(polys, predicate="intersects")
+        keep = i < j
+        i, j = i[keep], j[keep]
+        if len(i):
+            both = shapely.intersection(polys[i], polys[j])
+            over = np.flatnonzero(shapely.area(both) > tiny)
+            if len(over):
+                a, b = int(i[over[0]]), int(j[over[0]])
+                where = _xy(shapely.get_coordinates(shapely.point_on_surface(both[over[0]]))[0])
+                if shapely.equals(polys[a], polys[b]):
+                    return MosaicError(f"{label(a)} and {label(b)} are the same cell (duplicate polygons at {where}); "
+                                       "remove one")
+                return MosaicError(f"{label(a)} and {label(b)} overlap (area {float(shapely.area(both[over[0]])):.3g} "
+                                   f"at {where}); cells must meet only along their sides")
+        if domain is not None:
+            out = shapely.difference(polys, domain)
+            far = np.flatnonzero(shapely.area(out) > tiny)
+            if len(far):
+                k = int(far[0])
+                where = _xy(shapely.get_coordinates(shapely.point_on_surface(out[k]))[0])
+                return MosaicError(f"{label(k)} is not inside the domain (it reaches out at {where}); give a domain "
+                                   "that contains every cell, or none (the union of the cells is then the domain)")
+            gap = shapely.difference(domain, shapely.union_all(polys))
+            if gap.area > tiny:
+                parts = shapely.get_parts(gap)
+                big = parts[int(np.argmax(shapely.area(parts)))]
+                where = _xy(shapely.get_coordinates(shapely.point_on_surface(big))[0])
+                return MosaicError(f"the cells do not fill the domain: a gap of area {gap.area:.3g} at {where}; "
+                                   "trace every cell of the domain, or give no domain (the union of the cells is "
+                                   "then the domain)")
+    return None
+
+
+def _clean_rings(nodes: np.ndarray, rings: list[np.ndarray], *, return_kept: bool = False):
     """Drop repeated consecutive nodes, orient rings counter-clockwise, flatten.
 
-    Rings that collapse to fewer than three nodes or to zero area are dropped.
+    Rings that collapse to fewer than three nodes or to zero area are dropped;
+    with `return_kept`, a third value says which rings were kept.
     """
     if not len(rings):
         raise MosaicError("the mosaic is empty: no polygon was given")
     sizes = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
     flat = np.concatenate([np.asarray(r, dtype=np.int64) for r in rings])
-    return _clean_flat(nodes, flat, sizes)
+    return _clean_flat(nodes, flat, sizes, return_kept=return_kept)
 
 
-def _clean_flat(nodes: np.ndarray, flat: np.ndarray, sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _clean_flat(nodes: np.ndarray, flat: np.ndarray, sizes: np.ndarray, *, return_kept: bool = False):
     """Vectorised :func:`_clean_rings` on flat rings given by their sizes."""
     ring = np.repeat(np.arange(len(sizes)), sizes)
     starts = np.concatenate([[0], np.cumsum(sizes)])[:-1]
@@ -888,6 +1241,8 @@ def _clean_flat(nodes: np.ndarray, flat: np.ndarray, sizes: np.ndarray) -> tuple
     sel = np.repeat(good, sizes)
     flat = flat[sel]
     sizes = sizes[good]
+    if return_kept:
+        return flat, np.concatenate([[0], np.cumsum(sizes)]), good
     return flat, np.concatenate([[0], np.cumsum(sizes)])
 
 

@@ -19,6 +19,7 @@ Two ways to size a lattice:
 from __future__ import annotations
 
 import itertools
+import numbers
 
 import numpy as np
 import shapely
@@ -26,7 +27,7 @@ from scipy.spatial import Voronoi
 from shapely.geometry import Polygon
 
 from .errors import ParameterError
-from .mosaic import Mosaic, _clean_flat, as_domain
+from .mosaic import Mosaic, _clean_flat, _units, as_domain
 
 __all__ = [
     "hexagon_lattice",
@@ -36,13 +37,49 @@ __all__ = [
     "poisson_voronoi",
     "centroidal_voronoi",
     "voronoi_mosaic",
+    "MAX_CELLS",
 ]
+
+# Synthetic mosaics with more cells than this are refused (they would take minutes and gigabytes).
+MAX_CELLS = 10**7
 
 SQ3 = np.sqrt(3.0)
 
 
 def _rng(rng) -> np.random.Generator:
+    if not (rng is None or isinstance(rng, np.random.Generator)
+            or (isinstance(rng, numbers.Integral) and not isinstance(rng, (bool, np.bool_)) and rng >= 0)):
+        raise ParameterError(f"rng must be None, an integer >= 0 or a numpy.random.Generator, got {rng!r}")
     return np.random.default_rng(rng)
+
+
+def _count(name: str, value, *, least: int = 1) -> int:
+    """A whole number of cells: an integer (or a float equal to one), at least `least`, at most MAX_CELLS."""
+    ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    if ok and not isinstance(value, numbers.Integral):
+        ok = bool(np.isfinite(value)) and float(value).is_integer()
+    if not ok:
+        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+    value = int(value)
+    if not least <= value <= MAX_CELLS:
+        raise ParameterError(f"{name} must be from {least} to {MAX_CELLS:.0e}, got {value}")
+    return value
+
+
+def _finite(name: str, value) -> float:
+    if not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_)) or not np.isfinite(value):
+        raise ParameterError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _offset(offset) -> np.ndarray:
+    try:
+        b = np.asarray(offset, dtype=float)
+    except (TypeError, ValueError):
+        b = None
+    if b is None or b.shape != (2,) or not np.isfinite(b).all() or isinstance(offset, str):
+        raise ParameterError(f"offset must be a finite (dx, dy) pair, got {offset!r}")
+    return b
 
 
 def _rotation(deg: float) -> np.ndarray:
@@ -51,24 +88,31 @@ def _rotation(deg: float) -> np.ndarray:
 
 
 def _check_counts(nx, ny):
+    nx = None if nx is None else _count("nx", nx)
+    ny = None if ny is None else _count("ny", ny)
     if nx is None or ny is None:
         raise ParameterError("give both nx and ny (whole cells), or a domain to cover")
-    if int(nx) < 1 or int(ny) < 1:
-        raise ParameterError(f"nx and ny must be at least 1, got {nx}, {ny}")
-    return int(nx), int(ny)
+    if nx * ny > MAX_CELLS:
+        raise ParameterError(f"nx * ny = {nx * ny:.3g} cells, more than {MAX_CELLS:.0e}")
+    return nx, ny
 
 
 def _positive(name, value):
-    if not (np.isfinite(value) and value > 0):
-        raise ParameterError(f"{name} must be a positive finite number, got {value}")
+    ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    if not (ok and np.isfinite(value) and value > 0):
+        raise ParameterError(f"{name} must be a positive finite number, got {value!r}")
     return float(value)
 
 
 def _index_range(domain: Polygon, rotation: float, offset, cell_w: float, cell_h: float):
     """Index ranges of a lattice (pitch cell_w × cell_h) that cover a domain in lattice coordinates."""
-    corners = np.asarray(domain.exterior.coords) - np.asarray(offset, dtype=float)
-    local = corners @ _rotation(rotation)  # rotate back: R^T applied to row vectors
+    corners = np.asarray(domain.exterior.coords) - _offset(offset)
+    local = corners @ _rotation(_finite("rotation", rotation))  # rotate back: R^T applied to row vectors
     lo, hi = local.min(axis=0), local.max(axis=0)
+    n = (hi[0] - lo[0]) / cell_w * (hi[1] - lo[1]) / cell_h
+    if not n <= MAX_CELLS:
+        raise ParameterError(f"the domain holds about {n:.3g} cells of this size, more than {MAX_CELLS:.0e}; "
+                             "use larger cells or a smaller domain")
     i0, i1 = int(np.floor(lo[0] / cell_w)) - 2, int(np.ceil(hi[0] / cell_w)) + 2
     j0, j1 = int(np.floor(lo[1] / cell_h)) - 2, int(np.ceil(hi[1] / cell_h)) + 2
     return range(i0, i1 + 1), range(j0, j1 + 1)
@@ -76,8 +120,9 @@ def _index_range(domain: Polygon, rotation: float, offset, cell_w: float, cell_h
 
 def _place(rings: list[np.ndarray], *, rotation: float, offset, domain, units: str) -> Mosaic:
     """Rotate and shift lattice cells, clip them to the domain if given, build the mosaic."""
-    R = _rotation(rotation)
-    b = np.asarray(offset, dtype=float)
+    R = _rotation(_finite("rotation", rotation))
+    b = _offset(offset)
+    _units(units)
     rings = [r @ R.T + b for r in rings]
     if domain is None:
         return Mosaic.from_polygons(rings, units=units)
@@ -242,9 +287,15 @@ def voronoi_mosaic(points, *, domain, units: str = "1") -> Mosaic:
     if not np.isclose(dom.area, shapely.envelope(dom).area, rtol=1e-12):
         raise ParameterError("voronoi_mosaic needs a rectangular (axis-aligned) domain")
     x0, y0, x1, y1 = dom.bounds
-    p = np.asarray(points, dtype=float)
+    _units(units)
+    try:
+        p = np.asarray(points, dtype=float) if not isinstance(points, (str, bytes)) else np.zeros(0)
+    except (TypeError, ValueError):
+        p = np.zeros(0)
     if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2:
-        raise ParameterError("points must be an (M, 2) array with M >= 2")
+        raise ParameterError("points must be an (M, 2) array of numbers with M >= 2")
+    if len(p) > MAX_CELLS:
+        raise ParameterError(f"{len(p)} generators, more than {MAX_CELLS:.0e}")
     inside = (p[:, 0] > x0) & (p[:, 0] < x1) & (p[:, 1] > y0) & (p[:, 1] < y1)
     if not inside.all():
         raise ParameterError("every generator must lie strictly inside the box")
@@ -283,15 +334,21 @@ def voronoi_mosaic(points, *, domain, units: str = "1") -> Mosaic:
 
 
 def _box(size) -> tuple[float, float, float, float]:
-    if np.ndim(size) == 0:
-        L = _positive("size", size)
+    if isinstance(size, numbers.Real) or (isinstance(size, np.ndarray) and size.ndim == 0):
+        L = _positive("size", size if isinstance(size, numbers.Real) else size.item())
         return (0.0, 0.0, L, L)
-    b = np.asarray(size, dtype=float)
-    if b.shape == (2,):
+    try:
+        b = np.asarray(size, dtype=float) if not isinstance(size, (str, bytes)) else None
+    except (TypeError, ValueError):
+        b = None
+    if b is not None and b.shape == (2,):
         return (0.0, 0.0, _positive("size[0]", b[0]), _positive("size[1]", b[1]))
-    if b.shape == (4,):
+    if b is not None and b.shape == (4,):
+        if not (np.isfinite(b).all() and b[2] > b[0] and b[3] > b[1]):
+            raise ParameterError(f"size (xmin, ymin, xmax, ymax) must be finite with xmin < xmax, ymin < ymax, "
+                                 f"got {tuple(b.tolist())}")
         return tuple(b.tolist())
-    raise ParameterError("size must be L, (Lx, Ly) or (xmin, ymin, xmax, ymax)")
+    raise ParameterError(f"size must be L, (Lx, Ly) or (xmin, ymin, xmax, ymax), got {size!r}")
 
 
 def poisson_voronoi(n_cells: int, *, size=1.0, rng=None, units: str = "1") -> Mosaic:
@@ -310,11 +367,11 @@ def poisson_voronoi(n_cells: int, *, size=1.0, rng=None, units: str = "1") -> Mo
     >>> m.n_cells, round(float(m.cell_areas.sum()), 9)
     (200, 100.0)
     """
-    if int(n_cells) < 2:
-        raise ParameterError(f"n_cells must be at least 2, got {n_cells}")
+    n_cells = _count("n_cells", n_cells, least=2)
     x0, y0, x1, y1 = _box(size)
+    _units(units)
     g = _rng(rng)
-    pts = np.column_stack([g.uniform(x0, x1, int(n_cells)), g.uniform(y0, y1, int(n_cells))])
+    pts = np.column_stack([g.uniform(x0, x1, n_cells), g.uniform(y0, y1, n_cells)])
     return voronoi_mosaic(pts, domain=(x0, y0, x1, y1), units=units)
 
 
@@ -348,11 +405,13 @@ def centroidal_voronoi(n_cells: int, *, size=1.0, rng=None, tol: float = 1e-10, 
     x0, y0, x1, y1 = _box(size)
     box_ = (x0, y0, x1, y1)
     g = _rng(rng)
-    n = int(n_cells)
-    if n < 2:
-        raise ParameterError(f"n_cells must be at least 2, got {n_cells}")
-    if not (0 < relaxation < 2):
+    n = _count("n_cells", n_cells, least=2)
+    _units(units)
+    if not (0 < _finite("relaxation", relaxation) < 2):
         raise ParameterError(f"relaxation must be in (0, 2), got {relaxation}")
+    if not _positive("tol", tol) < 1:
+        raise ParameterError(f"tol must be a relative tolerance in (0, 1), got {tol}")
+    max_iter = _count("max_iter", max_iter)
     spacing = np.sqrt((x1 - x0) * (y1 - y0) / n)
     step_tol = tol * spacing
     margin = 1e-9 * spacing
