@@ -33,8 +33,8 @@ from crackvision.mosaic import Mosaic
 from .gilbert import _check_size_and_seeds, gilbert_tessellation
 from .springs import InstabilityError, SpringModel, SpringParameters
 
-__all__ = ["run_simulation", "rerun", "SimulationResult", "load_initial_mosaic", "TRAJECTORY_COLUMNS",
-           "FITTED_QUANTITIES"]
+__all__ = ["run_simulation", "rerun", "SimulationResult", "load_initial_mosaic", "estimate_work", "WorkEstimate",
+           "TRAJECTORY_COLUMNS", "FITTED_QUANTITIES", "WORK_RATES"]
 
 #: Scalar columns of the trajectory, in order (the angle histogram is kept apart).
 TRAJECTORY_COLUMNS = (
@@ -154,6 +154,108 @@ def _json_dict(d: dict) -> dict:
     return {k: (_json(v) if isinstance(v, float) else v) for k, v in d.items()}
 
 
+#: Costs of a run's parts, from the tables of docs/performance.md ("Simulator", "Metrics (core)"), rounded
+#: up: (fixed seconds, seconds per cell) of one call, and the memory of the run.
+WORK_RATES = {
+    "gilbert": (0.0, 1.0e-4),          # growth + Mosaic.from_segments: 0.94 s at 10^4 seeds (table 3)
+    "cycle": (2.5e-4, 1.0e-6),         # step + checks: 0.28 ms at 121 cells, 10.4 ms at 10^4 (table 5)
+    "metrics": (1.5e-3, 9.0e-6),       # without d_H, d_M: 1.5 ms at 121 cells (table 1), 0.9 s at 10^5 (core parts)
+    "hausdorff": (3.0e-2, 3.0e-5),     # d_H and d_M: 30 ms at 121 cells (table 1), 1.6-3 s at 10^5 (core)
+    "write": (2.0, 2.0e-5),            # run.json, figures, and one GeoJSON per 10^5 cells in about 2 s
+    "bytes_base": 1.0e8,               # the interpreter and its libraries
+    "bytes_per_cell": 2.0e4,           # peak while measuring with d_H (7e3 without): 10^4 cells, 300 MB
+}
+
+
+@dataclass(frozen=True)
+class WorkEstimate:
+    """What a run will cost at most, from :data:`WORK_RATES` (:func:`estimate_work`).
+
+    Attributes
+    ----------
+    cells, nodes : int
+        Of the initial mosaic (for a Gilbert tessellation, M + 1 cells and 2M + 4 nodes).
+    cycles : int
+        The most cycles (`max_cycles`; a run that converges stops sooner).
+    seconds : float
+        Upper estimate of the time, growth, cycles, metrics and writing.
+    bytes : float
+        Upper estimate of the peak memory: the node positions of every recorded
+        cycle, the snapshots, and the work of measuring one mosaic.
+    """
+
+    cells: int
+    nodes: int
+    cycles: int
+    seconds: float
+    bytes: float
+
+    def describe(self) -> str:
+        """A short sentence: cells, cycles, time and memory.
+
+        Examples
+        --------
+        >>> WorkEstimate(cells=121, nodes=244, cycles=1000, seconds=36.0, bytes=1.05e8).describe()
+        '121 cells for up to 1000 cycles: up to about 36 s and 105 MB'
+        """
+        t = self.seconds
+        when = f"{t:.0f} s" if t < 120 else f"{t / 60:.0f} min" if t < 7200 else f"{t / 3600:.0f} h"
+        b = self.bytes
+        size = f"{b / 1e6:.0f} MB" if b < 1e9 else f"{b / 1e9:.1f} GB"
+        return f"{self.cells} cells for up to {self.cycles} cycles: up to about {when} and {size}"
+
+
+def estimate_work(initial: Mosaic | None = None, *, n_seeds: int = 120, size: float = 100.0, max_cycles: int = 1000,
+                  metrics: bool = True, hausdorff: bool = True, metrics_every: int = 1, hausdorff_every: int = 1,
+                  snapshot_every: int = 0) -> WorkEstimate:
+    """The most time and memory a :func:`run_simulation` with these options takes, before any of it is done.
+
+    Every cycle up to `max_cycles` is counted (a run that converges stops sooner),
+    at the rates of :data:`WORK_RATES`, measured on the machine of
+    docs/performance.md: another machine may be a few times faster or slower.
+
+    Parameters
+    ----------
+    initial : Mosaic, optional
+        The starting mosaic; by default a Gilbert tessellation of `n_seeds` seeds.
+    n_seeds, size, max_cycles, metrics, hausdorff, metrics_every, hausdorff_every, snapshot_every
+        As for :func:`run_simulation` (and checked as it checks them).
+
+    Returns
+    -------
+    WorkEstimate
+
+    Examples
+    --------
+    >>> e = estimate_work(n_seeds=10**6)
+    >>> e.cells, e.seconds > 3600, e.bytes > 1e10
+    (1000001, True, True)
+    """
+    if initial is None:
+        M, _ = _check_size_and_seeds(n_seeds, size)
+        cells, nodes = M + 1, 2 * M + 4
+        grow = WORK_RATES["gilbert"][1] * M
+    else:
+        cells, nodes, grow = int(initial.n_cells), int(initial.n_nodes), 0.0
+    cycles = _count("max_cycles", max_cycles, 0)
+    metrics_every = _count("metrics_every", metrics_every, 1)
+    hausdorff_every = _count("hausdorff_every", hausdorff_every, 1)
+    snapshot_every = _count("snapshot_every", snapshot_every, 0)
+
+    def cost(part: str, calls: float) -> float:
+        fixed, per_cell = WORK_RATES[part]
+        return calls * (fixed + per_cell * cells)
+
+    records = cycles // metrics_every + 2 if metrics else 2
+    with_dh = min(records, cycles // hausdorff_every + 2) if metrics and hausdorff else 0
+    snapshots = cycles // snapshot_every + 2 if snapshot_every else 2
+    seconds = (grow + cost("cycle", cycles) + cost("metrics", records if metrics else 0) + cost("hausdorff", with_dh)
+               + cost("write", 1) + WORK_RATES["write"][1] * cells * snapshots)
+    per_cell = WORK_RATES["bytes_per_cell"] if with_dh else WORK_RATES["bytes_per_cell"] * 0.35
+    memory = WORK_RATES["bytes_base"] + per_cell * cells + 16.0 * nodes * (records + snapshots)
+    return WorkEstimate(cells=cells, nodes=nodes, cycles=cycles, seconds=float(seconds), bytes=float(memory))
+
+
 def _version() -> str:
     try:
         from crackvision import __version__
@@ -270,6 +372,14 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     True
     """
     params = SpringParameters(a=a, b=b, N=N, kappa=kappa)
+    for name, value in (("gamma", gamma), ("eta", eta)):
+        try:
+            ok = math.isfinite(float(value))
+        except (TypeError, ValueError, OverflowError):
+            ok = False
+        if not ok:
+            raise ParameterError(f"{name} must be a finite coefficient of the crack energy "
+                                 f"E = gamma * (cell areas) + eta * (crack length), got {value!r}")
     tol = _check_tol(tol)
     max_cycles = _count("max_cycles", max_cycles, 0)
     snapshot_every = _count("snapshot_every", snapshot_every, 0)
