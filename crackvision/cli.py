@@ -10,6 +10,7 @@ when the command fails and shown as one line each when it succeeds.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import warnings
@@ -22,6 +23,9 @@ from .errors import CrackvisionError, UsageError, reading
 # command line that contradicts itself (an output onto an input, a UsageError).
 EXIT_BAD_INPUT = 1
 EXIT_USAGE = 2
+# simulate refuses a run estimated above these unless raised (--max-minutes, --max-memory)
+DEFAULT_MAX_MINUTES = 30.0
+DEFAULT_MAX_MEMORY_GB = 8.0
 
 
 class _Progress:
@@ -51,27 +55,34 @@ class _Progress:
 
 
 def _refuse_outputs_onto_inputs(outputs, inputs) -> None:
-    """Refuse, before any work, an output that is one of the inputs or a folder holding one.
+    """Refuse, before any work, an output that is one of the inputs, a folder holding one, or inside an input folder.
 
     `outputs` are (option, path) pairs, `inputs` (option, path) pairs (option "" for the
     command's positional files). Paths are compared resolved (``os.path.realpath``:
     ``./p.png``, ``../x/p.png`` and symlinks followed), and as the same file on disk
-    (hard links). Raises a UsageError naming both.
+    (hard links). An input folder (a run directory) is read as a whole, so nothing
+    may be written into it. Raises a UsageError naming both.
     """
+    def inside(path: str, folder: str) -> bool:
+        return path.startswith(folder.rstrip(os.sep) + os.sep)
+
     for out_option, out in outputs:
         out_real = os.path.realpath(out)
         for in_option, src in inputs:
             src_real = os.path.realpath(src)
-            same = src_real == out_real or src_real.startswith(out_real.rstrip(os.sep) + os.sep)
+            same = src_real == out_real or inside(src_real, out_real)
             if not same and os.path.exists(src) and os.path.exists(out):
                 try:
                     same = os.path.samefile(src, out)
                 except OSError:
                     same = False
+            what = f"the input {in_option} {src}" if in_option else f"the input {src}"
             if same:
-                what = f"the input {in_option} {src}" if in_option else f"the input {src}"
                 raise UsageError(f"{out_option} {out} is {what}: writing it would destroy the input; "
                                  f"give {out_option} another name")
+            if os.path.isdir(src_real) and inside(out_real, src_real):
+                raise UsageError(f"{out_option} {out} is inside {what}, a folder that is read: writing into it "
+                                 f"would change the input; give {out_option} a path outside it")
 
 
 def _check_outputs(paths, suffixes: dict[str, tuple[str, ...]], *, inputs=()) -> None:
@@ -104,6 +115,15 @@ def _check_outputs(paths, suffixes: dict[str, tuple[str, ...]], *, inputs=()) ->
         seen[key] = option
 
 
+def _memory_hint(source) -> str:
+    """What to try when measuring `source` runs out of memory."""
+    from .measure import is_mosaic_file
+
+    if is_mosaic_file(source):
+        return "the file declares more cells, nodes or array elements than fit (is it corrupt, or crafted?)"
+    return "try --preset fast, or a smaller image (--max-pixels refuses larger ones before decoding)"
+
+
 def _show_progress(json_out: bool = False, quiet: bool = False) -> bool:
     return not quiet and sys.stderr.isatty() and not (json_out and not sys.stdout.isatty())
 
@@ -111,17 +131,27 @@ def _show_progress(json_out: bool = False, quiet: bool = False) -> bool:
 def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int, size: float,
              rng_seed: int | None, tol: float, max_cycles: int, from_file: Path | None, snapshot_every: int,
              animate: bool, tau: float, gamma: float, eta: float, hausdorff: bool, metrics_every: int,
-             hausdorff_every: int, quiet: bool) -> None:
+             hausdorff_every: int, quiet: bool, max_minutes: float = DEFAULT_MAX_MINUTES,
+             max_memory: float = DEFAULT_MAX_MEMORY_GB) -> None:
     """Run the wetting-drying spring model and write a run directory.
 
     Starts from a Gilbert tessellation, or --from a mosaic file or a photo.
 
     Writes trajectory.csv, run.json, nodes.npz (the node positions of every recorded cycle),
     initial.geojson, final.geojson and plots (docs/simulation.md).
+
+    Before any cycle the run's time and memory are estimated (all --max-cycles counted);
+    a run estimated above --max-minutes or --max-memory is refused (docs/bad-input.md).
     """
     from sim.output import check_run_directory, write_run
-    from sim.run import load_initial_mosaic, run_simulation
+    from sim.run import estimate_work, load_initial_mosaic, run_simulation
     from sim.springs import InstabilityError
+
+    from .errors import NoInteriorCellsError, ParameterError, WorkLimitError
+
+    for option, value in (("--max-minutes", max_minutes), ("--max-memory", max_memory)):
+        if not (math.isfinite(value) and value > 0):
+            raise ParameterError(f"{option} must be a positive number, got {value:g}")
 
     if from_file is not None:
         _refuse_outputs_onto_inputs([("--out", out)], [("--from", from_file)])
@@ -130,7 +160,7 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
     if from_file is not None:
         from .measure import PHOTO_SUFFIXES
 
-        with reading(from_file):
+        with reading(from_file, memory_hint=_memory_hint(from_file)):
             if from_file.suffix.lower() in PHOTO_SUFFIXES:
                 from .image import extract_mosaic
 
@@ -139,7 +169,24 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
             else:
                 initial = load_initial_mosaic(from_file)
                 source = str(from_file)
+        if not initial.interior.any():
+            raise NoInteriorCellsError(f"{from_file}: no interior cell (all {initial.n_cells} cells touch the "
+                                       "domain boundary), so no metric of the run could be recorded; start from a "
+                                       "mosaic with whole cells inside its domain")
+    work = estimate_work(initial, n_seeds=seeds, size=size, max_cycles=max_cycles, metrics=True, hausdorff=hausdorff,
+                         metrics_every=metrics_every, hausdorff_every=hausdorff_every,
+                         snapshot_every=snapshot_every or (1 if animate else 0))
+    over = [f"{option} {limit:g}" for option, limit, need in (("--max-minutes", max_minutes, work.seconds / 60),
+                                                              ("--max-memory", max_memory, work.bytes / 1e9))
+            if need > limit]
+    if over:
+        raise WorkLimitError(f"refused before starting: {work.describe()} (at the rates of docs/performance.md), "
+                             f"above {' and '.join(over)}; lower --max-cycles or --seeds, record fewer metrics "
+                             "(--metrics-every, --hausdorff-every, --no-hausdorff), or raise "
+                             f"{' and '.join(o.split()[0] for o in over)}")
     show = _show_progress(quiet=quiet)
+    if show and work.seconds > 60:
+        print(f"crackvision simulate: {work.describe()} (estimated)", file=sys.stderr)
     bar = _Progress("crackvision simulate", max_cycles, enabled=show)
 
     def progress(cycle: int, disp: float, change: float) -> None:
@@ -184,6 +231,8 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
 
     _m = importlib.import_module("crackvision.measure")  # the module (the package's `measure` is the function)
 
+    _m.check_options(preset=preset, cracks=cracks, scale=scale, tau=tau, r_min=r_min, eps_p=eps_p, n_boot=n_boot,
+                     max_pixels=max_pixels, network=network, scene=scene)
     several = len(photos) > 1
     targets = [("--geojson", _m.output_path(geojson, str(p), several)) for p in photos if geojson is not None]
     targets += [("--overlay", _m.output_path(overlay, str(p), several)) for p in photos if overlay is not None]
@@ -196,7 +245,7 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
     for k, photo in enumerate(photos):
         bar.update(k, f"{photo.name} ...")
         try:
-            with reading(photo):
+            with reading(photo, memory_hint=_memory_hint(photo)):
                 results.append(_m.measure(photo, preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau,
                                           r_min=r_min, eps_p=eps_p, n_boot=n_boot, max_pixels=max_pixels,
                                           network=network, scene=scene, traced=traced,
@@ -238,7 +287,9 @@ def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: s
     import json as _json
 
     from .compare import compare as compare_sources
+    from .measure import check_options
 
+    check_options(preset=preset, cracks=cracks, scale=scale, tau=tau, n_boot=n_boot)
     if plot is not None:
         _check_outputs([("--plot", plot)], {"--plot": (".png", ".pdf", ".svg")}, inputs=[("", s) for s in sources])
     bar = _Progress("crackvision compare", len(sources), enabled=_show_progress(json_out))
@@ -331,6 +382,10 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     arg("--hausdorff-every", type=int, default=1, metavar="K", help="Compute d_H and d_M only every k cycles. "
         "Default 1.")
     arg("--quiet", "-q", action="store_true", help="No progress bar.")
+    arg("--max-minutes", type=float, default=DEFAULT_MAX_MINUTES, metavar="MIN", help="Refuse, before starting, a "
+        f"run estimated to take longer (every --max-cycles counted). Default {DEFAULT_MAX_MINUTES:g}.")
+    arg("--max-memory", type=float, default=DEFAULT_MAX_MEMORY_GB, metavar="GB", help="Refuse, before starting, a "
+        f"run estimated to need more memory. Default {DEFAULT_MAX_MEMORY_GB:g}.")
 
     arg = command(measure, "Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).")
     arg("photos", type=Path, nargs="+", metavar="PHOTO", help="Photos (PNG, JPEG, TIFF, BMP) or GeoJSON cell "
@@ -382,6 +437,7 @@ def main(argv: list[str] | None = None) -> int:
     The error boundary of every command: nothing but one line per error reaches stderr.
     """
     with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")  # recorded, never raised (even under -W error): the one line says it
         code = _main(argv)
     if code == 0:  # a library's warnings on success: one line each; on failure the error line says it all
         for text in dict.fromkeys(" ".join(str(w.message).split()) for w in caught):
@@ -415,8 +471,9 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         print("crackvision: interrupted", file=sys.stderr)
         return 130
-    except MemoryError:
-        return _report("out of memory: try --preset fast, or a smaller image")
+    except MemoryError:  # outside the reading of one input (whose error names it)
+        return _report(f"{command or 'crackvision'} ran out of memory: the inputs or the parameters ask for more "
+                       "than this machine has")
     except BrokenPipeError:  # the reader went away (| head): not an error; say nothing (Python docs, SIGPIPE)
         _stdout_to_devnull()
         return 0

@@ -32,6 +32,7 @@ See ``docs/compare.md`` for the statistics and their limits.
 from __future__ import annotations
 
 import csv
+import inspect
 import json
 import math
 import os
@@ -41,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputFileError, ParameterError, reading
-from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES
+from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES, check_options
 from .mosaic import Mosaic
 
 __all__ = ["compare", "Comparison", "Observation", "Trajectory", "load_source", "place_on_trajectory",
@@ -517,13 +518,18 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
         raise ParameterError("compare needs at least two sources (photos, mosaics or run directories)")
     kw = {"n_boot": 1000}
     kw.update(measure_kwargs or {})
+    checked = inspect.signature(check_options).parameters
+    check_options(**{k: v for k, v in kw.items() if k in checked})
     if int(kw["n_boot"]) < 2:
         raise ParameterError("compare needs standard errors: n_boot must be at least 2")
     loaded = []
     for k, s in enumerate(sources):
         if progress is not None:
             progress(k, str(s))
-        with reading(s if not isinstance(s, Mosaic) else "<mosaic>"):
+        photo = not isinstance(s, Mosaic) and Path(os.fspath(s)).suffix.lower() in PHOTO_SUFFIXES
+        hint = ("try --preset fast, or a smaller image" if photo else
+                "a file of it declares more cells, nodes or array elements than fit (is it corrupt, or crafted?)")
+        with reading(s if not isinstance(s, Mosaic) else "<mosaic>", memory_hint=hint):
             loaded.append(load_source(s, measure_kwargs=kw))
     placements, pairs = [], []
     for i in range(len(loaded)):

@@ -16,6 +16,7 @@ __all__ = [
     "ParameterError",
     "InputFileError",
     "UsageError",
+    "WorkLimitError",
     "reading",
 ]
 
@@ -44,13 +45,21 @@ class UsageError(ParameterError):
     """The command line contradicts itself, e.g. an output file that is also an input (CLI exit code 2)."""
 
 
+class WorkLimitError(ParameterError):
+    """The work asked for is estimated to exceed a stated limit (time or memory) that the caller can raise."""
+
+
 @contextlib.contextmanager
-def reading(source):
+def reading(source, *, memory_hint: str = ""):
     """Turn any failure while reading or measuring `source` into a :class:`CrackvisionError` naming it.
 
-    Our own errors, MemoryError and KeyboardInterrupt pass unchanged; anything else (a
-    decoder's error, RecursionError from deeply nested JSON, OverflowError from a huge
-    number, GEOS's TopologyException, ...) becomes one message that names `source`.
+    Our own errors pass with their type, `source` put in front of a message that
+    does not name it; KeyboardInterrupt passes unchanged. MemoryError becomes a
+    CrackvisionError that says `source` needs more memory than there is, followed by
+    `memory_hint` (what to try). Anything else (a decoder's error, RecursionError
+    from deeply nested JSON, OverflowError from a huge number, GEOS's
+    TopologyException, a library warning turned into an error, ...) becomes one
+    message that names `source`.
 
     Examples
     --------
@@ -59,10 +68,26 @@ def reading(source):
     Traceback (most recent call last):
     ...
     crackvision.errors.CrackvisionError: cells.geojson: cannot read or measure it (OverflowError: int too large to convert to float)
+    >>> with reading("cells.geojson"):
+    ...     raise ParameterError("no cell polygon")
+    Traceback (most recent call last):
+    ...
+    crackvision.errors.ParameterError: cells.geojson: no cell polygon
     """
+    name = str(source)
     try:
         yield
-    except (CrackvisionError, MemoryError):
-        raise
+    except CrackvisionError as exc:
+        if name in str(exc):
+            raise
+        try:
+            renamed = type(exc)(f"{name}: {exc}")
+        except Exception:  # an error type with other constructor arguments: as it is
+            raise exc from None
+        raise renamed from None
+    except MemoryError:
+        hint = f"; {memory_hint}" if memory_hint else ""
+        raise CrackvisionError(f"{name}: reading or measuring it needs more memory than this machine has{hint}") \
+            from None
     except Exception as exc:  # never a traceback for a bad input
-        raise CrackvisionError(f"{source}: cannot read or measure it ({type(exc).__name__}: {exc})") from None
+        raise CrackvisionError(f"{name}: cannot read or measure it ({type(exc).__name__}: {exc})") from None

@@ -19,13 +19,16 @@ import numpy as np
 
 from .mosaic import Mosaic
 
-__all__ = ["MeasureResult", "measure", "write_cells_csv", "cells_csv_text", "format_summary", "output_path",
-           "is_mosaic_file"]
+__all__ = ["MeasureResult", "measure", "check_options", "write_cells_csv", "cells_csv_text", "format_summary",
+           "output_path", "is_mosaic_file", "MAX_N_BOOT"]
 
 MOSAIC_SUFFIXES = (".geojson", ".json", ".npz")
 TRACED_KEYS = ("lambda", "mean_area", "mean_perimeter", "cells")
 PRIMARY_KEYS = ("cells", "n", "v", "D", "lambda", "p", "d_H_rel")
 PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+#: The most bootstrap resamples asked for: the 95 % interval's ends are then known to about 1e-3 of its
+#: width, and memory grows with n_boot (8 bytes a resample per metric, more for the corner counts).
+MAX_N_BOOT = 1_000_000
 
 
 def is_mosaic_file(source) -> bool:
@@ -124,6 +127,78 @@ def _scaled(mosaic: Mosaic, scale, *, name: str) -> Mosaic:
     return mosaic.transformed(factor * np.eye(2), units=units)
 
 
+def _number(name: str, value, what: str) -> float:
+    from .errors import ParameterError
+
+    try:
+        x = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be {what}, got {value!r}") from None
+    if not np.isfinite(x):
+        raise ParameterError(f"{name} must be {what}, got {value!r}")
+    return x
+
+
+def _integer(name: str, value, low: int, high: float, what: str) -> int:
+    from .errors import ParameterError
+
+    if isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be {what}, got {value!r}")
+    try:
+        ok = float(value).is_integer() and low <= int(value) <= high
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise ParameterError(f"{name} must be {what}, got {value!r}")
+    return int(value)
+
+
+def check_options(*, preset: str = "balanced", cracks: str = "auto", scale=None, tau: float = 10.0,
+                  r_min: float | None = None, eps_p: float = 0.01, n_boot: int = 1000, max_pixels: int | None = None,
+                  network="all", scene: str = "auto") -> None:
+    """Check the options of :func:`measure` before any work, whatever the source.
+
+    Every option is checked, also those that a mosaic file does not use (a preset
+    misspelt is an error for a GeoJSON input too).
+
+    Raises
+    ------
+    ParameterError
+        Naming the first option out of its range, with the range.
+
+    Examples
+    --------
+    >>> check_options(n_boot=10**12)
+    Traceback (most recent call last):
+    ...
+    crackvision.errors.ParameterError: n_boot must be 0 (no intervals) or an integer from 2 to 1000000, got 1000000000000
+    """
+    from .errors import ParameterError
+    from .image.pipeline import PRESETS, SCENES, parse_scale
+
+    if preset not in PRESETS:
+        raise ParameterError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    if cracks not in ("auto", "dark", "light"):
+        raise ParameterError(f"cracks must be 'auto', 'dark' or 'light', got {cracks!r}")
+    if scene not in SCENES:
+        raise ParameterError(f"scene must be one of {', '.join(SCENES)}, got {scene!r}")
+    numbered = (isinstance(network, str) and network.isdigit() and int(network) >= 1) or (
+        isinstance(network, (int, np.integer)) and not isinstance(network, bool) and network >= 1)
+    if not numbered and network not in ("all", "primary", None):
+        raise ParameterError(f"network must be 'all', 'primary' or a generation number >= 1, got {network!r}")
+    parse_scale(scale)
+    if not 0 <= _number("tau", tau, "an angle in degrees in [0, 180)") < 180:
+        raise ParameterError(f"tau must be an angle in degrees in [0, 180), got {tau!r}")
+    if not 0 <= _number("eps_p", eps_p, "a relative tolerance in [0, 1)") < 1:
+        raise ParameterError(f"eps_p must be a relative tolerance in [0, 1), got {eps_p!r}")
+    if r_min is not None and _number("r_min", r_min, "a finite length >= 0 (mosaic units)") < 0:
+        raise ParameterError(f"r_min must be a finite length >= 0 (mosaic units), got {r_min!r}")
+    if _integer("n_boot", n_boot, 0, MAX_N_BOOT, f"0 (no intervals) or an integer from 2 to {MAX_N_BOOT}") == 1:
+        raise ParameterError(f"n_boot must be 0 (no intervals) or an integer from 2 to {MAX_N_BOOT}, got 1")
+    if max_pixels is not None:
+        _integer("max_pixels", max_pixels, 64, float("inf"), "a number of pixels of at least 64 (8 x 8)")
+
+
 def _params(preset, cracks, scale, roi, tau, n_boot) -> dict:
     return {"preset": preset, "cracks": cracks, "scale": None if scale is None else str(scale),
             "roi": None if roi is None or not isinstance(roi, (str, os.PathLike)) else os.fspath(roi),
@@ -196,10 +271,18 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
     from .image.load import load_image
     from .metrics import compute_metrics
 
+    check_options(preset=preset, cracks=cracks, scale=scale, tau=tau, r_min=r_min, eps_p=eps_p, n_boot=n_boot,
+                  max_pixels=max_pixels, network=network, scene=scene)
     params = _params(preset, cracks, scale, roi, tau, n_boot)
     image = None
     if isinstance(source, Mosaic) or isinstance(source, dict) or is_mosaic_file(source):
+        from .errors import ParameterError
         from .io import mosaic_from_geojson, read_mosaic
+
+        if roi is not None:
+            raise ParameterError(f"{os.fspath(source) if is_mosaic_file(source) else 'a mosaic'}: a region of "
+                                 "interest (roi) applies to photos; a mosaic is measured with all its cells "
+                                 "(leave the cells outside the region out of the file)")
 
         if isinstance(source, Mosaic):
             mosaic, name = source, "<mosaic>"
@@ -256,6 +339,9 @@ CSV_COLUMNS = ("cell", "interior", "area", "perimeter", "centroid_x", "centroid_
 def cells_csv_text(results: list[MeasureResult], *, tau: float = 10.0) -> str:
     """One row per cell of every result, with a ``source`` column, as CSV text.
 
+    The lengths and areas of one table are in one unit: results in different units
+    are a ParameterError naming two of them.
+
     Examples
     --------
     >>> from crackvision.synth import square_lattice
@@ -263,8 +349,14 @@ def cells_csv_text(results: list[MeasureResult], *, tau: float = 10.0) -> str:
     >>> cells_csv_text([r]).splitlines()[0].split(",")[:3]
     ['source', 'cell', 'interior']
     """
+    from .errors import ParameterError
     from .metrics import cell_table
 
+    for r in results[1:]:
+        if r.mosaic.units != results[0].mosaic.units:
+            raise ParameterError(f"{results[0].source} is in {results[0].mosaic.units} but {r.source} in "
+                                 f"{r.mosaic.units}: one cell table cannot mix units; give --scale so that both are "
+                                 "in the same units, or write the tables separately")
     buf = _io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(("source",) + CSV_COLUMNS)
