@@ -395,9 +395,10 @@ def polarity_evidence(flat: np.ndarray, crack_width: float, roi: np.ndarray | No
     `flat` is the photo divided by its background (ground about 1,
     :attr:`~crackvision.image.mask.CrackMask.dark` of the dark reading); the light
     reading is its negative, so both are in the same units: a crack half as dark (or
-    half as bright again) as its surroundings reads 0.5 in either. The image is reduced
-    to at most about 300 000 pixels first, but never below cracks 2 px wide (each reading's
-    own cracks). A crack
+    half as bright again) as its surroundings reads 0.5 in either. Each reading is
+    looked at on the image reduced until its cracks are about 4 px wide (at most about
+    300 000 pixels, but never below cracks 2 px wide), and its mass is per pixel of
+    the full image, so that the two compare whatever their scales. A crack
     network holds far more line as its own polarity than as the other: the other
     reading sees the cracks' flanks and the blobs of grain and texture.
 
@@ -434,8 +435,9 @@ def polarity_evidence(flat: np.ndarray, crack_width: float, roi: np.ndarray | No
     masks = dict(masks or {})
     mass, support = {}, {}
     for pol, sign in (("dark", 1.0), ("light", -1.0)):
-        cw = float(widths[pol])
-        f = min(1.0, max(float(np.sqrt(POLARITY_PIXELS / float(h * w))), 2.0 / max(cw, 1e-6)))
+        cw = max(float(widths[pol]), 1e-6)
+        # cracks about 4 px wide (never under 2 px) on at most POLARITY_PIXELS pixels
+        f = min(1.0, max(2.0 / cw, min(float(np.sqrt(POLARITY_PIXELS / float(h * w))), 4.0 / cw)))
         g, r_roi, thr = flat, roi, masks.get(pol)
         if f < 1.0:
             size = (max(2, int(round(w * f))), max(2, int(round(h * f))))
@@ -444,7 +446,8 @@ def polarity_evidence(flat: np.ndarray, crack_width: float, roi: np.ndarray | No
                 r_roi = cv2.resize(roi.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
             if thr is not None:
                 thr = cv2.resize(thr.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
-        mass[pol], ev_mask = _line_mass(sign * g, cw * f, 1.0, r_roi)
+        m_f, ev_mask = _line_mass(sign * g, cw * f, 1.0, r_roi)
+        mass[pol] = m_f * f   # per pixel of the full image: lines are f times shorter, pixels f² fewer
         if thr is not None:
             if r_roi is not None:
                 thr = thr & r_roi
