@@ -232,7 +232,7 @@ def estimate_work(initial: Mosaic | None = None, *, n_seeds: int = 120, size: fl
     (1000001, True, True)
     """
     if initial is None:
-        M, _ = _check_size_and_seeds(n_seeds, size)
+        M, _ = _size_and_seeds(n_seeds, size)
         cells, nodes = M + 1, 2 * M + 4
         grow = WORK_RATES["gilbert"][1] * M
     else:
@@ -254,6 +254,17 @@ def estimate_work(initial: Mosaic | None = None, *, n_seeds: int = 120, size: fl
     per_cell = WORK_RATES["bytes_per_cell"] if with_dh else WORK_RATES["bytes_per_cell"] * 0.35
     memory = WORK_RATES["bytes_base"] + per_cell * cells + 16.0 * nodes * (records + snapshots)
     return WorkEstimate(cells=cells, nodes=nodes, cycles=cycles, seconds=float(seconds), bytes=float(memory))
+
+
+def _size_and_seeds(n_seeds, size) -> tuple[int, float]:
+    """M and L of a Gilbert tessellation, checked: L at most the largest coordinate a mosaic holds."""
+    from crackvision.mosaic import MAX_COORDINATE
+
+    M, L = _check_size_and_seeds(n_seeds, size)
+    if L > MAX_COORDINATE:
+        raise ParameterError(f"size (L) = {L:g} is beyond {MAX_COORDINATE:g}, the largest coordinate a mosaic "
+                             "holds; give the side in a larger unit")
+    return M, L
 
 
 def _version() -> str:
@@ -399,7 +410,7 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
         "version": _version(),
     }
     if initial is None:
-        M, L = _check_size_and_seeds(n_seeds, size)
+        M, L = _size_and_seeds(n_seeds, size)
         seed = _draw_seed(rng)
         initial = gilbert_tessellation(M, size=L, rng=seed)
         record.update(source="gilbert", n_seeds=M, size=L, rng_seed=seed)

@@ -138,6 +138,15 @@ def test_simulate_non_finite_energy_coefficient_is_refused(option, tmp_path, cap
     assert out == "" and not (tmp_path / "run").exists()
 
 
+def test_simulate_huge_size_is_refused_at_the_door(tmp_path, capsys):
+    assert run(["simulate", "--size", "1e300", "--seeds", "10", "--out", tmp_path / "run", "-q",
+                "--max-cycles", "2"]) == 1
+    out, err = capsys.readouterr()
+    line = one_error_line(err)
+    assert "size (L) = 1e+300" in line and "report" not in line
+    assert out == "" and not (tmp_path / "run").exists()
+
+
 def test_simulate_out_of_memory_does_not_blame_the_image_preset(tmp_path, capsys, monkeypatch):
     import sim.run
 
