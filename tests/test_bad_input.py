@@ -193,7 +193,7 @@ def test_simulate_huge_size_is_one_line(tmp_path):
     proc = _console(["simulate", "--size", "1e300", "--seeds", "10", "--out", tmp_path / "run", "-q",
                      "--max-cycles", "2"], capture_output=True, text=True)
     assert proc.returncode == 1
-    assert "simulate failed" in one_error_line(proc.stderr)
+    assert "size" in one_error_line(proc.stderr) and "1e+300" in one_error_line(proc.stderr)
     assert proc.stdout == "" and not (tmp_path / "run").exists()
 
 

@@ -213,6 +213,19 @@ def test_work_estimate_counts_every_cycle_and_the_default_run_is_allowed():
 # ---------------------------------------------------------------- 8. messages that name the real problem
 
 
+def test_one_straight_crack_on_a_plain_image_is_not_called_uniform(tmp_path, capsys):
+    # a single dark line covers under 1 % of the pixels: it is contrast, but it closes no cell
+    import cv2
+
+    g = np.full((300, 300), 200, np.uint8)
+    g[150:152, :] = 30
+    path = tmp_path / "line.png"
+    cv2.imwrite(str(path), g)
+    assert run(["measure", path]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert "no contrast" not in line and "cannot close cells" in line
+
+
 def test_negative_max_pixels_names_the_option(tmp_path, capsys):
     cells = write_squares(tmp_path / "cells.geojson", 4)
     assert run(["measure", cells, "--max-pixels", "-5"]) == 1

@@ -369,6 +369,10 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
         raise InputFileError("the region of interest is empty")
     lo, hi = np.percentile(vals[:: max(1, vals.size // 200_000)], (1, 99))
     if not (hi - lo > MIN_CONTRAST * max(abs(hi), abs(lo), 1e-6)) or hi - lo <= 1e-6:
+        full_lo, full_hi = float(vals.min()), float(vals.max())
+        if full_hi - full_lo > MIN_CONTRAST * max(abs(full_hi), abs(full_lo), 1e-6) and full_hi - full_lo > 1e-6:
+            raise InputFileError("the image is uniform but for under 1 % of its pixels (a few lines or specks): "
+                                 "they cannot close cells; use a photo whose cracks enclose several cells")
         raise InputFileError("the image is uniform (no contrast): there are no cracks to find")
     polarity = detect_polarity(g, roi) if cracks == "auto" else cracks
     stages["polarity"] = f"{polarity} ({'detected' if cracks == 'auto' else 'given'})"
