@@ -53,18 +53,12 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
 
     Examples
     --------
-    >>> import matplotlib
-    >>> matplotlib.use("Agg")
     >>> from crackvision.synth import hexagon_lattice
     >>> fig = draw_overlay(hexagon_lattice(5, 5))
     >>> len(fig.axes)
     1
     """
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
     from matplotlib.collections import LineCollection, PatchCollection
     from matplotlib.patches import Circle, Polygon as MplPolygon
 
@@ -75,7 +69,9 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
     if ax is None:
         width = 9.0
         height = max(2.0, min(14.0, width * (y1 - y0) / max(x1 - x0, 1e-9)))
-        fig, ax = plt.subplots(figsize=(width, height))
+        # a Figure of its own, not pyplot's: the caller's backend and figures are left alone
+        fig = Figure(figsize=(width, height))
+        ax = fig.add_subplot()
     else:
         fig = ax.figure
     yflip = image is not None or mosaic.units == "px"
@@ -157,11 +153,6 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
 
 def overlay_png(result, *, dpi: int | None = None, tau: float | None = None) -> bytes:
     """The overlay of a :class:`~crackvision.measure.MeasureResult` (or a Mosaic) as PNG bytes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from .mosaic import Mosaic
 
     pixel_size = 1.0
@@ -182,7 +173,6 @@ def overlay_png(result, *, dpi: int | None = None, tau: float | None = None) -> 
         dpi = int(np.clip(w / 9.0, 100, 200))
     buf = _io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
     return buf.getvalue()
 
 

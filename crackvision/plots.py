@@ -14,10 +14,7 @@ __all__ = ["figure_comparison", "save_figure"]
 
 
 def _figure(width: float, height: float):
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure   # not pyplot: the caller's backend is left alone
 
     return Figure(figsize=(width, height), layout="constrained")
 
