@@ -24,6 +24,7 @@ import contextlib
 import json
 import os
 import tempfile
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -172,8 +173,13 @@ def _int_list(values, name: str) -> np.ndarray:
 
 def _polygon_of(exterior, holes) -> Polygon:
     """A shapely polygon from ring coordinates read from a file; MosaicError if they are not numbers."""
-    ext = np.asarray(exterior, dtype=float)
-    hs = [np.asarray(h, dtype=float) for h in holes]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # complex numbers: refused, not silently truncated
+        try:
+            ext = np.asarray(exterior, dtype=float)
+            hs = [np.asarray(h, dtype=float) for h in holes]
+        except (TypeError, ValueError, OverflowError, Warning) as exc:
+            raise MosaicError(f"the domain's rings must be lists of (x, y) numbers ({type(exc).__name__})") from None
     for r in [ext, *hs]:
         if r.ndim != 2 or r.shape[1] < 2 or len(r) < 3:
             raise MosaicError(f"the domain's rings must be lists of at least 3 (x, y) points, got shape {r.shape}")
@@ -383,15 +389,17 @@ def _shape(geom: dict, k: int):
     """shapely's geometry of a GeoJSON geometry, or an InputFileError naming feature `k`."""
     import shapely
 
-    try:
-        g = shape(geom)
-    except shapely.errors.GEOSException as exc:
-        raise InputFileError(f"GeoJSON feature {k} has a malformed geometry ({exc})") from None
-    if g.is_empty:
-        raise InputFileError(f"GeoJSON feature {k} has an empty geometry")
-    xy = shapely.get_coordinates(g)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # shapely warns on NaN coordinates: refused below with one message
+        try:
+            g = shape(geom)
+        except shapely.errors.GEOSException as exc:
+            raise InputFileError(f"GeoJSON feature {k} has a malformed geometry ({exc})") from None
+        if g.is_empty:
+            raise InputFileError(f"GeoJSON feature {k} has an empty geometry")
+        xy = shapely.get_coordinates(g)
     if not np.isfinite(xy).all():
-        raise MosaicError(f"GeoJSON feature {k} has non-finite coordinates")
+        raise MosaicError(f"GeoJSON feature {k} has non-finite coordinates (NaN or infinite)")
     return g
 
 
