@@ -218,21 +218,39 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
 def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out: Path | None,
             overlay: Path | None, preset: str, cracks: str, scale: str | None, roi: Path | None, tau: float,
             r_min: float | None, eps_p: float, n_boot: int, max_pixels: int, network: str = "all",
-            scene: str = "auto", traced: bool = False) -> int:
+            scene: str = "auto", traced: bool = False, results: Path | None = None, outputs: Path | None = None,
+            overlays: bool = False, jobs: int | None = None, scheduler: str | None = None) -> int:
     """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).
 
+    Folders (their photos) and globs ('tiles/*.png', quoted) are expanded.
     A photo that cannot be measured is one line on stderr; the others are still
     printed and written, and the exit code is 1.
+
+    A batch (--results, --outputs, --jobs or --scheduler) writes one row per photo
+    to --results as each finishes, skips the photos already there with the same
+    content hash and parameters (re-run the command to resume), and runs on a
+    LocalCluster of --jobs worker processes or an existing Dask cluster
+    (docs/scale-out.md).
     """
     import importlib
     import json as _json
 
+    from .batch import expand_sources
     from .io import atomic_write, mosaic_to_geojson
 
     _m = importlib.import_module("crackvision.measure")  # the module (the package's `measure` is the function)
 
     _m.check_options(preset=preset, cracks=cracks, scale=scale, tau=tau, r_min=r_min, eps_p=eps_p, n_boot=n_boot,
                      max_pixels=max_pixels, network=network, scene=scene)
+    patterns = photos
+    photos = [Path(s) for s in expand_sources(patterns)]
+    if results is not None or outputs is not None or overlays or jobs is not None or scheduler is not None:
+        return _measure_batch(patterns, photos, json_out=json_out, geojson=geojson, csv_out=csv_out,
+                              overlay=overlay, results=results, outputs=outputs, overlays=overlays, jobs=jobs,
+                              scheduler=scheduler, roi=roi,
+                              options=dict(preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau, r_min=r_min,
+                                           eps_p=eps_p, n_boot=n_boot, max_pixels=max_pixels, network=network,
+                                           scene=scene, traced=traced))
     several = len(photos) > 1
     targets = [("--geojson", _m.output_path(geojson, str(p), several)) for p in photos if geojson is not None]
     targets += [("--overlay", _m.output_path(overlay, str(p), several)) for p in photos if overlay is not None]
@@ -279,6 +297,98 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
     elif results:
         print("\n\n".join(_m.format_summary(r) for r in results))
     return EXIT_BAD_INPUT if failed else 0
+
+
+def _typed(text: str):
+    """A results-table cell as a JSON value: numbers, true/false, empty as None, else the text."""
+    if text == "":
+        return None
+    if text in ("true", "false"):
+        return text == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _measure_batch(patterns, photos, *, json_out, geojson, csv_out, overlay, results, outputs, overlays, jobs,
+                   scheduler, roi, options) -> int:
+    """`crackvision measure` as a batch: rows to --results, outputs to --outputs, on a Dask cluster if asked."""
+    import json as _json
+    import time
+
+    from .batch import measure_batch
+    from .engine import check_engine
+    from .errors import ParameterError
+
+    single = [o for o, v in (("--geojson", geojson), ("--overlay", overlay), ("--csv", csv_out)) if v is not None]
+    if single:
+        raise ParameterError(f"{', '.join(single)} write(s) files for a few photos; in a batch (--results, --outputs, "
+                             "--jobs, --scheduler) give --outputs DIR (per photo .json and .geojson, and .png with "
+                             "--overlays)")
+    if overlays and outputs is None:
+        raise ParameterError("--overlays writes the overlay of each photo into the --outputs folder: give --outputs DIR")
+    check_engine(jobs=jobs, scheduler=scheduler)
+    if results is not None:
+        _check_outputs([("--results", results)], {"--results": (".csv",)}, inputs=[("", p) for p in photos])
+    inputs = [("", p) for p in patterns if os.path.isdir(p)] + [("", p) for p in photos]
+    inputs += [("--roi", roi)] if roi is not None else []
+    outs = [("--results", results)] if results is not None else []
+    outs += [("--outputs", outputs)] if outputs is not None else []
+    _refuse_outputs_onto_inputs(outs, inputs)
+    if outputs is not None and Path(outputs).exists() and not Path(outputs).is_dir():
+        raise ParameterError(f"--outputs {outputs}: is a file; give a folder (created if absent)")
+    bar = _Progress("crackvision measure", len(photos), enabled=_show_progress(json_out))
+    start, first = time.perf_counter(), [None]
+
+    def progress(done: int, total: int, source: str) -> None:
+        now = time.perf_counter()
+        if first[0] is None:
+            first[0] = (done, now)
+        k0, t0 = first[0]
+        rate = (done - k0) / (now - start) if now > start and done > k0 else 0.0
+        eta = f"ETA {_duration((total - done) / rate)}" if rate > 0 else "ETA ?"
+        bar.update(done, f"{rate * 60:.1f}/min  {eta}  {Path(source).name if source else ''}")
+
+    try:
+        batch = measure_batch([str(p) for p in patterns], results=results, outputs=outputs, overlays=overlays,
+                              jobs=jobs, scheduler=scheduler, progress=progress, **options)
+    finally:
+        bar.close()
+    for r in batch.rows:
+        if r["status"] != "ok":
+            _report(r["error"])
+    notes = []
+    if batch.skipped:
+        notes.append(f"skipped: already in {results} with the same content and parameters")
+    if batch.other_parameters:
+        notes.append(f"{results} also holds {batch.other_parameters} rows measured with other parameters, kept")
+    if json_out:
+        print(_json.dumps([{k: _typed(v) for k, v in r.items()} for r in batch.rows], allow_nan=False))
+    else:
+        for r in batch.rows:
+            if r["status"] == "ok":
+                conf = r["confidence.confidence"]
+                print(f"{r['source']}  ok  n {r['n'] or 'n/a'}  v {r['v'] or 'n/a'}  D {r['D'] or 'n/a'}  "
+                      f"lambda {r['lambda'] or 'n/a'}  cells {r['cells']}" + (f"  confidence {conf}" if conf else ""))
+            else:
+                print(f"{r['source']}  failed  {r['error']}")
+    wrote = [str(x) for x in (results, outputs) if x is not None]
+    print(f"crackvision measure: {batch.measured} measured, {batch.skipped} skipped, {batch.failed} failed "
+          f"({batch.where}, {batch.seconds:.1f} s)" + (f"; wrote {', '.join(wrote)}" if wrote else "")
+          + (f"; {'; '.join(notes)}" if notes else ""), file=sys.stderr)
+    return EXIT_BAD_INPUT if batch.failed else 0
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0.0, float(seconds))
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: str, cracks: str,
@@ -329,6 +439,13 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
         print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
+
+
+def _engine_options(arg) -> None:
+    arg("--jobs", type=int, default=None, metavar="N", help="Run on a Dask LocalCluster of N worker processes on "
+        "this machine (pip install 'crackvision[dask]').")
+    arg("--scheduler", default=None, metavar="ADDRESS", help="Run on an existing Dask cluster, e.g. "
+        "tcp://10.0.0.5:8786 (docs/scale-out.md).")
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
@@ -413,6 +530,12 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
         "foam) | auto. Default auto.")
     arg("--traced", action="store_true", help="Also measure the polygons along the traced cracks (lambda, area, "
         "perimeter); the core metrics use the chord polygons.")
+    arg("--results", type=Path, default=None, metavar="FILE.csv", help="A batch: append one row per photo to this "
+        "table as each finishes; photos already in it (same content and parameters) are skipped (resume).")
+    arg("--outputs", type=Path, default=None, metavar="DIR", help="A batch: write each photo's <stem>.json and "
+        "<stem>.geojson into this folder.")
+    arg("--overlays", action="store_true", help="With --outputs: also write each photo's overlay <stem>.png.")
+    _engine_options(arg)
 
     arg = command(compare, "Place photos on simulated trajectories, and compare photos or runs.")
     arg("sources", type=Path, nargs="+", metavar="SOURCE", help="Two or more photos, mosaic files (.geojson, "

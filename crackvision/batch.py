@@ -1,0 +1,508 @@
+"""Measure many photos: a results table with one row per photo, resumable, on one core or a Dask cluster.
+
+:func:`measure_batch` runs :func:`crackvision.measure.measure` on every source
+(folders and globs expanded by :func:`expand_sources`) through
+:func:`crackvision.engine.run_tasks` and appends one row per photo to a results
+CSV (:class:`ResultsTable`) as each finishes: the source, its content hash
+(SHA-256), the parameters (:data:`PARAM_COLUMNS`), every metric of the JSON of
+``crackvision measure --json`` (:data:`METRIC_COLUMNS`, nested keys joined by
+dots, intervals as ``.lo`` / ``.hi``), the status (``ok`` or ``failed``) and the
+one-line error of a photo that failed.
+
+Each row is written with one ``write`` of a whole line, flushed and fsynced, so an
+interrupted batch keeps every row it wrote (a last line cut short by a crash is
+dropped when the table is opened again). Running the same batch again skips every
+source whose (source, hash, parameters) already has a row, so a batch resumes
+where it stopped; the rows of other parameters are kept beside the new ones.
+
+A worker is sent a source's path and the options, never its pixels; it returns the
+row (and, when asked, writes the photo's JSON, GeoJSON and overlay into a folder).
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import hashlib
+import io as _io
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import CrackvisionError, InputFileError, ParameterError, reading
+from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES, check_options, is_mosaic_file
+
+__all__ = ["measure_batch", "BatchResult", "ResultsTable", "expand_sources", "content_hash", "result_row",
+           "measure_task", "PARAM_COLUMNS", "METRIC_COLUMNS", "RESULT_COLUMNS"]
+
+#: The parameters of :func:`crackvision.measure.measure` recorded in every row (and part of the resume key).
+PARAM_COLUMNS = ("preset", "cracks", "scale", "roi", "tau", "r_min", "eps_p", "n_boot", "max_pixels", "network",
+                 "scene", "traced")
+#: Every metric key of a photo's (or mosaic's) JSON, flattened (:func:`result_row`).
+METRIC_COLUMNS = (
+    "n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel", "cells", "total_cells", "interior_nodes",
+    "triangles", "d_H_error_bound",
+    "ci.n.lo", "ci.n.hi", "ci.v.lo", "ci.v.hi", "ci.D.lo", "ci.D.hi", "ci.lambda.lo", "ci.lambda.hi",
+    "se.n", "se.v", "se.D", "se.lambda",
+    "junctions.T", "junctions.Y", "junctions.X", "junction_fractions.T", "junction_fractions.Y",
+    "junction_fractions.X", "crack_length", "E", "epsilon", "epsilon_hat", "units",
+    "resolution.r_min", "resolution.px", "resolution.crack_widths", "resolution.merged_nodes",
+    "resolution.dropped_cells", "resolution.unmerged_pinches", "resolution.orphaned_nodes",
+    "preset_used", "polarity", "crack_width", "crack_width_units", "cell_size_px", "image_size", "working_scale",
+    "near_limit_fraction", "scene_read",
+    "confidence.confidence", "confidence.reliable", "confidence.reasons", "confidence.cell_area_drift",
+    "confidence.scores.evidence", "confidence.scores.contrast", "confidence.scores.resolution",
+    "confidence.scores.cells", "confidence.scores.perspective",
+    "generations.levels", "generations.split_width", "generations.t_junctions", "generations.primary.cells",
+    "generations.primary.n", "generations.primary.v", "generations.primary.D", "generations.primary.lambda",
+    "generations.primary.p", "generations.primary.d_H_rel",
+    "traced.lambda", "traced.mean_area", "traced.mean_perimeter", "traced.cells",
+)
+#: The columns of the results table, in order.
+RESULT_COLUMNS = ("source", "hash", "kind") + PARAM_COLUMNS + METRIC_COLUMNS + ("status", "error")
+#: Keys of the JSON that are not per-photo metrics (timings, the stage report, arrays) or are columns already.
+_NOT_METRICS = ("source", "kind", "params", "stages", "seconds", "angle_histogram", "d_H_at")
+#: JSON keys whose column is renamed because a parameter has the same name.
+_RENAMED = {"preset": "preset_used", "scene": "scene_read"}
+_GLOB_CHARS = "*?["
+
+
+def expand_sources(patterns) -> list[str]:
+    """The sources named by `patterns`: files as given, folders as their photos, globs as their matches.
+
+    A folder gives the photos directly inside it (:data:`crackvision.measure.PHOTO_SUFFIXES`),
+    sorted by name; a glob (``*``, ``?``, ``[``; ``**`` for any depth) its matching
+    files, sorted; a plain file name is kept as it is, existing or not (a missing
+    file becomes a failed row). A source named twice is kept once.
+
+    Raises
+    ------
+    InputFileError
+        A glob that matches no file, or a folder without photos.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> for name in ("b.png", "a.jpg", "notes.txt"):
+    ...     _ = (d / name).write_bytes(b"")
+    >>> [pathlib.Path(s).name for s in expand_sources([d, d / "a.jpg", d / "*.txt"])]
+    ['a.jpg', 'b.png', 'notes.txt']
+    """
+    out: dict[str, None] = {}
+    for pattern in patterns:
+        text = os.fspath(pattern)
+        if os.path.isdir(text):
+            found = sorted(str(Path(text) / n) for n in os.listdir(text)
+                           if n.lower().endswith(PHOTO_SUFFIXES) and os.path.isfile(os.path.join(text, n)))
+            if not found:
+                raise InputFileError(f"{text}: a folder without photos ({', '.join(PHOTO_SUFFIXES)})")
+        elif any(c in text for c in _GLOB_CHARS) and not os.path.exists(text):
+            found = sorted(p for p in glob.glob(text, recursive=True) if os.path.isfile(p))
+            if not found:
+                raise InputFileError(f"{text}: no file matches this pattern")
+        else:
+            found = [text]
+        out.update(dict.fromkeys(found))
+    return list(out)
+
+
+def content_hash(path) -> str:
+    """The SHA-256 of a file's bytes (hex), or ``""`` if it cannot be read.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "x.bin"
+    >>> _ = p.write_bytes(b"abc")
+    >>> content_hash(p)[:16], content_hash(p.with_suffix(".missing"))
+    ('ba7816bf8f01cfea', '')
+    """
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    except OSError:
+        return ""
+    return h.hexdigest()
+
+
+def _cell(x) -> str:
+    """One value as CSV text: floats round-trip (repr), None and NaN empty, booleans true/false."""
+    if x is None:
+        return ""
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, float):
+        return repr(x) if math.isfinite(x) else ""
+    if isinstance(x, (int, str)):
+        return str(x)
+    try:  # numpy scalars
+        return _cell(x.item())
+    except AttributeError:
+        return json.dumps(x, allow_nan=False, default=str)
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{_RENAMED.get(k, k) if not prefix else k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        elif prefix == "ci." and isinstance(v, (list, tuple)) and len(v) == 2:
+            out[key + ".lo"], out[key + ".hi"] = v
+        elif key == "image_size" and isinstance(v, (list, tuple)):
+            out[key] = "x".join(str(int(x)) for x in v)
+        elif key == "confidence.reasons" and isinstance(v, (list, tuple)):
+            out[key] = "; ".join(str(x) for x in v)
+        else:
+            out[key] = v
+    return out
+
+
+def _param_values(options: dict) -> dict:
+    """The :data:`PARAM_COLUMNS` of a set of measure options, as CSV text."""
+    defaults = {"preset": "balanced", "cracks": "auto", "scale": None, "roi": None, "tau": 10.0, "r_min": None,
+                "eps_p": 0.01, "n_boot": 1000, "max_pixels": None, "network": "all", "scene": "auto",
+                "traced": False}
+    out = {}
+    for k in PARAM_COLUMNS:
+        v = options.get(k, defaults[k])
+        if k in ("tau", "eps_p", "r_min") and v is not None:
+            v = float(v)
+        elif k in ("n_boot", "max_pixels") and v is not None:
+            v = int(v)
+        elif k in ("scale", "roi", "network") and v is not None:
+            v = os.fspath(v) if isinstance(v, os.PathLike) else str(v)
+        out[k] = _cell(v)
+    return out
+
+
+def _kind_of(source: str) -> str:
+    return "mosaic" if is_mosaic_file(source) else "photo"
+
+
+def result_row(result, *, source: str, digest: str, options: dict) -> dict:
+    """The results-table row (column -> CSV text) of one :class:`~crackvision.measure.MeasureResult`.
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> from crackvision.measure import measure
+    >>> row = result_row(measure(hexagon_lattice(6, 6), n_boot=0), source="hex", digest="", options={"n_boot": 0})
+    >>> row["n"], row["v"], row["status"], row["n_boot"]
+    ('3.0', '6.0', 'ok', '0')
+    """
+    flat = _flatten({k: v for k, v in result.to_dict().items() if k not in _NOT_METRICS})
+    row = dict.fromkeys(RESULT_COLUMNS, "")
+    row.update(source=source, hash=digest, kind=result.kind, status="ok")
+    row.update(_param_values(options))
+    for k in METRIC_COLUMNS:
+        if k in flat:
+            row[k] = _cell(flat[k])
+    return row
+
+
+def _failed_row(source: str, digest: str, options: dict, message: str) -> dict:
+    row = dict.fromkeys(RESULT_COLUMNS, "")
+    line = " ".join(str(message).split())
+    row.update(source=source, hash=digest, kind=_kind_of(source), status="failed",
+               error=line if source in line else f"{source}: {line}")
+    row.update(_param_values(options))
+    return row
+
+
+def _output_stem(source: str) -> str:
+    return os.path.splitext(os.path.basename(source))[0] or "image"
+
+
+def measure_task(task: dict) -> dict:
+    """Measure one source and return its row: the task that :func:`measure_batch` runs (in a worker or here).
+
+    `task` holds ``source``, ``hash``, ``options`` (of :func:`crackvision.measure.measure`)
+    and optionally ``outputs`` (a folder for ``<stem>.json`` and ``<stem>.geojson``),
+    ``overlays`` (also ``<stem>.png``) and ``summary`` (return the readable summary).
+    Every error is caught and becomes a failed row with its one-line message.
+
+    Returns
+    -------
+    dict
+        ``row`` (:data:`RESULT_COLUMNS`), and ``summary`` (text or None).
+    """
+    from .measure import format_summary, measure
+
+    source, digest, options = task["source"], task["hash"], task["options"]
+    outputs, overlays = task.get("outputs"), bool(task.get("overlays"))
+    summary = None
+    try:
+        hint = ("the file declares more cells, nodes or array elements than fit" if is_mosaic_file(source) else
+                "try --preset fast, or a smaller image (--max-pixels refuses larger ones before decoding)")
+        with reading(source, memory_hint=hint):
+            if not os.path.exists(source):
+                raise InputFileError(f"{source}: no such file")
+            result = measure(source, keep_image=overlays, **options)
+            row = result_row(result, source=source, digest=digest, options=options)
+            if outputs is not None:
+                _write_outputs(result, Path(outputs) / _output_stem(source), tau=options.get("tau", 10.0),
+                               overlay=overlays)
+            if task.get("summary"):
+                summary = format_summary(result)
+    except CrackvisionError as exc:
+        row = _failed_row(source, digest, options, str(exc))
+    return {"row": row, "summary": summary}
+
+
+def _write_outputs(result, stem: Path, *, tau: float, overlay: bool) -> None:
+    """The JSON, GeoJSON (and overlay) of one photo, each written atomically."""
+    from .io import atomic_write, mosaic_to_geojson
+
+    with atomic_write(f"{stem}.json") as f:
+        f.write(json.dumps(result.to_dict(), allow_nan=False))
+    with atomic_write(f"{stem}.geojson") as f:
+        f.write(json.dumps(mosaic_to_geojson(result.mosaic, tau=tau, network=result.network), allow_nan=False))
+    if overlay and result.kind == "photo":
+        from .overlay import overlay_png
+
+        with atomic_write(f"{stem}.png", "wb") as f:
+            f.write(overlay_png(result))
+
+
+class ResultsTable:
+    """The results CSV of a batch: read what it holds, append rows that survive a crash.
+
+    The file starts with the header :data:`RESULT_COLUMNS`; a file with another
+    header is refused (it is not a results table of this version, or not one at
+    all). A last line cut short (a crash in the middle of a write) is dropped.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Created (with its header) if absent.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> p = os.path.join(tempfile.mkdtemp(), "results.csv")
+    >>> t = ResultsTable(p)
+    >>> t.append(dict.fromkeys(RESULT_COLUMNS, "x"))
+    >>> len(ResultsTable(p).rows)
+    1
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.rows: list[dict] = []
+        if self.path.is_dir():
+            raise InputFileError(f"{self.path}: is a folder; give --results a file name ending in .csv")
+        if self.path.exists() and self.path.stat().st_size > 0:
+            self._read()
+        else:
+            parent = self.path.parent if str(self.path.parent) else Path(".")
+            if not parent.is_dir():
+                raise InputFileError(f"cannot write {self.path}: the folder {parent} does not exist")
+            self._write_line(_csv_line(RESULT_COLUMNS), mode="w")
+
+    def _read(self) -> None:
+        try:
+            data = self.path.read_bytes()
+        except OSError as exc:
+            raise InputFileError(f"{self.path}: cannot be read ({exc.strerror or exc})") from None
+        complete = data[:data.rfind(b"\n") + 1]
+        try:
+            text = complete.decode("utf-8")
+        except UnicodeDecodeError:
+            raise InputFileError(f"{self.path}: not a results table of crackvision measure (not UTF-8 text); "
+                                 "give --results another file") from None
+        rows = list(csv.reader(_io.StringIO(text)))
+        if not rows or tuple(rows[0]) != RESULT_COLUMNS:
+            raise InputFileError(f"{self.path}: not a results table of this version of crackvision measure (its "
+                                 "header differs); give --results another file, or move this one away")
+        bad = [i + 2 for i, r in enumerate(rows[1:]) if len(r) != len(RESULT_COLUMNS)]
+        if bad:
+            raise InputFileError(f"{self.path}: line {bad[0]} has {len(rows[bad[0] - 1])} fields, not "
+                                 f"{len(RESULT_COLUMNS)}; the table was edited or is corrupt")
+        self.rows = [dict(zip(RESULT_COLUMNS, r)) for r in rows[1:]]
+        if len(complete) < len(data):  # a line cut short by a crash: drop it before appending
+            with open(self.path, "r+b") as f:
+                f.truncate(len(complete))
+                f.flush()
+                os.fsync(f.fileno())
+
+    def _write_line(self, line: str, *, mode: str = "a") -> None:
+        with open(self.path, mode, encoding="utf-8", newline="") as f:
+            f.write(line)
+            f.flush()
+            os.fsync(f.fileno())
+
+    def keys(self) -> set:
+        """The resume keys (source, hash, parameters) of the rows held."""
+        return {_key(r) for r in self.rows}
+
+    def append(self, row: dict) -> None:
+        """Append one row (a whole line, flushed and fsynced)."""
+        self._write_line(_csv_line([row.get(k, "") for k in RESULT_COLUMNS]))
+        self.rows.append({k: row.get(k, "") for k in RESULT_COLUMNS})
+
+
+def _csv_line(values) -> str:
+    buf = _io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(values)
+    return buf.getvalue()
+
+
+def _key(row: dict) -> tuple:
+    return (row["source"], row["hash"]) + tuple(row[k] for k in PARAM_COLUMNS)
+
+
+@dataclass
+class BatchResult:
+    """What :func:`measure_batch` did.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One row per source (:data:`RESULT_COLUMNS`, CSV text), in the order of the
+        sources; a skipped source's row is the one already in the table.
+    measured, skipped, failed : int
+        Sources measured now, skipped (a row held already), and failed (now or before).
+    other_parameters : int
+        Rows of the table measured with other parameters (kept as they are).
+    summaries : list of str
+        The readable summary of each source measured now (when asked).
+    where : str
+        Where the tasks ran (:class:`crackvision.engine.EngineStats`).
+    seconds : float
+    """
+
+    rows: list
+    measured: int = 0
+    skipped: int = 0
+    failed: int = 0
+    other_parameters: int = 0
+    summaries: list = field(default_factory=list)
+    where: str = "this process"
+    seconds: float = 0.0
+
+
+def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False, jobs: int | None = None,
+                  scheduler: str | None = None, progress=None, summaries: bool = False,
+                  **options) -> BatchResult:
+    """Measure every source, one row each, appending the rows to a results table as they finish.
+
+    Parameters
+    ----------
+    sources : iterable of str or os.PathLike
+        Photos, mosaic files, folders and globs (:func:`expand_sources`).
+    results : str or os.PathLike, optional
+        The results CSV (:class:`ResultsTable`): sources already in it with the same
+        hash and parameters are skipped; new rows are appended as they finish.
+    outputs : str or os.PathLike, optional
+        A folder (created if absent) for each source's ``<stem>.json`` and
+        ``<stem>.geojson`` (and ``<stem>.png`` with `overlays`).
+    overlays : bool
+        Also write the overlay PNG of each photo into `outputs`.
+    jobs, scheduler
+        Where the tasks run (:func:`crackvision.engine.run_tasks`): this process
+        by default, a LocalCluster of `jobs` workers, or an existing scheduler.
+    progress : callable, optional
+        ``progress(done, total, source)`` after each source (skipped ones counted).
+    summaries : bool
+        Keep the readable summary (:func:`crackvision.measure.format_summary`) of each.
+    **options
+        Of :func:`crackvision.measure.measure` (preset, cracks, scale, roi, tau,
+        r_min, eps_p, n_boot, max_pixels, network, scene, traced), checked first.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    ParameterError, InputFileError
+        Bad options, a results file that is not a results table, sources with the
+        same file name when `outputs` is given, before any work.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> from crackvision.io import write_mosaic
+    >>> from crackvision.synth import hexagon_lattice
+    >>> d = tempfile.mkdtemp()
+    >>> _ = write_mosaic(hexagon_lattice(5, 5), os.path.join(d, "hex.geojson"))
+    >>> b = measure_batch([os.path.join(d, "hex.geojson"), os.path.join(d, "gone.png")],
+    ...                   results=os.path.join(d, "results.csv"), n_boot=0)
+    >>> [(r["status"], r["n"]) for r in b.rows], b.failed
+    ([('ok', '3.0'), ('failed', '')], 1)
+    >>> measure_batch([os.path.join(d, "hex.geojson")], results=os.path.join(d, "results.csv"), n_boot=0).skipped
+    1
+    """
+    from .engine import EngineStats, check_engine, run_tasks
+
+    unknown = set(options) - set(PARAM_COLUMNS)
+    if unknown:
+        raise ParameterError(f"measure_batch: unknown option(s) {', '.join(sorted(unknown))}; the options are "
+                             f"{', '.join(PARAM_COLUMNS)}")
+    check_options(**{k: v for k, v in options.items() if k not in ("roi", "traced")})
+    check_engine(jobs=jobs, scheduler=scheduler)
+    names = expand_sources(sources)
+    if outputs is not None:
+        stems: dict[str, str] = {}
+        for s in names:
+            other = stems.setdefault(_output_stem(s), s)
+            if other != s:
+                raise ParameterError(f"{other} and {s} would write the same outputs ({_output_stem(s)}.*) into "
+                                     f"{outputs}; measure them in separate batches or rename one")
+        try:
+            Path(outputs).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputFileError(f"cannot write {outputs}: {exc.strerror or exc}") from None
+    table = ResultsTable(results) if results is not None else None
+    digests = [content_hash(s) for s in names]
+    params = _param_values(options)
+    held = {}
+    if table is not None:
+        for r in table.rows:
+            held[_key(r)] = r
+    batch = BatchResult(rows=[None] * len(names))
+    if table is not None:
+        ours = tuple(params[k] for k in PARAM_COLUMNS)
+        batch.other_parameters = sum(1 for r in table.rows if tuple(r[k] for k in PARAM_COLUMNS) != ours)
+    todo = []
+    for i, (s, h) in enumerate(zip(names, digests)):
+        row = held.get((s, h) + tuple(params[k] for k in PARAM_COLUMNS))
+        if row is not None:
+            batch.rows[i] = row
+            batch.skipped += 1
+        else:
+            todo.append(i)
+    done = batch.skipped
+    if progress is not None and done:
+        progress(done, len(names), "")
+    tasks = [{"source": names[i], "hash": digests[i], "options": dict(options),
+              "outputs": None if outputs is None else os.fspath(outputs), "overlays": overlays,
+              "summary": summaries} for i in todo]
+    kept_summaries: dict[int, str] = {}
+
+    def on_result(k: int, out: dict) -> None:
+        nonlocal done
+        i = todo[k]
+        row = out["row"]
+        if table is not None:
+            table.append(row)
+        batch.rows[i] = row
+        batch.measured += 1
+        if out.get("summary") is not None:
+            kept_summaries[i] = out["summary"]
+        done += 1
+        if progress is not None:
+            progress(done, len(names), names[i])
+
+    stats = run_tasks(measure_task, tasks, on_result=on_result, jobs=jobs, scheduler=scheduler,
+                      stats=EngineStats())
+    batch.where, batch.seconds = stats.where, stats.seconds
+    batch.failed = sum(1 for r in batch.rows if r["status"] != "ok")
+    batch.summaries = [kept_summaries[i] for i in sorted(kept_summaries)]
+    return batch

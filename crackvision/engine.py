@@ -1,0 +1,196 @@
+"""Where many independent tasks run: in this process, or on a Dask cluster.
+
+One engine for batches of photos (:mod:`crackvision.batch`) and ensembles of runs
+(:mod:`sim.ensemble`): :func:`run_tasks` calls a library function once per item
+and hands each result back, in the order they finish, to the caller, which writes
+it. Without `jobs` or `scheduler` the tasks run one after another in this process
+and Dask is not imported; with ``jobs=N`` a ``dask.distributed.LocalCluster`` of N
+worker processes (one thread each) is started for the call and closed after it;
+with ``scheduler="tcp://host:8786"`` an existing cluster is used.
+
+What is sent to a worker is the task function (by reference: it must be importable
+there) and its small arguments (paths and options, never pixels); what comes back
+is the task's small return value. A worker that dies is replaced and its tasks are
+run again by the scheduler; each item's result is handed back once.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
+
+from .errors import ParameterError
+
+__all__ = ["run_tasks", "check_engine", "EngineStats", "DASK_MISSING"]
+
+DASK_MISSING = ("--jobs and --scheduler need dask.distributed, which is not installed: "
+                "pip install 'crackvision[dask]' (or pip install 'dask[distributed]')")
+#: Seconds to wait for a scheduler given by address before saying it cannot be reached.
+CONNECT_TIMEOUT = 10.0
+
+
+@dataclass
+class EngineStats:
+    """What :func:`run_tasks` did: where, how many tasks, and the wall time.
+
+    Attributes
+    ----------
+    where : str
+        ``"this process"``, ``"LocalCluster of N workers"`` or the scheduler address.
+    tasks : int
+    seconds : float
+        Wall time from the first submission to the last result.
+    workers : int
+    """
+
+    where: str = "this process"
+    tasks: int = 0
+    seconds: float = 0.0
+    workers: int = 1
+    worker_peak_rss: dict = field(default_factory=dict)
+
+
+def check_engine(*, jobs: int | None = None, scheduler: str | None = None) -> None:
+    """Refuse, before any work, a `jobs` or `scheduler` that cannot work.
+
+    Raises
+    ------
+    ParameterError
+        `jobs` not a positive integer, both given, or Dask not installed.
+
+    Examples
+    --------
+    >>> check_engine(jobs=0)
+    Traceback (most recent call last):
+    ...
+    crackvision.errors.ParameterError: jobs must be a positive number of worker processes, got 0
+    """
+    if jobs is not None and scheduler is not None:
+        raise ParameterError("give --jobs (a cluster on this machine) or --scheduler (an existing cluster), not both")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ParameterError(f"jobs must be a positive number of worker processes, got {jobs!r}")
+    if scheduler is not None and not str(scheduler).strip():
+        raise ParameterError("scheduler must be an address such as tcp://10.0.0.5:8786, got an empty string")
+    if jobs is not None or scheduler is not None:
+        import importlib.util
+
+        if importlib.util.find_spec("distributed") is None:
+            raise ParameterError(DASK_MISSING)
+
+
+def _peak_rss() -> int:
+    """The peak resident memory of this process, bytes (run on each worker)."""
+    import resource
+    import sys
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return int(peak if sys.platform == "darwin" else peak * 1024)
+
+
+def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, jobs: int | None = None,
+              scheduler: str | None = None, memory_limit="auto", stats: EngineStats | None = None) -> EngineStats:
+    """Call ``func(item)`` for every item and ``on_result(index, result)`` as each one finishes.
+
+    Parameters
+    ----------
+    func : callable
+        A module-level library function (importable on the workers). It should
+        catch its own expected errors and return them as values: an exception that
+        escapes is raised here after the results before it were handed back.
+    items : iterable
+        Small, picklable arguments (paths and options).
+    on_result : callable
+        ``on_result(index, result)`` in this process, once per item, in the order
+        the tasks finish (a worker's death does not repeat it).
+    jobs : int, optional
+        Start a LocalCluster of this many worker processes for the call.
+    scheduler : str, optional
+        Address of an existing Dask scheduler.
+    memory_limit : str or int
+        Memory limit per worker of a LocalCluster (Dask's ``memory_limit``).
+    stats : EngineStats, optional
+        Filled in (and returned).
+
+    Returns
+    -------
+    EngineStats
+
+    Examples
+    --------
+    >>> out = []
+    >>> s = run_tasks(abs, [-2, 3], on_result=lambda i, r: out.append((i, r)))
+    >>> out, s.where
+    ([(0, 2), (1, 3)], 'this process')
+    """
+    check_engine(jobs=jobs, scheduler=scheduler)
+    stats = stats or EngineStats()
+    items = list(items)
+    stats.tasks = len(items)
+    t0 = time.perf_counter()
+    if jobs is None and scheduler is None:
+        for i, item in enumerate(items):
+            on_result(i, func(item))
+        stats.seconds = time.perf_counter() - t0
+        stats.worker_peak_rss = {"this process": _peak_rss()}
+        return stats
+    if not items:
+        return stats
+    with _client(jobs=jobs, scheduler=scheduler, memory_limit=memory_limit, stats=stats) as client:
+        from distributed import as_completed
+
+        t0 = time.perf_counter()
+        futures = {client.submit(func, item, pure=False): i for i, item in enumerate(items)}
+        try:
+            for fut in as_completed(futures):
+                result = fut.result()
+                on_result(futures[fut], result)
+                fut.release()
+        finally:
+            stats.seconds = time.perf_counter() - t0
+            try:
+                stats.worker_peak_rss = client.run(_peak_rss)
+            except Exception:  # a cluster shutting down: the peaks are a courtesy
+                stats.worker_peak_rss = {}
+            for fut in futures:
+                fut.cancel()
+    return stats
+
+
+class _client:
+    """A distributed.Client on a new LocalCluster (closed on exit) or on an existing scheduler."""
+
+    def __init__(self, *, jobs, scheduler, memory_limit, stats):
+        self.jobs, self.scheduler, self.memory_limit, self.stats = jobs, scheduler, memory_limit, stats
+        self.cluster = self.client = None
+
+    def __enter__(self):
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        # the cluster's own log lines (workers restarted, ...) are not the command's output
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+        if self.jobs is not None:
+            self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, memory_limit=self.memory_limit,
+                                        silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)
+            self.stats.where, self.stats.workers = f"LocalCluster of {self.jobs} workers", self.jobs
+        else:
+            try:
+                self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ParameterError(f"scheduler {self.scheduler}: cannot be reached ({type(exc).__name__}: "
+                                     f"{' '.join(str(exc).split())[:200]}); start it (dask scheduler) or check the "
+                                     "address, e.g. tcp://10.0.0.5:8786") from None
+            self.stats.where = self.scheduler
+            self.stats.workers = len(self.client.scheduler_info().get("workers", {}))
+        return self.client
+
+    def __exit__(self, *exc):
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        return False
