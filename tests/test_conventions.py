@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).parent.parent
 
 
@@ -31,3 +33,25 @@ def test_licence_citation_and_typing_marker_ship():
     cff = (ROOT / "CITATION.cff").read_text()
     assert "cff-version:" in cff and "2305.01991" in cff   # the project and the paper it implements
     assert (ROOT / "crackvision" / "py.typed").exists()
+
+
+def test_networkx_graphs_of_a_square_grid():
+    import networkx as nx
+
+    from crackvision.graphs import cell_graph, crack_graph
+    from crackvision.synth import square_lattice
+
+    m = square_lattice(3, 3)
+    side = float(np.sqrt(m.cell_areas[0]))
+    cracks = crack_graph(m)
+    # a 3 x 3 grid of squares: 4 x 4 junctions, 2 * 3 * 4 edges, Euler V - E + F = 1
+    assert (cracks.number_of_nodes(), cracks.number_of_edges()) == (16, 24)
+    assert cracks.number_of_nodes() - cracks.number_of_edges() + m.n_cells == 1
+    assert nx.is_connected(cracks)
+    centre = [i for i, d in cracks.nodes(data=True) if d["junction"] == "X"]
+    assert len(centre) == 4   # the inner crossings, where four cells meet
+    cells = cell_graph(m)
+    # rook adjacency: 2 * 3 * 2 shared sides, each one square side long
+    assert cells.number_of_edges() == 12
+    assert np.allclose([d["length"] for *_, d in cells.edges(data=True)], side)
+    assert sorted(d for _, d in cells.degree()) == [2] * 4 + [3] * 4 + [4]
