@@ -171,6 +171,10 @@ def _param_values(options: dict) -> dict:
     out = {}
     for k in PARAM_COLUMNS:
         v = options.get(k, defaults[k])
+        if k == "max_pixels" and v is None:  # the default limit, as the CLI gives it
+            from .image.load import MAX_PIXELS
+
+            v = MAX_PIXELS
         if k in ("tau", "eps_p", "r_min") and v is not None:
             v = float(v)
         elif k in ("n_boot", "max_pixels") and v is not None:
