@@ -132,10 +132,18 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
              rng_seed: int | None, tol: float, max_cycles: int, from_file: Path | None, snapshot_every: int,
              animate: bool, tau: float, gamma: float, eta: float, hausdorff: bool, metrics_every: int,
              hausdorff_every: int, quiet: bool, max_minutes: float = DEFAULT_MAX_MINUTES,
-             max_memory: float = DEFAULT_MAX_MEMORY_GB) -> None:
+             max_memory: float = DEFAULT_MAX_MEMORY_GB, ensemble: int | None = None, jobs: int | None = None,
+             scheduler: str | None = None) -> int | None:
     """Run the wetting-drying spring model and write a run directory.
 
     Starts from a Gilbert tessellation, or --from a mosaic file or a photo.
+
+    --ensemble K runs K seeds (--rng-seed, +1, ...), and comma-separated values of
+    --a, --b, --N, --kappa sweep them: one run directory per member under
+    OUT/members, and OUT/summary.csv, OUT/bands.png with the per-cycle mean, sd and
+    quantile bands; the same command again runs only the missing members. --jobs N
+    runs them on a Dask LocalCluster, --scheduler on an existing cluster
+    (docs/scale-out.md).
 
     Writes trajectory.csv, run.json, nodes.npz (the node positions of every recorded cycle),
     initial.geojson, final.geojson and plots (docs/simulation.md).
@@ -152,6 +160,17 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
     for option, value in (("--max-minutes", max_minutes), ("--max-memory", max_memory)):
         if not (math.isfinite(value) and value > 0):
             raise ParameterError(f"{option} must be a positive number, got {value:g}")
+    swept = {k: v for k, v in (("a", a), ("b", b), ("N", N), ("kappa", kappa)) if isinstance(v, list) and len(v) > 1}
+    a, b, N, kappa = (v[0] if isinstance(v, list) else v for v in (a, b, N, kappa))
+    if ensemble is not None or swept or jobs is not None or scheduler is not None:
+        return _simulate_ensemble(out=out, ensemble=1 if ensemble is None else ensemble, sweep=swept,
+                                  from_file=from_file, animate=animate, quiet=quiet, jobs=jobs, scheduler=scheduler,
+                                  rng_seed=rng_seed, max_minutes=max_minutes, max_memory=max_memory,
+                                  options=dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size, tol=tol,
+                                               max_cycles=max_cycles, tau=tau, gamma=gamma, eta=eta,
+                                               hausdorff=hausdorff, metrics_every=metrics_every,
+                                               hausdorff_every=hausdorff_every,
+                                               snapshot_every=snapshot_every or (1 if animate else 0)))
 
     if from_file is not None:
         _refuse_outputs_onto_inputs([("--out", out)], [("--from", from_file)])
@@ -299,6 +318,60 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
     return EXIT_BAD_INPUT if failed else 0
 
 
+def _simulate_ensemble(*, out, ensemble, sweep, from_file, animate, quiet, jobs, scheduler, rng_seed, max_minutes,
+                       max_memory, options) -> int:
+    """`crackvision simulate` of an ensemble or a sweep (sim.ensemble.run_ensemble)."""
+    import time
+
+    from sim.ensemble import ensemble_members, run_ensemble
+    from sim.run import estimate_work
+
+    from .engine import check_engine
+    from .errors import ParameterError, WorkLimitError
+
+    if from_file is not None:
+        raise ParameterError("--ensemble, sweeps, --jobs and --scheduler run Gilbert tessellations (one per seed); "
+                             "--from starts one run: leave it out, or run the mosaic without them")
+    check_engine(jobs=jobs, scheduler=scheduler)
+    options = {k: v for k, v in options.items() if k not in sweep}
+    members = ensemble_members(ensemble=ensemble, sweep=sweep, rng_seed=0 if rng_seed is None else rng_seed)
+    work = estimate_work(n_seeds=options["n_seeds"], size=options["size"], max_cycles=options["max_cycles"],
+                         hausdorff=options["hausdorff"], metrics_every=options["metrics_every"],
+                         hausdorff_every=options["hausdorff_every"], snapshot_every=options["snapshot_every"])
+    workers = jobs or 1
+    minutes = work.seconds * math.ceil(len(members) / workers) / 60
+    over = [f"{o} {lim:g}" for o, lim, need in (("--max-minutes", max_minutes, minutes),
+                                                ("--max-memory", max_memory, work.bytes / 1e9)) if need > lim]
+    if over and scheduler is None:
+        raise WorkLimitError(f"refused before starting: {len(members)} runs of {work.describe()} on {workers} "
+                             f"worker(s): up to about {minutes:.0f} min (at the rates of docs/performance.md), above "
+                             f"{' and '.join(over)}; lower --max-cycles, --seeds or --ensemble, use more --jobs, or "
+                             f"raise {' and '.join(o.split()[0] for o in over)}")
+    bar = _Progress("crackvision simulate", len(members), enabled=_show_progress(quiet=quiet))
+    start = time.perf_counter()
+
+    def progress(done: int, total: int, name: str) -> None:
+        rate = done / (time.perf_counter() - start)
+        bar.update(done, f"{rate * 60:.1f} runs/min  ETA {_duration((total - done) / rate) if rate else '?'}  {name}")
+
+    try:
+        result = run_ensemble(out, ensemble=ensemble, sweep=sweep, rng_seed=rng_seed, jobs=jobs, scheduler=scheduler,
+                              animate=animate, progress=progress, **options)
+    finally:
+        bar.close()
+    for m in result.members:
+        if m.get("error"):
+            _report(f"{out}/members/{m['name']}: {m['error']}")
+    for group, entry in result.summary.items():
+        lam, mean, sd = entry["count"]["lambda"], entry["mean"]["lambda"], entry["sd"]["lambda"]
+        runs = [m for m in result.members if m["group"] == group]
+        conv = sum(1 for m in runs if m.get("status") == "converged")
+        print(f"{group}: {len(runs)} runs ({conv} converged), lambda {mean[0]:.3f} -> {mean[-1]:.3f} "
+              f"(sd {sd[-1]:.3f} at cycle {int(entry['cycle'][-1])}, {int(lam[-1])} runs)")
+    print(f"{result.ran} runs, {result.skipped} already done ({result.where}, {result.seconds:.1f} s); wrote {out}")
+    return EXIT_BAD_INPUT if result.failed else 0
+
+
 def _typed(text: str):
     """A results-table cell as a JSON value: numbers, true/false, empty as None, else the text."""
     if text == "":
@@ -441,6 +514,20 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def _values(kind):
+    """An argparse type: one value, or a comma-separated list of values (a sweep)."""
+    def parse(text: str):
+        parts = [t.strip() for t in str(text).split(",")]
+        try:
+            values = [kind(t) for t in parts]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid {kind.__name__} value(s): {text!r}") from None
+        return values if len(values) > 1 else values[0]
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
 def _engine_options(arg) -> None:
     arg("--jobs", type=int, default=None, metavar="N", help="Run on a Dask LocalCluster of N worker processes on "
         "this machine (pip install 'crackvision[dask]').")
@@ -468,10 +555,16 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
 
     arg = command(simulate, "Run the wetting-drying spring model and write a run directory.")
     arg("--out", type=Path, required=True, metavar="DIR", help="Run directory to create (must not exist, or be empty).")
-    arg("--a", type=float, default=0.05, help="Shrinkage amplitude a (0 < a < b). Default 0.05.")
-    arg("--b", type=float, default=1.2, help="Decay base b of the drying steps (b > 1). Default 1.2.")
-    arg("--N", type=int, default=25, help="Drying steps per cycle (N >= 1). Default 25.")
-    arg("--kappa", type=float, default=1.0, help="Spring constant kappa (> 0, below the stable bound). Default 1.")
+    arg("--a", type=_values(float), default=0.05, help="Shrinkage amplitude a (0 < a < b); several "
+        "comma-separated values sweep it. Default 0.05.")
+    arg("--b", type=_values(float), default=1.2, help="Decay base b of the drying steps (b > 1); a list sweeps it. "
+        "Default 1.2.")
+    arg("--N", type=_values(int), default=25, help="Drying steps per cycle (N >= 1); a list sweeps it. Default 25.")
+    arg("--kappa", type=_values(float), default=1.0, help="Spring constant kappa (> 0, below the stable bound); a "
+        "list sweeps it. Default 1.")
+    arg("--ensemble", type=int, default=None, metavar="K", help="Run K seeds (--rng-seed, +1, ...) into OUT/members, "
+        "with OUT/summary.csv and OUT/bands.png (mean, sd, quantile bands per cycle); resumable.")
+    _engine_options(arg)
     arg("--seeds", type=int, default=120, metavar="M", help="Gilbert seeds M (>= 2), without --from. Default 120.")
     arg("--size", type=float, default=100.0, metavar="L",
         help="Side L of the Gilbert square, without --from. Default 100.")

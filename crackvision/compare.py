@@ -46,7 +46,7 @@ from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES, check_options
 from .mosaic import Mosaic
 
 __all__ = ["compare", "Comparison", "Observation", "Trajectory", "load_source", "place_on_trajectory",
-           "compare_observations", "PLACEMENT_METRICS"]
+           "compare_observations", "read_trajectory_csv", "PLACEMENT_METRICS"]
 
 #: Metrics of the (n, v, D, λ) domain used to place an observation on a trajectory.
 PLACEMENT_METRICS = ("n", "v", "D", "lambda")
@@ -203,6 +203,17 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
     final = _remeasure(traj.final, r_min_rel)
     return replace(traj, table=new_table, final=final), \
         f"the run re-measured at every recorded cycle at r_min / sqrt(mean cell area) = {r_min_rel:.4g}"
+
+
+def read_trajectory_csv(path) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:
+    """The ``trajectory.csv`` of a run directory `path`: cycles, the table of columns, angle counts, bin edges.
+
+    Raises
+    ------
+    InputFileError
+        No trajectory, missing columns, values that are not numbers, no cycle with metrics.
+    """
+    return _read_trajectory(Path(path))
 
 
 def _read_trajectory(path: Path) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:

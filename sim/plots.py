@@ -22,6 +22,7 @@ __all__ = [
     "figure_metrics",
     "figure_trajectory",
     "figure_energy",
+    "figure_ensemble_bands",
 ]
 
 
@@ -200,4 +201,33 @@ def figure_energy(result) -> Figure:
     if sc is not None:
         fig.colorbar(sc, ax=list(axes), label="cycle")
     fig.suptitle("Energies against roundness, fitted as Q = α λ^(−β) over the recorded cycles", fontsize=10)
+    return fig
+
+
+def figure_ensemble_bands(summary: dict, metrics=(("lambda", "λ"), ("n", "n"), ("v", "v"), ("D", "D"), ("p", "p"),
+                                                   ("d_H_rel", "d_H / √⟨A⟩"))) -> Figure:
+    """Metrics against cycle for every group of an ensemble: the mean, the 25–75 % and 5–95 % bands.
+
+    `summary` is :func:`sim.ensemble.ensemble_summary` (or :func:`sim.ensemble.read_summary_csv`).
+    """
+    fig = _figure(7, 2.0 * len(metrics) + 0.8)
+    axes = fig.subplots(len(metrics), 1, sharex=True)
+    colors = ("#4c72b0", "#c44e52", "#55a868", "#8172b2", "#ccb974", "#64b5cd", "#8c8c8c", "#e17c05")
+    for g, (group, entry) in enumerate(summary.items()):
+        color = colors[g % len(colors)]
+        c = entry["cycle"]
+        n = int(entry["count"]["lambda"].max()) if len(c) else 0
+        for ax, (key, label) in zip(axes, metrics):
+            mean = entry["mean"][key]
+            ok = np.isfinite(mean)
+            if not ok.any():
+                continue
+            ax.fill_between(c[ok], entry["q05"][key][ok], entry["q95"][key][ok], color=color, alpha=0.15, lw=0)
+            ax.fill_between(c[ok], entry["q25"][key][ok], entry["q75"][key][ok], color=color, alpha=0.3, lw=0)
+            ax.plot(c[ok], mean[ok], "-", color=color, lw=1.2, label=f"{group} ({n} runs)" if key == metrics[0][0]
+                    else None)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best", title="mean, 25-75 % and 5-95 % of the runs", title_fontsize=7)
+    axes[-1].set_xlabel("cycle")
     return fig

@@ -1,0 +1,433 @@
+"""Ensembles and sweeps of simulation runs: one run directory per member and a summary with bands.
+
+:func:`run_ensemble` runs :func:`sim.run.run_simulation` for every member (K seeds
+for every combination of the swept parameter values) through
+:func:`crackvision.engine.run_tasks`, in this process or on a Dask cluster, and
+writes each member with :func:`sim.output.write_run` (atomically: a member's
+directory is complete or absent). An ensemble directory holds
+
+- ``ensemble.json``: the format and version, the options shared by every member,
+  the sweep, the seeds and the members (name, group, parameters, seed, status);
+- ``members/<name>/``: one run directory per member (``seed-3``, or
+  ``a-0.05_kappa-1_seed-3`` in a sweep), exactly what ``crackvision simulate
+  --rng-seed 3`` with the member's parameters writes;
+- ``summary.csv``: per group, cycle and metric of :data:`sim.run.TRAJECTORY_COLUMNS`,
+  the number of members, mean, standard deviation and the 5, 25, 50, 75 and 95 %
+  quantiles (:func:`write_summary_csv`, :func:`read_summary_csv`);
+- ``bands.png``: the metrics against cycle with their quantile bands
+  (:func:`sim.plots.figure_ensemble_bands`).
+
+Member k has seed ``rng_seed + k`` (the same seeds in every group of a sweep).
+A member that converged holds its final state, so it counts at the later cycles
+of the others with its last values. Running the same ensemble into the same
+directory again runs only the members that are missing (resume).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from crackvision.errors import CrackvisionError, InputFileError, ParameterError
+
+from .run import TRAJECTORY_COLUMNS, _draw_seed
+
+__all__ = ["run_ensemble", "EnsembleResult", "ensemble_members", "ensemble_summary", "read_ensemble",
+           "write_summary_csv", "read_summary_csv", "run_member", "SWEEPABLE", "QUANTILES", "ENSEMBLE_FORMAT"]
+
+ENSEMBLE_FORMAT = "crackvision-ensemble"
+ENSEMBLE_VERSION = 1
+#: The parameters of :func:`sim.run.run_simulation` a sweep may vary.
+SWEEPABLE = ("a", "b", "N", "kappa")
+#: The quantiles of the summary, with their column names.
+QUANTILES = {"q05": 0.05, "q25": 0.25, "q50": 0.5, "q75": 0.75, "q95": 0.95}
+SUMMARY_COLUMNS = ("group", "cycle", "metric", "count", "mean", "sd") + tuple(QUANTILES)
+#: Options shared by every member (those of run_simulation that a run directory records).
+MEMBER_OPTIONS = ("a", "b", "N", "kappa", "n_seeds", "size", "tol", "max_cycles", "tau", "gamma", "eta",
+                  "hausdorff", "metrics_every", "hausdorff_every", "snapshot_every")
+
+
+def _value_text(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def ensemble_members(*, ensemble: int = 1, sweep: dict | None = None, rng_seed: int = 0) -> list[dict]:
+    """The members of an ensemble: every combination of the `sweep` values, `ensemble` seeds each.
+
+    Parameters
+    ----------
+    ensemble : int
+        Seeds per combination (K >= 1): ``rng_seed``, ``rng_seed + 1``, ...
+    sweep : dict of str to list, optional
+        Values of the parameters of :data:`SWEEPABLE`.
+    rng_seed : int
+
+    Returns
+    -------
+    list of dict
+        ``name``, ``group``, ``params`` (the swept values) and ``seed`` of each member.
+
+    Examples
+    --------
+    >>> [m["name"] for m in ensemble_members(ensemble=2, sweep={"a": [0.01, 0.05]}, rng_seed=7)]
+    ['a-0.01_seed-7', 'a-0.01_seed-8', 'a-0.05_seed-7', 'a-0.05_seed-8']
+    >>> [m["name"] for m in ensemble_members(ensemble=2, rng_seed=3)]
+    ['seed-3', 'seed-4']
+    """
+    if isinstance(ensemble, bool) or not isinstance(ensemble, (int, np.integer)) or ensemble < 1:
+        raise ParameterError(f"ensemble must be a number of seeds >= 1, got {ensemble!r}")
+    sweep = {k: list(v) for k, v in (sweep or {}).items()}
+    for k, values in sweep.items():
+        if k not in SWEEPABLE:
+            raise ParameterError(f"a sweep varies {', '.join(SWEEPABLE)}, not {k!r}")
+        if not values or len(set(values)) != len(values):
+            raise ParameterError(f"the sweep of {k} needs distinct values, got {values!r}")
+    if isinstance(rng_seed, bool) or not isinstance(rng_seed, (int, np.integer)) or rng_seed < 0:
+        raise ParameterError(f"rng_seed must be a non-negative integer, got {rng_seed!r}")
+    keys = [k for k in SWEEPABLE if k in sweep]
+    members = []
+    for combo in itertools.product(*(sweep[k] for k in keys)):
+        params = dict(zip(keys, combo))
+        group = "_".join(f"{k}-{_value_text(v)}" for k, v in params.items()) or "all"
+        for j in range(int(ensemble)):
+            seed = int(rng_seed) + j
+            name = f"{group}_seed-{seed}" if keys else f"seed-{seed}"
+            members.append({"name": name, "group": group, "params": params, "seed": seed})
+    return members
+
+
+def run_member(task: dict) -> dict:
+    """Run one member and write its run directory: the task of :func:`run_ensemble` (in a worker or here).
+
+    Errors of the run are caught: a member whose cells turned inside out is written
+    up to its last good cycle (status ``inverted``); bad parameters are status
+    ``failed``; both with their one-line error.
+    """
+    from .output import write_run
+    from .run import run_simulation
+    from .springs import InstabilityError
+
+    out = Path(task["out"])
+    try:
+        result = run_simulation(None, rng=task["seed"], **task["options"])
+        write_run(result, out, animate=task.get("animate", False), figures=task.get("figures", True))
+        status, error = ("converged" if result.converged else result.stop_reason), None
+    except InstabilityError as exc:
+        partial = getattr(exc, "result", None)
+        if partial is not None:
+            write_run(partial, out, figures=task.get("figures", True))
+        status, error = "inverted", " ".join(str(exc).split())
+    except CrackvisionError as exc:
+        status, error = "failed", " ".join(str(exc).split())
+    return {"name": task["name"], "status": status, "error": error}
+
+
+def _spec(options: dict, sweep: dict, seeds: list, ensemble: int) -> dict:
+    return {"format": ENSEMBLE_FORMAT, "version": ENSEMBLE_VERSION, "options": options,
+            "sweep": {k: list(v) for k, v in sweep.items()}, "ensemble": int(ensemble), "seeds": seeds}
+
+
+def read_ensemble(path) -> dict:
+    """The ``ensemble.json`` of an ensemble directory.
+
+    Raises
+    ------
+    InputFileError
+        Missing, not JSON, or not an ensemble of a version this code knows.
+    """
+    p = Path(path) / "ensemble.json"
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputFileError(f"{path}: not an ensemble directory (no ensemble.json)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputFileError(f"{p}: cannot be read as JSON ({type(exc).__name__}); the ensemble is corrupt") from None
+    if not isinstance(data, dict) or data.get("format") != ENSEMBLE_FORMAT:
+        raise InputFileError(f"{p}: not an ensemble.json of crackvision simulate --ensemble")
+    if data.get("version") != ENSEMBLE_VERSION:
+        raise InputFileError(f"{p}: ensemble format version {data.get('version')!r}, this crackvision reads "
+                             f"version {ENSEMBLE_VERSION}; use the crackvision that wrote it")
+    return data
+
+
+def _write_json(path: Path, data: dict) -> None:
+    from crackvision.io import atomic_write
+
+    with atomic_write(path) as f:
+        json.dump(data, f, indent=2, allow_nan=False)
+
+
+@dataclass
+class EnsembleResult:
+    """What :func:`run_ensemble` did.
+
+    Attributes
+    ----------
+    path : Path
+        The ensemble directory.
+    members : list of dict
+        ``name``, ``group``, ``params``, ``seed``, ``status``, ``error`` of each member.
+    ran, skipped : int
+        Members run now, and found complete (resume).
+    summary : dict
+        :func:`ensemble_summary` of the members.
+    where : str
+    seconds : float
+    """
+
+    path: Path
+    members: list
+    ran: int = 0
+    skipped: int = 0
+    summary: dict = field(default_factory=dict)
+    where: str = "this process"
+    seconds: float = 0.0
+
+    @property
+    def failed(self) -> int:
+        return sum(1 for m in self.members if m.get("status") in ("failed", "inverted"))
+
+
+def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed: int | None = None,
+                 jobs: int | None = None, scheduler: str | None = None, animate: bool = False, figures: bool = True,
+                 progress=None, **options) -> EnsembleResult:
+    """Run an ensemble (K seeds) or a sweep of simulation runs into one directory, resumably.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The ensemble directory: new, empty, or one this ensemble was written into
+        before (then only the missing members run).
+    ensemble : int
+        Seeds per parameter combination.
+    sweep : dict of str to list, optional
+        Values of :data:`SWEEPABLE` parameters; each combination is a group.
+    rng_seed : int, optional
+        The first seed (member k has ``rng_seed + k``); drawn and recorded if not given.
+    jobs, scheduler
+        Where the members run (:func:`crackvision.engine.run_tasks`).
+    animate, figures : bool
+        ``evolution.gif`` of each member; the figures of each member and the summary's ``bands.png``.
+    progress : callable, optional
+        ``progress(done, total, name)`` after each member.
+    **options
+        Of :func:`sim.run.run_simulation`, shared by every member (:data:`MEMBER_OPTIONS`).
+
+    Returns
+    -------
+    EnsembleResult
+
+    Raises
+    ------
+    ParameterError, InputFileError
+        Bad options, or `out` holding something else (another ensemble, other files).
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> out = os.path.join(tempfile.mkdtemp(), "ens")
+    >>> e = run_ensemble(out, ensemble=2, rng_seed=1, n_seeds=30, size=10.0, max_cycles=3, hausdorff=False,
+    ...                  figures=False)
+    >>> [m["name"] for m in e.members], e.ran, sorted(os.listdir(out))
+    (['seed-1', 'seed-2'], 2, ['ensemble.json', 'members', 'summary.csv'])
+    >>> int(e.summary["all"]["count"]["lambda"][0])
+    2
+    >>> run_ensemble(out, ensemble=2, rng_seed=1, n_seeds=30, size=10.0, max_cycles=3, hausdorff=False,
+    ...              figures=False).skipped
+    2
+    """
+    from crackvision.engine import EngineStats, check_engine, run_tasks
+
+    unknown = set(options) - set(MEMBER_OPTIONS)
+    if unknown:
+        raise ParameterError(f"run_ensemble: unknown option(s) {', '.join(sorted(unknown))}; the options are "
+                             f"{', '.join(MEMBER_OPTIONS)}")
+    check_engine(jobs=jobs, scheduler=scheduler)
+    sweep = {k: list(v) for k, v in (sweep or {}).items()}
+    overlap = set(sweep) & set(options)
+    if overlap:
+        raise ParameterError(f"{', '.join(sorted(overlap))}: both swept and fixed; give each parameter once")
+    out = Path(out)
+    resuming = out.is_dir() and (out / "ensemble.json").is_file()
+    if resuming:
+        held = read_ensemble(out)
+        if rng_seed is None:
+            rng_seed = held["seeds"][0] if held.get("seeds") else 0
+    seed0 = _draw_seed(rng_seed) if rng_seed is None else rng_seed
+    members = ensemble_members(ensemble=ensemble, sweep=sweep, rng_seed=seed0)
+    _check_member_options(options, members)
+    spec = _spec({k: options[k] for k in sorted(options)}, sweep, [seed0 + j for j in range(int(ensemble))], ensemble)
+    if resuming:
+        mine = {k: held.get(k) for k in spec}
+        if json.loads(json.dumps(spec)) != mine:
+            raise InputFileError(f"{out} holds another ensemble (other options, sweep or seeds in its ensemble.json): "
+                                 "give another --out to run this one, or the same options to resume that one")
+    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise InputFileError(f"{out} already exists and is not an ensemble directory: choose another --out")
+    (out / "members").mkdir(parents=True, exist_ok=True)
+    for stale in (out / "members").glob(".*.tmp"):  # a member interrupted in the middle of writing
+        shutil.rmtree(stale, ignore_errors=True)
+    _write_json(out / "ensemble.json", {**spec, "members": members})
+
+    result = EnsembleResult(path=out, members=[dict(m) for m in members])
+    status_file = {m["name"]: m for m in (held.get("members", []) if resuming else [])}
+    todo = []
+    for i, m in enumerate(result.members):
+        if (out / "members" / m["name"] / "run.json").is_file():
+            prev = status_file.get(m["name"], {})
+            m.update(status=prev.get("status", "done"), error=prev.get("error"))
+            result.skipped += 1
+        else:
+            todo.append(i)
+    done = result.skipped
+    tasks = [{"name": result.members[i]["name"], "out": os.fspath(out / "members" / result.members[i]["name"]),
+              "seed": result.members[i]["seed"], "animate": animate, "figures": figures,
+              "options": {**options, **result.members[i]["params"]}} for i in todo]
+
+    def on_result(k: int, r: dict) -> None:
+        nonlocal done
+        result.members[todo[k]].update(status=r["status"], error=r["error"])
+        result.ran += 1
+        done += 1
+        if progress is not None:
+            progress(done, len(members), r["name"])
+
+    try:
+        stats = run_tasks(run_member, tasks, on_result=on_result, jobs=jobs, scheduler=scheduler,
+                          stats=EngineStats())
+    finally:  # the statuses known so far, also when interrupted
+        _write_json(out / "ensemble.json", {**spec, "members": result.members})
+    result.where, result.seconds = stats.where, stats.seconds
+    result.summary = ensemble_summary(out, result.members)
+    write_summary_csv(result.summary, out / "summary.csv")
+    if figures and result.summary:
+        from .plots import figure_ensemble_bands
+
+        figure_ensemble_bands(result.summary).savefig(out / "bands.png")
+    return result
+
+
+def _check_member_options(options: dict, members: list) -> None:
+    """Check every member's parameters before any run (a sweep value out of range fails here, not in a worker)."""
+    from .run import estimate_work
+    from .springs import SpringParameters
+
+    estimate_work(**{k: options[k] for k in ("n_seeds", "size", "max_cycles", "metrics_every", "hausdorff_every",
+                                             "snapshot_every") if k in options})
+    for m in members:
+        p = {k: options.get(k, d) for k, d in (("a", 0.05), ("b", 1.2), ("N", 25), ("kappa", 1.0))}
+        p.update(m["params"])
+        SpringParameters(**p)
+
+
+def ensemble_summary(out, members: list) -> dict:
+    """Per group: the cycles, and per metric the count, mean, sd and quantiles at every cycle.
+
+    Members that converged hold their last values at the later cycles of the others;
+    cycles without a metric (``metrics_every``) are left out of its statistics.
+
+    Returns
+    -------
+    dict
+        ``{group: {"cycle": (C,) int array, "count" | "mean" | "sd" | "q05" ... : {metric: (C,) array}}}``.
+    """
+    from crackvision.compare import read_trajectory_csv
+
+    groups: dict[str, list] = {}
+    for m in members:
+        run_dir = Path(out) / "members" / m["name"]
+        if not (run_dir / "run.json").is_file():
+            continue
+        cycles, table, _counts, _edges = read_trajectory_csv(run_dir)
+        try:
+            converged = json.loads((run_dir / "run.json").read_text(encoding="utf-8")).get("converged", False)
+        except (OSError, json.JSONDecodeError):
+            converged = False
+        groups.setdefault(m["group"], []).append((cycles, table, bool(converged)))
+    summary = {}
+    metrics = [k for k in TRAJECTORY_COLUMNS if k != "cycle"]
+    for group, runs in groups.items():
+        last = max(int(c[-1]) for c, _, _ in runs)
+        cycle = np.arange(last + 1)
+        stack = {k: np.full((len(runs), last + 1), np.nan) for k in metrics}
+        for j, (c, table, converged) in enumerate(runs):
+            for k in metrics:
+                stack[k][j, c] = table[k]
+                if converged and c[-1] < last:
+                    stack[k][j, c[-1] + 1:] = table[k][-1]
+        entry = {"cycle": cycle, "count": {}, "mean": {}, "sd": {}, **{q: {} for q in QUANTILES}}
+        for k in metrics:
+            x = stack[k]
+            ok = np.isfinite(x)
+            count = ok.sum(axis=0)
+            entry["count"][k] = count
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mean = np.where(count > 0, np.nansum(np.where(ok, x, 0.0), axis=0) / np.maximum(count, 1), np.nan)
+                dev = np.where(ok, x - mean, 0.0)
+                entry["sd"][k] = np.where(count > 1, np.sqrt((dev ** 2).sum(axis=0) / np.maximum(count - 1, 1)),
+                                          np.nan)
+            entry["mean"][k] = mean
+            for q, level in QUANTILES.items():
+                col = np.full(len(cycle), np.nan)
+                for t in np.flatnonzero(count):
+                    col[t] = np.quantile(x[ok[:, t], t], level)
+                entry[q][k] = col
+        summary[group] = entry
+    return summary
+
+
+def write_summary_csv(summary: dict, path) -> Path:
+    """Write :func:`ensemble_summary` as ``summary.csv`` (one row per group, cycle and metric), atomically."""
+    from crackvision.io import atomic_write
+
+    def text(x):
+        return repr(float(x)) if math.isfinite(float(x)) else ""
+
+    with atomic_write(path, newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(SUMMARY_COLUMNS)
+        for group, entry in summary.items():
+            metrics = list(entry["mean"])
+            for t, c in enumerate(entry["cycle"]):
+                for k in metrics:
+                    w.writerow([group, int(c), k, int(entry["count"][k][t]), text(entry["mean"][k][t]),
+                                text(entry["sd"][k][t])] + [text(entry[q][k][t]) for q in QUANTILES])
+    return Path(path)
+
+
+def read_summary_csv(path) -> dict:
+    """Read a ``summary.csv`` written by :func:`write_summary_csv` back into the dict of :func:`ensemble_summary`.
+
+    Raises
+    ------
+    InputFileError
+        Not a summary of this version (its header differs).
+    """
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path}: cannot be read ({type(exc).__name__})") from None
+    if not rows or tuple(rows[0]) != SUMMARY_COLUMNS:
+        raise InputFileError(f"{path}: not an ensemble summary.csv of this version of crackvision")
+    raw: dict = {}
+    for r in rows[1:]:
+        raw.setdefault(r[0], {}).setdefault(r[2], []).append(r)
+    summary = {}
+    for group, per_metric in raw.items():
+        entry = {"cycle": None, "count": {}, "mean": {}, "sd": {}, **{q: {} for q in QUANTILES}}
+        for k, rs in per_metric.items():
+            entry["cycle"] = np.array([int(r[1]) for r in rs])
+            entry["count"][k] = np.array([int(r[3]) for r in rs])
+            for j, name in enumerate(("mean", "sd") + tuple(QUANTILES)):
+                entry[name][k] = np.array([float(r[4 + j]) if r[4 + j] != "" else np.nan for r in rs])
+        summary[group] = entry
+    return summary
