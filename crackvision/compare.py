@@ -1,8 +1,9 @@
 """Compare mosaics with each other and with simulated trajectories.
 
 How mature is the crack mosaic in a field photo, and does the wetting–drying
-model explain it? :func:`compare` takes photos, saved mosaics and simulation run
-directories and compares every pair:
+model explain it? :func:`compare` takes photos, saved mosaics, simulation run
+directories and ensemble directories (``simulate --ensemble``: each group is one
+trajectory, the mean of its runs) and compares every pair:
 
 - **observation vs run** (a photo or mosaic against a ``crackvision simulate``
   run): the cycle whose (n, v, D, λ) is nearest to the observation, each metric
@@ -46,7 +47,7 @@ from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES, check_options
 from .mosaic import Mosaic
 
 __all__ = ["compare", "Comparison", "Observation", "Trajectory", "load_source", "place_on_trajectory",
-           "compare_observations", "read_trajectory_csv", "PLACEMENT_METRICS"]
+           "compare_observations", "read_trajectory_csv", "load_ensemble_group", "PLACEMENT_METRICS"]
 
 #: Metrics of the (n, v, D, λ) domain used to place an observation on a trajectory.
 PLACEMENT_METRICS = ("n", "v", "D", "lambda")
@@ -124,6 +125,7 @@ class Trajectory:
     run: dict
     snapshots: dict
     final: Observation = field(repr=False, default=None)
+    members: list = field(repr=False, default_factory=list)
 
     @property
     def units(self) -> str:
@@ -178,6 +180,12 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
     from .io import read_mosaic, read_node_history
     from .metrics import compute_metrics
 
+    if traj.members:  # an ensemble group: every member at this resolution, then their mean per cycle
+        at = [_trajectory_at(m, r_min_rel) for m in traj.members]
+        table = _mean_table([t for t, _ in at], traj.cycles)
+        return replace(traj, table={**traj.table, **table}, members=[t for t, _ in at],
+                       final=_combine_finals(traj.final.name, [t.final for t, _ in at])), \
+            f"{len(at)} runs of the ensemble: {at[0][1]}; their mean at every cycle"
     if not r_min_rel > 0:
         return traj, "both exact (r_min = 0)"
     history = Path(traj.name) / "nodes.npz"
@@ -203,6 +211,76 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
     final = _remeasure(traj.final, r_min_rel)
     return replace(traj, table=new_table, final=final), \
         f"the run re-measured at every recorded cycle at r_min / sqrt(mean cell area) = {r_min_rel:.4g}"
+
+
+def _mean_table(members: list, cycles: np.ndarray) -> dict:
+    """The mean of (n, v, D, λ) over ensemble members at every cycle; a converged member holds its last values."""
+    row_of = {int(c): i for i, c in enumerate(cycles)}
+    table = {}
+    for k in PLACEMENT_METRICS:
+        stack = np.full((len(members), len(cycles)), np.nan)
+        for j, m in enumerate(members):
+            idx = [row_of[int(c)] for c in m.cycles]
+            stack[j, idx] = m.table[k]
+            if m.run.get("converged") and idx[-1] < len(cycles) - 1:
+                stack[j, idx[-1] + 1:] = m.table[k][-1]
+        ok = np.isfinite(stack)
+        table[k] = np.where(ok.any(axis=0), np.nansum(np.where(ok, stack, 0.0), axis=0) / np.maximum(ok.sum(0), 1),
+                            np.nan)
+    return table
+
+
+def _combine_finals(name: str, finals: list) -> Observation:
+    """The final mosaics of an ensemble's members as one observation: mean values, and as the standard error of
+    each of (n, v, D, λ) the larger of the runs' own (mean) and their spread (sd between runs)."""
+    first = finals[0]
+    values = dict(first.values)
+    se = {}
+    for k in PLACEMENT_METRICS:
+        x = np.array([f.values.get(k) for f in finals], dtype=float)
+        if np.isfinite(x).any():
+            values[k] = float(np.nanmean(x))
+        own = np.array([f.se.get(k, np.nan) for f in finals], dtype=float)
+        spread = float(np.nanstd(x, ddof=1)) if np.isfinite(x).sum() > 1 else np.nan
+        se[k] = float(np.nanmax([np.nanmean(own) if np.isfinite(own).any() else np.nan, spread]))
+    return replace(first, name=name, kind="run-final", values=values, se=se)
+
+
+def _ensemble_groups(path: Path) -> list[tuple[str, list[Path]]]:
+    """The groups of an ensemble directory and their complete member run directories."""
+    from sim.ensemble import read_ensemble
+
+    spec = read_ensemble(path)
+    groups: dict[str, list[Path]] = {}
+    for m in spec.get("members", []):
+        d = path / "members" / str(m.get("name"))
+        if (d / "run.json").is_file() and (d / "trajectory.csv").is_file():
+            groups.setdefault(str(m.get("group")), []).append(d)
+    if not groups:
+        raise InputFileError(f"{path}: an ensemble without a complete member; run the same simulate command again "
+                             "to finish it")
+    return list(groups.items())
+
+
+def load_ensemble_group(path, group: str, members, *, measure_kwargs: dict | None = None) -> Trajectory:
+    """One group of an ensemble as a :class:`Trajectory`: the mean of its members at every cycle.
+
+    Its final observation has the members' mean (n, v, D, λ) and, as standard
+    errors, the larger of the runs' own and their spread between runs.
+    """
+    runs = [load_source(d, measure_kwargs=measure_kwargs) for d in members]
+    last = max(int(r.cycles[-1]) for r in runs)
+    cycles = np.arange(int(min(r.cycles[0] for r in runs)), last + 1)
+    name = f"{path} [{group}]" if group != "all" else str(path)
+    try:
+        spec = json.loads((Path(path) / "ensemble.json").read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        spec = {}
+    return Trajectory(name=name, cycles=cycles, table=_mean_table(runs, cycles), angle_counts=np.zeros((0, 0)),
+                      angle_bin_edges=np.zeros(0), run={"ensemble": spec.get("ensemble"), "group": group,
+                                                        "runs": len(runs)},
+                      snapshots={}, final=_combine_finals(f"{name} (final, {len(runs)} runs)",
+                                                          [r.final for r in runs]), members=runs)
 
 
 def read_trajectory_csv(path) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:
@@ -541,7 +619,11 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
         hint = ("try --preset fast, or a smaller image" if photo else
                 "a file of it declares more cells, nodes or array elements than fit (is it corrupt, or crafted?)")
         with reading(s if not isinstance(s, Mosaic) else "<mosaic>", memory_hint=hint):
-            loaded.append(load_source(s, measure_kwargs=kw))
+            if not isinstance(s, Mosaic) and (Path(os.fspath(s)) / "ensemble.json").is_file():
+                for group, members in _ensemble_groups(Path(os.fspath(s))):  # one trajectory per group
+                    loaded.append(load_ensemble_group(os.fspath(s), group, members, measure_kwargs=kw))
+            else:
+                loaded.append(load_source(s, measure_kwargs=kw))
     placements, pairs = [], []
     for i in range(len(loaded)):
         for j in range(i + 1, len(loaded)):
