@@ -101,8 +101,14 @@ def _domain_to_lists(domain: Polygon) -> dict:
     }
 
 
+def _check_mosaic(mosaic, function: str) -> None:
+    if not isinstance(mosaic, Mosaic):
+        raise ParameterError(f"{function} needs a Mosaic, got {type(mosaic).__name__}")
+
+
 def mosaic_to_dict(mosaic: Mosaic) -> dict:
     """The mosaic's arrays as a JSON-ready dict (the compact ``.json`` format)."""
+    _check_mosaic(mosaic, "mosaic_to_dict")
     return {
         "format": FORMAT,
         "version": FORMAT_VERSION,
@@ -230,6 +236,7 @@ def mosaic_to_geojson(mosaic: Mosaic, *, tau: float | None = None, cell_properti
     """
     from . import metrics
 
+    _check_mosaic(mosaic, "mosaic_to_geojson")
     tau = metrics.DEFAULT_TAU if tau is None else tau
     cells = metrics.cell_table(mosaic, tau=tau)
     if cell_properties:
@@ -428,6 +435,9 @@ def write_mosaic(mosaic: Mosaic, path, *, tau: float | None = None, cell_propert
     >>> bool((read_mosaic(write_mosaic(m, p)).nodes == m.nodes).all())
     True
     """
+    _check_mosaic(mosaic, "write_mosaic")
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputFileError(f"a mosaic file must be a path (str or os.PathLike), got {type(path).__name__}")
     path = Path(path)
     ext = path.suffix.lower()
     if ext == ".geojson":

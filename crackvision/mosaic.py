@@ -603,10 +603,13 @@ class Mosaic:
         >>> float(m.transformed(2 * np.eye(2)).cell_areas.sum())
         36.0
         """
-        A = np.eye(2) if matrix is None else np.asarray(matrix, dtype=float)
-        if np.linalg.det(A) <= 0:
+        A = np.eye(2) if matrix is None else _float_array(matrix, "matrix")
+        b = _float_array(offset, "offset")
+        if A.shape != (2, 2) or b.shape != (2,) or not (np.isfinite(A).all() and np.isfinite(b).all()):
+            raise MosaicError(f"transformed() needs a finite (2, 2) matrix and (2,) offset, got shapes {A.shape} and "
+                              f"{b.shape}")
+        if not np.linalg.det(A) > 0:
             raise MosaicError("transformed() needs a matrix with a positive determinant")
-        b = np.asarray(offset, dtype=float)
         nodes = self._nodes @ A.T + b
         dom = shapely.affinity.affine_transform(self._domain, [A[0, 0], A[0, 1], A[1, 0], A[1, 1], b[0], b[1]])
         interior = self.interior if self._explicit_interior else None
@@ -841,13 +844,14 @@ class Mosaic:
         whose neighbours meet them in T-junctions (bricks) are handled.
 
         Every polygon becomes a cell, or the mosaic is refused: a polygon that is
-        not simple (a bow-tie, a ring through one point twice), empty, of zero
+        not simple (a bow-tie, a ring through one point twice), of zero
         area, a duplicate of another, overlapping another or reaching outside the
         domain, and cells that leave a gap in the domain, raise
         :class:`~crackvision.errors.MosaicError` naming the polygon and a point.
         The one exception is a sliver thinner than `snap` (area at most `snap`
         times its perimeter, as clipping a lattice to a domain leaves), which is
-        below the mosaic's resolution and merges away with its vertices. The
+        below the mosaic's resolution and merges away with its vertices; empty
+        polygons (as clipping cells to a frame leaves) are skipped. The
         mosaic returned passes :meth:`validate`.
 
         Parameters
@@ -887,7 +891,7 @@ class Mosaic:
         snap = _snap_distance(snap)
         if labels is not None:
             labels = [str(x) for x in labels]
-        label = (lambda k: labels[k] if k < len(labels) else f"polygon {k}") if labels else (lambda k: f"polygon {k}")
+        named = (lambda k: labels[k] if k < len(labels) else f"polygon {k}") if labels else (lambda k: f"polygon {k}")
         if polygons is None or isinstance(polygons, (str, bytes, shapely.Geometry, np.ndarray)) and (
                 not isinstance(polygons, np.ndarray) or polygons.ndim == 0):
             raise MosaicError(f"polygons must be a list of polygons, got {type(polygons).__name__}")
@@ -895,9 +899,12 @@ class Mosaic:
             polygons = list(polygons)
         except TypeError:
             raise MosaicError(f"polygons must be a list of polygons, got {type(polygons).__name__}") from None
+        # empty polygons (as clipping cells to a frame leaves) hold no cell and are skipped
+        given = [k for k, poly in enumerate(polygons) if not (isinstance(poly, Polygon) and poly.is_empty)]
+        label = lambda i: named(given[i])  # noqa: E731  (messages name the polygon as the caller numbered it)
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # complex numbers and the like: refused, not silently truncated
-            rings = [_polygon_ring(poly, label, k) for k, poly in enumerate(polygons)]
+            rings = [_polygon_ring(polygons[k], label, i) for i, k in enumerate(given)]
         if not rings:
             raise MosaicError("the mosaic is empty: no polygon was given")
         sizes = np.array([len(r) for r in rings])
@@ -1129,8 +1136,6 @@ def _polygon_ring(poly, label, k: int) -> np.ndarray:
     Called once per polygon: only what cannot be checked on all polygons at once is checked here.
     """
     if isinstance(poly, Polygon):
-        if poly.is_empty:
-            raise MosaicError(f"{label(k)} is empty; remove it")
         if len(poly.interiors):
             raise MosaicError(f"{label(k)} has a hole; a cell must be a simple polygon")
         return np.asarray(poly.exterior.coords, dtype=float)[:-1, :2]

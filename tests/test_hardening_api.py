@@ -174,10 +174,12 @@ def test_zero_area_polygon_is_refused_not_dropped():
         Mosaic.from_polygons(rings)
 
 
-def test_empty_polygon_is_refused_not_dropped():
+def test_messages_number_polygons_as_given_when_empty_ones_are_skipped():
+    # an empty polygon (clipping leaves them) holds no cell; the bow-tie after it is still polygon 2
     from shapely.geometry import Polygon
-    with pytest.raises(MosaicError, match="polygon 1 is empty"):
-        Mosaic.from_polygons([box(0, 0, 1, 1), Polygon()])
+    bowtie = [(1, 0), (2, 1), (2, 0), (1, 1)]
+    with pytest.raises(MosaicError, match="polygon 2 is not a simple polygon"):
+        Mosaic.from_polygons([box(0, 0, 1, 1), Polygon(), bowtie])
 
 
 def test_constructors_accept_only_what_validate_accepts():
@@ -362,3 +364,14 @@ def test_mosaic_still_refuses(changes):
 def test_compute_metrics_still_refuses(options):
     with pytest.raises(ParameterError):
         compute_metrics(synth.hexagon_lattice(4, 4), **options)
+
+
+@pytest.mark.parametrize("call, error", [
+    (lambda tmp: write_mosaic(None, tmp / "m.json"), ParameterError),
+    (lambda tmp: write_mosaic(synth.square_lattice(2, 2), 5), InputFileError),
+    (lambda tmp: synth.square_lattice(2, 2).transformed("ab"), MosaicError),
+    (lambda tmp: synth.square_lattice(2, 2).transformed(np.eye(3)), MosaicError),
+])
+def test_writers_and_transforms_refuse_wrong_types(tmp_path, call, error):
+    with pytest.raises(error):
+        call(tmp_path)
