@@ -379,6 +379,8 @@ class BatchResult:
     where : str
         Where the tasks ran (:class:`crackvision.engine.EngineStats`).
     seconds : float
+    worker_peak : dict
+        Peak resident memory (bytes) of each worker (or of this process).
     """
 
     rows: list
@@ -389,6 +391,7 @@ class BatchResult:
     summaries: list = field(default_factory=list)
     where: str = "this process"
     seconds: float = 0.0
+    worker_peak: dict = field(default_factory=dict)
 
 
 def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False, jobs: int | None = None,
@@ -507,6 +510,7 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
     stats = run_tasks(measure_task, tasks, on_result=on_result, jobs=jobs, scheduler=scheduler,
                       stats=EngineStats())
     batch.where, batch.seconds = stats.where, stats.seconds
+    batch.worker_peak = dict(stats.worker_peak_rss)
     batch.failed = sum(1 for r in batch.rows if r["status"] != "ok")
     batch.summaries = [kept_summaries[i] for i in sorted(kept_summaries)]
     return batch

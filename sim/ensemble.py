@@ -181,6 +181,8 @@ class EnsembleResult:
         :func:`ensemble_summary` of the members.
     where : str
     seconds : float
+    worker_peak : dict
+        Peak resident memory (bytes) of each worker (or of this process).
     """
 
     path: Path
@@ -190,6 +192,7 @@ class EnsembleResult:
     summary: dict = field(default_factory=dict)
     where: str = "this process"
     seconds: float = 0.0
+    worker_peak: dict = field(default_factory=dict)
 
     @property
     def failed(self) -> int:
@@ -306,6 +309,7 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
     finally:  # the statuses known so far, also when interrupted
         _write_json(out / "ensemble.json", {**spec, "members": result.members})
     result.where, result.seconds = stats.where, stats.seconds
+    result.worker_peak = dict(stats.worker_peak_rss)
     result.summary = ensemble_summary(out, result.members)
     write_summary_csv(result.summary, out / "summary.csv")
     if figures and result.summary:
