@@ -254,9 +254,16 @@ class Mosaic:
     Raises
     ------
     MosaicError
-        If the arrays are malformed: wrong shapes, non-finite coordinates,
-        indices out of range, a ring with fewer than three nodes, no cell at all.
-        The geometric invariants are checked by :meth:`validate`.
+        If the arrays are malformed: not numbers, wrong shapes, non-finite
+        coordinates or beyond :data:`MAX_COORDINATE`, indices out of range, a
+        ring with fewer than three nodes, no cell at all, an invalid domain.
+        The geometric invariants are checked by :meth:`validate` (this
+        constructor is the raw one, also used for mosaics that are checked
+        otherwise, such as a simulation step); :meth:`from_polygons`,
+        :meth:`from_segments` and :func:`crackvision.io.read_mosaic` return only
+        mosaics that pass it.
+    ParameterError
+        If `units` is not a non-empty string, or `interior` not booleans (or 0/1).
 
     Examples
     --------
@@ -565,7 +572,8 @@ class Mosaic:
         """A mosaic with the same cells and new node positions.
 
         The interior flags are kept when they were given explicitly, and
-        recomputed from the domain otherwise.
+        recomputed from the domain otherwise. The geometry is not checked (a
+        simulation step checks its own cells); call :meth:`validate` for that.
         """
         interior = self.interior if self._explicit_interior else None
         out = Mosaic(nodes, self._cell_nodes, self._cell_offsets, domain=self._domain, units=self._units,
