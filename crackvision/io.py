@@ -172,7 +172,9 @@ def _file_units(units) -> str:
 def _int_list(values, name: str) -> np.ndarray:
     """A JSON list of whole numbers as int64, or an InputFileError (floats, strings, booleans refused)."""
     arr = np.asarray(values)
-    if arr.size and arr.dtype.kind not in "iu":
+    if arr.size == 0:
+        return np.zeros(arr.shape, np.int64)
+    if arr.dtype.kind not in "iu":
         raise InputFileError(f"corrupt crackvision mosaic: {name} must be a list of integers, got {arr.dtype} values")
     return arr.astype(np.int64)
 

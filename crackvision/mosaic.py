@@ -149,7 +149,7 @@ def _index_array(data, name: str) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise MosaicError(f"{name} must be an integer array ({type(exc).__name__}: {exc})") from None
     if arr.size == 0:
-        return arr.astype(np.int64).ravel()
+        return np.zeros(arr.shape, np.int64).ravel()
     if arr.dtype.kind not in "iu":
         raise MosaicError(f"cell_nodes and cell_offsets must be integer arrays; {name} holds {arr.dtype}")
     if arr.dtype.kind == "u" and arr.max() > np.iinfo(np.int64).max:

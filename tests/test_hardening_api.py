@@ -375,3 +375,9 @@ def test_compute_metrics_still_refuses(options):
 def test_writers_and_transforms_refuse_wrong_types(tmp_path, call, error):
     with pytest.raises(error):
         call(tmp_path)
+
+
+def test_empty_complex_index_arrays_are_an_empty_mosaic_without_warnings():
+    # found by the fuzz: numpy's ComplexWarning must not escape (pytest turns it into an error)
+    with pytest.raises(MosaicError, match="empty"):
+        square(cell_nodes=np.zeros(0, complex))
