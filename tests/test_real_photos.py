@@ -241,3 +241,12 @@ def test_fast_preset_does_not_trust_texture_read_as_cracks():
     # keeps its evidence in fast too
     clean = measure(SAMPLES / "craquelure_fl187.jpg", preset="fast", n_boot=0).to_dict()["confidence"]
     assert clean["reliable"] and clean["scores"]["evidence"] > 0.8
+
+
+@pytest.mark.parametrize("photo", ["mud_nobiax_desert_cracks.jpg", "mud_nobiax_ground_cracked.jpg"])
+def test_the_mosaic_of_a_real_photo_tiles_its_frame(photo):
+    # refinement moves each node on its own and can push one past a neighbour's edge or
+    # out of the frame (on these photos, without the check, overlapping cells and holes)
+    m, info = extract_mosaic(SAMPLES / photo)
+    m.validate()   # simple cells, no crossings, every inner edge between two cells, areas sum to the frame
+    assert abs(m.cell_areas.sum() - m.domain.area) < 1e-6 * m.domain.area

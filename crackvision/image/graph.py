@@ -852,6 +852,96 @@ def _untangle(pos0, pos, r_nodes, r_sizes, rounds: int = 4):
     return pos, int(pulled.sum())
 
 
+def _assemble(pos, labels, r_cell, r_nodes, r_sizes, *, scale, roi_used, units):
+    """The Mosaic of the rings at node positions `pos` (pixels): rings oriented, unused nodes dropped.
+
+    Returns the mosaic, which rings were kept, and which of `pos` it uses.
+    """
+    H, W = labels.shape
+    # cells touching label 0 (frame or ROI edge) are not interior
+    lp = np.pad(labels, 1)
+    border = np.zeros(int(labels.max()) + 1, bool)
+    edge0 = (lp[1:-1, :-2] == 0) | (lp[1:-1, 2:] == 0) | (lp[:-2, 1:-1] == 0) | (lp[2:, 1:-1] == 0)
+    border[np.unique(labels[edge0])] = True
+    interior = ~border[r_cell]
+    # orient rings counter-clockwise (positive area in x, y)
+    starts = np.concatenate([[0], np.cumsum(r_sizes)])
+    xy = pos[r_nodes]
+    nxt = np.arange(len(r_nodes)) + 1
+    nxt[starts[1:] - 1] = starts[:-1]
+    rel = xy - np.repeat(xy[starts[:-1]], r_sizes, axis=0)
+    cross = rel[:, 0] * rel[nxt, 1] - rel[:, 1] * rel[nxt, 0]
+    area = np.add.reduceat(cross, starts[:-1])
+    good = area > 0
+    rev = area < 0
+    flat = r_nodes.copy()
+    for k in np.flatnonzero(rev):
+        flat[starts[k]:starts[k + 1]] = flat[starts[k]:starts[k + 1]][::-1]
+    good |= rev
+    keep = np.repeat(good, r_sizes)
+    flat, sizes, interior = flat[keep], r_sizes[good], interior[good]
+    used = np.zeros(len(pos), bool)
+    used[flat] = True
+    remap = np.cumsum(used) - 1
+    sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
+    nodes = pos[used] * sxy
+    cell_nodes = remap[flat]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    if roi_used:
+        polys = shapely.polygons(shapely.linearrings(nodes[cell_nodes], indices=np.repeat(np.arange(len(sizes)), sizes)))
+        union = shapely.union_all(shapely.make_valid(polys))
+        if not isinstance(union, Polygon):
+            parts = [p for p in shapely.get_parts(union) if isinstance(p, Polygon)]
+            union = max(parts, key=lambda p: p.area)
+        domain = Polygon(union.exterior)
+    else:
+        domain = box(0.0, 0.0, W * sxy[0], H * sxy[1])
+    mosaic = Mosaic(nodes, cell_nodes, offsets, domain=domain, units=units, interior=interior)
+    return mosaic, good, used
+
+
+def _bad_nodes(mosaic) -> np.ndarray:
+    """Nodes of the sides where `mosaic` is not a tiling: overlaps, gaps, crossings, nodes outside.
+
+    A directed side used by two cells (the cells overlap), a side with one cell that is
+    not on the domain's boundary (a gap, or a fold), two edges that cross or overlap away
+    from a shared node, a node outside the domain: the end nodes of each.
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> _bad_nodes(square_lattice(3, 3)).tolist()
+    []
+    """
+    nodes = np.asarray(mosaic.nodes)
+    cn, off = np.asarray(mosaic.cell_nodes), np.asarray(mosaic.cell_offsets)
+    n = len(nodes)
+    nxt = np.arange(len(cn)) + 1
+    nxt[off[1:] - 1] = off[:-1]
+    u, v = cn.astype(np.int64), cn[nxt].astype(np.int64)
+    key = u * n + v
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    onb = mosaic.node_on_boundary
+    lone = ~np.isin(v * n + u, key) & ~(onb[u] & onb[v])
+    bad = [u[cnt[inv] > 1], v[cnt[inv] > 1], u[lone], v[lone]]
+    size = max(float(np.ptp(nodes, axis=0).max()), 1e-12)
+    outside = ~shapely.covers(mosaic.domain.buffer(1e-9 * size), shapely.points(nodes))
+    bad.append(np.flatnonzero(outside))
+    # edges whose boxes overlap and that share no node must not meet at all (orientation tests)
+    E = np.asarray(mosaic.edges)
+    i, j = shapely.STRtree(shapely.linestrings(nodes[E])).query(shapely.linestrings(nodes[E]))
+    apart = (i < j) & (E[i, 0] != E[j, 0]) & (E[i, 0] != E[j, 1]) & (E[i, 1] != E[j, 0]) & (E[i, 1] != E[j, 1])
+    i, j = i[apart], j[apart]
+    a, b, c, d = nodes[E[i, 0]], nodes[E[i, 1]], nodes[E[j, 0]], nodes[E[j, 1]]
+
+    def side(p, q, r):
+        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
+
+    meet = (side(a, b, c) * side(a, b, d) <= 0) & (side(c, d, a) * side(c, d, b) <= 0)
+    bad += [E[i[meet]].ravel(), E[j[meet]].ravel()]
+    return np.unique(np.concatenate(bad)).astype(np.int64)
+
+
 def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool = True, scale=1.0,
                        units: str = "px", roi_used: bool = False, grey: np.ndarray | None = None,
                        merge_width: float | None = None) -> tuple[Mosaic, GraphInfo]:
@@ -987,45 +1077,25 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
             pos, n_again = _untangle(both[:, 2:], both[:, :2], r_nodes, r_sizes)
             info.n_nodes_untangled += n_again
         info.n_nodes_merged += n_c
-    # cells touching label 0 (frame or ROI edge) are not interior
-    lp = np.pad(labels, 1)
-    border = np.zeros(int(labels.max()) + 1, bool)
-    edge0 = (lp[1:-1, :-2] == 0) | (lp[1:-1, 2:] == 0) | (lp[:-2, 1:-1] == 0) | (lp[2:, 1:-1] == 0)
-    border[np.unique(labels[edge0])] = True
-    interior = ~border[r_cell]
-    # orient rings counter-clockwise (positive area in x, y)
-    starts = np.concatenate([[0], np.cumsum(r_sizes)])
-    xy = pos[r_nodes]
-    nxt = np.arange(len(r_nodes)) + 1
-    nxt[starts[1:] - 1] = starts[:-1]
-    rel = xy - np.repeat(xy[starts[:-1]], r_sizes, axis=0)
-    cross = rel[:, 0] * rel[nxt, 1] - rel[:, 1] * rel[nxt, 0]
-    area = np.add.reduceat(cross, starts[:-1])
-    good = area > 0
-    rev = area < 0
-    flat = r_nodes.copy()
-    for k in np.flatnonzero(rev):
-        flat[starts[k]:starts[k + 1]] = flat[starts[k]:starts[k + 1]][::-1]
-    good |= rev
-    keep = np.repeat(good, r_sizes)
-    flat, sizes, interior = flat[keep], r_sizes[good], interior[good]
-    used = np.zeros(len(pos), bool)
-    used[flat] = True
-    remap = np.cumsum(used) - 1
-    sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
-    nodes = pos[used] * sxy
-    cell_nodes = remap[flat]
-    offsets = np.concatenate([[0], np.cumsum(sizes)])
-    if roi_used:
-        polys = shapely.polygons(shapely.linearrings(nodes[cell_nodes], indices=np.repeat(np.arange(len(sizes)), sizes)))
-        union = shapely.union_all(shapely.make_valid(polys))
-        if not isinstance(union, Polygon):
-            parts = [p for p in shapely.get_parts(union) if isinstance(p, Polygon)]
-            union = max(parts, key=lambda p: p.area)
-        domain = Polygon(union.exterior)
-    else:
-        domain = box(0.0, 0.0, W * sxy[0], H * sxy[1])
-    mosaic = Mosaic(nodes, cell_nodes, offsets, domain=domain, units=units, interior=interior)
+    pos0 = both[:, 2:] if refine else pos
+    mosaic, good, used = _assemble(pos, labels, r_cell, r_nodes, r_sizes, scale=scale, roi_used=roi_used,
+                                   units=units)
+    if refine:
+        # refinement moves each node on its own; where the cells it leaves overlap, leave
+        # gaps or cross (a node pushed past a neighbour's edge, or out of the frame), the
+        # nodes involved go back to their pixel positions, which tile the frame
+        reverted = np.zeros(len(pos), bool)
+        for _ in range(4):
+            bad = np.flatnonzero(used)[_bad_nodes(mosaic)]
+            bad = bad[np.any(pos[bad] != pos0[bad], axis=1)]
+            if len(bad) == 0:
+                break
+            pos = pos.copy()
+            pos[bad] = pos0[bad]
+            reverted[bad] = True
+            mosaic, good, used = _assemble(pos, labels, r_cell, r_nodes, r_sizes, scale=scale, roi_used=roi_used,
+                                           units=units)
+        info.n_nodes_untangled += int(reverted.sum())
     info.labels = labels
     info.cell_labels = np.asarray(r_cell)[good]
     return mosaic, info
