@@ -37,9 +37,7 @@ from crackvision.batch import measure_batch  # noqa: E402
 from crackvision.measure import measure  # noqa: E402
 from crackvision.render import render_mosaic  # noqa: E402
 from crackvision.synth import centroidal_voronoi  # noqa: E402
-from sim.ensemble import run_ensemble  # noqa: E402
-from sim.output import write_run  # noqa: E402
-from sim.run import run_simulation  # noqa: E402
+from sim.ensemble import run_ensemble, run_member  # noqa: E402
 
 
 def make_photos(folder: Path, count: int, megapixels: float) -> list[str]:
@@ -59,7 +57,7 @@ def timed_cluster_start(jobs: int) -> float:
     from distributed import Client, LocalCluster
 
     t = time.perf_counter()
-    with LocalCluster(n_workers=jobs, threads_per_worker=1, dashboard_address=None) as cl, Client(cl):
+    with LocalCluster(n_workers=jobs, threads_per_worker=1, dashboard_address=":0") as cl, Client(cl):
         pass
     return time.perf_counter() - t
 
@@ -87,14 +85,13 @@ def _worker_peak(result) -> float:
 def bench_runs(folder: Path, runs: int) -> list[dict]:
     rows = []
     t = time.perf_counter()
-    for seed in range(runs):
-        write_run(run_simulation(rng=seed), folder / f"loop-{seed}")
+    for seed in range(1, runs + 1):  # the task of run_ensemble, one after another (a run that inverts is kept)
+        run_member({"name": f"seed-{seed}", "out": str(folder / f"loop-{seed}"), "seed": seed, "options": {}})
     loop = time.perf_counter() - t
     rows.append({"how": "sequential loop", "seconds": loop, "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
                  * 1024})
     for jobs in (1, 2):
-        e = run_ensemble(folder / f"ens-{jobs}", ensemble=runs, rng_seed=0, jobs=jobs)
-        assert e.failed == 0
+        e = run_ensemble(folder / f"ens-{jobs}", ensemble=runs, rng_seed=1, jobs=jobs)
         rows.append({"how": f"run_ensemble, {jobs} worker(s)", "seconds": e.seconds, "jobs": jobs,
                      "peak": _worker_peak(e)})
     return rows

@@ -172,8 +172,9 @@ class _client:
         # the cluster's own log lines (workers restarted, ...) are not the command's output
         logging.getLogger("distributed").setLevel(logging.ERROR)
         if self.jobs is not None:
+            # the dashboard on a free port: the fixed 8787 of another cluster would be a warning (an error under -W error)
             self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, memory_limit=self.memory_limit,
+                                        dashboard_address=":0", memory_limit=self.memory_limit,
                                         silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
             self.stats.where, self.stats.workers = f"LocalCluster of {self.jobs} workers", self.jobs

@@ -31,7 +31,7 @@ def cluster():
     distributed = pytest.importorskip("distributed")
     import logging
 
-    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                                   silence_logs=logging.ERROR)
     yield cl
     cl.close()
