@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputFileError, ParameterError, reading
+from .errors import InputFileError, MosaicError, ParameterError, reading
 from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES, check_options
 from .mosaic import Mosaic
 
@@ -202,7 +202,15 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
     for c, x in zip(cycles, nodes):
         if int(c) not in row_of:
             continue
+        if not np.isfinite(x).all():
+            raise InputFileError(f"{history}: node positions at cycle {int(c)} are not finite; the run directory "
+                                 "is corrupt")
         m = initial.with_nodes(x)
+        try:   # with_nodes checks no geometry: a fold or a crossing is a corrupt history
+            m.validate()
+        except MosaicError as exc:
+            raise InputFileError(f"{history}: the mosaic at cycle {int(c)} is not valid ({exc}); the run "
+                                 "directory is corrupt") from None
         scale = math.sqrt(float(m.cell_areas[m.interior].mean()))
         r = compute_metrics(m, tau=tau, r_min=r_min_rel * scale, n_boot=0, hausdorff=False)
         for k, v in zip(PLACEMENT_METRICS, (r.n, r.v, r.D, r.lambda_)):
@@ -605,6 +613,10 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
     """
     if len(sources) < 2:
         raise ParameterError("compare needs at least two sources (photos, mosaics or run directories)")
+    for k, s in enumerate(sources):
+        if not isinstance(s, (str, os.PathLike, Mosaic)):
+            raise ParameterError(f"compare: source {k + 1} must be a path (photo, mosaic file, run directory) "
+                                 f"or a Mosaic, got {type(s).__name__}")
     kw = {"n_boot": 1000}
     kw.update(measure_kwargs or {})
     checked = inspect.signature(check_options).parameters

@@ -163,3 +163,31 @@ def test_run_is_re_measured_at_the_photo_resolution(run_dir):
     ref = M.compute_metrics(m9, r_min=r * s9, n_boot=0)
     assert p["nearest_cycle"] == 9
     assert p["differences"]["n"]["run"] == pytest.approx(ref.n, abs=1e-12)
+
+
+def test_a_node_history_with_a_folded_cell_is_a_corrupt_run(run_dir, tmp_path):
+    import shutil
+
+    from crackvision.io import read_mosaic, read_node_history, write_node_history
+
+    bad = tmp_path / "run"
+    shutil.copytree(run_dir, bad)
+    cycles, nodes = read_node_history(bad / "nodes.npz")
+    initial = read_mosaic(bad / "initial.geojson")
+    # at the last cycle, move one interior cell's first node through the cell, four times as
+    # far past its centroid: the cell folds over its neighbours
+    last = initial.with_nodes(nodes[-1])
+    f = int(np.flatnonzero(last.interior)[0])
+    u = int(last.cell(f)[0])
+    nodes = nodes.copy()
+    nodes[-1, u] = last.cell_centroids[f] + 4 * (last.cell_centroids[f] - last.nodes[u])
+    write_node_history(bad / "nodes.npz", cycles, nodes)
+    snap = run_dir / "snapshots" / "cycle_00009.geojson"
+    s0 = float(np.sqrt(initial.cell_areas[initial.interior].mean()))
+    with pytest.raises(InputFileError, match=f"cycle {int(cycles[-1])} is not valid.*corrupt"):
+        compare(snap, bad, measure_kwargs={**KW, "r_min": 0.2 * s0})
+
+
+def test_compare_refuses_sources_that_are_not_paths_or_mosaics():
+    with pytest.raises(ParameterError, match="source 1"):
+        compare(1, 2)
