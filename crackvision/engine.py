@@ -173,9 +173,17 @@ class _client:
         logging.getLogger("distributed").setLevel(logging.ERROR)
         if self.jobs is not None:
             # the dashboard on a free port: the fixed 8787 of another cluster would be a warning (an error under -W error)
-            self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
-                                        dashboard_address=":0", memory_limit=self.memory_limit,
-                                        silence_logs=logging.ERROR)
+            # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its workers, which makes glibc hand
+            # every large array back to the system and fault it in again: a 4 MP photo then takes
+            # 1.46 s instead of 1.06 s. The workers keep glibc's default; the one-thread limits stay.
+            import dask
+
+            environ = {k: v for k, v in dict(dask.config.get("distributed.nanny.pre-spawn-environ", {})).items()
+                       if k != "MALLOC_TRIM_THRESHOLD_"}
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
+                                            dashboard_address=":0", memory_limit=self.memory_limit,
+                                            silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
             self.stats.where, self.stats.workers = f"LocalCluster of {self.jobs} workers", self.jobs
         else:

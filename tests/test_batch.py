@@ -80,18 +80,6 @@ def one_by_one(photos):
     return rows
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    """A LocalCluster of two worker processes (one thread each), shared by the tests of this module."""
-    distributed = pytest.importorskip("distributed")
-    import logging
-
-    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=logging.ERROR)
-    yield cl
-    cl.close()
-
-
 def _check_rows(rows, one_by_one):
     """Every source has exactly one row, equal to its one-by-one row (metrics, parameters, error line)."""
     assert sorted(r["source"] for r in rows) == sorted(one_by_one)

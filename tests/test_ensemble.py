@@ -27,17 +27,6 @@ def run(argv):
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    distributed = pytest.importorskip("distributed")
-    import logging
-
-    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=logging.ERROR)
-    yield cl
-    cl.close()
-
-
-@pytest.fixture(scope="module")
 def six(tmp_path_factory, cluster):
     """An ensemble of 6 seeds run through the CLI on the cluster, and the 6 single runs of the same seeds."""
     d = tmp_path_factory.mktemp("ens")
