@@ -10,46 +10,20 @@ import csv
 import json
 import os
 import subprocess
-import sys
 
 import cv2
 import pytest
 from pathlib import Path
 
-from crackvision.cli import main
+from cli_helpers import run, one_error_line, console as _console, feature_collection, unit_squares
 from crackvision.io import write_mosaic
 from crackvision.render import render_mosaic
 from crackvision.synth import hexagon_lattice, square_lattice
 
 
-def run(argv):
-    """Run the CLI in-process; return the exit code."""
-    try:
-        return main([str(a) for a in argv])
-    except SystemExit as exc:
-        return exc.code
-
-
-def one_error_line(err: str, prefix: str = "crackvision: error: ") -> str:
-    lines = err.splitlines()
-    assert len(lines) == 1 and err.endswith("\n") and lines[0].startswith(prefix), err
-    assert "Traceback" not in err
-    return lines[0]
-
-
 def snapshot(folder):
     """Every entry of `folder`: its bytes, or where a symlink points."""
     return {p.name: ("link", os.readlink(p)) if p.is_symlink() else p.read_bytes() for p in sorted(folder.iterdir())}
-
-
-def feature_collection(rings):
-    return {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [list(r) + [r[0]]]}}
-        for r in rings]}
-
-
-def unit_squares(k):
-    return [[[i, j], [i + 1, j], [i + 1, j + 1], [i, j + 1]] for i in range(k) for j in range(k)]
 
 
 @pytest.fixture(scope="module")
@@ -58,12 +32,6 @@ def photo_png(tmp_path_factory):
     path = tmp_path_factory.mktemp("photo") / "hex.png"
     cv2.imwrite(str(path), img)
     return path
-
-
-def _console(args, **kwargs):
-    """The CLI in its own process, with the warnings filters a user has (not pytest's)."""
-    return subprocess.run([sys.executable, "-c", "import sys; from crackvision.cli import main; sys.exit(main())",
-                           *map(str, args)], **kwargs)
 
 
 # ---------------------------------------------------------------- 1. an output onto an input

@@ -19,7 +19,7 @@ import pytest
 from crackvision import engine
 from crackvision.batch import RESULT_COLUMNS, METRIC_COLUMNS, ResultsTable, expand_sources, measure_batch, \
     result_row
-from crackvision.cli import main
+from cli_helpers import run
 from crackvision.errors import CrackvisionError, InputFileError, ParameterError, reading
 from crackvision.measure import measure
 from crackvision.render import render_mosaic
@@ -207,13 +207,6 @@ def test_outputs_folder_and_same_stems_refused(photos, tmp_path):
     (other / Path(names[0]).name).write_bytes(Path(names[0]).read_bytes())
     with pytest.raises(ParameterError, match="same outputs"):
         measure_batch([names[0], other / Path(names[0]).name], outputs=tmp_path / "out2")
-
-
-def run(argv):
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return exc.code
 
 
 def test_cli_batch_json_and_exit_code(photos, one_by_one, tmp_path, capsys):

@@ -6,24 +6,16 @@ from __future__ import annotations
 import csv
 import json
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from crackvision.cli import main
+from cli_helpers import run
 from crackvision.compare import compare
 from sim.ensemble import ensemble_members, read_summary_csv, run_ensemble
 
 SMALL = ["--seeds", "30", "--size", "20", "--max-cycles", "8", "--tol", "2e-4", "--quiet"]
 OPTIONS = dict(n_seeds=30, size=20.0, max_cycles=8, tol=2e-4)
-
-
-def run(argv):
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return exc.code
 
 
 @pytest.fixture(scope="module")

@@ -11,33 +11,16 @@ from __future__ import annotations
 import io
 import json
 import os
-import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from crackvision.cli import main
+from cli_helpers import run, one_error_line, console as _console, feature_collection, unit_squares
 from crackvision.io import write_mosaic
 from crackvision.mosaic import Mosaic
 from crackvision.synth import square_lattice
-
-
-def run(argv):
-    """Run the CLI in-process; return the exit code."""
-    try:
-        return main([str(a) for a in argv])
-    except SystemExit as exc:
-        return exc.code
-
-
-def one_error_line(err: str, prefix: str = "crackvision: error: ") -> str:
-    lines = err.splitlines()
-    assert len(lines) == 1 and err.endswith("\n") and lines[0].startswith(prefix), err
-    assert "Traceback" not in err and "Warning" not in err
-    return lines[0]
 
 
 def snapshot(folder):
@@ -46,25 +29,9 @@ def snapshot(folder):
             for d, _, files in os.walk(folder) for f in files}
 
 
-def feature_collection(rings):
-    return {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [list(r) + [r[0]]]}}
-        for r in rings]}
-
-
-def unit_squares(k):
-    return [[[i, j], [i + 1, j], [i + 1, j + 1], [i, j + 1]] for i in range(k) for j in range(k)]
-
-
 def write_squares(path, k):
     path.write_text(json.dumps(feature_collection(unit_squares(k))))
     return path
-
-
-def _console(args, **kwargs):
-    """The CLI in its own process, with the warnings filters a user has (not pytest's)."""
-    return subprocess.run([sys.executable, "-c", "import sys; from crackvision.cli import main; sys.exit(main())",
-                           *map(str, args)], capture_output=True, text=True, check=False, **kwargs)
 
 
 @pytest.fixture(scope="module")

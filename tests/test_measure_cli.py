@@ -13,20 +13,12 @@ import numpy as np
 import pytest
 from pathlib import Path
 
-from crackvision.cli import main
+from cli_helpers import run
 from crackvision.measure import measure
 from crackvision.render import render_mosaic
 from crackvision.synth import centroidal_voronoi, hexagon_lattice
 
 CORE_KEYS = ("n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "cells")
-
-
-def run(argv):
-    """Run the CLI in-process; return the exit code."""
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return exc.code
 
 
 @pytest.fixture(scope="module")
