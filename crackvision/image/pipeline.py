@@ -429,16 +429,13 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
 
     from .gaps import texture_level
     from .mask import _remove_small
-    from .ridge import LINE_WIDTHS, MIN_EVIDENCE, TEXTURE_LINE_WIDTHS, crack_evidence
+    from .ridge import LINE_WIDTHS, MIN_EVIDENCE, TEXTURE_LINE_WIDTHS, crack_evidence, evidence_support
 
     w = cm.crack_width
     ev = crack_evidence(ridge, w, roi)
-    r = max(1, int(round(w)))
-    near = cv2.dilate(ev.mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
     thr = cm.mask
-    n_thr = max(1, int(thr.sum()))
-    share = float((thr & (near > 0)).sum()) / n_thr
-    if share < 0.5 and ev.mask.sum() >= 0.1 * n_thr:
+    share = evidence_support(thr, ev.mask, w)
+    if share < 0.5 and ev.mask.sum() >= 0.1 * max(1, int(thr.sum())):
         # texture's ridges are short: over it, only longer lines are taken for cracks
         ev = crack_evidence(ridge, w, roi, widths=TEXTURE_LINE_WIDTHS)
         mask = ev.mask
@@ -796,7 +793,8 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
               "merge_junctions": (f"run (merged {ginfo.n_nodes_merged} close junction pairs < w)"
                                   if ginfo.n_nodes_merged else "skipped: no junctions closer than w"),
               "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections"
-                         + (f"; {ginfo.n_nodes_untangled} nodes pulled back, their cells crossed themselves)"
+                         + (f"; {ginfo.n_nodes_untangled} nodes pulled back, where their cells crossed themselves or did "
+                            "not tile the frame)"
                             if ginfo.n_nodes_untangled else ")")
                          if cfg["refine"] else "skipped: fast preset")}
     info = {

@@ -24,7 +24,8 @@ import cv2
 import numpy as np
 
 __all__ = ["RidgeResponse", "ridge_response", "ridge_scales", "crack_contrast", "ridge_mask", "line_evidence", "evidence_mask", "CrackEvidence", "crack_evidence", "LINE_WIDTHS",
-           "MIN_EVIDENCE", "TEXTURE_LINE_WIDTHS", "line_mass", "polarity_evidence", "PolarityEvidence"]
+           "MIN_EVIDENCE", "TEXTURE_LINE_WIDTHS", "line_mass", "polarity_evidence", "PolarityEvidence",
+           "evidence_support"]
 
 BAR_PEAK = 2.0 * np.exp(-0.5) / np.sqrt(2.0 * np.pi)   # scale-normalised peak response of a unit bar
 BLOB_BETA = 0.5
@@ -317,6 +318,24 @@ def crack_evidence(ridge: RidgeResponse, crack_width: float, roi: np.ndarray | N
     return CrackEvidence(e * scale, float(support * scale), m, (low, high), length)
 
 
+def evidence_support(threshold: np.ndarray, evidence: np.ndarray, crack_width: float) -> float:
+    """The share of the thresholded crack pixels within one crack width of the evidence mask.
+
+    Below one half the threshold has read texture (grain, lichen, shading) rather than
+    the lines the evidence holds.
+
+    Examples
+    --------
+    >>> thr = np.zeros((20, 20), bool); thr[:, 9:11] = True; thr[2:4, 2:4] = True   # a crack and a speck
+    >>> ev = np.zeros((20, 20), bool); ev[:, 10] = True
+    >>> round(evidence_support(thr, ev, 2.0), 2)   # the crack's 40 pixels of 44
+    0.91
+    """
+    r = max(1, int(round(float(crack_width))))
+    near = cv2.dilate(evidence.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    return float((threshold & (near > 0)).sum()) / max(1, int(threshold.sum()))
+
+
 # The polarity's line evidence is measured on at most this many pixels (cracks kept >= 2 px wide).
 POLARITY_PIXELS = 300_000
 
@@ -449,10 +468,5 @@ def polarity_evidence(flat: np.ndarray, crack_width: float, roi: np.ndarray | No
         m_f, ev_mask = _line_mass(sign * g, cw * f, 1.0, r_roi)
         mass[pol] = m_f * f   # per pixel of the full image: lines are f times shorter, pixels f² fewer
         if thr is not None:
-            if r_roi is not None:
-                thr = thr & r_roi
-            r = max(1, int(round(cw * f)))
-            near = cv2.dilate(ev_mask.astype(np.uint8),
-                              cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))) > 0
-            support[pol] = float((thr & near).sum()) / max(int(thr.sum()), 1)
+            support[pol] = evidence_support(thr if r_roi is None else thr & r_roi, ev_mask, cw * f)
     return PolarityEvidence(mass, support)
