@@ -711,8 +711,6 @@ class Mosaic:
         """
         name = names or (lambda f: f"cell {f}")
         problems: list[str] = []
-        scale = np.sqrt(self._domain.area)
-        tol = SNAP_RTOL * scale
         nodes, cn, corner_cell = self._nodes, self._cell_nodes, self.corner_cell
         sa = self.cell_signed_areas
         bad = np.flatnonzero(~(sa > 0))
@@ -729,11 +727,7 @@ class Mosaic:
             k = int(np.flatnonzero(dup)[0])
             problems.append(f"{name(int(corner_cell[order][k]))} visits the node at {_xy(nodes[sc[k]])} twice; "
                             "split it into simple polygons")
-        e = self.corner_edge
-        forward = cn == self.edges[e, 0]
-        n_fwd = np.bincount(e[forward], minlength=self.n_edges)
-        n_bwd = np.bincount(e[~forward], minlength=self.n_edges)
-        twice = np.flatnonzero((n_fwd > 1) | (n_bwd > 1))
+        twice, e, forward, n_fwd = self._sided_twice()
         if len(twice):
             k = int(twice[0])
             cells = np.unique(corner_cell[(e == k) & (forward == (n_fwd[k] > 1))])
@@ -743,21 +737,14 @@ class Mosaic:
                 f"(first: the edge {_xy(nodes[u])}-{_xy(nodes[v])} of {' and '.join(name(int(c)) for c in cells[:2])}"
                 f"{'; the same cell twice?' if self._same_rings(cells[:2]) else ''})"
             )
-        ec = self.edge_cells
-        single = np.flatnonzero((ec < 0).any(axis=1))
-        if len(single):
-            on_bd = self.node_on_boundary[self.edges[single]].all(axis=1)
-            if not on_bd.all():
-                cand = single[~on_bd]
-                mid = 0.5 * (nodes[self.edges[cand, 0]] + nodes[self.edges[cand, 1]])
-                off = cand[~shapely.dwithin(shapely.points(mid), self._domain.boundary, tol)]
-                if len(off):
-                    u, v = self.edges[off[0]]
-                    problems.append(
-                        f"{len(off)} edge(s) bound only one cell but are not on the domain boundary (first: "
-                        f"{_xy(nodes[u])}-{_xy(nodes[v])} of {name(int(ec[off[0]].max()))}): the cells leave gaps, "
-                        "reach outside the domain, or a node lies on a neighbour's side without being in its ring"
-                    )
+        off = self._one_sided_inner_edges()
+        if len(off):
+            u, v = self.edges[off[0]]
+            problems.append(
+                f"{len(off)} edge(s) bound only one cell but are not on the domain boundary (first: "
+                f"{_xy(nodes[u])}-{_xy(nodes[v])} of {name(int(self.edge_cells[off[0]].max()))}): the cells leave "
+                "gaps, reach outside the domain, or a node lies on a neighbour's side without being in its ring"
+            )
         not_simple = self._non_simple_cells()
         if not_simple:
             f, reason = not_simple[0]
@@ -818,8 +805,63 @@ class Mosaic:
         g = sparse.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(self.n_nodes,) * 2).tocsr()
         return _readonly_csr(g)
 
+    def _sided_twice(self):
+        """Edges bounded on the same side by two or more cells; with each corner's edge, direction and the forward counts."""
+        e = self.corner_edge
+        forward = self._cell_nodes == self.edges[e, 0]
+        n_fwd = np.bincount(e[forward], minlength=self.n_edges)
+        n_bwd = np.bincount(e[~forward], minlength=self.n_edges)
+        return np.flatnonzero((n_fwd > 1) | (n_bwd > 1)), e, forward, n_fwd
+
+    def _one_sided_inner_edges(self) -> np.ndarray:
+        """Edges with a cell on one side only that do not lie on the domain boundary."""
+        ec = self.edge_cells
+        single = np.flatnonzero((ec < 0).any(axis=1))
+        if len(single) == 0:
+            return single
+        cand = single[~self.node_on_boundary[self.edges[single]].all(axis=1)]
+        mid = 0.5 * (self._nodes[self.edges[cand, 0]] + self._nodes[self.edges[cand, 1]])
+        return cand[~shapely.dwithin(shapely.points(mid), self._domain.boundary, SNAP_RTOL * np.sqrt(self._domain.area))]
+
+    def broken_nodes(self) -> np.ndarray:
+        """The nodes where the mosaic does not tile its domain.
+
+        The end nodes of every edge bounded twice on one side (cells overlap), every edge
+        with a cell on one side only away from the domain boundary (a gap or a fold),
+        every pair of edges that cross, touch or overlap away from a shared node, and
+        every node outside the domain. Empty for a mosaic that passes :meth:`validate`;
+        what an image pipeline moved there can be moved back.
+
+        Returns
+        -------
+        (K,) int64 ndarray
+            Sorted node indices.
+
+        Examples
+        --------
+        >>> from crackvision.synth import square_lattice
+        >>> m = square_lattice(3, 3)
+        >>> m.broken_nodes().tolist()
+        []
+        >>> x = m.nodes.copy(); x[5] += (1.5, 0.0)   # an inner crossing pushed past its neighbour
+        >>> len(m.with_nodes(x).broken_nodes()) > 0
+        True
+        """
+        twice = self._sided_twice()[0]
+        off = self._one_sided_inner_edges()
+        i, j = self._crossing_pairs()
+        tol = SNAP_RTOL * np.sqrt(self._domain.area)
+        outside = np.flatnonzero(~shapely.covers(self._domain.buffer(tol), shapely.points(self._nodes)))
+        E = self.edges
+        return np.unique(np.concatenate([E[twice].ravel(), E[off].ravel(), E[i].ravel(), E[j].ravel(),
+                                         outside])).astype(np.int64)
+
     def _crossing_edges(self) -> int:
         """Number of edge pairs that cross, touch away from a shared node, or overlap."""
+        return len(self._crossing_pairs()[0])
+
+    def _crossing_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The edge pairs (i, j) that cross, touch away from a shared node, or overlap."""
         e = self.edges
         lines = shapely.linestrings(self._nodes[e.ravel()], indices=np.repeat(np.arange(self.n_edges), 2))
         i, j = shapely.STRtree(lines).query(lines, predicate="intersects")
@@ -827,7 +869,6 @@ class Mosaic:
         i, j = i[keep], j[keep]
         a0, a1, b0, b1 = e[i, 0], e[i, 1], e[j, 0], e[j, 1]
         shared = np.where((a0 == b0) | (a0 == b1), a0, np.where((a1 == b0) | (a1 == b1), a1, -1))
-        bad = int((shared < 0).sum())
         # two edges that share a node touch there; they overlap only if they leave it in one direction
         s = shared >= 0
         u = shared[s]
@@ -838,8 +879,9 @@ class Mosaic:
         cross = da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]
         dot = (da * db).sum(axis=1)
         norm = np.hypot(*da.T) * np.hypot(*db.T)
-        bad += int(((np.abs(cross) <= 1e-12 * norm) & (dot > 0)).sum())
-        return bad
+        bad = ~s
+        bad[s] = (np.abs(cross) <= 1e-12 * norm) & (dot > 0)
+        return i[bad], j[bad]
 
     # --------------------------------------------------------- constructors
     @classmethod

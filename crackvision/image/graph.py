@@ -900,48 +900,6 @@ def _assemble(pos, labels, r_cell, r_nodes, r_sizes, *, scale, roi_used, units):
     return mosaic, good, used
 
 
-def _bad_nodes(mosaic) -> np.ndarray:
-    """Nodes of the sides where `mosaic` is not a tiling: overlaps, gaps, crossings, nodes outside.
-
-    A directed side used by two cells (the cells overlap), a side with one cell that is
-    not on the domain's boundary (a gap, or a fold), two edges that cross or overlap away
-    from a shared node, a node outside the domain: the end nodes of each.
-
-    Examples
-    --------
-    >>> from crackvision.synth import square_lattice
-    >>> _bad_nodes(square_lattice(3, 3)).tolist()
-    []
-    """
-    nodes = np.asarray(mosaic.nodes)
-    cn, off = np.asarray(mosaic.cell_nodes), np.asarray(mosaic.cell_offsets)
-    n = len(nodes)
-    nxt = np.arange(len(cn)) + 1
-    nxt[off[1:] - 1] = off[:-1]
-    u, v = cn.astype(np.int64), cn[nxt].astype(np.int64)
-    key = u * n + v
-    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    onb = mosaic.node_on_boundary
-    lone = ~np.isin(v * n + u, key) & ~(onb[u] & onb[v])
-    bad = [u[cnt[inv] > 1], v[cnt[inv] > 1], u[lone], v[lone]]
-    size = max(float(np.ptp(nodes, axis=0).max()), 1e-12)
-    outside = ~shapely.covers(mosaic.domain.buffer(1e-9 * size), shapely.points(nodes))
-    bad.append(np.flatnonzero(outside))
-    # edges whose boxes overlap and that share no node must not meet at all (orientation tests)
-    E = np.asarray(mosaic.edges)
-    i, j = shapely.STRtree(shapely.linestrings(nodes[E])).query(shapely.linestrings(nodes[E]))
-    apart = (i < j) & (E[i, 0] != E[j, 0]) & (E[i, 0] != E[j, 1]) & (E[i, 1] != E[j, 0]) & (E[i, 1] != E[j, 1])
-    i, j = i[apart], j[apart]
-    a, b, c, d = nodes[E[i, 0]], nodes[E[i, 1]], nodes[E[j, 0]], nodes[E[j, 1]]
-
-    def side(p, q, r):
-        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
-
-    meet = (side(a, b, c) * side(a, b, d) <= 0) & (side(c, d, a) * side(c, d, b) <= 0)
-    bad += [E[i[meet]].ravel(), E[j[meet]].ravel()]
-    return np.unique(np.concatenate(bad)).astype(np.int64)
-
-
 def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool = True, scale=1.0,
                        units: str = "px", roi_used: bool = False, grey: np.ndarray | None = None,
                        merge_width: float | None = None) -> tuple[Mosaic, GraphInfo]:
@@ -1086,7 +1044,7 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
         # nodes involved go back to their pixel positions, which tile the frame
         reverted = np.zeros(len(pos), bool)
         for _ in range(4):
-            bad = np.flatnonzero(used)[_bad_nodes(mosaic)]
+            bad = np.flatnonzero(used)[mosaic.broken_nodes()]
             bad = bad[np.any(pos[bad] != pos0[bad], axis=1)]
             if len(bad) == 0:
                 break
