@@ -129,11 +129,12 @@ def _show_progress(json_out: bool = False, quiet: bool = False) -> bool:
 
 
 def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int, size: float,
-             rng_seed: int | None, tol: float, max_cycles: int, from_file: Path | None, snapshot_every: int,
+             rng_seed: int | None, tol: float | None, max_cycles: int, from_file: Path | None, snapshot_every: int,
              animate: bool, tau: float, gamma: float, eta: float, hausdorff: bool, metrics_every: int,
              hausdorff_every: int, quiet: bool, max_minutes: float = DEFAULT_MAX_MINUTES,
              max_memory: float = DEFAULT_MAX_MEMORY_GB, ensemble: int | None = None, jobs: int | None = None,
-             scheduler: str | None = None) -> int | None:
+             scheduler: str | None = None, stop: str = "residual", fixed_topology: bool = False,
+             directions: str = "uniform") -> int | None:
     """Run the wetting-drying spring model and write a run directory.
 
     Starts from a Gilbert tessellation, or --from a mosaic file or a photo.
@@ -147,6 +148,11 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
 
     Writes trajectory.csv, run.json, nodes.npz (the node positions of every recorded cycle),
     initial.geojson, final.geojson and plots (docs/simulation.md).
+
+    Every row of the trajectory has the maturity time T (cycles times the
+    dimensionless gain of one cycle): runs with other a, b, N, kappa are compared at
+    equal T. A cell that a cycle would turn inside out is removed by a T2 event
+    (its nodes merge) and the run goes on; --fixed-topology stops instead.
 
     Before any cycle the run's time and memory are estimated (all --max-cycles counted);
     a run estimated above --max-minutes or --max-memory is refused (docs/bad-input.md).
@@ -166,8 +172,9 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
         return _simulate_ensemble(out=out, ensemble=1 if ensemble is None else ensemble, sweep=swept,
                                   from_file=from_file, animate=animate, quiet=quiet, jobs=jobs, scheduler=scheduler,
                                   rng_seed=rng_seed, max_minutes=max_minutes, max_memory=max_memory,
-                                  options=dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size, tol=tol,
-                                               max_cycles=max_cycles, tau=tau, gamma=gamma, eta=eta,
+                                  options=dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size,
+                                               directions=directions, stop=stop, tol=tol,
+                                               max_cycles=max_cycles, fixed_topology=fixed_topology, tau=tau, gamma=gamma, eta=eta,
                                                hausdorff=hausdorff, metrics_every=metrics_every,
                                                hausdorff_every=hausdorff_every,
                                                snapshot_every=snapshot_every or (1 if animate else 0)))
@@ -208,11 +215,16 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
         print(f"crackvision simulate: {work.describe()} (estimated)", file=sys.stderr)
     bar = _Progress("crackvision simulate", max_cycles, enabled=show)
 
-    def progress(cycle: int, disp: float, change: float) -> None:
-        bar.update(cycle, f"max displacement {disp:.3e}  change {change:.3e} (stop at <= {tol:g})")
+    from sim.run import DEFAULT_TOL
 
-    opts = dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size, rng=rng_seed, tol=tol,
-                max_cycles=max_cycles, tau=tau, gamma=gamma, eta=eta, hausdorff=hausdorff, metrics_every=metrics_every,
+    limit = DEFAULT_TOL[stop] if tol is None and stop in DEFAULT_TOL else tol
+    what = "residual" if stop == "residual" else "change"
+
+    def progress(cycle: int, disp: float, residual: float) -> None:
+        bar.update(cycle, f"max displacement {disp:.3e}  {what} {residual:.3e} (stop at <= {limit:g})")
+
+    opts = dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size, rng=rng_seed, directions=directions,
+                stop=stop, tol=tol, max_cycles=max_cycles, fixed_topology=fixed_topology, tau=tau, gamma=gamma, eta=eta, hausdorff=hausdorff, metrics_every=metrics_every,
                 hausdorff_every=hausdorff_every,
                 snapshot_every=snapshot_every or (1 if animate else 0), callback=progress if show else None,
                 source=source)
@@ -228,8 +240,12 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
     bar.close()
     write_run(result, out, animate=animate)
     t = result.trajectory
-    how = f"converged after {result.n_cycles} cycles" if result.converged else \
-        f"not converged after {result.n_cycles} cycles (max_cycles)"
+    for w in result.warnings:
+        _report(f"warning: {w}")
+    how = f"converged after {result.n_cycles} cycles (T = {t['T'][-1]:.3g})" if result.converged else \
+        f"not converged after {result.n_cycles} cycles (max_cycles, T = {t['T'][-1]:.3g})"
+    if result.events:
+        how += f", {len(result.events)} T2 event(s)"
     print(f"{how}: lambda {t['lambda'][0]:.3f} -> {t['lambda'][-1]:.3f}, n {t['n'][0]:.2f} -> {t['n'][-1]:.2f}, "
           f"v {t['v'][0]:.2f} -> {t['v'][-1]:.2f}; wrote {out}")
 
@@ -560,8 +576,10 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     arg("--b", type=_values(float), default=1.2, help="Decay base b of the drying steps (b > 1); a list sweeps it. "
         "Default 1.2.")
     arg("--N", type=_values(int), default=25, help="Drying steps per cycle (N >= 1); a list sweeps it. Default 25.")
-    arg("--kappa", type=_values(float), default=1.0, help="Spring constant kappa (> 0, below the stable bound); a "
-        "list sweeps it. Default 1.")
+    arg("--kappa", type=_values(float), default=1.0, help="Spring constant kappa (> 0); a list sweeps it. Default 1. "
+        "It must be below the stable bound (2.638 at the default a, b, N for T/Y junctions, 1.978 with X "
+        "junctions) and, from a Gilbert start, below the no-overshoot bound (1.505 at the defaults); the error "
+        "names both for the given a, b, N.")
     arg("--ensemble", type=int, default=None, metavar="K", help="Run K seeds (--rng-seed, +1, ...) into OUT/members, "
         "with OUT/summary.csv and OUT/bands.png (mean, sd, quantile bands per cycle); resumable.")
     _engine_options(arg)
@@ -571,8 +589,14 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     arg("--rng-seed", type=int, default=None, metavar="SEED",
         help="Seed of the Gilbert tessellation; drawn and recorded in "
         "run.json when not given.")
-    arg("--tol", type=float, default=1e-3, help="Stop when max |dx_t - dx_(t-1)| <= tol (mosaic units). "
-        "Default 1e-3.")
+    arg("--directions", choices=("uniform", "orthogonal"), default="uniform", help="Crack directions of the "
+        "Gilbert tessellation: uniform, or two perpendicular families as in drying mud. Default uniform.")
+    arg("--stop", choices=("residual", "paper"), default="residual", help="Stopping rule: residual (every node "
+        "within tol mean cell sizes of the mean of its cells' centroids, its fixed point) or paper "
+        "(max |dx_t - dx_(t-1)| <= tol in mosaic units). Default residual.")
+    arg("--tol", type=float, default=None, help="Tolerance of the stopping rule. Default 1e-3.")
+    arg("--fixed-topology", action="store_true", help="Stop on a cell that a cycle would turn inside out, instead "
+        "of removing it by a T2 event.")
     arg("--max-cycles", type=int, default=1000, metavar="N", help="Stop after this many cycles at most. Default 1000.")
     arg("--from", dest="from_file", type=Path, default=None, metavar="FILE",
         help="Start from a mosaic file (.geojson, .json, "

@@ -173,12 +173,13 @@ def _remeasure(obs: Observation, r_min_rel: float) -> Observation:
 def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", str]:
     """The run's trajectory with (n, v, D, λ) of every recorded cycle measured at relative resolution `r_min_rel`.
 
-    Every cycle's mosaic is the initial one with that cycle's node positions
-    (``nodes.npz``: the simulator keeps the topology). Returns the trajectory and
+    Every cycle's mosaic is the initial one after the run's T2 events up to
+    that cycle, with that cycle's node positions (``nodes.npz``). Returns the trajectory and
     a sentence saying what was done.
     """
-    from .io import read_mosaic, read_node_history
+    from .io import read_mosaic, read_run_history
     from .metrics import compute_metrics
+    from .topology import replay
 
     if traj.members:  # an ensemble group: every member at this resolution, then their mean per cycle
         at = [_trajectory_at(m, r_min_rel) for m in traj.members]
@@ -192,10 +193,8 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
     if not history.is_file() or traj.cycles[0] not in traj.snapshots:
         return traj, ("NOT matched: the run has no nodes.npz (written by this version of crackvision simulate), "
                       "so the run is compared at r_min = 0; simulate it again to compare at one resolution")
-    cycles, nodes = read_node_history(history)
+    cycles, nodes, events = read_run_history(history)
     initial = read_mosaic(traj.snapshots[int(traj.cycles[0])])
-    if nodes.shape[1:] != initial.nodes.shape:
-        raise InputFileError(f"{history}: node positions do not match initial.geojson; the run directory is corrupt")
     tau = traj.final.params["tau_deg"]
     table = {k: np.full(len(traj.cycles), np.nan) for k in PLACEMENT_METRICS}
     row_of = {int(c): i for i, c in enumerate(traj.cycles)}
@@ -205,7 +204,15 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
         if not np.isfinite(x).all():
             raise InputFileError(f"{history}: node positions at cycle {int(c)} are not finite; the run directory "
                                  "is corrupt")
-        m = initial.with_nodes(x)
+        try:   # the topology of cycle c: the initial one after the T2 events up to c
+            topology = replay(initial, [e for e in events if e["cycle"] <= int(c)])
+        except MosaicError as exc:
+            raise InputFileError(f"{history}: its T2 events do not apply to initial.geojson ({exc}); the run "
+                                 "directory is corrupt") from None
+        if x.shape != topology.nodes.shape:
+            raise InputFileError(f"{history}: node positions at cycle {int(c)} do not match initial.geojson and the "
+                                 "run's T2 events; the run directory is corrupt")
+        m = topology.with_nodes(x)
         try:   # with_nodes checks no geometry: a fold or a crossing is a corrupt history
             m.validate()
         except MosaicError as exc:

@@ -35,13 +35,14 @@ from .errors import InputFileError, MosaicError, ParameterError
 from .mosaic import Mosaic, as_domain
 
 __all__ = ["atomic_write", "write_mosaic", "read_mosaic", "mosaic_to_geojson", "mosaic_from_geojson",
-           "mosaic_to_dict", "mosaic_from_dict", "write_node_history", "read_node_history", "FORMAT",
+           "mosaic_to_dict", "mosaic_from_dict", "write_node_history", "read_node_history", "read_run_history",
+           "FORMAT",
            "FORMAT_VERSION", "NODE_HISTORY_FORMAT", "NODE_HISTORY_VERSION"]
 
 FORMAT = "crackvision.mosaic"
 FORMAT_VERSION = 1
 NODE_HISTORY_FORMAT = "crackvision.node_history"
-NODE_HISTORY_VERSION = 1
+NODE_HISTORY_VERSION = 2
 
 
 def usual_permissions(path, *, directory: bool = False) -> None:
@@ -582,7 +583,7 @@ def _check_npz_size(path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------
-# node history (per-cycle node positions of a fixed-topology run)
+# node history (per-cycle node positions of a run, and its topology events)
 
 
 def _check_node_history(cycles: np.ndarray, nodes: np.ndarray) -> str | None:
@@ -600,8 +601,8 @@ def _check_node_history(cycles: np.ndarray, nodes: np.ndarray) -> str | None:
     return None
 
 
-def write_node_history(path, cycles, nodes) -> Path:
-    """Write node positions at several cycles of a fixed-topology run (``nodes.npz``), atomically.
+def write_node_history(path, cycles, nodes, events=None) -> Path:
+    """Write node positions at several cycles of a run (``nodes.npz``), atomically.
 
     Parameters
     ----------
@@ -609,9 +610,14 @@ def write_node_history(path, cycles, nodes) -> Path:
         The file to write (by convention ``nodes.npz`` in a run directory).
     cycles : (T,) array_like of int
         The cycles, non-negative and strictly increasing.
-    nodes : (T, V, 2) array_like of float
-        ``nodes[i]`` are the positions of the V nodes after cycle ``cycles[i]``,
-        in mosaic units, in the node order of the run's initial mosaic.
+    nodes : (T, V, 2) array_like of float, or a list of T (V_t, 2) arrays
+        ``nodes[i]`` are the node positions after cycle ``cycles[i]``, in mosaic
+        units, in the node order of the mosaic of that cycle: the run's initial
+        mosaic after the `events` of the cycles up to ``cycles[i]``.
+    events : list of crackvision.topology.TopologyEvent or dict, optional
+        The run's T2 events (``cycle``, ``cell``, ``point``, ``removed``). A run
+        without events and with one node count is written in version 1 layout
+        (one (T, V, 2) array), read by every crackvision.
 
     Returns
     -------
@@ -636,21 +642,64 @@ def write_node_history(path, cycles, nodes) -> Path:
     c = np.asarray(cycles)
     if c.size == 0 or (c.dtype.kind == "f" and np.isfinite(c).all() and (c == np.round(c)).all()):
         c = c.astype(np.int64)  # whole numbers given as floats (a trajectory column) are cycles too
-    x = np.asarray(nodes)
-    if x.dtype.kind in "iu" or x.size == 0:
-        x = x.astype(np.float64)
-    problem = _check_node_history(c, x)
+    if isinstance(nodes, (list, tuple)):
+        parts = [np.asarray(x) for x in nodes]
+        same = len({x.shape for x in parts}) <= 1
+        x = np.stack(parts) if parts and same else None
+    else:
+        parts, x = None, np.asarray(nodes)
+    events = [e if isinstance(e, dict) else e.to_dict() for e in (events or [])]
+    if x is not None and not events:
+        if x.dtype.kind in "iu" or x.size == 0:
+            x = x.astype(np.float64)
+        problem = _check_node_history(c, x)
+        if problem:
+            raise ParameterError(f"cannot write a node history: {problem}")
+        with atomic_write(Path(path), "wb") as f:
+            np.savez(f, format=np.array(NODE_HISTORY_FORMAT), version=np.array(1), cycle=c.astype(np.int64),
+                     nodes=x.astype(np.float64))
+        return Path(path)
+    if parts is None:
+        parts = list(x)
+    parts = [np.asarray(p, dtype=np.float64) for p in parts]
+    problem = _check_run_history(c, parts, events)
     if problem:
         raise ParameterError(f"cannot write a node history: {problem}")
-    path = Path(path)
-    with atomic_write(path, "wb") as f:
-        np.savez(f, format=np.array(NODE_HISTORY_FORMAT), version=np.array(NODE_HISTORY_VERSION),
-                 cycle=c.astype(np.int64), nodes=x.astype(np.float64))
-    return path
+    flat = np.concatenate(parts) if parts else np.zeros((0, 2))
+    with atomic_write(Path(path), "wb") as f:
+        np.savez(f, format=np.array(NODE_HISTORY_FORMAT), version=np.array(2), cycle=c.astype(np.int64),
+                 nodes_flat=flat, node_offsets=np.r_[0, np.cumsum([len(p) for p in parts])].astype(np.int64),
+                 event_cycle=np.array([e["cycle"] for e in events], dtype=np.int64),
+                 event_cell=np.array([e["cell"] for e in events], dtype=np.int64),
+                 event_point=np.array([e["point"] for e in events], dtype=np.float64).reshape(-1, 2),
+                 event_removed=np.array([e.get("removed", 1) for e in events], dtype=np.int64))
+    return Path(path)
+
+
+def _check_run_history(cycles: np.ndarray, parts: list, events: list) -> str | None:
+    """What is wrong with a (cycles, positions, events) history, or None."""
+    if cycles.ndim != 1 or cycles.dtype.kind not in "iu":
+        return f"cycles must be a 1-D integer array, got shape {cycles.shape} of {cycles.dtype}"
+    if len(cycles) != len(parts):
+        return f"{len(cycles)} cycles for {len(parts)} sets of node positions"
+    if len(cycles) and (cycles[0] < 0 or (np.diff(cycles) <= 0).any()):
+        return "cycles must be non-negative and strictly increasing"
+    for x in parts:
+        if x.ndim != 2 or x.shape[1] != 2:
+            return f"node positions must be (V, 2) arrays, got shape {x.shape}"
+        if not np.isfinite(x).all():
+            return "node positions must be finite"
+    ec = [int(e["cycle"]) for e in events]
+    if any(b < a for a, b in zip(ec, ec[1:])) or any(e < 1 for e in ec):
+        return "event cycles must be positive and non-decreasing"
+    if any(int(e["cell"]) < 0 for e in events) or any(
+            not np.isfinite(np.asarray(e["point"], dtype=float)).all() for e in events):
+        return "events need a non-negative cell and a finite point"
+    return None
 
 
 def read_node_history(path) -> tuple[np.ndarray, np.ndarray]:
-    """Read a node history written by :func:`write_node_history`.
+    """Read the node history of a run without topology events (:func:`write_node_history`).
 
     Parameters
     ----------
@@ -666,7 +715,8 @@ def read_node_history(path) -> tuple[np.ndarray, np.ndarray]:
     ------
     InputFileError
         If the file is missing, not a crackvision node history, of a newer
-        version, or corrupt (arrays missing or inconsistent).
+        version, or corrupt (arrays missing or inconsistent), or if the run had
+        T2 events (read it with :func:`read_run_history`).
 
     Examples
     --------
@@ -676,6 +726,42 @@ def read_node_history(path) -> tuple[np.ndarray, np.ndarray]:
     >>> cycles, nodes = read_node_history(p)
     >>> cycles.dtype.name, nodes.shape
     ('int64', (2, 4, 2))
+    """
+    cycles, parts, events = read_run_history(path)
+    if events or len({x.shape for x in parts}) > 1:
+        raise InputFileError(f"{path}: the run changed its topology ({len(events)} T2 event(s)); read it with "
+                             "crackvision.io.read_run_history")
+    nodes = np.stack(parts) if parts else np.zeros((0, 0, 2))
+    return cycles, nodes
+
+
+def read_run_history(path) -> tuple[np.ndarray, list, list]:
+    """Read a run's node history and its topology events (:func:`write_node_history`).
+
+    Returns
+    -------
+    cycles : (T,) int64 ndarray
+    positions : list of T (V_t, 2) float64 ndarrays
+        Node positions after each cycle, in the node order of that cycle's mosaic.
+    events : list of dict
+        The T2 events (``cycle``, ``cell``, ``point``, ``removed``), in order:
+        the mosaic of cycle t is :func:`crackvision.topology.replay` of the
+        events with ``cycle <= t`` on the run's initial mosaic.
+
+    Raises
+    ------
+    InputFileError
+        As :func:`read_node_history`, for a missing, foreign, newer or corrupt file.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "nodes.npz")
+    >>> ev = [{"cycle": 1, "cell": 0, "point": [0.5, 0.5], "removed": 1}]
+    >>> _ = write_node_history(p, [0, 1], [np.zeros((4, 2)), np.zeros((3, 2))], events=ev)
+    >>> cycles, positions, events = read_run_history(p)
+    >>> [x.shape for x in positions], events[0]["cell"]
+    ([(4, 2), (3, 2)], 0)
     """
     path = Path(path)
     if not path.exists():
@@ -701,10 +787,12 @@ def read_node_history(path) -> tuple[np.ndarray, np.ndarray]:
                     raise InputFileError(f"{path}: node history version {version} is not one this crackvision "
                                          f"reads (1 to {NODE_HISTORY_VERSION}); a newer crackvision wrote it: "
                                          "update crackvision")
-                missing = [k for k in ("cycle", "nodes") if k not in z.files]
+                need = ("cycle", "nodes") if version == 1 else ("cycle", "nodes_flat", "node_offsets", "event_cycle",
+                                                                "event_cell", "event_point", "event_removed")
+                missing = [k for k in need if k not in z.files]
                 if missing:
                     raise InputFileError(f"{path}: corrupt node history (no {', '.join(missing)} array)")
-                cycles, nodes = z["cycle"], z["nodes"]
+                arrays = {k: z[k] for k in need}
     except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile, EOFError) as exc:
         if isinstance(exc, InputFileError):
             raise
@@ -712,7 +800,26 @@ def read_node_history(path) -> tuple[np.ndarray, np.ndarray]:
             raise InputFileError(f"{path}: corrupt node history (not an npz archive of plain arrays; crackvision "
                                  "never loads pickled data)") from None
         raise InputFileError(f"{path}: corrupt node history ({exc.__class__.__name__}: {exc})") from None
-    problem = _check_node_history(cycles, nodes)
+    cycles = arrays["cycle"]
+    if "nodes" in arrays:
+        nodes = arrays["nodes"]
+        problem = _check_node_history(cycles, nodes)
+        if problem:
+            raise InputFileError(f"{path}: corrupt node history ({problem})")
+        return cycles.astype(np.int64, copy=False), list(nodes.astype(np.float64, copy=False)), []
+    flat, off = arrays["nodes_flat"], arrays["node_offsets"]
+    ok = (flat.ndim == 2 and flat.shape[1:] == (2,) and flat.dtype.kind == "f" and off.ndim == 1
+          and off.dtype.kind in "iu" and len(off) == len(cycles) + 1 and len(off) and off[0] == 0
+          and off[-1] == len(flat) and (np.diff(off) >= 0).all())
+    n_ev = len(arrays["event_cycle"])
+    ok = ok and all(len(arrays[k]) == n_ev for k in ("event_cell", "event_point", "event_removed"))
+    if not ok:
+        raise InputFileError(f"{path}: corrupt node history (inconsistent arrays)")
+    parts = [flat[off[i]:off[i + 1]].astype(np.float64) for i in range(len(cycles))]
+    events = [{"cycle": int(c), "cell": int(f), "point": [float(p[0]), float(p[1])], "removed": int(r)}
+              for c, f, p, r in zip(arrays["event_cycle"], arrays["event_cell"],
+                                    np.asarray(arrays["event_point"]).reshape(-1, 2), arrays["event_removed"])]
+    problem = _check_run_history(np.asarray(cycles), parts, events)
     if problem:
         raise InputFileError(f"{path}: corrupt node history ({problem})")
-    return cycles.astype(np.int64, copy=False), nodes.astype(np.float64, copy=False)
+    return cycles.astype(np.int64, copy=False), parts, events

@@ -51,8 +51,9 @@ SWEEPABLE = ("a", "b", "N", "kappa")
 QUANTILES = {"q05": 0.05, "q25": 0.25, "q50": 0.5, "q75": 0.75, "q95": 0.95}
 SUMMARY_COLUMNS = ("group", "cycle", "metric", "count", "mean", "sd") + tuple(QUANTILES)
 #: Options shared by every member (those of run_simulation that a run directory records).
-MEMBER_OPTIONS = ("a", "b", "N", "kappa", "n_seeds", "size", "tol", "max_cycles", "tau", "gamma", "eta",
-                  "hausdorff", "metrics_every", "hausdorff_every", "snapshot_every")
+MEMBER_OPTIONS = ("a", "b", "N", "kappa", "n_seeds", "size", "directions", "stop", "tol", "max_cycles",
+                  "fixed_topology", "tau", "gamma", "eta", "hausdorff", "metrics_every", "hausdorff_every",
+                  "snapshot_every")
 
 
 def _value_text(v) -> str:

@@ -13,9 +13,10 @@ complete or absent:
   Q = E, ε and ε̂ (``fits``: α, β, R² and the cycles fitted), the first and last rows;
 - ``initial.geojson``, ``final.geojson`` and ``snapshots/cycle_NNNNN.geojson``;
 - ``nodes.npz``: the node positions of every cycle whose metrics were recorded
-  (cycle 0 and the last always), :func:`crackvision.io.write_node_history`; the
-  mosaic after cycle t is the initial mosaic ``with_nodes`` of its row
-  (:func:`crackvision.io.read_node_history` reads it back);
+  (cycle 0 and the last always) and the run's T2 events,
+  :func:`crackvision.io.write_node_history`; the mosaic after cycle t is the
+  initial mosaic after the events up to t (:func:`crackvision.topology.replay`)
+  ``with_nodes`` of its row (:func:`crackvision.io.read_run_history` reads it back);
 - ``mosaics.png``, ``angles.png``, ``metrics.png``, ``trajectory.png``,
   ``energy.png`` and, when asked, ``evolution.gif``.
 """
@@ -40,6 +41,7 @@ from .run import TRAJECTORY_COLUMNS, SimulationResult
 __all__ = ["write_run", "check_run_directory", "write_trajectory_csv", "write_animation"]
 
 MAX_GIF_FRAMES = 100
+INTEGER_COLUMNS = ("cycle", "cells", "t2_events")
 
 
 def _angle_columns(edges: np.ndarray) -> list[str]:
@@ -58,7 +60,7 @@ def write_trajectory_csv(result: SimulationResult, path) -> Path:
             row = []
             for k in TRAJECTORY_COLUMNS:
                 x = t[k][i]
-                row.append(int(x) if k == "cycle" else ("" if not np.isfinite(x) else repr(float(x))))
+                row.append(int(x) if k in INTEGER_COLUMNS else ("" if not np.isfinite(x) else repr(float(x))))
             if result.angle_counts.shape[1]:
                 row.extend(int(c) for c in result.angle_counts[i])
             w.writerow(row)
@@ -138,7 +140,7 @@ def write_run(result: SimulationResult, out_dir, *, animate: bool = False, snaps
         write_trajectory_csv(result, tmp / "trajectory.csv")
         write_mosaic(result.initial, tmp / "initial.geojson")
         write_mosaic(result.final, tmp / "final.geojson")
-        write_node_history(tmp / "nodes.npz", result.node_cycles, result.node_positions)
+        write_node_history(tmp / "nodes.npz", result.node_cycles, result.node_positions, events=result.events)
         inner = [(c, m) for c, m in result.snapshots if 0 < c < result.n_cycles]
         if snapshots and inner:
             (tmp / "snapshots").mkdir()

@@ -26,19 +26,20 @@ from typing import Callable
 
 import numpy as np
 
-from crackvision.errors import NoInteriorCellsError, ParameterError
+from crackvision.errors import MosaicError, NoInteriorCellsError, ParameterError
 from crackvision.metrics import compute_metrics, fit_energy_power_law
 from crackvision.mosaic import Mosaic
+from crackvision.topology import TopologyEvent, merge_cell, replay, t2_point
 
 from .gilbert import _check_size_and_seeds, gilbert_tessellation
-from .springs import InstabilityError, SpringModel, SpringParameters
+from .springs import InstabilityError, SpringModel, SpringParameters, broken_cells
 
 __all__ = ["run_simulation", "rerun", "SimulationResult", "load_initial_mosaic", "estimate_work", "WorkEstimate",
            "TRAJECTORY_COLUMNS", "FITTED_QUANTITIES", "WORK_RATES"]
 
 #: Scalar columns of the trajectory, in order (the angle histogram is kept apart).
 TRAJECTORY_COLUMNS = (
-    "cycle", "max_displacement", "max_change", "n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel",
+    "cycle", "T", "max_displacement", "max_change", "residual", "cells", "t2_events", "n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel",
     "T_fraction", "Y_fraction", "X_fraction", "crack_length", "E", "epsilon", "epsilon_hat",
     "interior_cells", "interior_nodes",
 )
@@ -68,6 +69,12 @@ class SimulationResult:
     angle_bin_edges : (B + 1,) ndarray, degrees
     snapshots : list of (int, Mosaic)
         ``(cycle, mosaic)`` every `snapshot_every` cycles, with cycle 0 and the last.
+
+    The trajectory's ``T`` is the maturity time (``cycle`` times
+    :attr:`sim.springs.SpringParameters.maturity_step`, recorded as
+    ``parameters["maturity_step"]``), ``residual`` the largest distance of a node
+    from its fixed point over the mean cell size, ``cells`` the number of cells
+    and ``t2_events`` the T2 events so far.
     converged : bool
         Whether the stopping rule (not `max_cycles`) ended the run.
     stop_reason : str
@@ -84,13 +91,20 @@ class SimulationResult:
     node_cycles : (T,) int64 ndarray
         The cycles whose node positions are kept: every cycle whose metrics were
         recorded, with cycle 0 and the last always.
-    node_positions : (T, V, 2) float64 ndarray
+    node_positions : list of (V_t, 2) float64 ndarray
         The node positions after each of `node_cycles`, in the node order of
-        `initial` (written to ``nodes.npz`` by :func:`sim.output.write_run`).
+        the mosaic of that cycle: the initial mosaic after the `events` up to
+        that cycle (written to ``nodes.npz`` by :func:`sim.output.write_run`).
     error : str or None
         The instability message when ``stop_reason == "inverted"``.
-    kappa_bound : float
-        The stable bound on κ for this mosaic (:func:`sim.springs.stable_kappa_bound`).
+    kappa_bound, monotone_bound : float
+        The stable and the no-overshoot bounds on κ for the final topology
+        (:func:`sim.springs.stable_kappa_bound`, :func:`sim.springs.monotone_kappa_bound`).
+    events : list of TopologyEvent
+        The T2 events, in order (:mod:`crackvision.topology`).
+    warnings : list of str
+        What the user should know about the run (it met its rule in the first
+        two cycles, or did not converge).
     """
 
     initial: Mosaic
@@ -105,9 +119,12 @@ class SimulationResult:
     parameters: dict
     fits: dict = field(default_factory=dict)
     node_cycles: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    node_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    node_positions: list = field(default_factory=list)
     error: str | None = None
     kappa_bound: float = math.nan
+    monotone_bound: float = math.nan
+    events: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
     def mosaic_at(self, cycle: int) -> Mosaic:
         """The mosaic after `cycle`, one of :attr:`node_cycles` (``initial.with_nodes(x_cycle)``).
@@ -121,7 +138,11 @@ class SimulationResult:
         if not len(hit):
             raise ParameterError(f"the node positions of cycle {cycle} were not kept; kept are the cycles whose "
                                  "metrics were recorded (see node_cycles; use metrics_every=1 for all)")
-        return self.initial.with_nodes(self.node_positions[hit[0]])
+        return self.topology_at(cycle).with_nodes(self.node_positions[hit[0]])
+
+    def topology_at(self, cycle: int) -> Mosaic:
+        """The initial mosaic after the T2 events of cycles up to `cycle` (its positions are not those of `cycle`)."""
+        return replay(self.initial, [e for e in self.events if e.cycle <= cycle])
 
     def summary(self) -> dict:
         """A JSON-ready dict: parameters, outcome, fits, and the first and last rows."""
@@ -134,6 +155,9 @@ class SimulationResult:
             "stop_reason": self.stop_reason,
             "n_cycles": int(self.n_cycles),
             "kappa_bound": _json(self.kappa_bound),
+            "monotone_kappa_bound": _json(self.monotone_bound),
+            "t2_events": [e.to_dict() for e in self.events],
+            "warnings": list(self.warnings),
             "fits": {k: {"quantity": k, "definition": FITTED_QUANTITIES[k], **_json_dict(f.to_dict())}
                      for k, f in self.fits.items()},
             "error": self.error,
@@ -308,12 +332,21 @@ def load_initial_mosaic(path) -> Mosaic:
     return read_mosaic(Path(path))
 
 
+STOP_RULES = ("residual", "paper")
+#: Default tolerance of each stopping rule: relative to the mean cell size (residual), absolute (paper).
+DEFAULT_TOL = {"residual": 1e-3, "paper": 1e-3}
+#: A cycle that breaks more than this share of the cells (at least MAX_T2_PER_CYCLE_MIN) is unstable, not T2.
+MAX_T2_SHARE = 0.01
+MAX_T2_PER_CYCLE_MIN = 5
+
+
 def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float = 1.2, N: int = 25,
-                   kappa: float = 1.0, n_seeds: int = 120, size: float = 100.0, rng=None, tol: float = 1e-3,
+                   kappa: float = 1.0, n_seeds: int = 120, size: float = 100.0, rng=None,
+                   directions: str = "uniform", stop: str = "residual", tol: float | None = None,
                    max_cycles: int = 1000, metrics: bool = True, hausdorff: bool = True, metrics_every: int = 1,
                    hausdorff_every: int = 1,
                    tau: float = 10.0, delta: float | None = None, gamma: float = 0.0, eta: float = 1.0,
-                   snapshot_every: int = 0, raise_on_inversion: bool = True,
+                   snapshot_every: int = 0, fixed_topology: bool = False, raise_on_inversion: bool = True,
                    callback: Callable[[int, float, float], None] | None = None,
                    source: str | None = None) -> SimulationResult:
     """Run the wetting–drying spring model until the stopping rule.
@@ -332,9 +365,20 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     rng : None, int or numpy.random.Generator
         Randomness of the Gilbert tessellation. An integer seed is drawn from it
         and recorded, so the run can be repeated.
-    tol : float
-        Stop when ``max |Δx_t − Δx_{t−1}| <= tol`` (mosaic units; default 1e-3 as
-        in the paper, for L = 100: scale it with L).
+    directions : {"uniform", "orthogonal"}
+        Crack directions of the Gilbert tessellation (only without `initial`;
+        :func:`sim.gilbert.gilbert_tessellation`).
+    stop : {"residual", "paper"}
+        The stopping rule. ``"residual"`` (default): stop when every node is
+        within ``tol`` × the mean cell size (the square root of the mean cell
+        area) of its fixed point, the mean of its cells' centroids (along its
+        side for a node on the domain boundary); it does not depend on the
+        units, a, b, N or κ. ``"paper"``: stop when
+        ``max |Δx_t − Δx_{t−1}| <= tol`` in mosaic units (the paper's rule, for
+        L = 100), which a slow run meets while nodes are still far from their
+        fixed points.
+    tol : float, optional
+        The tolerance of the rule (default :data:`DEFAULT_TOL`: 1e-3 for both).
     max_cycles : int
         Stop after this many cycles at most.
     metrics : bool
@@ -353,12 +397,21 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
         the constant domain area, so γ only adds a constant that dilutes β).
     snapshot_every : int
         Keep the mosaic every this many cycles (0: only the initial and final).
+    fixed_topology : bool
+        If False (default), a cell that a cycle would turn inside out or make
+        self-intersecting is removed by a T2 event
+        (:func:`crackvision.topology.merge_cell`: its nodes merge into one) and the
+        cycle is taken again; each event is recorded (:attr:`SimulationResult.events`).
+        A cycle that would break more than 1 % of the cells (at least 5) is an
+        instability, not a vanishing cell, and stops the run. If True, any
+        broken cell stops the run (the paper's fixed topology).
     raise_on_inversion : bool
-        If a cell turns inside out: raise :class:`~sim.springs.InstabilityError`
+        If the run stops on a broken cell: raise :class:`~sim.springs.InstabilityError`
         (default; the partial result is its ``result`` attribute), or return the
         result so far with ``stop_reason == "inverted"``.
     callback : callable, optional
-        Called as ``callback(cycle, max_displacement, max_change)`` after every cycle.
+        Called as ``callback(cycle, max_displacement, residual)`` after every
+        cycle (`residual` is the quantity of the stopping rule).
     source : str, optional
         A description of `initial` recorded in the parameters (e.g. a file name).
 
@@ -371,13 +424,18 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     ParameterError
         If a parameter is out of range.
     InstabilityError
-        If κ is beyond the stable bound, or a cell turned inside out.
+        If κ is beyond the stable bound, or the run stopped on broken cells
+        (the message names the stable and the no-overshoot bounds: from a
+        Gilbert start, κ above the no-overshoot bound turns thin cells inside
+        out in the first cycles).
 
     Examples
     --------
-    >>> r = run_simulation(n_seeds=30, size=10.0, rng=2, tol=1e-4, hausdorff=False)
+    >>> r = run_simulation(n_seeds=30, size=10.0, rng=2, hausdorff=False)
     >>> r.converged, bool(r.trajectory["lambda"][-1] > r.trajectory["lambda"][0])
     (True, True)
+    >>> bool(r.trajectory["T"][-1] == r.n_cycles * r.parameters["maturity_step"])
+    True
     >>> r2 = rerun(r.parameters, hausdorff=False)
     >>> bool(np.array_equal(r2.final.nodes, r.final.nodes))
     True
@@ -391,15 +449,20 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
         if not ok:
             raise ParameterError(f"{name} must be a finite coefficient of the crack energy "
                                  f"E = gamma * (cell areas) + eta * (crack length), got {value!r}")
-    tol = _check_tol(tol)
+    if stop not in STOP_RULES:
+        raise ParameterError(f"stop must be one of {', '.join(STOP_RULES)} (the stopping rule), got {stop!r}")
+    tol = _check_tol(DEFAULT_TOL[stop] if tol is None else tol)
     max_cycles = _count("max_cycles", max_cycles, 0)
     snapshot_every = _count("snapshot_every", snapshot_every, 0)
     metrics_every = _count("metrics_every", metrics_every, 1)
     hausdorff_every = _count("hausdorff_every", hausdorff_every, 1)
     record = {
         **params.as_dict(),
+        "stop": stop,
         "tol": tol,
         "max_cycles": max_cycles,
+        "fixed_topology": bool(fixed_topology),
+        "maturity_step": params.maturity_step,
         "tau": float(tau),
         "metrics_every": metrics_every,
         "hausdorff": bool(hausdorff),
@@ -409,35 +472,75 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
         "eta": float(eta),
         "version": _version(),
     }
-    if initial is None:
+    gilbert = initial is None
+    if gilbert:
         M, L = _size_and_seeds(n_seeds, size)
         seed = _draw_seed(rng)
-        initial = gilbert_tessellation(M, size=L, rng=seed)
-        record.update(source="gilbert", n_seeds=M, size=L, rng_seed=seed)
+        if directions == "uniform":
+            initial = gilbert_tessellation(M, size=L, rng=seed)
+        else:
+            initial = gilbert_tessellation(M, size=L, rng=seed, directions=directions)
+        record.update(source="gilbert", n_seeds=M, size=L, rng_seed=seed, directions=directions)
     else:
         if not isinstance(initial, Mosaic):
             raise ParameterError(f"initial must be a crackvision Mosaic, got {type(initial).__name__}")
         record.update(source=source or "mosaic", n_seeds=None, size=None, rng_seed=None,
                       cells=int(initial.n_cells))
-    # the topology is fixed, and so are the interior flags: keep them explicit so that each new
-    # mosaic does not recompute them from the domain
+    # the interior flags are kept explicit, so that each new mosaic does not recompute them from the domain
     initial = initial.with_interior(initial.interior)
     model = SpringModel(initial, params)
+    bound, mu = model.spectral_kappa_bound(initial)
+    record.update(kappa_bound_linear=model.kappa_bound, kappa_bound_spectral=bound, spectral_radius=mu)
+    if not params.kappa < bound:
+        raise InstabilityError(
+            f"kappa = {params.kappa:g} is beyond the stable bound kappa < {bound:.4g} of this mosaic (a = {params.a:g}, "
+            f"b = {params.b:g}, N = {params.N}; the largest eigenvalue of the linearised cycle is {mu:.3f}, the "
+            f"estimate with fixed centroids gives {model.kappa_bound:.4g}); use kappa below {bound:.4g}, and from a "
+            f"Gilbert start below the no-overshoot bound {model.monotone_bound:.4g} (the fixed point does not "
+            "depend on kappa)")
+    run = _Run(initial, model, params, record, stop=stop, tol=tol, max_cycles=max_cycles, metrics=metrics,
+               metric_options=dict(tau=tau, delta=delta, gamma=gamma, eta=eta, hausdorff=hausdorff,
+                                   hausdorff_every=hausdorff_every, metrics_every=metrics_every),
+               snapshot_every=snapshot_every, fixed_topology=fixed_topology)
+    return run.go(callback=callback, raise_on_inversion=raise_on_inversion)
 
-    rows: list[dict] = []
-    hists: list[np.ndarray] = []
-    bin_edges = np.zeros(0)
-    kept: list[tuple[int, np.ndarray]] = []  # (cycle, node positions) of every measured cycle
 
-    def measure(m: Mosaic, cycle: int, disp: float, change: float, last: bool = True):
-        nonlocal bin_edges
+class _Run:
+    """The state of one run: the current mosaic and model, the rows recorded, the events."""
+
+    def __init__(self, initial, model, params, record, *, stop, tol, max_cycles, metrics, metric_options,
+                 snapshot_every, fixed_topology):
+        self.initial, self.current, self.model, self.params, self.record = initial, initial, model, params, record
+        self.stop, self.tol, self.max_cycles, self.metrics = stop, tol, max_cycles, metrics
+        self.opts = metric_options
+        self.snapshot_every, self.fixed_topology = snapshot_every, fixed_topology
+        self.rows: list[dict] = []
+        self.hists: list = []
+        self.bin_edges = np.zeros(0)
+        self.kept: list[tuple[int, np.ndarray]] = []
+        self.snapshots = [(0, initial)]
+        self.events: list[TopologyEvent] = []
+        self.warnings: list[str] = []
+        self.initial_areas = initial.cell_signed_areas
+        self.step_T = params.maturity_step
+
+    # ------------------------------------------------------------ recording
+    def _row(self, cycle, disp, change, residual) -> dict:
         row = dict.fromkeys(TRAJECTORY_COLUMNS, math.nan)
-        row.update(cycle=cycle, max_displacement=disp, max_change=change)
-        kept.append((cycle, m.nodes))  # read-only, never changed: no copy needed
-        if metrics:
-            with_dh = hausdorff and (last or cycle % hausdorff_every == 0)
+        row.update(cycle=cycle, T=cycle * self.step_T, max_displacement=disp, max_change=change, residual=residual,
+                   cells=self.current.n_cells, t2_events=len(self.events))
+        return row
+
+    def measure(self, cycle: int, disp: float, change: float, residual: float, last: bool = True) -> None:
+        m = self.current
+        row = self._row(cycle, disp, change, residual)
+        self.kept.append((cycle, m.nodes))  # read-only, never changed: no copy needed
+        if self.metrics:
+            o = self.opts
+            with_dh = o["hausdorff"] and (last or cycle % o["hausdorff_every"] == 0)
             try:
-                r = compute_metrics(m, tau=tau, delta=delta, n_boot=0, gamma=gamma, eta=eta, hausdorff=with_dh)
+                r = compute_metrics(m, tau=o["tau"], delta=o["delta"], n_boot=0, gamma=o["gamma"], eta=o["eta"],
+                                    hausdorff=with_dh)
             except NoInteriorCellsError:
                 r = None
             if r is not None:
@@ -447,66 +550,162 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
                 row["lambda"] = r.lambda_
                 for t in ("T", "Y", "X"):
                     row[f"{t}_fraction"] = r.junctions[t] / r.nodes if r.nodes else math.nan
-                hists.append(np.asarray(r.angle_counts))
-                bin_edges = np.asarray(r.angle_bin_edges)
+                self.hists.append(np.asarray(r.angle_counts))
+                self.bin_edges = np.asarray(r.angle_bin_edges)
             else:
-                hists.append(None)
-        rows.append(row)
+                self.hists.append(None)
+        self.rows.append(row)
 
-    measure(initial, 0, 0.0, 0.0)
-    snapshots = [(0, initial)]
-    current = initial
-    prev_dx = np.zeros_like(initial.nodes)
-    initial_areas = initial.cell_signed_areas
-    converged = False
-    stop_reason = "max_cycles"
-    error = None
-    cycle = 0
-    measured_last = True
-    for cycle in range(1, max_cycles + 1):
-        x = model.step(current.nodes, current.cell_centroids)
-        try:
+    def skip(self, cycle, disp, change, residual) -> None:
+        """A row without metrics."""
+        self.rows.append(self._row(cycle, disp, change, residual))
+        if self.metrics:
+            self.hists.append(None)
+
+    # ------------------------------------------------------------ the cycle
+    def residual(self, m: Mosaic) -> float:
+        """Largest distance of a node from the mean of its cells' centroids, over the mean cell size."""
+        return float(self.model.residual(m.nodes, m.cell_centroids).max() / math.sqrt(m.domain.area / m.n_cells))
+
+    def step(self, cycle: int) -> Mosaic:
+        """The mosaic after `cycle`, removing the cells that would break by T2 events.
+
+        The events, the new topology and its model are kept only if the cycle
+        succeeds: on an InstabilityError (or a MosaicError of a cell that cannot
+        be removed) the run's state is that of the cycle's start.
+        """
+        cap = max(MAX_T2_PER_CYCLE_MIN, int(MAX_T2_SHARE * self.initial.n_cells))
+        cur, model, events, removed_here = self.current, self.model, [], 0
+        while True:
+            x = model.step(cur.nodes, cur.cell_centroids)
             if not np.isfinite(x).all():
-                raise InstabilityError(model._unstable_message(f": node positions became non-finite at cycle {cycle}"))
-            new = current.with_nodes(x)
-            model.check(current, new, cycle=cycle, initial_areas=initial_areas)
-        except InstabilityError as exc:
-            error = str(exc)
-            stop_reason = "inverted"
-            cycle -= 1
-            if raise_on_inversion:
-                result = _finish(initial, current, rows, hists, bin_edges, snapshots, False, stop_reason, cycle,
-                                 record, model, error, measured_last, measure, metrics, kept)
-                exc.result = result
-                raise
-            break
-        dx = x - current.nodes
-        disp = float(np.hypot(dx[:, 0], dx[:, 1]).max())
-        change = float(np.hypot(*(dx - prev_dx).T).max())
-        prev_dx = dx
-        current = new
-        done = change <= tol
-        measured_last = metrics and (cycle % metrics_every == 0 or done or cycle == max_cycles)
-        if measured_last:
-            measure(current, cycle, disp, change, last=done or cycle == max_cycles)
+                raise InstabilityError(model.unstable_message(f": node positions became non-finite at cycle {cycle}"))
+            new = cur.with_nodes(x)
+            try:
+                model.check(cur, new, cycle=cycle,
+                            initial_areas=None if (self.events or events) else self.initial_areas)
+                break
+            except InstabilityError as exc:
+                if self.fixed_topology or not self.params.kappa < model.kappa_bound:
+                    raise
+                inverted, tangled = broken_cells(new)
+                broken = np.union1d(inverted, tangled)
+                if removed_here + 1 > cap or len(broken) > cap:
+                    raise InstabilityError(
+                        f"{exc} ({len(broken)} cell(s) break at cycle {cycle} after {removed_here} removed by T2 "
+                        f"events in it: more than vanishing cells, at most {cap} per cycle)") from None
+                f = int(broken[np.argmin(cur.cell_areas[broken])])
+                point = t2_point_or_none(cur, f)
+                if point is None:
+                    raise
+                cur, removed = merge_cell(cur, f, point)
+                model = SpringModel(cur, self.params)
+                events.append(TopologyEvent(cycle=cycle, cell=f, point=(float(point[0]), float(point[1])),
+                                            removed=removed))
+                removed_here += removed
+        self.current, self.model = cur, model
+        self.events.extend(events)
+        return new
+
+    def go(self, *, callback, raise_on_inversion) -> SimulationResult:
+        self.measure(0, 0.0, 0.0, self.residual(self.initial))
+        prev_dx = np.zeros_like(self.initial.nodes)
+        converged, stop_reason, error = False, "max_cycles", None
+        cycle, measured_last = 0, True
+        every = self.opts["metrics_every"]
+        for cycle in range(1, self.max_cycles + 1):
+            n_events = len(self.events)
+            try:
+                new = self.step(cycle)
+            except (InstabilityError, MosaicError) as exc:
+                error, stop_reason, cycle = str(exc), "inverted", cycle - 1
+                if raise_on_inversion:
+                    if not isinstance(exc, InstabilityError):
+                        exc = InstabilityError(str(exc))
+                    exc.result = self.finish(False, stop_reason, cycle, error, measured_last)
+                    raise exc from None
+                break
+            dx = new.nodes - self.current.nodes  # from the cycle's start (after its T2 events, if any)
+            disp = float(np.hypot(dx[:, 0], dx[:, 1]).max())
+            if len(self.events) > n_events:  # new nodes: the change is measured from this cycle on
+                prev_dx = np.zeros_like(dx)
+            change = float(np.hypot(*(dx - prev_dx).T).max())
+            prev_dx = dx
+            self.current = new
+            residual = self.residual(new)
+            done = (residual if self.stop == "residual" else change) <= self.tol
+            last = done or cycle == self.max_cycles
+            measured_last = self.metrics and (cycle % every == 0 or last)
+            if measured_last:
+                self.measure(cycle, disp, change, residual, last=last)
+            else:
+                self.skip(cycle, disp, change, residual)
+            if self.snapshot_every and cycle % self.snapshot_every == 0:
+                # a fresh mosaic holds only the node array, not the current one's cached geometry
+                self.snapshots.append((cycle, new.with_nodes(new.nodes)))
+            if callback is not None:
+                callback(cycle, disp, residual if self.stop == "residual" else change)
+            if done:
+                converged, stop_reason = True, "converged"
+                break
         else:
-            rows.append({**dict.fromkeys(TRAJECTORY_COLUMNS, math.nan), "cycle": cycle, "max_displacement": disp,
-                         "max_change": change})
-            if metrics:
-                hists.append(None)
-        if snapshot_every and cycle % snapshot_every == 0:
-            # a fresh mosaic holds only the node array, not the current one's cached geometry
-            snapshots.append((cycle, initial.with_nodes(current.nodes)))
-        if callback is not None:
-            callback(cycle, disp, change)
-        if done:
-            converged = True
-            stop_reason = "converged"
-            break
-    else:
-        cycle = max_cycles
-    return _finish(initial, current, rows, hists, bin_edges, snapshots, converged, stop_reason, cycle, record,
-                   model, error, measured_last, measure, metrics, kept)
+            cycle = self.max_cycles
+        if converged and cycle <= 2:
+            self.warnings.append(
+                f"the run met its stopping rule ({self.stop}, tol {self.tol:g}) in the first two cycles (after "
+                f"{cycle}), at maturity time T = {cycle * self.step_T:.3g}: the mosaic may be at its fixed point already, or the rule too "
+                "loose for it" + (" (the paper's rule measures moves in mosaic units: use --stop residual)"
+                                  if self.stop == "paper" else ""))
+        if not converged and stop_reason == "max_cycles" and self.max_cycles:
+            self.warnings.append(
+                f"not converged after {cycle} cycles (T = {cycle * self.step_T:.3g}; a node is still "
+                f"{self.rows[-1]['residual']:.2g} mean cell sizes from its fixed point): raise --max-cycles, or "
+                "the gain per cycle (kappa, a)")
+        return self.finish(converged, stop_reason, cycle, error, measured_last)
+
+    def finish(self, converged, stop_reason, n_cycles, error, measured_last) -> SimulationResult:
+        final = self.current
+        if self.metrics and not measured_last and self.rows:
+            # the last row must carry metrics: measure the final mosaic in place of the bare row
+            last = self.rows.pop()
+            self.hists.pop()
+            self.measure(last["cycle"], last["max_displacement"], last["max_change"], last["residual"])
+        if self.kept[-1][0] != n_cycles:  # metrics off: keep the final positions beside cycle 0's
+            self.kept.append((n_cycles, final.nodes))
+        if self.snapshots[-1][0] != n_cycles:
+            self.snapshots.append((n_cycles, final))
+        traj = {k: np.array([r[k] for r in self.rows], dtype=float) for k in TRAJECTORY_COLUMNS}
+        for k in ("cycle", "cells", "t2_events"):
+            traj[k] = traj[k].astype(np.int64)
+        B = len(self.bin_edges) - 1 if len(self.bin_edges) else 0
+        counts = np.zeros((len(self.rows), max(B, 0)), dtype=np.int64)
+        for i, h in enumerate(self.hists):
+            if h is not None and B:
+                counts[i] = h
+        fits = {}
+        if self.metrics:
+            for k in FITTED_QUANTITIES:
+                try:
+                    fits[k] = fit_energy_power_law(traj["lambda"], traj[k], cycles=traj["cycle"])
+                except ParameterError:
+                    pass  # fewer than two distinct λ (e.g. a run that did not move)
+        return SimulationResult(
+            initial=self.initial, final=final, trajectory=traj, angle_counts=counts,
+            angle_bin_edges=np.asarray(self.bin_edges), snapshots=self.snapshots, converged=converged,
+            stop_reason=stop_reason, n_cycles=n_cycles, parameters=self.record, fits=fits,
+            node_cycles=np.array([c for c, _ in self.kept], dtype=np.int64),
+            node_positions=[x for _, x in self.kept], error=error,
+            kappa_bound=min(self.model.kappa_bound, self.record["kappa_bound_spectral"]),
+            monotone_bound=self.model.monotone_bound, events=list(self.events), warnings=list(self.warnings),
+        )
+
+
+def t2_point_or_none(mosaic: Mosaic, cell: int):
+    """Where a T2 event merges `cell`, or None if it cannot be removed (it holds two domain vertices)."""
+    try:
+        return t2_point(mosaic, cell)
+    except MosaicError:
+        return None
 
 
 def _draw_seed(rng) -> int:
@@ -517,39 +716,6 @@ def _draw_seed(rng) -> int:
         return int(rng)
     gen = np.random.default_rng(rng)
     return int(gen.integers(0, 2**63 - 1))
-
-
-def _finish(initial, final, rows, hists, bin_edges, snapshots, converged, stop_reason, n_cycles, record, model,
-            error, measured_last, measure, metrics, kept) -> SimulationResult:
-    if metrics and not measured_last and rows:
-        # the last row must carry metrics: measure the final mosaic in place of the bare row
-        last = rows.pop()
-        hists.pop()
-        measure(final, last["cycle"], last["max_displacement"], last["max_change"])
-    if kept[-1][0] != n_cycles:  # metrics off: keep the final positions beside cycle 0's
-        kept.append((n_cycles, final.nodes))
-    if not snapshots or snapshots[-1][0] != n_cycles:
-        snapshots.append((n_cycles, final))
-    traj = {k: np.array([r[k] for r in rows], dtype=float) for k in TRAJECTORY_COLUMNS}
-    traj["cycle"] = traj["cycle"].astype(np.int64)
-    B = len(bin_edges) - 1 if len(bin_edges) else 0
-    counts = np.zeros((len(rows), max(B, 0)), dtype=np.int64)
-    for i, h in enumerate(hists):
-        if h is not None and B:
-            counts[i] = h
-    fits = {}
-    if metrics:
-        for k in FITTED_QUANTITIES:
-            try:
-                fits[k] = fit_energy_power_law(traj["lambda"], traj[k], cycles=traj["cycle"])
-            except ParameterError:
-                pass  # fewer than two distinct λ (e.g. a run that did not move)
-    return SimulationResult(
-        initial=initial, final=final, trajectory=traj, angle_counts=counts, angle_bin_edges=np.asarray(bin_edges),
-        snapshots=snapshots, converged=converged, stop_reason=stop_reason, n_cycles=n_cycles, parameters=record,
-        fits=fits, node_cycles=np.array([c for c, _ in kept], dtype=np.int64),
-        node_positions=np.stack([x for _, x in kept]), error=error, kappa_bound=model.kappa_bound,
-    )
 
 
 def rerun(parameters: dict, initial: Mosaic | None = None, **overrides) -> SimulationResult:
@@ -570,11 +736,12 @@ def rerun(parameters: dict, initial: Mosaic | None = None, **overrides) -> Simul
     ParameterError
         If the run started from a mosaic and `initial` is not given.
     """
-    keys = ("a", "b", "N", "kappa", "tol", "max_cycles", "tau", "delta", "gamma", "eta", "metrics_every",
-            "hausdorff", "hausdorff_every")
+    keys = ("a", "b", "N", "kappa", "stop", "tol", "max_cycles", "fixed_topology", "tau", "delta", "gamma", "eta",
+            "metrics_every", "hausdorff", "hausdorff_every")
     opts = {k: parameters[k] for k in keys if k in parameters}
     if parameters.get("source") == "gilbert" and initial is None:
-        opts.update(n_seeds=parameters["n_seeds"], size=parameters["size"], rng=parameters["rng_seed"])
+        opts.update(n_seeds=parameters["n_seeds"], size=parameters["size"], rng=parameters["rng_seed"],
+                    directions=parameters.get("directions", "uniform"))
     elif initial is None:
         raise ParameterError(
             f"the run started from {parameters.get('source')!r}, not a Gilbert tessellation: pass initial= "

@@ -65,11 +65,16 @@ __all__ = [
     "stable_kappa_bound",
     "monotone_kappa_bound",
     "broken_cells",
+    "cycle_spectral_radius",
 ]
 
 
 # a cell that breaks after shrinking below this fraction of its initial area collapsed gradually
 COLLAPSE_FRACTION = 0.5
+
+#: The eigenvalue mu of the cycle's linear operator whose decay defines the maturity time (see
+#: :attr:`SpringParameters.maturity_step`): half a T-junction's largest, k = 3.
+MATURITY_MODE = 1.5
 
 
 class InstabilityError(ParameterError):
@@ -167,6 +172,33 @@ class SpringParameters:
         """κ c_k: the factor of Σ_f (C_f − x) by which a node with k springs moves in one cycle."""
         s, r = self.shrink, self.swell
         return self.kappa * (s - r * (1.0 - np.asarray(k, dtype=float) * self.kappa * s))
+
+    @property
+    def maturity_step(self) -> float:
+        """The dimensionless maturity time of one cycle, ΔT = −ln[(1 − μκs)(1 + μκr)] / μ, μ = :data:`MATURITY_MODE`.
+
+        A mode of the linearised cycle with eigenvalue μ (of ``K − ∂(A C)/∂x``,
+        whose spectrum on T/Y mosaics is about [0.13, 3.05]) decays by the factor
+        ``(1 − μκs)(1 + μκr)`` per cycle (drying, then wetting from the moved
+        nodes), i.e. as ``exp(−μ T)`` in this time. For small gains
+        ``ΔT ≈ κ (s − r)``, κ times the net shrink–swell factor. The maturity
+        time of a run after t cycles is ``t · ΔT``: runs with different a, b, N
+        and κ at equal T have equal metrics to within a few thousandths of λ
+        (docs/simulation.md, "Maturity time"). μ = 3/2 keeps the factor positive
+        for every κ within the stable bound of a T/Y mosaic.
+
+        Examples
+        --------
+        >>> round(SpringParameters().maturity_step, 4)
+        0.2287
+        >>> p = SpringParameters(kappa=0.01)
+        >>> round(p.maturity_step / (p.kappa * (p.shrink - p.swell)), 3)  # small gain: κ (s − r)
+        1.002
+        """
+        mu, k = MATURITY_MODE, self.kappa
+        if not mu * k * self.shrink < 1:
+            return math.nan  # beyond the stable bound of a T/Y mosaic: the mode overshoots, no time is defined
+        return -math.log1p(-mu * k * self.shrink) / mu - math.log1p(mu * k * self.swell) / mu
 
     def kappa_bound(self, k_max: int = 3) -> float:
         """The largest stable κ for nodes with up to `k_max` springs (see the module notes)."""
@@ -329,9 +361,21 @@ class SpringModel:
         self._gain_dry = self.params.kappa * self.params.shrink
         self._gain_wet = self.params.kappa * self.params.swell
         if not self.params.kappa < self.kappa_bound:
-            raise InstabilityError(self._unstable_message())
+            raise InstabilityError(self.unstable_message())
 
-    def _unstable_message(self, detail: str = "") -> str:
+    def spectral_kappa_bound(self, mosaic: Mosaic) -> tuple[float, float]:
+        """The stable bound of the cycle for `mosaic` with its centroids moving: ``z* / mu``, and mu.
+
+        mu is the largest eigenvalue of the linearised cycle's operator
+        ``K − ∂(A C)/∂x`` (:func:`cycle_spectral_radius`), which exceeds the
+        spring count k when area centroids move against a vertex (3.03–3.46 on
+        Gilbert mosaics against k = 3); ``z*`` is the root of G(z) = 2.
+        """
+        mu = cycle_spectral_radius(mosaic, self)
+        z = _kappa_at_gain(self.params.a, self.params.b, self.params.N, 1, 2.0)
+        return z / max(mu, 1e-12), mu
+
+    def unstable_message(self, detail: str = "") -> str:
         p = self.params
         return (
             f"kappa = {p.kappa:g} is beyond the stable bound kappa < {self.kappa_bound:.4g} for a = {p.a:g}, "
@@ -339,12 +383,23 @@ class SpringModel:
             f"use kappa below {self.kappa_bound:.4g} (the cycles then converge to the same mosaic)"
         )
 
-    def _project(self, g: np.ndarray) -> np.ndarray:
+    def project(self, g: np.ndarray) -> np.ndarray:
         """Keep only the along-side component of the move of boundary nodes (zero at corners), in place."""
         gb = g[self._boundary_index]
         t = self._boundary_tangent
         g[self._boundary_index] = (gb[:, 0] * t[:, 0] + gb[:, 1] * t[:, 1])[:, None] * t
         return g
+
+    def residual(self, x: np.ndarray, centroids: np.ndarray) -> np.ndarray:
+        """(V,) distance of each node from its fixed point, the mean of its cells' centroids.
+
+        Along its side for a node on the domain boundary (up to the end of its
+        side, where it stops), zero for a domain corner.
+        """
+        x = np.asarray(x, dtype=float)
+        target = x + self.project(self.pull(x, centroids) / self._k_column)
+        d = self._keep_on_sides(target) - x
+        return np.hypot(d[:, 0], d[:, 1])
 
     def pull(self, x: np.ndarray, centroids: np.ndarray) -> np.ndarray:
         """(V, 2) Σ_f (C_f − x) over each node's springs."""
@@ -367,9 +422,9 @@ class SpringModel:
         s_c = self.incidence @ centroids
         k = self._k_column
         # drying: every spring shrinks by s·d0 along n̂, i.e. pulls by s (C_f − x)
-        x1 = x + self._gain_dry * self._project(s_c - k * x)
+        x1 = x + self._gain_dry * self.project(s_c - k * x)
         # wetting: natural lengths from the moved nodes, one step of growth a/b pushes back
-        x1 -= self._gain_wet * self._project(s_c - k * x1)
+        x1 -= self._gain_wet * self.project(s_c - k * x1)
         return self._keep_on_sides(x1)
 
     # a sliding node stops this fraction of its side short of the side's ends (domain vertices)
@@ -413,7 +468,7 @@ class SpringModel:
         """
         at = "" if cycle is None else f" at cycle {cycle}"
         if not np.isfinite(after.nodes).all():
-            raise InstabilityError(self._unstable_message(f": node positions became non-finite{at}"))
+            raise InstabilityError(self.unstable_message(f": node positions became non-finite{at}"))
         inverted, tangled = broken_cells(after)
         if len(inverted):
             flipped, broken = inverted, "turned inside out"
@@ -446,7 +501,46 @@ class SpringModel:
                 f"bound {self.kappa_bound:.4g}, but {what}: the simultaneous moves of a thin cell's nodes "
                 "crossed; use a smaller kappa (the fixed point does not depend on kappa)"
             )
-        raise InstabilityError(self._unstable_message(f": {what}"))
+        raise InstabilityError(self.unstable_message(f": {what}"))
+
+
+def cycle_spectral_radius(mosaic: Mosaic, model: SpringModel | None = None, *, iterations: int = 60,
+                          rng=0) -> float:
+    """The largest |eigenvalue| of the linearised cycle operator ``L = K − ∂(A C)/∂x`` at `mosaic`.
+
+    A mode δ of the node positions with ``L δ = mu δ`` changes by the factor
+    ``(1 − mu κ s)(1 + mu κ r)`` per cycle, so the cycle is stable for
+    ``G(mu κ) < 2`` (module notes). ``L δ = K δ − A (C(x + ε δ) − C(x)) / ε``
+    (K the springs per node, A the node–cell incidence, C the area centroids,
+    moves of boundary nodes projected on their side) is applied by finite
+    differences; mu is found by power iteration (`iterations` products, each
+    one centroid computation).
+
+    Examples
+    --------
+    A honeycomb: a vertex moved alone pulls its three cells' centroids along
+    by a sixth each, but modes of neighbouring vertices moving apart do more:
+
+    >>> from crackvision.synth import hexagon_lattice
+    >>> 3.0 < cycle_spectral_radius(hexagon_lattice(8, 8)) < 3.2
+    True
+    """
+    model = SpringModel(mosaic) if model is None else model
+    x0, c0 = mosaic.nodes, mosaic.cell_centroids
+    k = model.springs_per_node[:, None]
+    d = model.project(np.random.default_rng(rng).standard_normal(x0.shape))
+    scale = math.sqrt(mosaic.domain.area / mosaic.n_cells)
+    mu = 0.0
+    for _ in range(int(iterations)):
+        norm = np.linalg.norm(d)
+        if not norm > 0:
+            return float(mu)
+        d /= norm
+        eps = 1e-7 * scale / np.abs(d).max()
+        c1 = mosaic.with_nodes(x0 + eps * d).cell_centroids
+        d = model.project(k * d - model.incidence @ ((c1 - c0) / eps))
+        mu = float(np.linalg.norm(d))
+    return mu
 
 
 def broken_cells(mosaic: Mosaic) -> tuple[np.ndarray, np.ndarray]:

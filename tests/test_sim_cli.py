@@ -21,7 +21,7 @@ def _read_csv(path):
 
 def test_simulate_writes_a_complete_run_directory(tmp_path, capsys):
     out = tmp_path / "run"
-    code = main(["simulate", "--seeds", "40", "--size", "20", "--rng-seed", "3", "--tol", "2e-4", "--max-cycles",
+    code = main(["simulate", "--seeds", "40", "--size", "20", "--rng-seed", "3", "--tol", "1e-2", "--max-cycles",
                  "200", "--snapshot-every", "10", "--animate", "--out", str(out), "--quiet"])
     assert code == 0
     assert "converged after" in capsys.readouterr().out

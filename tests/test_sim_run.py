@@ -125,11 +125,11 @@ def test_energy_fits_name_their_cycles_and_follow_gamma_and_eta():
         "definition"]
 
 
-def test_stopping_rule_and_max_cycles():
-    r = run_simulation(n_seeds=40, size=20.0, rng=2, max_cycles=5, tol=0.0, hausdorff=False)
+def test_the_papers_stopping_rule_and_max_cycles():
+    r = run_simulation(n_seeds=40, size=20.0, rng=2, max_cycles=5, stop="paper", tol=0.0, hausdorff=False)
     assert not r.converged and r.stop_reason == "max_cycles" and r.n_cycles == 5
     change = r.trajectory["max_change"]
-    r2 = run_simulation(n_seeds=40, size=20.0, rng=2, tol=0.05, hausdorff=False)
+    r2 = run_simulation(n_seeds=40, size=20.0, rng=2, stop="paper", tol=0.05, hausdorff=False)
     c2 = r2.trajectory["max_change"]
     assert r2.converged and c2[-1] <= 0.05 and (c2[1:-1] > 0.05).all()
     np.testing.assert_array_equal(change[1:], c2[1:6])  # the same cycles, whatever the stopping rule
@@ -211,25 +211,86 @@ def test_tiny_a_moves_by_the_first_order_amount():
 
 def test_kappa_beyond_the_bound_never_returns_nan_or_a_non_planar_mosaic():
     bound = SpringParameters().kappa_bound(3)
+    start = gilbert_tessellation(120, size=100.0, rng=1)
     with pytest.raises(InstabilityError, match=rf"kappa = 2\.7 is beyond the stable bound kappa < {bound:.4g}"):
-        run_simulation(kappa=2.7, rng=1)
-    with pytest.raises(InstabilityError, match=r"kappa = 2\.2 .*turned inside out") as info:
-        run_simulation(kappa=2.2, rng=1)
+        run_simulation(start, kappa=2.7)
+    # between the no-overshoot bound G(3 kappa) = 1 and the stable bound, a Gilbert start's thin cells turn
+    # inside out in the first cycle, too many for T2 events: the error names the no-overshoot bound
+    overshoot = SpringParameters().kappa_bound_monotone(3)
+    with pytest.raises(InstabilityError, match=rf"kappa = 2\.2 .*no-overshoot bound {overshoot:.4g}.*break at cycle 1") \
+            as info:
+        run_simulation(start, kappa=2.2)
     partial = info.value.result
-    assert partial.stop_reason == "inverted" and not partial.converged
-    assert np.isfinite(partial.final.nodes).all()
+    assert partial.stop_reason == "inverted" and not partial.converged and partial.n_cycles == 0
+    assert np.isfinite(partial.final.nodes).all() and not partial.events
     partial.final.validate()
-    r = run_simulation(kappa=2.2, rng=1, raise_on_inversion=False, hausdorff=False)
+    r = run_simulation(start, kappa=2.2, fixed_topology=True, raise_on_inversion=False, hausdorff=False)
     assert r.stop_reason == "inverted" and "turned inside out" in r.error
     r.final.validate()
 
 
-def test_a_collapsing_cell_is_reported_as_such():
+def test_a_collapsing_cell_is_reported_as_such_with_fixed_topology():
     # seed 116 at the paper's setup: a thin border cell shrinks steadily and self-intersects at cycle 8
-    r = run_simulation(rng=116, raise_on_inversion=False, metrics=False)
+    r = run_simulation(rng=116, raise_on_inversion=False, metrics=False, fixed_topology=True)
     assert r.stop_reason == "inverted" and r.n_cycles == 7
     assert "collapsing in the fixed-topology model, not a kappa instability" in r.error
     r.final.validate()
+
+
+def test_a_collapsing_cell_is_removed_by_a_t2_event_and_the_run_goes_on():
+    r = run_simulation(rng=116, hausdorff=False, snapshot_every=1)
+    assert r.converged and r.events and r.events[0].cycle == 8
+    assert r.trajectory["t2_events"][-1] == len(r.events)
+    assert r.final.n_cells == r.initial.n_cells - sum(e.removed for e in r.events)
+    for cycle, m in r.snapshots:  # every cycle planar, and the box still tiled
+        m.validate()
+        assert m.cell_areas.sum() == pytest.approx(1e4, rel=1e-12), cycle
+    e = r.events[0]
+    before = r.mosaic_at(e.cycle - 1)
+    assert before.n_cells == r.initial.n_cells
+    # the merged node is the one added last, at the recorded point
+    np.testing.assert_allclose(r.topology_at(e.cycle).nodes[-1], e.point, rtol=0, atol=0)
+    np.testing.assert_array_equal(r.mosaic_at(r.n_cycles).cell_nodes, r.final.cell_nodes)
+
+
+def test_the_residual_rule_stops_when_every_node_is_near_the_mean_of_its_cells_centroids():
+    tol = 1e-4
+    r = run_simulation(n_seeds=40, size=20.0, rng=2, tol=tol, metrics=False)
+    assert r.converged and r.parameters["stop"] == "residual"
+    m = r.final
+    cells_of = [[] for _ in range(m.n_nodes)]
+    for f in range(m.n_cells):
+        for v in m.cell(f):
+            cells_of[v].append(f)
+    size = math.sqrt(400.0 / m.n_cells)
+    free = ~m.node_on_boundary
+    far = max(np.hypot(*(m.cell_centroids[cells_of[v]].mean(axis=0) - m.nodes[v])) for v in np.flatnonzero(free))
+    assert far <= tol * size
+    assert r.trajectory["residual"][-2] > tol  # it stopped at the first cycle that met the rule
+    # the same rule in any units: a box 1e-3 as large stops at the same cycle, at the scaled fixed point
+    small = run_simulation(n_seeds=40, size=20.0e-3, rng=2, tol=tol, metrics=False)
+    assert small.n_cycles == r.n_cycles
+    np.testing.assert_allclose(small.final.nodes * 1e3, r.final.nodes, rtol=0, atol=1e-9)
+
+
+def test_a_tiny_gain_is_not_mistaken_for_convergence():
+    # a = 1e-9 moves nodes by ~1e-9 per cycle: the paper's rule stops at once (with a warning), the residual rule not
+    paper = run_simulation(n_seeds=40, size=20.0, rng=2, a=1e-9, stop="paper", metrics=False, max_cycles=50)
+    assert paper.converged and paper.n_cycles == 1 and "first two cycles" in paper.warnings[0]
+    r = run_simulation(n_seeds=40, size=20.0, rng=2, a=1e-9, metrics=False, max_cycles=50)
+    assert not r.converged and r.stop_reason == "max_cycles" and "not converged" in r.warnings[0]
+    # at the same gain per cycle (kappa raised by the factor a fell), it reaches the defaults' fixed point
+    ref = run_simulation(n_seeds=40, size=20.0, rng=2, tol=1e-9, metrics=False, max_cycles=5000)
+    from scipy.optimize import brentq
+
+    p = SpringParameters()
+    kappa = brentq(lambda k: SpringParameters(a=1e-9, kappa=k).maturity_step - p.maturity_step, 1.0,
+                   0.6 / SpringParameters(a=1e-9).shrink, xtol=1e-6,
+                   rtol=1e-12)
+    same = run_simulation(n_seeds=40, size=20.0, rng=2, a=1e-9, kappa=kappa, tol=1e-9, metrics=False,
+                          max_cycles=5000)
+    assert same.converged and same.parameters["maturity_step"] == pytest.approx(p.maturity_step, rel=1e-6)
+    np.testing.assert_allclose(same.final.nodes, ref.final.nodes, rtol=0, atol=1e-6)
 
 
 @pytest.mark.parametrize(

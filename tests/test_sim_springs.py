@@ -168,3 +168,41 @@ def test_inverted_cell_is_an_error_never_a_returned_mosaic():
 def test_invalid_parameters_are_named(kwargs, pattern):
     with pytest.raises(ParameterError, match=pattern):
         SpringParameters(**kwargs)
+
+
+def test_the_spectral_radius_is_the_largest_eigenvalue_of_the_finite_difference_jacobian():
+    from crackvision.synth import poisson_voronoi
+    from sim.springs import cycle_spectral_radius
+
+    m = poisson_voronoi(25, size=5.0, rng=3)
+    model = SpringModel(m)
+    free = np.flatnonzero(~model.on_boundary)
+    # the operator on the free nodes' coordinates, column by column (central differences)
+    idx = [(v, a) for v in free for a in (0, 1)]
+    J = np.zeros((len(idx), len(idx)))
+    h = 1e-6
+    for j, (v, a) in enumerate(idx):
+        cols = []
+        for sign in (1, -1):
+            x = np.array(m.nodes)
+            x[v, a] += sign * h
+            cols.append(model.incidence @ m.with_nodes(x).cell_centroids)
+        dC = (cols[0] - cols[1]) / (2 * h)
+        e = np.zeros(m.nodes.shape)
+        e[v, a] = 1.0
+        Lcol = model.springs_per_node[:, None] * e - dC
+        J[:, j] = [Lcol[w, b] for w, b in idx]
+    expected = np.abs(np.linalg.eigvals(J)).max()
+    assert cycle_spectral_radius(m, model, iterations=300) == pytest.approx(expected, rel=1e-3)
+
+
+def test_a_kappa_between_the_mosaics_spectral_bound_and_the_fixed_centroid_estimate_is_refused():
+    from sim.gilbert import gilbert_tessellation
+    from sim.run import run_simulation
+
+    m = gilbert_tessellation(120, size=100.0, rng=1)
+    bound, mu = SpringModel(m).spectral_kappa_bound(m)
+    assert mu > 3 and bound < SpringParameters().kappa_bound(3)
+    kappa = 0.5 * (bound + SpringParameters().kappa_bound(3))
+    with pytest.raises(InstabilityError, match=rf"beyond the stable bound kappa < {bound:.4g} of this mosaic"):
+        run_simulation(m, kappa=kappa, max_cycles=1)
