@@ -241,7 +241,7 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
     write_run(result, out, animate=animate)
     t = result.trajectory
     for w in result.warnings:
-        _report(f"warning: {w}")
+        print(f"crackvision: warning: {w}", file=sys.stderr)
     how = f"converged after {result.n_cycles} cycles (T = {t['T'][-1]:.3g})" if result.converged else \
         f"not converged after {result.n_cycles} cycles (max_cycles, T = {t['T'][-1]:.3g})"
     if result.events:

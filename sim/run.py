@@ -103,8 +103,8 @@ class SimulationResult:
     events : list of TopologyEvent
         The T2 events, in order (:mod:`crackvision.topology`).
     warnings : list of str
-        What the user should know about the run (it met its rule in the first
-        two cycles, or did not converge).
+        What the user should know about the run (it met its stopping rule in
+        the first two cycles).
     """
 
     initial: Mosaic
@@ -656,11 +656,6 @@ class _Run:
                 f"{cycle}), at maturity time T = {cycle * self.step_T:.3g}: the mosaic may be at its fixed point already, or the rule too "
                 "loose for it" + (" (the paper's rule measures moves in mosaic units: use --stop residual)"
                                   if self.stop == "paper" else ""))
-        if not converged and stop_reason == "max_cycles" and self.max_cycles:
-            self.warnings.append(
-                f"not converged after {cycle} cycles (T = {cycle * self.step_T:.3g}; a node is still "
-                f"{self.rows[-1]['residual']:.2g} mean cell sizes from its fixed point): raise --max-cycles, or "
-                "the gain per cycle (kappa, a)")
         return self.finish(converged, stop_reason, cycle, error, measured_last)
 
     def finish(self, converged, stop_reason, n_cycles, error, measured_last) -> SimulationResult:

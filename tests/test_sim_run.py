@@ -278,7 +278,8 @@ def test_a_tiny_gain_is_not_mistaken_for_convergence():
     paper = run_simulation(n_seeds=40, size=20.0, rng=2, a=1e-9, stop="paper", metrics=False, max_cycles=50)
     assert paper.converged and paper.n_cycles == 1 and "first two cycles" in paper.warnings[0]
     r = run_simulation(n_seeds=40, size=20.0, rng=2, a=1e-9, metrics=False, max_cycles=50)
-    assert not r.converged and r.stop_reason == "max_cycles" and "not converged" in r.warnings[0]
+    assert not r.converged and r.stop_reason == "max_cycles" and not r.warnings
+    assert r.trajectory["residual"][-1] > 0.1  # nodes far from their fixed points
     # at the same gain per cycle (kappa raised by the factor a fell), it reaches the defaults' fixed point
     ref = run_simulation(n_seeds=40, size=20.0, rng=2, tol=1e-9, metrics=False, max_cycles=5000)
     from scipy.optimize import brentq
