@@ -43,6 +43,8 @@ FORMAT = "crackvision.mosaic"
 FORMAT_VERSION = 1
 NODE_HISTORY_FORMAT = "crackvision.node_history"
 NODE_HISTORY_VERSION = 2
+#: The kinds of topology event a node history records (crackvision.topology), by their code.
+EVENT_KINDS = ("T2", "absorb")
 
 
 def usual_permissions(path, *, directory: bool = False) -> None:
@@ -672,7 +674,8 @@ def write_node_history(path, cycles, nodes, events=None) -> Path:
                  event_cycle=np.array([e["cycle"] for e in events], dtype=np.int64),
                  event_cell=np.array([e["cell"] for e in events], dtype=np.int64),
                  event_point=np.array([e["point"] for e in events], dtype=np.float64).reshape(-1, 2),
-                 event_removed=np.array([e.get("removed", 1) for e in events], dtype=np.int64))
+                 event_removed=np.array([e.get("removed", 1) for e in events], dtype=np.int64),
+                 event_kind=np.array([EVENT_KINDS.index(e.get("kind", "T2")) for e in events], dtype=np.int64))
     return Path(path)
 
 
@@ -692,6 +695,8 @@ def _check_run_history(cycles: np.ndarray, parts: list, events: list) -> str | N
     ec = [int(e["cycle"]) for e in events]
     if any(b < a for a, b in zip(ec, ec[1:])) or any(e < 1 for e in ec):
         return "event cycles must be positive and non-decreasing"
+    if any(e.get("kind", "T2") not in EVENT_KINDS for e in events):
+        return f"event kinds must be one of {', '.join(EVENT_KINDS)}"
     if any(int(e["cell"]) < 0 for e in events) or any(
             not np.isfinite(np.asarray(e["point"], dtype=float)).all() for e in events):
         return "events need a non-negative cell and a finite point"
@@ -793,6 +798,8 @@ def read_run_history(path) -> tuple[np.ndarray, list, list]:
                 if missing:
                     raise InputFileError(f"{path}: corrupt node history (no {', '.join(missing)} array)")
                 arrays = {k: z[k] for k in need}
+                if "event_kind" in z.files:
+                    arrays["event_kind"] = z["event_kind"]
     except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile, EOFError) as exc:
         if isinstance(exc, InputFileError):
             raise
@@ -816,9 +823,14 @@ def read_run_history(path) -> tuple[np.ndarray, list, list]:
     if not ok:
         raise InputFileError(f"{path}: corrupt node history (inconsistent arrays)")
     parts = [flat[off[i]:off[i + 1]].astype(np.float64) for i in range(len(cycles))]
-    events = [{"cycle": int(c), "cell": int(f), "point": [float(p[0]), float(p[1])], "removed": int(r)}
-              for c, f, p, r in zip(arrays["event_cycle"], arrays["event_cell"],
-                                    np.asarray(arrays["event_point"]).reshape(-1, 2), arrays["event_removed"])]
+    kinds = arrays.get("event_kind", np.zeros(n_ev, dtype=np.int64))
+    if len(kinds) != n_ev or (n_ev and not (0 <= np.min(kinds) and np.max(kinds) < len(EVENT_KINDS))):
+        raise InputFileError(f"{path}: corrupt node history (unknown topology event kinds)")
+    events = [{"cycle": int(c), "cell": int(f), "point": [float(p[0]), float(p[1])], "removed": int(r),
+               "kind": EVENT_KINDS[int(k)]}
+              for c, f, p, r, k in zip(arrays["event_cycle"], arrays["event_cell"],
+                                       np.asarray(arrays["event_point"]).reshape(-1, 2), arrays["event_removed"],
+                                       kinds)]
     problem = _check_run_history(np.asarray(cycles), parts, events)
     if problem:
         raise InputFileError(f"{path}: corrupt node history ({problem})")

@@ -9,6 +9,10 @@ still tile the same domain. A neighbour left with only two nodes (a triangle
 that shared an edge with the removed cell) is removed with it: its two sides
 have become one edge.
 
+:func:`absorb_cell` removes a cell by joining it to a neighbour instead (the
+crack between them closes), for a long thin cell whose many nodes would merge
+into one node of many springs.
+
 The simulator (:mod:`sim.run`) removes a cell this way when a cycle would turn
 it inside out, and records each event as a :class:`TopologyEvent`;
 :func:`replay` repeats the events on the run's initial mosaic, so that the
@@ -24,7 +28,7 @@ import numpy as np
 from .errors import MosaicError
 from .mosaic import SNAP_RTOL, Mosaic
 
-__all__ = ["TopologyEvent", "merge_cell", "t2_point", "replay"]
+__all__ = ["TopologyEvent", "merge_cell", "absorb_cell", "t2_point", "replay"]
 
 
 @dataclass(frozen=True)
@@ -42,17 +46,22 @@ class TopologyEvent:
         Where its nodes merged.
     removed : int
         Cells removed in all (the cell, and neighbours left with two nodes).
+    kind : {"T2", "absorb"}
+        ``"T2"``: the cell's nodes merged at `point` (:func:`merge_cell`);
+        ``"absorb"``: the cell joined its neighbour (:func:`absorb_cell`;
+        `point` is then the cell's centroid, for the record).
     """
 
     cycle: int
     cell: int
     point: tuple
     removed: int = 1
+    kind: str = "T2"
 
     def to_dict(self) -> dict:
         return {"cycle": int(self.cycle), "cell": int(self.cell), "point": [float(self.point[0]),
                                                                             float(self.point[1])],
-                "removed": int(self.removed)}
+                "removed": int(self.removed), "kind": self.kind}
 
 
 def _domain_vertices(mosaic: Mosaic) -> np.ndarray:
@@ -136,8 +145,8 @@ def merge_cell(mosaic: Mosaic, cell: int, point=None) -> tuple[Mosaic, int]:
 
     Examples
     --------
-    The middle square of a 3 x 3 block vanishes; its four side neighbours meet
-    at its centroid (an X junction) and the block's area is unchanged:
+    The middle square of a 3 x 3 block vanishes; its eight neighbours meet at
+    its centroid and the block's area is unchanged:
 
     >>> from crackvision.synth import square_lattice
     >>> m = square_lattice(3, 3)
@@ -199,6 +208,104 @@ def merge_cell(mosaic: Mosaic, cell: int, point=None) -> tuple[Mosaic, int]:
     return out, removed
 
 
+def absorb_cell(mosaic: Mosaic, cell: int) -> tuple[Mosaic, int]:
+    """Remove `cell` by joining it to the neighbour it shares the longest boundary with.
+
+    The crack between them closes: the shared edges and the nodes only they
+    held are dropped, and the two rings become one. Unlike :func:`merge_cell`
+    no node gains edges, so a long thin cell with many nodes can vanish without
+    making a node of many springs.
+
+    Returns
+    -------
+    mosaic : Mosaic
+        The joined cell in the neighbour's place, the other cells in their order,
+        unused nodes dropped (the others in their order). The joined cell is
+        interior only if both were.
+    removed : int
+        1.
+
+    Raises
+    ------
+    MosaicError
+        If the cell has no neighbour, or shares with it more than one stretch
+        of boundary (the union would have a hole).
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> m = square_lattice(3, 1)
+    >>> after, _ = absorb_cell(m, 1)
+    >>> after.n_cells, sorted(after.cell_areas.tolist()), after.n_nodes  # the shared edge's ends stay, straight
+    (2, [1.0, 2.0], 8)
+    >>> after.validate() is after
+    True
+    """
+    F = mosaic.n_cells
+    if not 0 <= int(cell) < F:
+        raise MosaicError(f"cell {cell} is not a cell of the mosaic (0..{F - 1})")
+    cell = int(cell)
+    ec = mosaic.edge_cells
+    lengths = mosaic.edge_lengths
+    shared: dict[int, float] = {}
+    for e in np.flatnonzero((ec == cell).any(axis=1)):
+        other = int(ec[e, 1] if ec[e, 0] == cell else ec[e, 0])
+        if other >= 0:
+            shared[other] = shared.get(other, 0.0) + float(lengths[e])
+    if not shared:
+        raise MosaicError(f"cell {cell} has no neighbouring cell to join")
+    g = max(shared, key=lambda k: (shared[k], -k))
+    rf, rg = list(mosaic.cell(cell)), list(mosaic.cell(g))
+    in_g = set(rg)
+    # f's ring, rotated to start just after its stretch shared with g: f's own part, then g's
+    n = len(rf)
+    is_shared = [rf[i] in in_g and rf[(i + 1) % n] in in_g and _has_edge(rg, rf[(i + 1) % n], rf[i])
+                 for i in range(n)]
+    if sum(1 for i in range(n) if is_shared[i] and not is_shared[i - 1]) != 1:
+        raise MosaicError(f"cell {cell} shares more than one stretch of boundary with cell {g}")
+    last = next(i for i in range(n) if is_shared[i] and not is_shared[(i + 1) % n])
+    start = (last + 1) % n          # rf[start] is the end of the shared stretch
+    own_f = []
+    i = start
+    while True:
+        own_f.append(rf[i])
+        if is_shared[i]:
+            break
+        i = (i + 1) % n
+    # own_f runs from the stretch's end to its start along f; g continues from the start to the end
+    a, b = own_f[-1], own_f[0]
+    m = len(rg)
+    j = rg.index(a)
+    own_g = []
+    while rg[j] != b:
+        j = (j + 1) % m
+        own_g.append(rg[j])
+    ring = own_f + own_g[:-1]
+    rings, keep = [], []
+    for f in range(F):
+        if f == cell:
+            continue
+        rings.append(np.asarray(ring) if f == g else mosaic.cell(f))
+        keep.append(f)
+    interior = np.asarray(mosaic.interior)[keep].copy()
+    interior[keep.index(g)] = bool(mosaic.interior[g] and mosaic.interior[cell])
+    used = np.zeros(mosaic.n_nodes, bool)
+    for r in rings:
+        used[r] = True
+    index = np.cumsum(used) - 1
+    cell_nodes = index[np.concatenate(rings)]
+    offsets = np.r_[0, np.cumsum([len(r) for r in rings])]
+    out = Mosaic(mosaic.nodes[used], cell_nodes, offsets, domain=mosaic.domain, units=mosaic.units,
+                 interior=interior)
+    return out, 1
+
+
+def _has_edge(ring: list, u: int, v: int) -> bool:
+    """Whether the ring goes from node u straight to node v."""
+    k = len(ring)
+    return any(ring[i] == u and ring[(i + 1) % k] == v for i in range(k))
+
+
 def replay(initial: Mosaic, events) -> Mosaic:
     """The topology after `events` (:class:`TopologyEvent` or their dicts), applied in order to `initial`.
 
@@ -215,6 +322,11 @@ def replay(initial: Mosaic, events) -> Mosaic:
     for e in events:
         if isinstance(e, dict):
             e = TopologyEvent(cycle=int(e["cycle"]), cell=int(e["cell"]), point=tuple(e["point"]),
-                              removed=int(e.get("removed", 1)))
-        m, _ = merge_cell(m, e.cell, e.point)
+                              removed=int(e.get("removed", 1)), kind=str(e.get("kind", "T2")))
+        if e.kind == "absorb":
+            m, _ = absorb_cell(m, e.cell)
+        elif e.kind == "T2":
+            m, _ = merge_cell(m, e.cell, e.point)
+        else:
+            raise MosaicError(f"unknown topology event {e.kind!r} (T2 or absorb)")
     return m

@@ -29,7 +29,7 @@ import numpy as np
 from crackvision.errors import MosaicError, NoInteriorCellsError, ParameterError
 from crackvision.metrics import compute_metrics, fit_energy_power_law
 from crackvision.mosaic import Mosaic
-from crackvision.topology import TopologyEvent, merge_cell, replay, t2_point
+from crackvision.topology import TopologyEvent, absorb_cell, merge_cell, replay, t2_point
 
 from .gilbert import _check_size_and_seeds, gilbert_tessellation
 from .springs import InstabilityError, SpringModel, SpringParameters, broken_cells
@@ -400,7 +400,9 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     fixed_topology : bool
         If False (default), a cell that a cycle would turn inside out or make
         self-intersecting is removed by a T2 event
-        (:func:`crackvision.topology.merge_cell`: its nodes merge into one) and the
+        (:func:`crackvision.topology.merge_cell`: its nodes merge into one;
+        where that would make a node of more springs than κ allows, it joins its
+        neighbour instead, :func:`crackvision.topology.absorb_cell`) and the
         cycle is taken again; each event is recorded (:attr:`SimulationResult.events`).
         A cycle that would break more than 1 % of the cells (at least 5) is an
         instability, not a vanishing cell, and stops the run. If True, any
@@ -595,17 +597,28 @@ class _Run:
                         f"{exc} ({len(broken)} cell(s) break at cycle {cycle} after {removed_here} removed by T2 "
                         f"events in it: more than vanishing cells, at most {cap} per cycle)") from None
                 f = int(broken[np.argmin(cur.cell_areas[broken])])
-                point = t2_point_or_none(cur, f)
-                if point is None:
-                    raise
-                cur, removed = merge_cell(cur, f, point)
-                model = SpringModel(cur, self.params)
-                events.append(TopologyEvent(cycle=cycle, cell=f, point=(float(point[0]), float(point[1])),
-                                            removed=removed))
-                removed_here += removed
+                cur, model, event = self._remove(cur, f, cycle)
+                events.append(event)
+                removed_here += event.removed
         self.current, self.model = cur, model
         self.events.extend(events)
         return new
+
+    def _remove(self, cur: Mosaic, f: int, cycle: int):
+        """Cell `f` removed by a T2 event, or, where merging its nodes cannot be done or would make a node of
+        more springs than κ allows, joined to its neighbour; the new mosaic, its model and the event."""
+        point = t2_point_or_none(cur, f)
+        if point is not None:
+            try:
+                after, removed = merge_cell(cur, f, point)
+                return after, SpringModel(after, self.params), TopologyEvent(
+                    cycle=cycle, cell=f, point=(float(point[0]), float(point[1])), removed=removed)
+            except (MosaicError, InstabilityError):
+                pass
+        after, removed = absorb_cell(cur, f)  # a MosaicError here stops the run
+        c = cur.cell_centroids[f]
+        return after, SpringModel(after, self.params), TopologyEvent(
+            cycle=cycle, cell=f, point=(float(c[0]), float(c[1])), removed=removed, kind="absorb")
 
     def go(self, *, callback, raise_on_inversion) -> SimulationResult:
         self.measure(0, 0.0, 0.0, self.residual(self.initial))
