@@ -1,7 +1,8 @@
 """Exact event-driven Gilbert tessellation in a square.
 
 M crack seeds are placed uniformly in the square ``[0, L]²``, each with a uniform
-random direction. From every seed a straight crack grows in both directions at
+random direction (``directions="uniform"``) or one of two perpendicular directions
+(``directions="orthogonal"``, the two crack families of drying mud). From every seed a straight crack grows in both directions at
 unit speed; a growing tip stops for good when it meets a crack that is already
 there (including one that is still growing) or the side of the square. The two
 halves of a seed make one straight crack, so the seed is not a node: every node
@@ -27,7 +28,10 @@ import shapely
 from crackvision.errors import MosaicError, ParameterError
 from crackvision.mosaic import Mosaic
 
-__all__ = ["gilbert_tessellation", "gilbert_cracks"]
+__all__ = ["gilbert_tessellation", "gilbert_cracks", "DIRECTIONS"]
+
+#: The choices of crack directions: uniform on the circle, or two perpendicular families.
+DIRECTIONS = ("uniform", "orthogonal")
 
 
 def _check_size_and_seeds(n_seeds, size) -> tuple[int, float]:
@@ -45,6 +49,28 @@ def _check_size_and_seeds(n_seeds, size) -> tuple[int, float]:
     return M, L
 
 
+def _check_directions(directions) -> str:
+    if not isinstance(directions, str) or directions not in DIRECTIONS:
+        raise ParameterError(
+            f"directions must be one of {', '.join(repr(d) for d in DIRECTIONS)}, got {directions!r}"
+        )
+    return directions
+
+
+def _crack_angles(gen: np.random.Generator, M: int, directions: str) -> np.ndarray:
+    """(M,) crack angles in radians, drawn from `gen` after the seed positions.
+
+    ``"uniform"``: M draws uniform on [0, 2π) (the stream every uniform run has
+    always used). ``"orthogonal"``: one family angle θ₀ uniform on [0, π/2), then
+    M fair coin flips choosing θ₀ or θ₀ + π/2 for each seed.
+    """
+    if directions == "uniform":
+        return gen.uniform(0.0, 2.0 * np.pi, size=M)
+    theta0 = gen.uniform(0.0, 0.5 * np.pi)
+    family = gen.integers(0, 2, size=M)
+    return theta0 + 0.5 * np.pi * family
+
+
 def _boundary_times(p: np.ndarray, v: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray]:
     """Time at which each ray ``p + t v`` (|v| = 1) leaves ``[0, L]²``, and the axis it leaves by."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -54,7 +80,8 @@ def _boundary_times(p: np.ndarray, v: np.ndarray, L: float) -> tuple[np.ndarray,
     return np.minimum(tx, ty), axis
 
 
-def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None) -> dict[str, np.ndarray]:
+def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None,
+                   directions: str = "uniform") -> dict[str, np.ndarray]:
     """Grow a Gilbert tessellation and return its cracks as raw arrays.
 
     Parameters
@@ -65,6 +92,15 @@ def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None) -> dict
         Side L of the square domain ``[0, L]²``.
     rng : None, int or numpy.random.Generator
         Source of randomness (passed to :func:`numpy.random.default_rng`).
+    directions : {"uniform", "orthogonal"}
+        ``"uniform"`` (default): each crack's direction is uniform on the circle.
+        ``"orthogonal"``: two perpendicular crack families, as in drying mud. One
+        family angle θ₀ is drawn uniformly on [0°, 90°) per tessellation (random,
+        not axis-aligned: no crack runs parallel to the box, so no tip meets a
+        side or a corner of it at a grazing angle), and each seed takes θ₀ or
+        θ₀ + 90° with probability 1/2. Every interior junction is then a T with
+        angles 90°, 90°, 180°. The seed positions are drawn first in both cases,
+        so one `rng` seed gives the same seed positions for both choices.
 
     Returns
     -------
@@ -82,11 +118,16 @@ def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None) -> dict
     ((2, 2), (10, 2))
     >>> bool((g["stopped_on"] != np.arange(10)[:, None]).all())   # no crack stops on itself
     True
+    >>> o = gilbert_cracks(10, size=1.0, rng=0, directions="orthogonal")
+    >>> a = np.degrees(np.arctan2(o["directions"][:, 1], o["directions"][:, 0])) % 180
+    >>> len(np.unique(a.round(9))), round(float(np.ptp(a)), 9)        # two families, 90° apart
+    (2, 90.0)
     """
     M, L = _check_size_and_seeds(n_seeds, size)
+    directions = _check_directions(directions)
     gen = np.random.default_rng(rng)
     seeds = gen.uniform(0.0, L, size=(M, 2))
-    angle = gen.uniform(0.0, 2.0 * np.pi, size=M)
+    angle = _crack_angles(gen, M, directions)
     u = np.column_stack([np.cos(angle), np.sin(angle)])
 
     # half h = 2c + 0 grows along +u_c, h = 2c + 1 along -u_c
@@ -180,7 +221,8 @@ def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None) -> dict
     }
 
 
-def gilbert_tessellation(n_seeds: int = 120, *, size: float = 100.0, rng=None, units: str = "1") -> Mosaic:
+def gilbert_tessellation(n_seeds: int = 120, *, size: float = 100.0, rng=None, units: str = "1",
+                         directions: str = "uniform") -> Mosaic:
     """A Gilbert tessellation of the square ``[0, L]²`` as a :class:`~crackvision.mosaic.Mosaic`.
 
     Parameters
@@ -193,6 +235,10 @@ def gilbert_tessellation(n_seeds: int = 120, *, size: float = 100.0, rng=None, u
         Source of randomness (passed to :func:`numpy.random.default_rng`).
     units : str
         Length unit recorded on the mosaic.
+    directions : {"uniform", "orthogonal"}
+        Crack directions uniform on the circle (default), or two perpendicular
+        families at a random angle θ₀ and θ₀ + 90°, each seed choosing one with
+        probability 1/2 (:func:`gilbert_cracks`).
 
     Returns
     -------
@@ -204,7 +250,8 @@ def gilbert_tessellation(n_seeds: int = 120, *, size: float = 100.0, rng=None, u
     Raises
     ------
     ParameterError
-        If M < 2 or L is not a positive finite number.
+        If M < 2, L is not a positive finite number, or `directions` is not one of
+        :data:`DIRECTIONS`.
     MosaicError
         If noding the cracks did not give one node per tip (never expected).
 
@@ -213,9 +260,14 @@ def gilbert_tessellation(n_seeds: int = 120, *, size: float = 100.0, rng=None, u
     >>> m = gilbert_tessellation(40, size=10.0, rng=1)
     >>> m.n_nodes, round(float(m.cell_areas.sum()), 9)
     (84, 100.0)
+    >>> from crackvision.metrics import junction_angles
+    >>> o = gilbert_tessellation(40, size=10.0, rng=1, directions="orthogonal")
+    >>> sorted(set(np.round(junction_angles(o), 6).tolist()))       # every junction a right-angled T
+    [90.0, 180.0]
     """
     M, L = _check_size_and_seeds(n_seeds, size)
-    g = gilbert_cracks(M, size=L, rng=rng)
+    directions = _check_directions(directions)
+    g = gilbert_cracks(M, size=L, rng=rng, directions=directions)
     mosaic = Mosaic.from_segments(g["segments"], domain=(0.0, 0.0, L, L), units=units)
     if mosaic.n_nodes != 2 * M + 4:
         raise MosaicError(

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from crackvision.errors import ParameterError
-from crackvision.metrics import compute_metrics
+from crackvision.metrics import compute_metrics, junction_angle_histogram, junction_angles
 from sim.gilbert import gilbert_cracks, gilbert_tessellation
 
 
@@ -51,9 +51,10 @@ def _brute_force_lengths(seeds: np.ndarray, directions: np.ndarray, L: float) ->
     return final.reshape(M, 2)
 
 
+@pytest.mark.parametrize("directions", ["uniform", "orthogonal"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_growth_matches_brute_force(seed):
-    g = gilbert_cracks(25, size=3.0, rng=seed)
+def test_growth_matches_brute_force(seed, directions):
+    g = gilbert_cracks(25, size=3.0, rng=seed, directions=directions)
     expected = _brute_force_lengths(g["seeds"], g["directions"], 3.0)
     np.testing.assert_allclose(g["lengths"], expected, rtol=1e-12)
 
@@ -124,8 +125,117 @@ def test_scaled_box_gives_the_scaled_tessellation():
 @pytest.mark.parametrize(
     "kwargs, word",
     [({"n_seeds": 1}, "seeds (M)"), ({"n_seeds": 2.5}, "seeds (M)"), ({"size": 0.0}, "size (L)"),
-     ({"size": -1.0}, "size (L)"), ({"size": float("nan")}, "size (L)")],
+     ({"size": -1.0}, "size (L)"), ({"size": float("nan")}, "size (L)"),
+     ({"directions": "radial"}, "'uniform', 'orthogonal'"), ({"directions": None}, "directions")],
 )
 def test_invalid_parameters_are_named(kwargs, word):
     with pytest.raises(ParameterError, match=word.replace("(", r"\(").replace(")", r"\)")):
         gilbert_tessellation(**{"n_seeds": 10, "size": 1.0, **kwargs})
+
+
+# Outputs of gilbert_cracks(8, size=1.0, rng=seed) on main at f1d3bcb, before the `directions`
+# option existed: the stopping cracks (exact), the half lengths (repr of every float) and two
+# sums over the segment coordinates. A change in the uniform rng stream would change all of them.
+UNIFORM_ON_MAIN = {
+    0: ([7, 4, -1, 0, -1, 3, 4, -1, 2, -1, 6, -1, -1, -1, -1, 3],
+        [0.13372369343157176, 0.7795034225802894, 0.04240428171531187, 0.6852372844475959, 0.09168044001958976,
+         0.3703641250632469, 0.3465394686019185, 0.44482341373644624, 0.25201349846952276, 0.5523460912421059,
+         0.0757120807918385, 0.003890383057511217, 0.03824408755115, 0.2981228537396159, 0.21997874013036464,
+         0.4379416148203116],
+        (16, 36.710351932846194, 1123.801775174586)),
+    1: ([-1, 6, -1, 0, 7, -1, -1, -1, -1, 7, -1, -1, -1, 5, 5, -1],
+        [0.06639226288427902, 0.22150030257715655, 0.08979726005954682, 0.2750829856596883, 0.029337947526050387,
+         0.44209764746875246, 0.5925734486094226, 0.4104268601032124, 0.027559185587026903, 0.39608163726084805,
+         0.47041697753749084, 0.5481175397744417, 0.33116427651904135, 0.38393107181455177, 0.4814562875642895,
+         0.3054291672873156],
+        (14, 29.921238507713944, 807.9241416869719)),
+    2: ([1, -1, -1, -1, -1, 1, 0, -1, -1, 7, 3, 1, 1, 4, 0, 6],
+        [0.6028000793356364, 0.267185319376083, 0.10069030134742715, 0.45501979850789487, 0.43118164982920826,
+         0.47127860920647746, 0.25786874334794624, 0.05972881426494743, 0.41590179670420435, 0.33183027085209205,
+         0.3457035940572621, 0.2875972870527927, 0.6048702136847355, 0.48696374529070224, 0.385913241722348,
+         0.051505951763810245],
+        (18, 32.919017371493155, 1168.1729508072033)),
+}
+
+
+@pytest.mark.parametrize("seed", sorted(UNIFORM_ON_MAIN))
+def test_uniform_directions_are_the_stream_of_main(seed):
+    stopped, lengths, (n_segments, total, weighted) = UNIFORM_ON_MAIN[seed]
+    for g in (gilbert_cracks(8, size=1.0, rng=seed), gilbert_cracks(8, size=1.0, rng=seed, directions="uniform")):
+        assert g["stopped_on"].ravel().tolist() == stopped
+        assert g["lengths"].ravel().tolist() == lengths        # bit for bit
+        seg = g["segments"]
+        assert len(seg) == n_segments
+        assert float(seg.sum()) == total
+        assert float(np.abs(seg).ravel() @ np.arange(seg.size)) == weighted
+
+
+def test_default_is_uniform_and_seed_positions_do_not_depend_on_directions():
+    a = gilbert_tessellation(100, size=10.0, rng=8)
+    b = gilbert_tessellation(100, size=10.0, rng=8, directions="uniform")
+    assert np.array_equal(a.nodes, b.nodes) and np.array_equal(a.edges, b.edges)
+    u = gilbert_cracks(100, size=10.0, rng=8)
+    o = gilbert_cracks(100, size=10.0, rng=8, directions="orthogonal")
+    assert np.array_equal(u["seeds"], o["seeds"])              # drawn first in both
+    assert not np.array_equal(u["directions"], o["directions"])
+
+
+def _family_offset(g) -> tuple[float, np.ndarray]:
+    """θ₀ (degrees, in [0, 90)) of the cracks, and each segment's distance (degrees) to θ₀ or θ₀ + 90° mod 180°."""
+    theta0 = float(np.degrees(np.arctan2(g["directions"][0, 1], g["directions"][0, 0])) % 90.0)
+    d = g["segments"][:, 1] - g["segments"][:, 0]
+    r = (np.degrees(np.arctan2(d[:, 1], d[:, 0])) - theta0) % 90.0
+    return theta0, np.minimum(r, 90.0 - r)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_orthogonal_segments_have_two_perpendicular_directions(seed):
+    g = gilbert_cracks(1500, size=100.0, rng=seed, directions="orthogonal")
+    theta0, off = _family_offset(g)
+    assert off.max() < 1e-6    # every segment along θ₀ or θ₀ + 90° (measured: below 2e-9°)
+    d = g["segments"][:, 1] - g["segments"][:, 0]
+    family = np.isclose((np.degrees(np.arctan2(d[:, 1], d[:, 0])) - theta0) % 180.0, 90.0, atol=1e-6)
+    assert 0.4 < family.mean() < 0.6   # both families, each seed choosing with probability 1/2
+    # the uniform start has no such structure
+    _, off_u = _family_offset(gilbert_cracks(1500, size=100.0, rng=seed))
+    assert (off_u > 1.0).mean() > 0.9
+
+
+def _corner_angle_shares(mosaic) -> tuple[np.ndarray, np.ndarray]:
+    """Shares of the interior corner angles below 170° (the T's straight sides left out) in 5° bins centred on 0, 5, ..."""
+    a = junction_angles(mosaic)
+    a = a[a < 170.0]
+    counts, edges = np.histogram(a, bins=np.arange(-2.5, 172.6, 5.0))
+    return counts / counts.sum(), 0.5 * (edges[:-1] + edges[1:])
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+def test_orthogonal_junctions_are_right_angled_ts(seed):
+    m = gilbert_tessellation(1500, size=100.0, rng=seed, directions="orthogonal")
+    m.validate()
+    assert m.n_nodes == 2 * 1500 + 4
+    # every interior node: three cells, angles 90°, 90°, 180° up to floating point (measured: 1.5e-9°)
+    entries = m.interior_nodes[m.cell_nodes]
+    a = np.rad2deg(m.corner_angles[entries])
+    node = m.cell_nodes[entries]
+    assert (np.bincount(node, minlength=m.n_nodes)[m.interior_nodes] == 3).all()
+    order = np.lexsort((a, node))
+    per_node = a[order].reshape(-1, 3)
+    np.testing.assert_allclose(per_node, np.tile([90.0, 90.0, 180.0], (len(per_node), 1)), rtol=0, atol=1e-6)
+    assert np.array_equal(np.sort(junction_angles(m)), np.sort(a))
+    # the histogram peaks at 90°: it holds every angle below 170°
+    share, centre = _corner_angle_shares(m)
+    assert centre[np.argmax(share)] == 90.0 and share.max() == 1.0
+    counts, edges = junction_angle_histogram(m, bin_width=5.0)
+    assert counts[(edges[:-1] >= 85.0) & (edges[1:] <= 95.0)].sum() == 2 * counts[edges[:-1] >= 175.0].sum()
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+def test_uniform_junction_angles_are_broad(seed):
+    # with uniform directions a tip meets a crack at angle θ with density ∝ sin θ, so the 5° bin at 90°
+    # holds about sin(2.5°) = 4.4 % of the corner angles (measured 4.0 % over three seeds), no peak
+    share, centre = _corner_angle_shares(gilbert_tessellation(1500, size=100.0, rng=seed))
+    at_90 = share[centre == 90.0][0]
+    assert 0.02 < at_90 < 0.08
+    assert share.max() < 0.08
+    assert share[(centre >= 45) & (centre <= 135)].min() > 0.5 * at_90
