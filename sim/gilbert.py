@@ -96,9 +96,9 @@ def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None,
         ``"uniform"`` (default): each crack's direction is uniform on the circle.
         ``"orthogonal"``: two perpendicular crack families, as in drying mud. One
         family angle θ₀ is drawn uniformly on [0°, 90°) per tessellation (random,
-        not axis-aligned: no crack runs parallel to the box, so no tip meets a
-        side or a corner of it at a grazing angle), and each seed takes θ₀ or
-        θ₀ + 90° with probability 1/2. Every interior junction is then a T with
+        not aligned with the box: the families of a field mosaic have no relation
+        to a photo's frame, and a box-aligned start would put the box sides along
+        one family), and each seed takes θ₀ or θ₀ + 90° with probability 1/2. Every interior junction is then a T with
         angles 90°, 90°, 180°. The seed positions are drawn first in both cases,
         so one `rng` seed gives the same seed positions for both choices.
 

@@ -76,12 +76,15 @@ def _figure(w: float, h: float) -> Figure:
 
 
 def _run_time(trajectory) -> tuple[np.ndarray, np.ndarray, bool]:
-    """The time of every row, the cycles, and whether the time is T (else the cycle)."""
+    """The time of every row, the cycles, and whether the time is T (else the cycle).
+
+    The cycle when there is no finite ``"T"`` or it does not grow over the run (no gain).
+    """
     cycle = np.asarray(trajectory["cycle"], dtype=float)
     T = trajectory.get("T") if hasattr(trajectory, "get") else None
     if T is not None:
         T = np.asarray(T, dtype=float)
-        if len(T) == len(cycle) and len(T) and np.isfinite(T).all():
+        if len(T) == len(cycle) and len(T) and np.isfinite(T).all() and (len(T) == 1 or T[-1] > T[0]):
             return T, cycle, True
     return cycle, cycle, False
 
@@ -395,7 +398,7 @@ def _group_time(entry: dict) -> tuple[np.ndarray, np.ndarray, bool]:
     T = entry.get("mean", {}).get("T")
     if T is not None:
         T = np.asarray(T, dtype=float)
-        if len(T) == len(cycle) and len(T) and np.isfinite(T).all():
+        if len(T) == len(cycle) and len(T) and np.isfinite(T).all() and (len(T) == 1 or T[-1] > T[0]):
             return T, cycle, True
     return cycle, cycle, False
 

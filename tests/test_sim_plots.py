@@ -169,6 +169,13 @@ def test_figures_without_T_are_drawn_against_the_cycle():
         assert isinstance(make(r).axes[0].get_title(), str)
 
 
+def test_a_T_that_does_not_grow_falls_back_to_the_cycle():
+    c = np.arange(21.0)
+    fig = plots.figure_metrics(_result(_trajectory(20, 0.45 + 0.01 * c, T=np.zeros(21))))
+    assert fig.axes[-1].get_xlabel() == "cycle" and len(fig.axes) == 6
+    np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_xdata(), c)
+
+
 def test_figures_of_a_real_run_with_and_without_T():
     # (write_run renders every figure of a real run in test_sim_cli; here the T-less copy of one is built too)
     r = run_simulation(n_seeds=30, size=10.0, rng=1, hausdorff=False)
