@@ -19,7 +19,7 @@ directory is complete or absent). An ensemble directory holds
 
 Member k has seed ``rng_seed + k`` (the same seeds in every group of a sweep).
 A member that converged holds its final state, so it counts at the later cycles
-of the others with its last values. Running the same ensemble into the same
+of the others with its last values (its maturity time T goes on growing). Running the same ensemble into the same
 directory again runs only the members that are missing (resume).
 """
 
@@ -336,8 +336,10 @@ def _check_member_options(options: dict, members: list) -> None:
 def ensemble_summary(out, members: list) -> dict:
     """Per group: the cycles, and per metric the count, mean, sd and quantiles at every cycle.
 
-    Members that converged hold their last values at the later cycles of the others;
-    cycles without a metric (``metrics_every``) are left out of its statistics.
+    Members that converged hold their last values at the later cycles of the others,
+    except the maturity time ``T``, which goes on at their last per-cycle step (the
+    time of a cycle is the same for every member of a group); cycles without a
+    metric (``metrics_every``) are left out of its statistics.
 
     Returns
     -------
@@ -368,6 +370,11 @@ def ensemble_summary(out, members: list) -> dict:
                 stack[k][j, c] = table[k]
                 if converged and c[-1] < last:
                     stack[k][j, c[-1] + 1:] = table[k][-1]
+            if converged and c[-1] < last and "T" in stack and len(c) > 1:
+                # its mosaic stays at the fixed point, its maturity time goes on at its last per-cycle step
+                step = (table["T"][-1] - table["T"][-2]) / (c[-1] - c[-2])
+                if np.isfinite(step):
+                    stack["T"][j, c[-1] + 1:] = table["T"][-1] + step * (cycle[c[-1] + 1:] - c[-1])
         entry = {"cycle": cycle, "count": {}, "mean": {}, "sd": {}, **{q: {} for q in QUANTILES}}
         for k in metrics:
             x = stack[k]

@@ -113,7 +113,7 @@ def test_log_rule_on_ensemble_bands(tau, scale):
     T = 0.1 * c
     fig = plots.figure_ensemble_bands(_summary({"paper": (T, _approach(T, tau * T[-1]))}))
     assert fig.axes[0].get_xscale() == scale
-    mean_line = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("paper")][0]
+    mean_line = next(ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("paper"))
     np.testing.assert_array_equal(mean_line.get_xdata(), T)   # drawn against T
     assert fig.axes[5].get_xlabel().startswith("T ")     # the bottom of the six panels
     assert fig.axes[6].get_xlabel() == "cycle"               # one group: its cycles along the top
@@ -190,3 +190,31 @@ def test_figures_of_a_real_run_with_and_without_T():
     buf = io.BytesIO()
     plots.figure_metrics(drop_T).savefig(buf, format="png")
     assert buf.getvalue()[:4] == b"\x89PNG"
+
+
+def test_converged_members_keep_their_time_growing_in_the_summary(tmp_path):
+    # two members with T = 0.25 x cycle: one converged after cycle 3, the other ran to cycle 6; the summary's
+    # time of cycle t is 0.25 t for both (a converged member's mosaic stays, its time does not)
+    from sim.ensemble import ensemble_summary
+    from sim.output import write_trajectory_csv
+    from sim.run import TRAJECTORY_COLUMNS
+
+    members = []
+    for name, cycles, converged in (("seed-0", 3, True), ("seed-1", 6, False)):
+        c = np.arange(cycles + 1, dtype=float)
+        t = {k: 0.5 + 0.01 * c for k in TRAJECTORY_COLUMNS}
+        t.update(cycle=c, T=0.25 * c)
+        d = tmp_path / "members" / name
+        d.mkdir(parents=True)
+        counts = np.ones((cycles + 1, len(ANGLE_EDGES) - 1), int)
+        write_trajectory_csv(SimpleNamespace(trajectory=t, angle_bin_edges=ANGLE_EDGES, angle_counts=counts),
+                             d / "trajectory.csv")
+        (d / "run.json").write_text(f'{{"converged": {str(converged).lower()}}}')
+        members.append({"name": name, "group": "all"})
+    entry = ensemble_summary(tmp_path, members)["all"]
+    np.testing.assert_allclose(entry["mean"]["T"], 0.25 * np.arange(7), rtol=1e-12)
+    np.testing.assert_allclose(entry["q05"]["T"], 0.25 * np.arange(7), rtol=1e-12)
+    # the metrics of the converged member are held: the mean λ at cycle 6 is that of 0.53 and 0.56
+    assert entry["mean"]["lambda"][6] == pytest.approx((0.53 + 0.56) / 2, rel=1e-12)
+    fig = plots.figure_ensemble_bands({"all": entry})
+    assert fig.axes[-1].get_xlabel() == "cycle"          # T grows with every cycle: the cycle axis is drawn
