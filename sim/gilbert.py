@@ -2,9 +2,10 @@
 
 M crack seeds are placed uniformly in the square ``[0, L]²``, each with a uniform
 random direction (``directions="uniform"``) or one of two perpendicular directions
-(``directions="orthogonal"``, the two crack families of drying mud). From every seed a straight crack grows in both directions at
-unit speed; a growing tip stops for good when it meets a crack that is already
-there (including one that is still growing) or the side of the square. The two
+(``directions="orthogonal"``, the two crack families of drying mud). From every
+seed a straight crack grows in both directions at unit speed; a growing tip stops
+for good when it meets a crack that is already there (including one that is
+still growing) or the side of the square. The two
 halves of a seed make one straight crack, so the seed is not a node: every node
 of the result is a T-junction (a tip that stopped on a crack) or lies on the box.
 
@@ -98,8 +99,10 @@ def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None,
         family angle θ₀ is drawn uniformly on [0°, 90°) per tessellation (random,
         not aligned with the box: the families of a field mosaic have no relation
         to a photo's frame, and a box-aligned start would put the box sides along
-        one family), and each seed takes θ₀ or θ₀ + 90° with probability 1/2. Every interior junction is then a T with
-        angles 90°, 90°, 180°. The seed positions are drawn first in both cases,
+        one family), and each seed takes θ₀ or θ₀ + 90° with probability 1/2.
+        Every interior junction is then a T with angles 90°, 90°, 180°. Two
+        cracks of one family never meet, so thin strips between close parallel
+        cracks are common. The seed positions are drawn first in both cases,
         so one `rng` seed gives the same seed positions for both choices.
 
     Returns

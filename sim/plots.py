@@ -12,11 +12,13 @@ without ``"T"`` is drawn against the cycle. The axis is logarithmic when the
 transient is short compared with the run: when λ (the mean of the runs for an
 ensemble) has made half of its total change, and keeps it (stays within half
 of its change of its last value), before 10 % of the time range
-(:data:`LOG_TIME_CHANGE`, :data:`LOG_TIME_FRACTION`). λ approaches its fixed
-point with a long tail: at the paper's setup (seed 3, 84 cycles) it makes 53 %
-of its change in the first cycle but 90 % only at cycle 10, so a 90 % rule
-would sit on the border for the very run that needs the log axis most. It is then ``symlog``, linear from 0 up to the first
-cycle's time and logarithmic beyond, so the start (T = 0) stays on the axis.
+(:data:`LOG_TIME_CHANGE`, :data:`LOG_TIME_FRACTION`). The axis is then
+``symlog``, linear from 0 up to the first cycle's time and logarithmic beyond,
+so the start (T = 0) stays on the axis. λ approaches its fixed point with a long
+tail: at the paper's setup (seeds 3 and 4) it makes 47–53 % of its change in
+the first cycle, but 90 % only at cycle 10, which is 12–13 % of the run with
+the paper's stopping rule and 3.6–3.8 % with the residual rule: a 90 % rule
+would put the same transient on either side of the border.
 """
 
 from __future__ import annotations
@@ -117,9 +119,9 @@ def _settling_time(x: np.ndarray, y: np.ndarray) -> float:
 
 
 def _time_scale(series) -> tuple[str, float]:
-    """``("symlog", linthresh)`` when every (x, λ) of `series` settles early in the common x range, else ``("linear", nan)``.
+    """``("symlog", linthresh)`` when every (x, λ) of `series` settles early in their common x range.
 
-    linthresh is the smallest positive time (the first cycle's).
+    Else ``("linear", nan)``. linthresh is the smallest positive time (the first cycle's).
     """
     xs = [np.asarray(x, dtype=float)[np.isfinite(x)] for x, _ in series]
     if not xs or any(len(x) == 0 for x in xs):
@@ -227,7 +229,7 @@ def figure_mosaics(result) -> Figure:
 
 
 def figure_angle_histograms(result) -> Figure:
-    """Junction-angle histograms of the initial and the final mosaic (the 90° → 120° shift), labelled by T and cycle."""
+    """Junction-angle histograms of the initial and final mosaic (the 90° → 120° shift), labelled by T and cycle."""
     fig = _figure(7, 4)
     ax = fig.subplots()
     time, cycle, use_T = _run_time(result.trajectory)

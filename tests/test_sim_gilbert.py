@@ -181,7 +181,7 @@ def test_default_is_uniform_and_seed_positions_do_not_depend_on_directions():
 
 
 def _family_offset(g) -> tuple[float, np.ndarray]:
-    """θ₀ (degrees, in [0, 90)) of the cracks, and each segment's distance (degrees) to θ₀ or θ₀ + 90° mod 180°."""
+    """θ₀ of the cracks (degrees, in [0, 90)), and each segment's distance (degrees) to θ₀ or θ₀ + 90°, mod 180°."""
     theta0 = float(np.degrees(np.arctan2(g["directions"][0, 1], g["directions"][0, 0])) % 90.0)
     d = g["segments"][:, 1] - g["segments"][:, 0]
     r = (np.degrees(np.arctan2(d[:, 1], d[:, 0])) - theta0) % 90.0
@@ -202,7 +202,7 @@ def test_orthogonal_segments_have_two_perpendicular_directions(seed):
 
 
 def _corner_angle_shares(mosaic) -> tuple[np.ndarray, np.ndarray]:
-    """Shares of the interior corner angles below 170° (the T's straight sides left out) in 5° bins centred on 0, 5, ..."""
+    """Shares of the interior corner angles below 170° (T's straight sides left out), 5° bins centred on 0, 5, ..."""
     a = junction_angles(mosaic)
     a = a[a < 170.0]
     counts, edges = np.histogram(a, bins=np.arange(-2.5, 172.6, 5.0))
