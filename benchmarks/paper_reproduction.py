@@ -1,22 +1,23 @@
 """The paper's findings at its parameters, averaged over seeds; the effect of a, b and N.
 
-Run: ``python benchmarks/paper_reproduction.py`` (about two minutes on two cores;
-``--distances-only`` prints only the d_H / d_M table, in about 20 s).
+Run: ``python benchmarks/paper_reproduction.py`` (about ten minutes on two cores;
+``--distances-only`` prints only the d_H / d_M table).
 Prints the tables quoted in docs/simulation.md and writes the figures
 ``docs/img/sim_paper_trajectories.png``, ``docs/img/sim_angles.png`` and
 ``docs/img/sim_parameters.png``.
 
 Setup (Haque et al., arXiv 2305.01991): a = 0.05, b = 1.2, N = 25, κ = 1,
-a 100 × 100 box, M = 120 Gilbert seeds, tol = 1e-3; the first `--seeds` seeds
-(0, 1, …) whose run completes (a run that stops because a cell collapsed is
-named and skipped). Metrics as in docs/metrics.md (τ = 10°); E = γ ΣA + η L
-with the defaults γ = 0, η = 1, so E = L; E, ε and ε̂ are each fitted as
-α λ^(−β) over every cycle of each run.
+a 100 × 100 box, M = 120 Gilbert seeds, the residual stopping rule (tol 1e-3),
+T2 events on; seeds 0 … `--seeds` − 1 from both starts: Gilbert cracks of
+uniform directions (the spec) and of two perpendicular families
+(``directions="orthogonal"``, the paper's 90° start). Metrics as in
+docs/metrics.md (τ = 10°); E = γ ΣA + η L with the defaults γ = 0, η = 1, so
+E = L; E, ε and ε̂ are each fitted as α λ^(−β) over every cycle of each run.
 
 Tables:
 
-1. initial, final and fixed-point metrics (mean ± sd over the seeds);
-2. the power-law fits of E = L, ε and ε̂;
+1. initial, final and fixed-point metrics (mean ± sd over the seeds), both starts;
+2. the power-law fits of E = L, ε and ε̂, both starts;
 3. per seed, d_H and d_M to the centroidal Voronoi at cycle 0 and at the end,
    in box units and relative to sqrt(mean interior-cell area), beside the
    paper's d_H ≈ 1.8 (box units, 100 × 100 box);
@@ -43,8 +44,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from crackvision.metrics import fit_energy_power_law  # noqa: E402
+from sim.gilbert import gilbert_tessellation  # noqa: E402
 from sim.run import run_simulation  # noqa: E402
-from sim.springs import SpringParameters  # noqa: E402
+from sim.springs import SpringModel, SpringParameters  # noqa: E402
 
 PAPER_D_H = 1.8  # the paper's d_H, box units (100 x 100 box)
 STRAIGHT = 170.0  # angles at or above this are the straight side of a T, left out of the peak
@@ -92,19 +94,17 @@ def figure(w, h):
     return fig
 
 
-def paper_setup(n_valid: int, max_seed: int):
-    """The first `n_valid` seeds whose run completes: (runs, failed, seconds per run by seed)."""
+def paper_setup(n_seeds: int, directions: str = "uniform"):
+    """Seeds 0 .. n_seeds - 1 at the paper's setup: (runs, failed, seconds per run by seed)."""
     runs, failed, seconds = [], [], {}
-    for seed in range(max_seed):
+    for seed in range(n_seeds):
         t0 = time.perf_counter()
-        r = run_simulation(rng=seed, raise_on_inversion=False)
+        r = run_simulation(rng=seed, directions=directions, raise_on_inversion=False)
         seconds[seed] = time.perf_counter() - t0
         if r.stop_reason == "inverted":
             failed.append((seed, r.n_cycles + 1, r.error.split(": ")[0] if r.error else ""))
             continue
         runs.append((seed, r))
-        if len(runs) == n_valid:
-            break
     return runs, failed, seconds
 
 
@@ -152,9 +152,118 @@ def distance_tables(runs, seconds) -> None:
           f"(the paper's value is {PAPER_D_H / end_scale.mean():.2f} of it, ours {(end_dH / end_scale).mean():.2f})\n")
 
 
+def on_T(runs, key, grid):
+    """(seeds, len(grid)) the metric `key` of every run against the maturity time (a converged run holds its end)."""
+    out = []
+    for _, r in runs:
+        t = r.trajectory
+        if key == "peak":
+            y = np.array([angle_peak(c, r.angle_bin_edges) for c in r.angle_counts])
+        else:
+            y = t[key]
+        ok = np.isfinite(y)
+        out.append(np.interp(grid, t["T"][ok], y[ok]))
+    return np.array(out)
+
+
+def summary_table(starts: dict) -> None:
+    """Table 1: initial, final (and fixed point for the uniform start) of both starts."""
+    keys = ("lambda", "n", "v", "D", "p", "d_H_rel", "d_M_rel")
+    paper = {"lambda": "≈ 0.45 → ≈ 0.83", "n": "2 → towards 3", "v": "4 → towards 6", "D": "–",
+             "p": "falls", "d_H_rel": "falls", "d_M_rel": "–"}
+    runs = starts["uniform"]
+    seeds = [s for s, _ in runs]
+    # the same seeds run on to the fixed point itself (metrics every 50 cycles only)
+    tight = [run_simulation(rng=s, tol=1e-7, max_cycles=20000, metrics_every=50, hausdorff=False) for s in seeds]
+    fixed = {k: [r.trajectory[k][-1] for r in tight] for k in ("lambda", "n", "v", "D", "p")}
+    head = " | ".join(f"{d}: initial | {d}: final" for d in starts)
+    print(f"| quantity | paper | {head} | uniform: fixed point (residual 1e-7) |")
+    print("|---|---|" + "---|---|" * len(starts) + "---|")
+
+    def cells(fn, digits=3):
+        return " | ".join(f"{fmt([fn(r, 0) for _, r in rs], digits)} | {fmt([fn(r, -1) for _, r in rs], digits)}"
+                          for rs in starts.values())
+
+    for k in keys:
+        fp = fmt(fixed[k]) if k in fixed else "–"
+        print(f"| {k} | {paper[k]} | {cells(lambda r, i: r.trajectory[k][i])} | {fp} |")
+    print(f"| junction-angle peak (deg; mode of the angles < 170°, 15° smoothing) | 90 → 120 | "
+          f"{cells(lambda r, i: angle_peak(r.angle_counts[i], r.angle_bin_edges), 1)} | – |")
+    print(f"| mean junction angle below 170° (deg) | – | "
+          f"{cells(lambda r, i: corner_angle_mean(r.angle_counts[i], r.angle_bin_edges), 1)} | – |")
+    print(f"| fraction of straight angles (170-190°) | – | "
+          f"{cells(lambda r, i: straight_fraction(r.angle_counts[i], r.angle_bin_edges))} | – |")
+    print(f"| v / n | 2 | {cells(lambda r, i: r.trajectory['v'][i] / r.trajectory['n'][i])} | "
+          f"{fmt(np.divide(fixed['v'], fixed['n']))} |")
+    cyc = " | ".join(f"– | {statistics.median(r.n_cycles for _, r in rs):.0f} "
+                     f"({min(r.n_cycles for _, r in rs)}–{max(r.n_cycles for _, r in rs)})" for rs in starts.values())
+    fixed_cycles = [r.n_cycles for r in tight]
+    print(f"| cycles (median, range) | – | {cyc} | {statistics.median(fixed_cycles):.0f} "
+          f"({min(fixed_cycles)}–{max(fixed_cycles)}) |")
+    ev = " | ".join(f"– | {sum(len(r.events) for _, r in rs)} in {sum(1 for _, r in rs if r.events)} seeds"
+                    for rs in starts.values())
+    print(f"| T2 events | – | {ev} | – |")
+    print()
+
+
+def fits_table(starts: dict) -> None:
+    """Table 2: the power-law fits of E = L, ε, ε̂ (and E = ΣA + L refitted), both starts."""
+    print("Fits Q = α λ^(−β) over each trajectory (every cycle), and over all runs' cycles pooled")
+    print("| start | quantity | paper β | β (mean ± sd) | R² (mean, min) | pooled β (R²) |")
+    print("|---|---|---|---|---|---|")
+    labels = {"E": "E = L (γ = 0, η = 1)", "epsilon": "ε (interior cells)", "epsilon_hat": "ε̂"}
+    for start, runs in starts.items():
+        lam_all = np.concatenate([r.trajectory["lambda"] for _, r in runs])
+        for k, label in labels.items():
+            fits = [r.fits[k] for _, r in runs if k in r.fits]
+            pooled = fit_energy_power_law(lam_all, np.concatenate([r.trajectory[k] for _, r in runs]))
+            r2 = [f.r2 for f in fits]
+            print(f"| {start} | {label} | {'1.13 (E)' if k == 'E' else '–'} | {fmt([f.beta for f in fits])} | "
+                  f"{np.mean(r2):.3f}, {min(r2):.3f} | {pooled.beta:.3f} ({pooled.r2:.3f}) |")
+        box = [float(r.initial.cell_areas.sum()) for _, r in runs]
+        fits = [fit_energy_power_law(r.trajectory["lambda"], a + r.trajectory["crack_length"],
+                                     cycles=r.trajectory["cycle"]) for a, (_, r) in zip(box, runs)]
+        pooled = fit_energy_power_law(lam_all, np.concatenate([a + r.trajectory["crack_length"]
+                                                               for a, (_, r) in zip(box, runs)]))
+        r2 = [f.r2 for f in fits]
+        print(f"| {start} | E = ΣA + L (γ = η = 1, refitted) | 1.13 (E) | {fmt([f.beta for f in fits])} | "
+              f"{np.mean(r2):.3f}, {min(r2):.3f} | {pooled.beta:.3f} ({pooled.r2:.3f}) |")
+    print()
+
+
+def bands_figure(starts: dict, img: Path) -> None:
+    """Mean, ±1 sd and 5–95 % bands over seeds against T, both starts, with the paper's final λ."""
+    T_end = max(r.trajectory["T"][-1] for rs in starts.values() for _, r in rs)
+    grid = np.r_[0.0, np.geomspace(0.02, T_end, 200)]
+    fig = figure(13, 7)
+    axes = fig.subplots(2, 4).ravel()
+    colors = {"uniform": "#4c72b0", "orthogonal": "#dd8452"}
+    for ax, k, label in zip(axes, ("lambda", "n", "v", "D", "p", "d_H_rel", "d_M_rel", "peak"),
+                            ("λ", "n", "v", "D", "p", "d_H / √⟨A⟩", "d_M / √⟨A⟩",
+                             "junction-angle peak (deg)")):
+        for start, runs in starts.items():
+            data = on_T(runs, k, grid)
+            mean, sd = data.mean(axis=0), data.std(axis=0, ddof=1)
+            lo, hi = np.quantile(data, [0.05, 0.95], axis=0)
+            c = colors.get(start, "0.3")
+            ax.fill_between(grid, lo, hi, color=c, alpha=0.12, lw=0)
+            ax.fill_between(grid, mean - sd, mean + sd, color=c, alpha=0.3, lw=0)
+            ax.plot(grid, mean, color=c, lw=1.5, label=f"{start} start")
+        ax.set_xscale("symlog", linthresh=0.1)
+        ax.set_xlabel("maturity time T")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].axhline(0.83, color="#c44e52", ls=":", lw=1, label="paper, final ≈ 0.83")
+    axes[0].legend(fontsize=7)
+    n = len(next(iter(starts.values())))
+    fig.suptitle(f"Paper setup, {n} seeds per start: mean, ±1 sd and 5–95 % over seeds against T "
+                 "(a converged run holds its fixed point)")
+    fig.savefig(img / "sim_paper_trajectories.png")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=10, help="completed runs to average (default 10)")
+    ap.add_argument("--seeds", type=int, default=30, help="seeds per start (default 30)")
     ap.add_argument("--img", default=str(ROOT / "docs" / "img"), help="where to write the figures")
     ap.add_argument("--distances-only", action="store_true", help="print only the d_H / d_M table")
     args = ap.parse_args(argv)
@@ -164,95 +273,22 @@ def main(argv=None):
     print(f"machine: {machine_line(numpy=np.__version__)}")
     print(f"command: python benchmarks/paper_reproduction.py --seeds {args.seeds}"
           f"{' --distances-only' if args.distances_only else ''}")
-    runs, failed, seconds = paper_setup(args.seeds, 4 * args.seeds)
-    seeds = [s for s, _ in runs]
-    print(f"paper setup: seeds {seeds} ({len(runs)} runs); runs stopped by a cell that turned inside out or "
-          f"self-intersected: {[(s, c) for s, c, _ in failed]} (seed, cycle)\n")
-    distance_tables(runs, seconds)
+    starts, seconds = {}, {}
+    for directions in ("uniform", "orthogonal"):
+        runs, failed, sec = paper_setup(args.seeds, directions)
+        starts[directions], seconds[directions] = runs, sec
+        print(f"{directions} start: seeds 0-{args.seeds - 1}, {len(runs)} runs completed; stopped: "
+              f"{[(s, c) for s, c, _ in failed]} (seed, cycle)")
+        if args.distances_only:
+            break
+    print()
+    distance_tables(starts["uniform"], seconds["uniform"])
     if args.distances_only:
         return
-
-    keys = ("lambda", "n", "v", "D", "p", "d_H_rel", "d_M_rel")
-    init = {k: [r.trajectory[k][0] for _, r in runs] for k in keys}
-    final = {k: [r.trajectory[k][-1] for _, r in runs] for k in keys}
-    peaks0 = [angle_peak(r.angle_counts[0], r.angle_bin_edges) for _, r in runs]
-    peaks1 = [angle_peak(r.angle_counts[-1], r.angle_bin_edges) for _, r in runs]
-    mean0 = [corner_angle_mean(r.angle_counts[0], r.angle_bin_edges) for _, r in runs]
-    mean1 = [corner_angle_mean(r.angle_counts[-1], r.angle_bin_edges) for _, r in runs]
-    straight0 = [straight_fraction(r.angle_counts[0], r.angle_bin_edges) for _, r in runs]
-    straight1 = [straight_fraction(r.angle_counts[-1], r.angle_bin_edges) for _, r in runs]
-    cycles = [r.n_cycles for _, r in runs]
-
-    # the same seeds run on to the fixed point itself (metrics every 50 cycles only)
-    tight = [run_simulation(rng=s, tol=1e-9, max_cycles=20000, metrics_every=50, hausdorff=False) for s in seeds]
-    fixed = {k: [r.trajectory[k][-1] for r in tight] for k in ("lambda", "n", "v", "D", "p")}
-    fixed_cycles = [r.n_cycles for r in tight]
-    print(f"| quantity | paper | initial (mean ± sd over {len(runs)} seeds) | final (stopping rule, tol 1e-3) | "
-          "fixed point (tol 1e-9) |")
-    print("|---|---|---|---|---|")
-    paper = {"lambda": "≈ 0.45 → ≈ 0.83", "n": "2 → towards 3", "v": "4 → towards 6", "D": "–",
-             "p": "falls", "d_H_rel": "falls", "d_M_rel": "–"}
-    for k in keys:
-        fp = fmt(fixed[k]) if k in fixed else "–"
-        print(f"| {k} | {paper[k]} | {fmt(init[k])} | {fmt(final[k])} | {fp} |")
-    print(f"| junction-angle peak (deg; mode of the angles < 170°, 15° smoothing) | 90 → 120 | {fmt(peaks0, 1)} | "
-          f"{fmt(peaks1, 1)} | – |")
-    print(f"| mean junction angle below 170° (deg) | – | {fmt(mean0, 1)} | {fmt(mean1, 1)} | – |")
-    print(f"| fraction of straight angles (170-190°) | – | {fmt(straight0)} | {fmt(straight1)} | – |")
-    print(f"| cycles | – | – | {statistics.median(cycles):.0f} (range {min(cycles)}–{max(cycles)}) | "
-          f"{statistics.median(fixed_cycles):.0f} (range {min(fixed_cycles)}–{max(fixed_cycles)}) |")
-    print(f"| v / n | 2 | {fmt(np.divide(init['v'], init['n']))} | {fmt(np.divide(final['v'], final['n']))} | "
-          f"{fmt(np.divide(fixed['v'], fixed['n']))} |")
-    print()
-    print("Fits Q = α λ^(−β) over each trajectory (every cycle), and over all runs' cycles pooled")
-    print("| quantity | paper β | β (mean ± sd) | R² (mean, min) | cycles fitted (median, range of the last) | "
-          "pooled β (R²) |")
-    print("|---|---|---|---|---|---|")
-    lam_all = np.concatenate([r.trajectory["lambda"] for _, r in runs])
-    labels = {"E": "E = L (γ = 0, η = 1)", "epsilon": "ε (interior cells)", "epsilon_hat": "ε̂"}
-    for k, label in labels.items():
-        fits = [r.fits[k] for _, r in runs]
-        last = [f.last_cycle for f in fits]
-        firsts = sorted({f.first_cycle for f in fits})
-        pooled = fit_energy_power_law(lam_all, np.concatenate([r.trajectory[k] for _, r in runs]))
-        r2 = [f.r2 for f in fits]
-        print(f"| {label} | {'1.13 (E)' if k == 'E' else '–'} | {fmt([f.beta for f in fits])} | "
-              f"{np.mean(r2):.3f}, {min(r2):.3f} | {'/'.join(map(str, firsts))}–{statistics.median(last):.0f} "
-              f"({min(last)}–{max(last)}) | {pooled.beta:.3f} ({pooled.r2:.3f}) |")
-    # for comparison: gamma = eta = 1 on the same trajectories (E = box area + L), refitted
-    box = [float(r.initial.cell_areas.sum()) for _, r in runs]
-    fits = [fit_energy_power_law(r.trajectory["lambda"], a + r.trajectory["crack_length"], cycles=r.trajectory["cycle"])
-            for a, (_, r) in zip(box, runs)]
-    pooled = fit_energy_power_law(lam_all, np.concatenate([a + r.trajectory["crack_length"]
-                                                           for a, (_, r) in zip(box, runs)]))
-    r2 = [f.r2 for f in fits]
-    print(f"| E = ΣA + L (γ = η = 1, refitted) | 1.13 (E) | {fmt([f.beta for f in fits])} | {np.mean(r2):.3f}, "
-          f"{min(r2):.3f} | as E = L | {pooled.beta:.3f} ({pooled.r2:.3f}) |")
-    print()
-
-    # figure: mean trajectories with spread
-    T = max(len(r.trajectory["cycle"]) for _, r in runs)
-    fig = figure(13, 7)
-    axes = fig.subplots(2, 4).ravel()
-    for ax, k, label in zip(axes, ("lambda", "n", "v", "D", "p", "d_H_rel", "d_M_rel", "peak"),
-                            ("λ", "n", "v", "D", "p", "d_H / √⟨A⟩", "d_M / √⟨A⟩",
-                             "junction-angle peak (deg)")):
-        if k == "peak":
-            data = padded([np.array([angle_peak(c, r.angle_bin_edges) for c in r.angle_counts]) for _, r in runs], T)
-        else:
-            data = padded([r.trajectory[k] for _, r in runs], T)
-        mean, sd = data.mean(axis=0), data.std(axis=0, ddof=1)
-        x = np.arange(T)
-        ax.fill_between(x, mean - sd, mean + sd, color="#4c72b0", alpha=0.25, lw=0)
-        ax.plot(x, mean, color="#4c72b0", lw=1.5)
-        ax.set_xscale("symlog", linthresh=1)
-        ax.set_xlabel("cycle")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].axhline(0.83, color="#c44e52", ls=":", lw=1, label="paper, final ≈ 0.83")
-    axes[0].legend(fontsize=8)
-    fig.suptitle(f"Paper setup, mean ± sd over {len(runs)} seeds (runs that converged are held at their fixed point)")
-    fig.savefig(img / "sim_paper_trajectories.png")
+    summary_table(starts)
+    fits_table(starts)
+    bands_figure(starts, img)
+    runs = starts["uniform"]
 
     # figure: angle histograms pooled over seeds
     fig = figure(7, 4)
@@ -269,7 +305,7 @@ def main(argv=None):
     ax.set_xlabel("junction angle (degrees)")
     ax.set_ylabel("density (1/degree)")
     ax.legend()
-    ax.set_title(f"Angles at interior nodes, {len(runs)} seeds pooled")
+    ax.set_title(f"Angles at interior nodes, uniform start, {len(runs)} seeds pooled")
     fig.savefig(img / "sim_angles.png")
 
     # figure 5 analogue: a, b, N against maturation speed
@@ -282,20 +318,19 @@ def main(argv=None):
     fig = figure(12, 6.5)
     axes = fig.subplots(2, 3)
     print(f"Maturation speed (λ, mean over seeds 0-{n_seeds - 1}; others at the paper's values; kappa = 1)")
-    print("| varied | value | gain κ c₃ per cycle | cycles to λ ≥ 0.75 (mean) | final λ | κ bound |")
+    print("| varied | value | ΔT per cycle | cycles to λ ≥ 0.75 (mean) | T at λ ≥ 0.75 | final λ | κ bound |")
     print("|---|---|---|---|---|---|")
     for col, (name, values) in enumerate(variants.items()):
         ax, ax_rescaled = axes[0, col], axes[1, col]
         for value in values:
             p = {"a": 0.05, "b": 1.2, "N": 25, name: value}
             params = SpringParameters(**p)
-            gain = float(params.gain(3))
+            gain = params.maturity_step
             lams, reach = [], []
-            # a fixed number of cycles, not the stopping rule: with a small gain the displacements change
-            # little from one cycle to the next, so max |dx_t - dx_(t-1)| <= tol would stop the run at once
-            max_cycles = min(400, int(30 / gain) + 1)
+            # a fixed number of cycles (the same T for every value), not a stopping rule
+            max_cycles = min(2500, int(30 / gain) + 1)
             for seed in range(n_seeds):
-                r = run_simulation(rng=seed, hausdorff=False, tol=0.0, max_cycles=max_cycles,
+                r = run_simulation(rng=seed, hausdorff=False, stop="paper", tol=0.0, max_cycles=max_cycles,
                                    raise_on_inversion=False, **p)
                 lams.append(r.trajectory["lambda"])
                 hit = np.flatnonzero(r.trajectory["lambda"] >= 0.75)
@@ -305,8 +340,8 @@ def main(argv=None):
             x = np.arange(T)
             ax.plot(x, mean, label=f"{name} = {value:g}")
             ax_rescaled.plot(x * gain, mean, label=f"{name} = {value:g}")
-            print(f"| {name} | {value:g} | {gain:.4f} | {np.nanmean(reach):.1f} | {mean[-1]:.3f} | "
-                  f"{params.kappa_bound(3):.3f} |")
+            print(f"| {name} | {value:g} | {gain:.4f} | {np.nanmean(reach):.1f} | {np.nanmean(reach) * gain:.2f} | "
+                  f"{mean[-1]:.3f} | {params.kappa_bound(3):.3f} |")
         ax.set_xscale("symlog", linthresh=1)
         ax.set_xlabel("cycle")
         ax.set_ylabel("λ")
@@ -314,10 +349,10 @@ def main(argv=None):
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
         ax_rescaled.set_xscale("symlog", linthresh=0.1)
-        ax_rescaled.set_xlabel("cycle × κ c₃ (gain per cycle)")
+        ax_rescaled.set_xlabel("maturity time T (cycle × ΔT)")
         ax_rescaled.set_ylabel("λ")
         ax_rescaled.grid(alpha=0.3)
-    fig.suptitle("Effect of a, b and N on how fast the mosaic matures (top); against cycles times the gain, "
+    fig.suptitle("Effect of a, b and N on how fast the mosaic matures (top); against the maturity time T, "
                  "the curves collapse (bottom)")
     fig.savefig(img / "sim_parameters.png")
 
@@ -325,23 +360,25 @@ def main(argv=None):
     p0 = SpringParameters()
     print(f"\nStability in kappa at the paper's a, b, N (stable bound {p0.kappa_bound(3):.3f}, no-overshoot bound "
           f"{p0.kappa_bound_monotone(3):.3f}): the largest kappa for which 200 cycles from the Gilbert "
-          "tessellation stay planar")
+          "tessellation stay planar with fixed topology (up to the start's measured stable bound)")
     print("| seed | kappa threshold | cycle of the first failure just above it |")
     print("|---|---|---|")
     thresholds = []
     for seed in range(10):
         lo, hi, fail_cycle = 0.25, p0.kappa_bound(3) * 0.999, None
-        ok_hi = run_simulation(rng=seed, kappa=hi, tol=0.0, max_cycles=200, metrics=False,
-                               raise_on_inversion=False)
+        start = gilbert_tessellation(120, size=100.0, rng=seed)
+        hi = min(hi, 0.999 * SpringModel(start, p0).spectral_kappa_bound(start)[0])
+        ok_hi = run_simulation(start, kappa=hi, stop="paper", tol=0.0, max_cycles=200, metrics=False,
+                               raise_on_inversion=False, fixed_topology=True)
         if ok_hi.stop_reason != "inverted":
             thresholds.append(hi)
-            print(f"| {seed} | ≥ {hi:.3f} (no failure below the stable bound) | – |")
+            print(f"| {seed} | ≥ {hi:.3f} (no failure below the start's stable bound) | – |")
             continue
         fail_cycle = ok_hi.n_cycles + 1
         for _ in range(9):
             mid = 0.5 * (lo + hi)
-            r = run_simulation(rng=seed, kappa=mid, tol=0.0, max_cycles=200, metrics=False,
-                               raise_on_inversion=False)
+            r = run_simulation(start, kappa=mid, stop="paper", tol=0.0, max_cycles=200, metrics=False,
+                               raise_on_inversion=False, fixed_topology=True)
             if r.stop_reason == "inverted":
                 hi, fail_cycle = mid, r.n_cycles + 1
             else:
