@@ -1,13 +1,15 @@
 """Reading and writing mosaics: GeoJSON, compact JSON and npz; atomic file writes.
 
-- **GeoJSON** (``.geojson``): a FeatureCollection that QGIS and geopandas open,
-  with one Polygon feature per cell (``role: "cell"``, its node ids and per-cell
-  metrics as properties), one Point per node (``role: "node"``, its junction
-  type), one LineString per edge (``role: "edge"``) and the domain
-  (``role: "domain"``). Coordinates are the mosaic's own (pixels with y = row
-  for photos). A FeatureCollection of bare polygons, traced by hand, is read
-  too: the cells are then noded by :meth:`Mosaic.from_polygons`.
-- **JSON** (``.json``): the arrays of the mosaic, compact.
+- **GeoJSON** (``.geojson``): a FeatureCollection of one layer that QGIS and
+  geopandas open with no warning: the cells (one Polygon each, with its node ids,
+  ``interior`` and per-cell metrics), or the nodes (Points, junction types) or
+  the edges (LineStrings) by :func:`mosaic_to_geojson`. Unique feature ids, a
+  local CRS in the mosaic's units, y up: a photo's mosaic (frame ``"image"``,
+  y = row) is written as ``(x, -y)`` and read back exactly. The mosaic is read
+  from its cells layer; a FeatureCollection of bare polygons, traced by hand, is
+  read too (the cells are then noded by :meth:`Mosaic.from_polygons`), and so
+  are crackvision's format-1 files (all features in one collection).
+- **JSON** (``.json``): the arrays of the mosaic, compact, and its frame.
 - **npz** (``.npz``): the same arrays in numpy's format.
 - **Node history** (``nodes.npz`` of a simulation run): the node positions of a
   mosaic of fixed topology at several cycles, read and written only by
@@ -35,11 +37,12 @@ from .errors import InputFileError, MosaicError, ParameterError
 from .mosaic import Mosaic, as_domain
 
 __all__ = ["atomic_write", "write_mosaic", "read_mosaic", "mosaic_to_geojson", "mosaic_from_geojson",
-           "mosaic_to_dict", "mosaic_from_dict", "write_node_history", "read_node_history", "FORMAT",
-           "FORMAT_VERSION", "NODE_HISTORY_FORMAT", "NODE_HISTORY_VERSION"]
+           "mosaic_to_dict", "mosaic_from_dict", "write_node_history", "read_node_history", "unit_column", "FORMAT",
+           "FORMAT_VERSION", "FRAMES", "GEOJSON_LAYERS", "NODE_HISTORY_FORMAT", "NODE_HISTORY_VERSION"]
 
 FORMAT = "crackvision.mosaic"
-FORMAT_VERSION = 1
+#: 2: GeoJSON of one layer, y up in the file, the frame stated (JSON, npz: the frame added); 1 is read too.
+FORMAT_VERSION = 2
 NODE_HISTORY_FORMAT = "crackvision.node_history"
 NODE_HISTORY_VERSION = 1
 
@@ -106,12 +109,13 @@ def _check_mosaic(mosaic, function: str) -> None:
         raise ParameterError(f"{function} needs a Mosaic, got {type(mosaic).__name__}")
 
 
-def mosaic_to_dict(mosaic: Mosaic) -> dict:
-    """The mosaic's arrays as a JSON-ready dict (the compact ``.json`` format)."""
+def mosaic_to_dict(mosaic: Mosaic, *, frame: str = "cartesian") -> dict:
+    """The mosaic's arrays as a JSON-ready dict (the compact ``.json`` format), with its frame (:data:`FRAMES`)."""
     _check_mosaic(mosaic, "mosaic_to_dict")
     return {
         "format": FORMAT,
         "version": FORMAT_VERSION,
+        "frame": _check_frame(frame),
         "units": mosaic.units,
         "nodes": mosaic.nodes.tolist(),
         "cell_nodes": mosaic.cell_nodes.tolist(),
@@ -122,8 +126,10 @@ def mosaic_to_dict(mosaic: Mosaic) -> dict:
     }
 
 
-def mosaic_from_dict(d: dict) -> Mosaic:
+def mosaic_from_dict(d: dict, *, with_frame: bool = False):
     """Inverse of :func:`mosaic_to_dict`; the mosaic passes :meth:`Mosaic.validate`.
+
+    With `with_frame`, a (Mosaic, frame) pair: the frame the dict declares, else ``"cartesian"``.
 
     Raises
     ------
@@ -149,7 +155,17 @@ def mosaic_from_dict(d: dict) -> Mosaic:
         raise
     except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
         raise InputFileError(f"corrupt crackvision mosaic: {exc.__class__.__name__}: {exc}") from None
-    return m.validate()
+    m = m.validate()
+    return (m, _file_frame(d.get("frame"))) if with_frame else m
+
+
+def _file_frame(frame) -> str:
+    """The frame a file declares (:data:`FRAMES`), ``"cartesian"`` when it declares none."""
+    if frame is None:
+        return "cartesian"
+    if frame not in FRAMES:
+        raise InputFileError(f"the file's frame is {frame!r}; crackvision writes {' or '.join(FRAMES)}")
+    return frame
 
 
 def _check_version(version) -> None:
@@ -199,10 +215,85 @@ def _polygon_of(exterior, holes) -> Polygon:
 # ---------------------------------------------------------------------------
 # GeoJSON
 
+#: The coordinate frames of a mosaic. ``"image"``: a photo's pixel frame, x = column and y = row (down);
+#: ``"cartesian"``: y up (simulations, synthetic mosaics, hand-traced files).
+FRAMES = ("cartesian", "image")
+#: The layers of a mosaic's GeoJSON, one geometry type each.
+GEOJSON_LAYERS = {"cells": "Polygon", "nodes": "Point", "edges": "LineString"}
+#: The power of length of each column that has one (``area`` is a length², ``epsilon`` a length⁴).
+LENGTH_POWERS = {"area": 2, "perimeter": 1, "centroid_x": 1, "centroid_y": 1, "epsilon": 4, "length": 1,
+                 "traced_length": 1, "width": 1}
+_METRES = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6, "μm": 1e-6, "nm": 1e-9, "km": 1e3}
 
-def _ring(coords: np.ndarray) -> list:
-    c = np.asarray(coords)
-    return np.vstack([c, c[:1]]).tolist()
+
+def unit_column(key: str, units: str) -> str:
+    """The name of column `key` with its unit, as the CSV and GeoJSON write it.
+
+    A column with a length gets the unit and its power (``area`` in mm is ``area_mm2``);
+    counts, flags and ratios keep their name, and so does every column of a
+    unitless mosaic (units ``"1"``).
+
+    Examples
+    --------
+    >>> unit_column("area", "mm"), unit_column("perimeter", "px"), unit_column("epsilon", "px")
+    ('area_mm2', 'perimeter_px', 'epsilon_px4')
+    >>> unit_column("v_N", "mm"), unit_column("area", "1")
+    ('v_N', 'area')
+    """
+    power = LENGTH_POWERS.get(key, 0)
+    tag = "".join(c if c.isalnum() else "_" for c in str(units))
+    if not power or units == "1" or not tag.strip("_"):
+        return key
+    return f"{key}_{tag}{power if power > 1 else ''}"
+
+
+def _check_frame(frame) -> str:
+    if frame not in FRAMES:
+        raise ParameterError(f"frame must be one of {', '.join(map(repr, FRAMES))} ('image': y is the photo's row, "
+                             f"down), got {frame!r}")
+    return frame
+
+
+def _file_xy(xy, frame: str) -> np.ndarray:
+    """Coordinates between the mosaic and its GeoJSON: y -> 0 - y in the image frame (its own inverse, exact)."""
+    out = np.array(xy, dtype=float)
+    if frame == "image" and out.size:
+        out[..., 1] = 0.0 - out[..., 1]
+    return out
+
+
+def _file_ring(coords, frame: str) -> list:
+    """A closed ring as the file holds it: flipped and reversed in the image frame, so it stays counter-clockwise."""
+    c = _file_xy(coords, frame)
+    return (c[::-1] if frame == "image" else c).tolist()
+
+
+def _file_ring_nodes(ring: np.ndarray, frame: str) -> np.ndarray:
+    """A cell's node ring in the order of its file ring (the reversal keeps the first node; its own inverse)."""
+    return np.concatenate([ring[:1], ring[:0:-1]]) if frame == "image" else ring
+
+
+def _unflip(g, frame: str):
+    """A shapely geometry read from the file, back in the mosaic's frame."""
+    if frame != "image":
+        return g
+    import shapely
+
+    return shapely.reverse(shapely.transform(g, lambda c: np.column_stack([c[:, 0], 0.0 - c[:, 1]])))
+
+
+def _crs_member(units: str, frame: str) -> dict:
+    """A local (engineering) CRS in the mosaic's units, so that GIS software assumes no longitude and latitude.
+
+    RFC 7946 takes coordinates without a ``crs`` member as WGS 84 degrees; GDAL (QGIS,
+    geopandas) reads this legacy member. The unit's factor is its length in metres for
+    m, cm, mm, µm, nm and km, else 1 (pixels and unitless coordinates have none).
+    """
+    unit = units.replace('"', '""')
+    what = "photo pixel frame, x = column, y = -row" if frame == "image" else "cartesian frame"
+    wkt = (f'LOCAL_CS["crackvision {what} ({unit})",LOCAL_DATUM["{frame}",0],UNIT["{unit}",'
+           f'{_METRES.get(units, 1.0)!r}],AXIS["x",EAST],AXIS["y",NORTH]]')
+    return {"type": "name", "properties": {"name": wkt}}
 
 
 def _finite(x) -> float | None:
@@ -211,97 +302,174 @@ def _finite(x) -> float | None:
     return x if np.isfinite(x) else None
 
 
-def mosaic_to_geojson(mosaic: Mosaic, *, tau: float | None = None, cell_properties: dict | None = None,
-                      network=None) -> dict:
-    """A GeoJSON FeatureCollection of the mosaic's cells, nodes, edges and domain.
+def mosaic_to_geojson(mosaic: Mosaic, *, layer: str = "cells", frame: str = "cartesian", tau: float | None = None,
+                      cell_properties: dict | None = None, network=None) -> dict:
+    """One layer of the mosaic as a GeoJSON FeatureCollection: its cells, nodes or edges.
+
+    Every feature of a layer has the same geometry type and a unique ``id``; the
+    collection holds a ``crackvision`` member (format, version, layer, frame, units,
+    the domain) and a local ``crs`` in the mosaic's units, so that QGIS and geopandas
+    open it with no warning and do not take the coordinates for degrees. The file's
+    y axis points up: in the ``"image"`` frame (a photo's pixels, y = row) the file
+    holds ``(x, -y)``, so the photo's top is the map's top, and
+    :func:`mosaic_from_geojson` turns it back exactly.
 
     Parameters
     ----------
     mosaic : Mosaic
+    layer : {"cells", "nodes", "edges"}
+        ``"cells"``: one Polygon per cell with its node ids (``nodes``), ``interior``
+        and per-cell metrics; the mosaic is read back from this layer alone.
+        ``"nodes"``: one Point per node with its junction ``type`` (T, Y, X, ...).
+        ``"edges"``: one LineString per edge with its end nodes ``u``, ``v``, its two
+        ``cells`` (-1 off the domain) and its length.
+    frame : {"cartesian", "image"}
+        The frame of the mosaic's coordinates: ``"image"`` for a photo's mosaic
+        (y down), ``"cartesian"`` (y up, written as it is) otherwise.
     tau : float, optional
         Corner tolerance (degrees) for the per-cell and per-node metrics written
         as properties; default that of :mod:`crackvision.metrics`.
     cell_properties : dict of (F,) arrays, optional
-        Extra per-cell columns.
+        Extra per-cell columns (cells layer).
     network : crackvision.image.network.CrackNetwork, optional
         The traced cracks of the mosaic's edges (:attr:`MeasureResult.network`): each
         edge's LineString then follows its crack, and carries its ``width``,
         ``generation``, ``evidence`` and ``traced_length`` beside the chord's ``length``.
         Cells stay the chord polygons.
 
+    Lengths and areas are properties named with their unit (:func:`unit_column`:
+    ``area_px2``, ``perimeter_mm``); ``centroid_y`` is in the file's frame, as the
+    geometry is.
+
     Examples
     --------
     >>> from crackvision.synth import square_lattice
-    >>> fc = mosaic_to_geojson(square_lattice(2, 2))
-    >>> sorted({f["properties"]["role"] for f in fc["features"]})
-    ['cell', 'domain', 'edge', 'node']
+    >>> fc = mosaic_to_geojson(square_lattice(2, 2, units="px"), frame="image")
+    >>> {f["geometry"]["type"] for f in fc["features"]}, [f["id"] for f in fc["features"]]
+    ({'Polygon'}, [0, 1, 2, 3])
+    >>> fc["crackvision"]["frame"], sorted(fc["features"][0]["properties"])[:3]
+    ('image', ['D_N', 'area_px2', 'cell'])
+    >>> mosaic_to_geojson(square_lattice(2, 2), layer="nodes")["features"][0]["geometry"]["type"]
+    'Point'
     """
     from . import metrics
 
     _check_mosaic(mosaic, "mosaic_to_geojson")
+    if layer not in GEOJSON_LAYERS:
+        raise ParameterError(f"layer must be one of {', '.join(map(repr, GEOJSON_LAYERS))}, got {layer!r}")
+    _check_frame(frame)
     tau = metrics.DEFAULT_TAU if tau is None else tau
-    cells = metrics.cell_table(mosaic, tau=tau)
-    if cell_properties:
-        cells.update({k: np.asarray(v) for k, v in cell_properties.items()})
-    nodes = metrics.node_table(mosaic, tau=tau)
+    units = mosaic.units
+    if layer == "cells":
+        features = _cell_features(mosaic, frame, units, metrics.cell_table(mosaic, tau=tau), cell_properties)
+    elif layer == "nodes":
+        features = _node_features(mosaic, frame, metrics.node_table(mosaic, tau=tau))
+    else:
+        features = _edge_features(mosaic, frame, units, network)
+    meta = {"format": FORMAT, "version": FORMAT_VERSION, "layer": layer, "frame": frame,
+            "axes": "x = column, y = -row of the photo, in units" if frame == "image" else "x, y (y up), in units",
+            "units": units, "tau_deg": float(tau), "interior_explicit": bool(mosaic._explicit_interior),
+            "n_cells": mosaic.n_cells, "n_nodes": mosaic.n_nodes, "n_edges": mosaic.n_edges}
+    if layer == "cells":
+        dom = mosaic.domain
+        meta["domain"] = {"exterior": _file_ring(dom.exterior.coords, frame),
+                          "holes": [_file_ring(r.coords, frame) for r in dom.interiors]}
+    return {"type": "FeatureCollection", "name": layer, "crs": _crs_member(units, frame), "crackvision": meta,
+            "features": features}
+
+
+def _cell_features(mosaic: Mosaic, frame: str, units: str, cells: dict, extra: dict | None) -> list:
+    cells = dict(cells)
+    cells["centroid_y"] = _file_xy(np.column_stack([cells["centroid_x"], cells["centroid_y"]]), frame)[:, 1]
+    cols = {unit_column(k, units): np.asarray(v).tolist() for k, v in cells.items() if k not in ("cell", "interior")}
+    cols.update({k: np.asarray(v).tolist() for k, v in (extra or {}).items()})
+    interior = mosaic.interior.tolist()
+    xy = mosaic.nodes
     features = []
-    offsets = mosaic.cell_offsets
-    cols = {k: np.asarray(v).tolist() for k, v in cells.items()}
     for f in range(mosaic.n_cells):
         ring = mosaic.cell(f)
-        props = {"role": "cell", "id": f, "nodes": ring.tolist()}
-        props.update({k: v[f] for k, v in cols.items() if k != "cell"})
-        features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [_ring(mosaic.nodes[ring])]},
+        coords = _file_ring(np.vstack([xy[ring], xy[ring[:1]]]), frame)
+        props = {"cell": f, "interior": interior[f], "nodes": _file_ring_nodes(ring, frame).tolist()}
+        props.update({k: v[f] for k, v in cols.items()})
+        features.append({"type": "Feature", "id": f, "geometry": {"type": "Polygon", "coordinates": [coords]},
                          "properties": props})
-    ncols = {k: np.asarray(v).tolist() for k, v in nodes.items()}
-    for u in range(mosaic.n_nodes):
-        props = {"role": "node", "id": u}
-        props.update({k: v[u] for k, v in ncols.items() if k not in ("node", "x", "y")})
-        features.append({"type": "Feature", "geometry": {"type": "Point", "coordinates": mosaic.nodes[u].tolist()},
-                         "properties": props})
-    ec = mosaic.edge_cells.tolist()
-    lengths = mosaic.edge_lengths.tolist()
+    return features
+
+
+def _node_features(mosaic: Mosaic, frame: str, nodes: dict) -> list:
+    cols = {k: np.asarray(v).tolist() for k, v in nodes.items() if k not in ("x", "y")}
+    xy = _file_xy(mosaic.nodes, frame).tolist()
+    return [{"type": "Feature", "id": u, "geometry": {"type": "Point", "coordinates": xy[u]},
+             "properties": {k: v[u] for k, v in cols.items()}} for u in range(mosaic.n_nodes)]
+
+
+def _edge_features(mosaic: Mosaic, frame: str, units: str, network) -> list:
     if network is not None and len(network.edges) != mosaic.n_edges:
         raise ValueError("the network was traced for another mosaic (its edges differ)")
+    ec = mosaic.edge_cells.tolist()
+    lengths = mosaic.edge_lengths.tolist()
+    length, traced, width = (unit_column(k, units) for k in ("length", "traced_length", "width"))
+    features = []
     for e, (a, b) in enumerate(mosaic.edges.tolist()):
-        props = {"role": "edge", "id": e, "u": a, "v": b, "cells": ec[e], "length": lengths[e]}
-        coords = [mosaic.nodes[a].tolist(), mosaic.nodes[b].tolist()]
+        props = {"edge": e, "u": a, "v": b, "cells": ec[e], length: lengths[e]}
+        path = mosaic.nodes[[a, b]]
         if network is not None:
             path = network.path(e)
-            coords = path.tolist()
-            props.update(traced_length=float(np.hypot(*np.diff(path, axis=0).T).sum()),
-                         width=_finite(network.width[e]), generation=int(network.generation[e]),
-                         evidence=_finite(network.ridge[e]))
-        features.append({"type": "Feature", "geometry": {"type": "LineString", "coordinates": coords},
+            props.update({traced: float(np.hypot(*np.diff(path, axis=0).T).sum()),
+                          width: _finite(network.width[e]), "generation": int(network.generation[e]),
+                          "evidence": _finite(network.ridge[e])})
+        features.append({"type": "Feature", "id": e,
+                         "geometry": {"type": "LineString", "coordinates": _file_xy(path, frame).tolist()},
                          "properties": props})
-    dom = _domain_to_lists(mosaic.domain)
-    features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [dom["exterior"], *dom["holes"]]},
-                     "properties": {"role": "domain"}})
-    return {
-        "type": "FeatureCollection",
-        "crackvision": {"format": FORMAT, "version": FORMAT_VERSION, "units": mosaic.units, "tau_deg": float(tau),
-                        "interior_explicit": bool(mosaic._explicit_interior),
-                        "n_cells": mosaic.n_cells, "n_nodes": mosaic.n_nodes},
-        "features": features,
-    }
+    return features
 
 
-def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
+def mosaic_from_geojson(fc: dict, *, units: str | None = None, with_frame: bool = False):
     """A mosaic from a GeoJSON FeatureCollection.
 
-    A collection written by :func:`mosaic_to_geojson` is rebuilt exactly (node ids
-    and interior flags included). Any other collection of Polygon features is
-    taken as hand-traced cells: a feature whose property ``role`` is
-    ``"domain"`` gives the domain, else the outline of the union of the cells;
-    vertices are merged and noded by :meth:`Mosaic.from_polygons`.
+    A cells layer written by :func:`mosaic_to_geojson` is rebuilt exactly (node ids,
+    interior flags and, in the image frame, y = row again), and so is a file of
+    crackvision's format 1 (cells, nodes, edges and the domain in one collection).
+    Any other collection of Polygon features is taken as hand-traced cells, as they
+    are (y up): a feature whose property ``role`` is ``"domain"`` gives the domain,
+    else the outline of the union of the cells; vertices are merged and noded by
+    :meth:`Mosaic.from_polygons`.
+
+    Parameters
+    ----------
+    fc : dict
+    units : str, optional
+        The length unit of the coordinates; by default the one the file declares.
+    with_frame : bool
+        Also return the frame of the mosaic (``"image"`` or ``"cartesian"``, see
+        :data:`FRAMES`): the one the file declares, ``"cartesian"`` if none.
+
+    Returns
+    -------
+    Mosaic, or (Mosaic, str) with `with_frame`
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> m = square_lattice(2, 2)
+    >>> back, frame = mosaic_from_geojson(mosaic_to_geojson(m, frame="image"), with_frame=True)
+    >>> frame, bool((back.nodes == m.nodes).all())
+    ('image', True)
     """
     if not isinstance(fc, dict) or fc.get("type") != "FeatureCollection":
         raise InputFileError("a GeoJSON mosaic must be a FeatureCollection of cell polygons")
     meta = fc.get("crackvision") or {}
     if not isinstance(meta, dict):
         raise InputFileError("the GeoJSON's 'crackvision' member must be an object")
-    if meta.get("format") == FORMAT:
+    ours = meta.get("format") == FORMAT
+    frame = "cartesian"
+    if ours:
         _check_version(meta.get("version"))
+        frame = _file_frame(meta.get("frame"))
+        layer = meta.get("layer", "cells")
+        if layer != "cells":
+            raise InputFileError(f"this GeoJSON is the {layer} layer of a mosaic ({GEOJSON_LAYERS.get(layer, '?')} "
+                                 "features); read the mosaic from its cells layer (the file of measure --geojson)")
     feats = fc.get("features")
     if not isinstance(feats, list):
         raise InputFileError("GeoJSON FeatureCollection has no 'features' list")
@@ -325,7 +493,7 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
             if role == "domain":
                 if domain is not None:
                     raise InputFileError(f"GeoJSON features {domain_k} and {k} both have role 'domain'; keep one")
-                domain, domain_k = _shape(geom, k), k
+                domain, domain_k = _unflip(_shape(geom, k), frame), k
                 if domain.geom_type == "MultiPolygon" and len(domain.geoms) == 1:
                     domain = domain.geoms[0]
                 if domain.geom_type != "Polygon":
@@ -335,7 +503,7 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
                 node_id = props["id"]
                 if isinstance(node_id, bool) or not isinstance(node_id, int) or node_id < 0:
                     raise InputFileError(f"GeoJSON feature {k} (a node) has id {node_id!r}; node ids are 0..V-1")
-                node_xy[node_id] = geom["coordinates"]
+                node_xy[node_id] = _file_xy(geom["coordinates"], frame)
             elif role == "cell":
                 g = _shape(geom, k)
                 if g.geom_type == "MultiPolygon":
@@ -343,7 +511,7 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
                         raise InputFileError(f"GeoJSON feature {k} is a MultiPolygon of {len(g.geoms)} parts; one cell "
                                              "per feature")
                     g = g.geoms[0]
-                cells.append((g, props, k))
+                cells.append((_unflip(g, frame), props, k))
         except (InputFileError, MosaicError):
             raise
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
@@ -351,30 +519,16 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
     if not cells:
         raise InputFileError("the GeoJSON has no cell polygon; a mosaic needs at least one Polygon feature")
     labels = [f"GeoJSON feature {k}" for _, _, k in cells]
+    if domain is None and ours and "domain" in meta:
+        domain, domain_k = _meta_domain(meta["domain"], frame), "crackvision.domain"
     if domain is not None:
         try:
             domain = as_domain(domain)
         except MosaicError as exc:
             raise MosaicError(f"GeoJSON feature {domain_k} (the domain): {exc}") from None
-    exact = meta.get("format") == FORMAT and node_xy and all("nodes" in p for _, p, _ in cells)
-    if exact:
-        n_nodes = max(node_xy) + 1
-        if len(node_xy) != n_nodes:  # ids are distinct and >= 0: 0..V-1 exactly when the largest is V-1
-            raise InputFileError("GeoJSON node ids are not 0..V-1; the file is corrupt")
-        try:
-            nodes = np.array([node_xy[u] for u in range(n_nodes)], dtype=float)
-            order = sorted(range(len(cells)), key=lambda i: cells[i][1].get("id", i))
-            rings = [_int_list(cells[i][1]["nodes"], "a cell's nodes").ravel() for i in order]
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise InputFileError(f"GeoJSON nodes or cells are malformed: {exc}") from None
-        # cells edited after writing (in QGIS, say) no longer match the node list: rebuild from the polygons
-        edited = nodes.ndim != 2 or nodes.shape[1] != 2 or any(
-            len(r) != len(cells[i][0].exterior.coords) - 1 or r.max(initial=-1) >= n_nodes or r.min(initial=0) < 0
-            or not np.array_equal(nodes[r], np.asarray(cells[i][0].exterior.coords)[:-1])
-            for i, r in zip(order, rings)
-        )
-        exact = not edited
-    if exact:
+    exact = _exact_rings(cells, node_xy, frame) if ours and all("nodes" in p for _, p, _ in cells) else None
+    if exact is not None:
+        nodes, order, rings = exact
         sizes = [len(r) for r in rings]
         interior = [bool(cells[i][1].get("interior")) for i in order] if meta.get("interior_explicit") else None
         m = Mosaic(nodes, np.concatenate(rings), np.concatenate([[0], np.cumsum(sizes)]),
@@ -383,7 +537,7 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
         problems = m._problems(names=lambda f: labels[order[f]])
         if problems:
             raise MosaicError("the GeoJSON's cells do not make a valid mosaic: " + "; ".join(problems))
-        return m
+        return (m, frame) if with_frame else m
     traced = Mosaic.from_polygons([c for c, _, _ in cells], domain=domain, units=units, labels=labels)
     m = traced.to_junctions()
     problems = m._problems(names=lambda f: labels[f])
@@ -391,7 +545,52 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None) -> Mosaic:
         raise MosaicError("the cells, with their traced cracks straightened into chords between junctions, do not "
                           "make a valid mosaic (trace the cracks with vertices at their bends and junctions): "
                           + "; ".join(problems))
-    return m
+    return (m, frame) if with_frame else m
+
+
+def _meta_domain(dom, frame: str) -> Polygon:
+    """The domain of a cells layer's ``crackvision`` member, in the mosaic's frame."""
+    if not isinstance(dom, dict) or "exterior" not in dom:
+        raise InputFileError("the GeoJSON's crackvision domain must be an object with an 'exterior' ring")
+    holes = dom.get("holes") or []
+    if not isinstance(holes, list):
+        raise InputFileError("the GeoJSON's crackvision domain holes must be a list of rings")
+    return _unflip(_polygon_of(dom["exterior"], holes), frame)
+
+
+def _exact_rings(cells: list, node_xy: dict, frame: str):
+    """(nodes, cell order, node rings) of a file written by crackvision, or None if its cells were edited.
+
+    The nodes come from the node features of format 1, else from the cell rings
+    (their ``nodes`` ids and vertices); cells edited after writing (in QGIS, say)
+    no longer match them, and are then rebuilt from their polygons.
+    """
+    try:
+        order = sorted(range(len(cells)), key=lambda i: cells[i][1].get("cell", cells[i][1].get("id", i)))
+        rings = [_file_ring_nodes(_int_list(cells[i][1]["nodes"], "a cell's nodes").ravel(), frame) for i in order]
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InputFileError(f"GeoJSON nodes or cells are malformed: {exc}") from None
+    coords = [np.asarray(cells[i][0].exterior.coords)[:-1, :2] for i in order]
+    if any(len(r) != len(c) for r, c in zip(rings, coords)):
+        return None
+    from_cells = not node_xy
+    if from_cells:  # format 2: the nodes are the cells' vertices
+        for r, c in zip(rings, coords):
+            for u, xy in zip(r.tolist(), c):
+                node_xy.setdefault(u, xy)
+    n_nodes = max(node_xy) + 1
+    if len(node_xy) != n_nodes:  # ids are distinct and >= 0: 0..V-1 exactly when the largest is V-1
+        if from_cells:
+            return None  # a cell deleted in a GIS: its nodes are gone; rebuilt from the polygons
+        raise InputFileError("GeoJSON node ids are not 0..V-1; the file is corrupt")
+    try:
+        nodes = np.array([node_xy[u] for u in range(n_nodes)], dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InputFileError(f"GeoJSON nodes or cells are malformed: {exc}") from None
+    edited = nodes.ndim != 2 or nodes.shape[1] != 2 or any(
+        r.max(initial=-1) >= n_nodes or r.min(initial=0) < 0 or not np.array_equal(nodes[r], c)
+        for r, c in zip(rings, coords))
+    return None if edited else (nodes, order, rings)
 
 
 def _shape(geom: dict, k: int):
@@ -425,8 +624,14 @@ def _union_outline(polys):
 # files
 
 
-def write_mosaic(mosaic: Mosaic, path, *, tau: float | None = None, cell_properties: dict | None = None) -> Path:
+def write_mosaic(mosaic: Mosaic, path, *, frame: str = "cartesian", tau: float | None = None,
+                 cell_properties: dict | None = None) -> Path:
     """Write a mosaic atomically; the format follows the extension (.geojson, .json, .npz).
+
+    A ``.geojson`` is the cells layer of :func:`mosaic_to_geojson`; `frame` is the
+    frame of the mosaic's coordinates (:data:`FRAMES`: ``"image"`` for a photo's,
+    y = row), which every format records and :func:`read_mosaic` returns with
+    ``with_frame=True``.
 
     Examples
     --------
@@ -443,18 +648,19 @@ def write_mosaic(mosaic: Mosaic, path, *, tau: float | None = None, cell_propert
     path = Path(path)
     ext = path.suffix.lower()
     if ext == ".geojson":
-        data = mosaic_to_geojson(mosaic, tau=tau, cell_properties=cell_properties)
+        data = mosaic_to_geojson(mosaic, frame=frame, tau=tau, cell_properties=cell_properties)
         with atomic_write(path) as f:
             f.write(json.dumps(data, allow_nan=False))
     elif ext == ".json":
         with atomic_write(path) as f:
-            f.write(json.dumps(mosaic_to_dict(mosaic), allow_nan=False))
+            f.write(json.dumps(mosaic_to_dict(mosaic, frame=frame), allow_nan=False))
     elif ext == ".npz":
-        d = mosaic_to_dict(mosaic)
+        d = mosaic_to_dict(mosaic, frame=frame)
         holes = [np.asarray(h, dtype=float) for h in d["domain"]["holes"]]
         with atomic_write(path, "wb") as f:
             np.savez_compressed(
                 f, format=np.array(FORMAT), version=np.array(FORMAT_VERSION), units=np.array(mosaic.units),
+                frame=np.array(frame),
                 nodes=mosaic.nodes, cell_nodes=mosaic.cell_nodes, cell_offsets=mosaic.cell_offsets,
                 interior=mosaic.interior, interior_explicit=np.array(mosaic._explicit_interior),
                 domain_exterior=np.asarray(d["domain"]["exterior"], dtype=float),
@@ -466,7 +672,7 @@ def write_mosaic(mosaic: Mosaic, path, *, tau: float | None = None, cell_propert
     return path
 
 
-def read_mosaic(path, *, units: str | None = None) -> Mosaic:
+def read_mosaic(path, *, units: str | None = None, with_frame: bool = False):
     """Read a mosaic written by :func:`write_mosaic`, or a GeoJSON of hand-traced cell polygons.
 
     Parameters
@@ -475,11 +681,15 @@ def read_mosaic(path, *, units: str | None = None) -> Mosaic:
         A ``.geojson``, ``.json`` or ``.npz`` file.
     units : str, optional
         The length unit of the coordinates; by default the one the file declares.
+    with_frame : bool
+        Also return the frame of the mosaic's coordinates (:data:`FRAMES`): the one
+        the file declares, ``"cartesian"`` if none (hand-traced files, format 1).
 
     Returns
     -------
-    Mosaic
-        A mosaic that passes :meth:`Mosaic.validate`.
+    Mosaic, or (Mosaic, str) with `with_frame`
+        A mosaic that passes :meth:`Mosaic.validate`, in its own frame (a photo's
+        mosaic with y = row again).
 
     Raises
     ------
@@ -523,7 +733,9 @@ def read_mosaic(path, *, units: str | None = None) -> Mosaic:
                 interior = z["interior"] if bool(z["interior_explicit"]) else None
                 m = Mosaic(z["nodes"], z["cell_nodes"], z["cell_offsets"], domain=domain,
                            units=units or _file_units(str(z["units"])), interior=interior)
-            return m.validate()
+                frame = _file_frame(str(z["frame"]) if "frame" in z.files else None)
+            m = m.validate()
+            return (m, frame) if with_frame else m
         except (InputFileError, MosaicError) as exc:
             raise type(exc)(f"{path}: {exc}") from None
         except (OSError, KeyError, ValueError, TypeError, IndexError, zipfile.BadZipFile, EOFError) as exc:
@@ -542,11 +754,13 @@ def read_mosaic(path, *, units: str | None = None) -> Mosaic:
             raise InputFileError(f"{path}: cannot read it ({exc.strerror or exc})") from None
         try:
             if isinstance(data, dict) and data.get("type") == "FeatureCollection":
-                return mosaic_from_geojson(data, units=units)
+                return mosaic_from_geojson(data, units=units, with_frame=with_frame)
             if isinstance(data, dict) and data.get("format") == FORMAT:
-                m = mosaic_from_dict(data)
-                return m if units is None else Mosaic(m.nodes, m.cell_nodes, m.cell_offsets, domain=m.domain,
-                                                      units=units, interior=m.interior if m._explicit_interior else None)
+                m, frame = mosaic_from_dict(data, with_frame=True)
+                if units is not None:
+                    m = Mosaic(m.nodes, m.cell_nodes, m.cell_offsets, domain=m.domain, units=units,
+                               interior=m.interior if m._explicit_interior else None)
+                return (m, frame) if with_frame else m
         except (InputFileError, MosaicError) as exc:
             raise type(exc)(f"{path}: {exc}") from None
         except RecursionError:

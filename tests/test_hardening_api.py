@@ -12,6 +12,7 @@ import io as _io
 import json
 import math
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -130,7 +131,7 @@ def test_edited_crackvision_geojson_is_validated(tmp_path):
     # a file written by crackvision, one node then dragged across a neighbour (as in QGIS)
     path = write_mosaic(synth.square_lattice(3, 3), tmp_path / "sq.geojson")
     fc = json.loads(path.read_text())
-    cell = next(f for f in fc["features"] if f["properties"]["role"] == "cell" and f["properties"]["id"] == 4)
+    cell = next(f for f in fc["features"] if f["properties"]["cell"] == 4)
     ring = cell["geometry"]["coordinates"][0]
     ring[0] = ring[-1] = [ring[0][0] + 1.5, ring[0][1] + 1.5]
     path.write_text(json.dumps(fc))
@@ -222,13 +223,19 @@ def test_deeply_nested_json_is_an_input_file_error(tmp_path):
 
 
 def test_huge_node_id_is_refused_without_allocating(tmp_path):
-    path = write_mosaic(synth.square_lattice(2, 2), tmp_path / "sq.geojson")
-    fc = json.loads(path.read_text())
+    # the node features of a format-1 file (tests/data), and the node ids of a cell ring (format 2)
+    fc = json.loads((Path(__file__).parent / "data" / "format1_brick_wall.geojson").read_text())
     node = next(f for f in fc["features"] if f["properties"]["role"] == "node")
     node["properties"]["id"] = 10**12
+    path = tmp_path / "old.geojson"
     path.write_text(json.dumps(fc))
     with pytest.raises(InputFileError, match="node ids"):
         read_mosaic(path)
+    path = write_mosaic(synth.square_lattice(2, 2), tmp_path / "sq.geojson")
+    fc = json.loads(path.read_text())
+    fc["features"][0]["properties"]["nodes"][0] = 10**12
+    path.write_text(json.dumps(fc))
+    assert read_mosaic(path).n_cells == 4  # not the ids written: rebuilt from the polygons, as an edited file
 
 
 def test_npz_declaring_a_huge_array_is_refused(tmp_path):

@@ -7,7 +7,9 @@ import pytest
 
 from crackvision import InputFileError, Mosaic
 from crackvision import synth
-from crackvision.io import atomic_write, read_mosaic, write_mosaic
+from shapely.geometry import Polygon
+
+from crackvision.io import atomic_write, mosaic_to_geojson, read_mosaic, write_mosaic
 
 
 def same(a: Mosaic, b: Mosaic):
@@ -32,19 +34,21 @@ def test_round_trip_is_lossless(tmp_path, ext, make):
     same(m, r)
 
 
-def test_geojson_has_cells_nodes_edges_domain_with_properties(tmp_path):
+def test_geojson_layers_of_cells_nodes_edges_with_properties(tmp_path):
     m = synth.brick_wall(5, 5)
     fc = json.loads(write_mosaic(m, tmp_path / "m.geojson").read_text())
-    roles = [f["properties"]["role"] for f in fc["features"]]
-    assert roles.count("cell") == m.n_cells and roles.count("node") == m.n_nodes
-    assert roles.count("edge") == m.n_edges and roles.count("domain") == 1
-    cell = next(f for f in fc["features"] if f["properties"]["role"] == "cell" and f["properties"]["interior"])
+    assert [f["id"] for f in fc["features"]] == list(range(m.n_cells)) and fc["crackvision"]["layer"] == "cells"
+    assert Polygon(fc["crackvision"]["domain"]["exterior"]).equals(m.domain)
+    cell = next(f for f in fc["features"] if f["properties"]["interior"])
     assert cell["properties"]["v_N"] == 4 and cell["properties"]["area"] == pytest.approx(2.0)
     ring = cell["geometry"]["coordinates"][0]
     assert ring[0] == ring[-1]  # closed, as GeoJSON requires
-    types = {f["properties"]["type"] for f in fc["features"] if f["properties"]["role"] == "node"
-             and f["properties"]["interior"]}
-    assert types == {"T"}
+    nodes = mosaic_to_geojson(m, layer="nodes")["features"]
+    assert len(nodes) == m.n_nodes and {f["geometry"]["type"] for f in nodes} == {"Point"}
+    assert {f["properties"]["type"] for f in nodes if f["properties"]["interior"]} == {"T"}
+    edges = mosaic_to_geojson(m, layer="edges")["features"]
+    assert len(edges) == m.n_edges and {f["geometry"]["type"] for f in edges} == {"LineString"}
+    assert sum(f["properties"]["length"] for f in edges) == pytest.approx(m.edge_lengths.sum())
 
 
 def test_hand_traced_polygons_are_noded(tmp_path):
