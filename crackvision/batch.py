@@ -266,7 +266,7 @@ def _write_outputs(result, stem: Path, *, tau: float, overlay: bool) -> None:
     with atomic_write(f"{stem}.json") as f:
         f.write(json.dumps(result.to_dict(), allow_nan=False))
     with atomic_write(f"{stem}.geojson") as f:
-        f.write(json.dumps(mosaic_to_geojson(result.mosaic, tau=tau, network=result.network), allow_nan=False))
+        f.write(json.dumps(mosaic_to_geojson(result.mosaic, frame=result.frame, tau=tau), allow_nan=False))
     if overlay and result.kind == "photo":
         from .overlay import overlay_png
 

@@ -238,7 +238,8 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
             overlay: Path | None, preset: str, cracks: str, scale: str | None, roi: Path | None, tau: float,
             r_min: float | None, eps_p: float, n_boot: int, max_pixels: int, network: str = "all",
             scene: str = "auto", traced: bool = False, results: Path | None = None, outputs: Path | None = None,
-            overlays: bool = False, jobs: int | None = None, scheduler: str | None = None) -> int:
+            overlays: bool = False, jobs: int | None = None, scheduler: str | None = None,
+            geojson_nodes: Path | None = None, geojson_edges: Path | None = None) -> int:
     """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).
 
     Folders (their photos) and globs ('tiles/*.png', quoted) are expanded.
@@ -255,7 +256,7 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
     import json as _json
 
     from .batch import expand_sources
-    from .io import atomic_write, mosaic_to_geojson
+    from .io import atomic_write
 
     _m = importlib.import_module("crackvision.measure")  # the module (the package's `measure` is the function)
 
@@ -264,18 +265,25 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
     patterns = photos
     photos = [Path(s) for s in expand_sources(patterns)]
     if results is not None or outputs is not None or overlays or jobs is not None or scheduler is not None:
-        return _measure_batch(patterns, photos, json_out=json_out, geojson=geojson, csv_out=csv_out,
+        return _measure_batch(patterns, photos, json_out=json_out, csv_out=csv_out,
+                              geojson={"--geojson": geojson, "--geojson-nodes": geojson_nodes,
+                                       "--geojson-edges": geojson_edges},
                               overlay=overlay, results=results, outputs=outputs, overlays=overlays, jobs=jobs,
                               scheduler=scheduler, roi=roi,
                               options=dict(preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau, r_min=r_min,
                                            eps_p=eps_p, n_boot=n_boot, max_pixels=max_pixels, network=network,
                                            scene=scene, traced=traced))
     several = len(photos) > 1
-    targets = [("--geojson", _m.output_path(geojson, str(p), several)) for p in photos if geojson is not None]
+    layers = [(option, layer, template) for option, layer, template in (
+        ("--geojson", "cells", geojson), ("--geojson-nodes", "nodes", geojson_nodes),
+        ("--geojson-edges", "edges", geojson_edges)) if template is not None]
+    targets = [(option, _m.output_path(template, str(p), several)) for option, _, template in layers for p in photos]
     targets += [("--overlay", _m.output_path(overlay, str(p), several)) for p in photos if overlay is not None]
     targets += [("--csv", csv_out)] if csv_out is not None else []
     inputs = [("", p) for p in photos] + ([("--roi", roi)] if roi is not None else [])
-    _check_outputs(targets, {"--geojson": (".geojson", ".json"), "--overlay": (".png",), "--csv": (".csv",)},
+    geojson_suffixes = (".geojson", ".json")
+    _check_outputs(targets, {"--geojson": geojson_suffixes, "--geojson-nodes": geojson_suffixes,
+                             "--geojson-edges": geojson_suffixes, "--overlay": (".png",), "--csv": (".csv",)},
                    inputs=inputs)
     bar = _Progress("crackvision measure", len(photos), enabled=_show_progress(json_out))
     results, failed = [], 0
@@ -298,9 +306,9 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
     # the photos measured: render every output in memory, then write each atomically
     outputs: list[tuple[str, str, object]] = []
     for r in results:
-        if geojson is not None:
-            outputs.append((_m.output_path(geojson, r.source, several), "w",
-                            _json.dumps(mosaic_to_geojson(r.mosaic, tau=tau, network=r.network), allow_nan=False)))
+        for _, layer, template in layers:
+            outputs.append((_m.output_path(template, r.source, several), "w",
+                            _json.dumps(r.geojson(layer), allow_nan=False)))
         if overlay is not None:
             from .overlay import overlay_png
 
@@ -396,7 +404,7 @@ def _measure_batch(patterns, photos, *, json_out, geojson, csv_out, overlay, res
     from .engine import check_engine
     from .errors import ParameterError
 
-    single = [o for o, v in (("--geojson", geojson), ("--overlay", overlay), ("--csv", csv_out)) if v is not None]
+    single = [o for o, v in (*geojson.items(), ("--overlay", overlay), ("--csv", csv_out)) if v is not None]
     if single:
         raise ParameterError(f"{', '.join(single)} write(s) files for a few photos; in a batch (--results, --outputs, "
                              "--jobs, --scheduler) give --outputs DIR (per photo .json and .geojson, and .png with "
@@ -602,7 +610,12 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
         "polygons.")
     arg("--json", dest="json_out", action="store_true", help="Print one JSON object per photo (a list when "
         "several).")
-    arg("--geojson", type=Path, default=None, metavar="FILE", help="Write cells, nodes and edges as GeoJSON.")
+    arg("--geojson", type=Path, default=None, metavar="FILE", help="Write the cells (polygons with their metrics) "
+        "as GeoJSON, y up (the photo's top at the map's top; docs/image.md).")
+    arg("--geojson-nodes", type=Path, default=None, metavar="FILE", help="Write the nodes (points with their "
+        "junction type) as GeoJSON.")
+    arg("--geojson-edges", type=Path, default=None, metavar="FILE", help="Write the edges (the traced cracks, with "
+        "width and generation) as GeoJSON.")
     arg("--csv", dest="csv_out", type=Path, default=None, metavar="FILE", help="Write one row per cell as CSV.")
     arg("--overlay", type=Path, default=None, metavar="FILE", help="Write the photo with the network drawn (PNG).")
     arg("--preset", default="balanced", metavar="NAME", help="fast | balanced | accurate. Default balanced.")

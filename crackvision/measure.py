@@ -5,7 +5,9 @@ cell polygons, extracts (or reads) the :class:`~crackvision.mosaic.Mosaic` and
 computes its metrics with :func:`crackvision.metrics.compute_metrics`, exactly as
 for a simulated mosaic. :class:`MeasureResult` keeps the mosaic, the metrics and
 what the image pipeline reported; :meth:`MeasureResult.to_dict` is the JSON that
-the CLI prints, and :func:`write_cells_csv` the one-row-per-cell table.
+the CLI prints, :func:`write_cells_csv` the one-row-per-cell table (also a pandas
+DataFrame: :meth:`MeasureResult.cells_dataframe`) and :meth:`MeasureResult.geojson`
+the GeoJSON layers.
 """
 
 from __future__ import annotations
@@ -69,6 +71,10 @@ class MeasureResult:
     traced : dict or None
         With ``traced=True``: the cell areas, perimeters and λ of the polygons that
         follow the traced cracks instead of the chords.
+    frame : {"image", "cartesian"}
+        The frame of :attr:`mosaic`'s coordinates (:data:`crackvision.io.FRAMES`):
+        ``"image"`` for a photo (x = column, y = row, down) and for a file that
+        declares it, else ``"cartesian"`` (y up).
     """
 
     source: str
@@ -81,6 +87,57 @@ class MeasureResult:
     network: object = None
     generations: dict = field(default_factory=dict)
     traced: dict | None = None
+    frame: str = "cartesian"
+
+    def geojson(self, layer: str = "cells") -> dict:
+        """One GeoJSON layer of the mosaic (:func:`crackvision.io.mosaic_to_geojson`), y up in the file.
+
+        Parameters
+        ----------
+        layer : {"cells", "nodes", "edges"}
+            The cells with their metrics (the mosaic is read back from this layer),
+            the nodes with their junction types, or the edges (along the traced
+            cracks, for a photo).
+
+        Examples
+        --------
+        >>> from crackvision.synth import hexagon_lattice
+        >>> fc = measure(hexagon_lattice(3, 3), n_boot=0).geojson("edges")
+        >>> fc["crackvision"]["layer"], fc["features"][0]["geometry"]["type"]
+        ('edges', 'LineString')
+        """
+        from .io import mosaic_to_geojson
+
+        return mosaic_to_geojson(self.mosaic, layer=layer, frame=self.frame, tau=self.params.get("tau_deg"),
+                                 network=self.network if layer == "edges" else None)
+
+    def cells_dataframe(self):
+        """The per-cell table (the rows of :func:`cells_csv_text`) as a pandas DataFrame, indexed by cell.
+
+        Columns with a length carry its unit (``area_px2``, ``perimeter_mm``);
+        ``interior`` is bool; ``centroid_y`` is in :attr:`frame` (the row, for a photo).
+
+        Raises
+        ------
+        ParameterError
+            If pandas is not installed (``pip install pandas``).
+
+        Examples
+        --------
+        >>> from crackvision.synth import square_lattice
+        >>> df = measure(square_lattice(3, 3, units="mm"), n_boot=0).cells_dataframe()
+        >>> df.loc[df.interior, ["area_mm2", "perimeter_mm", "v_N"]].to_numpy().tolist()
+        [[1.0, 4.0, 4.0]]
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            from .errors import ParameterError
+
+            raise ParameterError("cells_dataframe needs pandas: pip install pandas (or use cells_csv_text, "
+                                 "which needs nothing more)") from None
+        df = pd.DataFrame(_cell_columns(self, tau=self.params.get("tau_deg", 10.0)))
+        return df.set_index("cell")
 
     def to_dict(self) -> dict:
         """A JSON-ready dict: the core metric keys first, then the image report and parameters."""
@@ -285,11 +342,11 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
                                  "(leave the cells outside the region out of the file)")
 
         if isinstance(source, Mosaic):
-            mosaic, name = source, "<mosaic>"
+            (mosaic, frame), name = (source, "cartesian"), "<mosaic>"
         elif isinstance(source, dict):
-            mosaic, name = mosaic_from_geojson(source), "<geojson>"
+            (mosaic, frame), name = mosaic_from_geojson(source, with_frame=True), "<geojson>"
         else:
-            mosaic, name = read_mosaic(source), os.fspath(source)
+            (mosaic, frame), name = read_mosaic(source, with_frame=True), os.fspath(source)
         if scale is not None:
             mosaic = _scaled(mosaic, scale, name=name)
         kind, info = "mosaic", {}
@@ -304,7 +361,7 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
         else:
             mosaic, info = extract_mosaic(source, **options)
         name = info["source"] if isinstance(source, (str, os.PathLike)) else "<array>"
-        kind = "photo"
+        kind, frame = "photo", "image"
     if r_min is None:
         r_min = info.get("r_min", 0.0)
     metrics = compute_metrics(mosaic, tau=tau, r_min=r_min, eps_p=eps_p, delta=delta, n_boot=n_boot, rng=rng)
@@ -329,28 +386,52 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
                              "mean_perimeter": float(perims[inner].mean()) if lam.size else None,
                              "cells": int(inner.sum()), "areas": areas, "perimeters": perims}
     params.update(network=network, scene=scene, traced=bool(traced))
-    return MeasureResult(name, kind, measured, metrics, info, params, image, net, generations, traced_cells_)
+    return MeasureResult(name, kind, measured, metrics, info, params, image, net, generations, traced_cells_, frame)
 
 
+#: The columns of the per-cell table (:func:`crackvision.metrics.cell_table`), before their units are added.
 CSV_COLUMNS = ("cell", "interior", "area", "perimeter", "centroid_x", "centroid_y", "n_sides", "neighbours",
                "v_N", "D_N", "lambda_N", "epsilon")
+
+
+def _cell_columns(result: MeasureResult, *, tau: float) -> dict:
+    """The per-cell table of one result, its columns named with their units (:func:`crackvision.io.unit_column`)."""
+    from .io import unit_column
+    from .metrics import cell_table
+
+    t = cell_table(result.mosaic, tau=tau)
+    return {unit_column(c, result.mosaic.units): np.asarray(t[c]) for c in CSV_COLUMNS}
+
+
+def _csv_value(x):
+    if isinstance(x, (bool, np.bool_)):
+        return "true" if x else "false"
+    if isinstance(x, (float, np.floating)):
+        return repr(float(x))
+    return int(x) if isinstance(x, np.integer) else x
 
 
 def cells_csv_text(results: list[MeasureResult], *, tau: float = 10.0) -> str:
     """One row per cell of every result, with a ``source`` column, as CSV text.
 
-    The lengths and areas of one table are in one unit: results in different units
-    are a ParameterError naming two of them.
+    Columns with a length are named with their unit and power (``area_px2``,
+    ``perimeter_px``, ``centroid_x_px``, ``epsilon_px4``; ``_mm`` after ``--scale
+    0.05mm``; no suffix for a unitless mosaic); ``interior`` is ``true`` or
+    ``false``; ``centroid_y`` is in the mosaic's frame (the row, for a photo). The
+    lengths and areas of one table are in one unit: results in different units are
+    a ParameterError naming two of them.
 
     Examples
     --------
     >>> from crackvision.synth import square_lattice
-    >>> r = measure(square_lattice(3, 3), n_boot=0)
-    >>> cells_csv_text([r]).splitlines()[0].split(",")[:3]
-    ['source', 'cell', 'interior']
+    >>> r = measure(square_lattice(3, 3, units="px"), n_boot=0)
+    >>> lines = cells_csv_text([r]).splitlines()
+    >>> lines[0].split(",")[:5]
+    ['source', 'cell', 'interior', 'area_px2', 'perimeter_px']
+    >>> lines[5].split(",")[:4]
+    ['<mosaic>', '4', 'true', '1.0']
     """
     from .errors import ParameterError
-    from .metrics import cell_table
 
     for r in results[1:]:
         if r.mosaic.units != results[0].mosaic.units:
@@ -359,13 +440,14 @@ def cells_csv_text(results: list[MeasureResult], *, tau: float = 10.0) -> str:
                                  "in the same units, or write the tables separately")
     buf = _io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(("source",) + CSV_COLUMNS)
-    for r in results:
-        t = cell_table(r.mosaic, tau=tau)
-        cols = [np.asarray(t[c]) for c in CSV_COLUMNS]
-        for row in zip(*cols):
-            w.writerow([r.source] + [(repr(float(x)) if isinstance(x, (float, np.floating)) else
-                                      int(x) if isinstance(x, (bool, np.bool_)) else x) for x in row])
+    for k, r in enumerate(results):
+        cols = _cell_columns(r, tau=tau)
+        if k == 0:
+            w.writerow(["source", *cols])
+        for row in zip(*cols.values()):
+            w.writerow([r.source] + [_csv_value(x) for x in row])
+    if not results:
+        w.writerow(("source",) + CSV_COLUMNS)
     return buf.getvalue()
 
 

@@ -86,7 +86,7 @@ def test_outputs_and_geojson_round_trip(photos, tmp_path, capsys):
     with open(table, newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == first["total_cells"]
-    assert sum(r["interior"] == "1" for r in rows) == first["cells"]
+    assert sum(r["interior"] == "true" for r in rows) == first["cells"]
     assert cv2.imread(str(ov)) is not None
     # the GeoJSON written is measured directly, with no image step, to the same numbers
     assert run(["measure", str(gj), "--json", "--n-boot", "0"]) == 0
