@@ -149,7 +149,7 @@ def main():
     truths = {}
     for name, (img, truth, contract) in synthetic().items():
         cv2.imwrite(os.path.join(HERE, name), img, [cv2.IMWRITE_JPEG_QUALITY, 95])
-        write_mosaic(truth, os.path.join(HERE, name.replace(".jpg", "_truth.geojson")))
+        write_mosaic(truth, os.path.join(HERE, name.replace(".jpg", "_truth.geojson")), frame="image")
         truths[name] = (truth, contract)
     rows, sizes = [], {}
     photos = sorted(p for p in glob.glob(os.path.join(HERE, "*")) if p.lower().endswith(PHOTO_SUFFIXES))
