@@ -616,7 +616,8 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
         "junction type) as GeoJSON.")
     arg("--geojson-edges", type=Path, default=None, metavar="FILE", help="Write the edges (the traced cracks, with "
         "width and generation) as GeoJSON.")
-    arg("--csv", dest="csv_out", type=Path, default=None, metavar="FILE", help="Write one row per cell as CSV.")
+    arg("--csv", dest="csv_out", type=Path, default=None, metavar="FILE", help="Write one row per cell as CSV "
+        "(interior true/false, units in the column names: area_px2, ...).")
     arg("--overlay", type=Path, default=None, metavar="FILE", help="Write the photo with the network drawn (PNG).")
     arg("--preset", default="balanced", metavar="NAME", help="fast | balanced | accurate. Default balanced.")
     arg("--cracks", default="auto", metavar="POLARITY", help="Crack polarity: auto | dark | light. Default auto.")
