@@ -179,20 +179,19 @@ def test_a_clean_photo_is_reliable_and_says_so():
 def test_geojson_edges_follow_the_traced_cracks(tmp_path):
     import json
 
-    from crackvision.io import mosaic_to_geojson
-
     r = measure(DATA / "ge230_gap.png", n_boot=0)
-    fc = mosaic_to_geojson(r.mosaic, network=r.network)
-    edges = [f for f in fc["features"] if f["properties"]["role"] == "edge"]
-    assert len(edges) == r.mosaic.n_edges
+    fc = r.geojson("edges")
+    edges = fc["features"]
+    assert len(edges) == r.mosaic.n_edges and {f["geometry"]["type"] for f in edges} == {"LineString"}
     curved = [f for f in edges if len(f["geometry"]["coordinates"]) > 2]
     assert curved, "no edge follows its crack"
+    up = np.array([1.0, -1.0])  # the file holds (column, -row)
     for f in edges:
         pr = f["properties"]
-        assert pr["traced_length"] >= pr["length"] - 1e-9
-        assert set(pr) >= {"width", "generation", "evidence"}
+        assert pr["traced_length_px"] >= pr["length_px"] - 1e-9
+        assert set(pr) >= {"width_px", "generation", "evidence"}
         c = f["geometry"]["coordinates"]
-        assert np.allclose(c[0], r.mosaic.nodes[pr["u"]]) and np.allclose(c[-1], r.mosaic.nodes[pr["v"]])
+        assert np.allclose(c[0], r.mosaic.nodes[pr["u"]] * up) and np.allclose(c[-1], r.mosaic.nodes[pr["v"]] * up)
     json.dumps(fc, allow_nan=False)
 
 
