@@ -183,6 +183,7 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
         _refuse_outputs_onto_inputs([("--out", out)], [("--from", from_file)])
     check_run_directory(out)
     initial = source = None
+    frame = "cartesian"
     if from_file is not None:
         from .measure import PHOTO_SUFFIXES
 
@@ -191,9 +192,9 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
                 from .image import extract_mosaic
 
                 initial, _info = extract_mosaic(str(from_file))
-                source = f"{from_file} (photo, measured with the default preset)"
+                source, frame = f"{from_file} (photo, measured with the default preset)", "image"
             else:
-                initial = load_initial_mosaic(from_file)
+                initial, frame = load_initial_mosaic(from_file, with_frame=True)
                 source = str(from_file)
         if not initial.interior.any():
             raise NoInteriorCellsError(f"{from_file}: no interior cell (all {initial.n_cells} cells touch the "
@@ -227,7 +228,7 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
                 stop=stop, tol=tol, max_cycles=max_cycles, fixed_topology=fixed_topology, tau=tau, gamma=gamma, eta=eta, hausdorff=hausdorff, metrics_every=metrics_every,
                 hausdorff_every=hausdorff_every,
                 snapshot_every=snapshot_every or (1 if animate else 0), callback=progress if show else None,
-                source=source)
+                source=source, frame=frame)
     try:
         result = run_simulation(initial, **opts)
     except InstabilityError as exc:

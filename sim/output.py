@@ -138,14 +138,15 @@ def write_run(result: SimulationResult, out_dir, *, animate: bool = False, snaps
     try:
         files = ["trajectory.csv", "initial.geojson", "final.geojson", "nodes.npz"]
         write_trajectory_csv(result, tmp / "trajectory.csv")
-        write_mosaic(result.initial, tmp / "initial.geojson")
-        write_mosaic(result.final, tmp / "final.geojson")
+        frame = result.parameters.get("frame", "cartesian")
+        write_mosaic(result.initial, tmp / "initial.geojson", frame=frame)
+        write_mosaic(result.final, tmp / "final.geojson", frame=frame)
         write_node_history(tmp / "nodes.npz", result.node_cycles, result.node_positions, events=result.events)
         inner = [(c, m) for c, m in result.snapshots if 0 < c < result.n_cycles]
         if snapshots and inner:
             (tmp / "snapshots").mkdir()
             for c, m in inner:
-                write_mosaic(m, tmp / "snapshots" / f"cycle_{c:05d}.geojson")
+                write_mosaic(m, tmp / "snapshots" / f"cycle_{c:05d}.geojson", frame=frame)
             files.append("snapshots/")
         if figures:
             for name, make in (("mosaics.png", plots.figure_mosaics), ("angles.png", plots.figure_angle_histograms),

@@ -4,17 +4,21 @@
 any :class:`~crackvision.mosaic.Mosaic` (a photo's measured mosaic, a Voronoi, a
 lattice, a file written by crackvision), applies cycles of the spring model
 (:mod:`sim.springs`) and records the metrics of :mod:`crackvision.metrics` after
-every cycle. It stops when the largest change of a node's displacement between
-two cycles, ``max |Δx_t − Δx_{t−1}|``, is at most `tol` (with ``Δx_0 = 0``), or
-after `max_cycles`; the result says which.
+every cycle, with the maturity time T of each cycle. It stops when every node
+is within `tol` mean cell sizes of its fixed point (the residual rule) or, with
+``stop="paper"``, when the largest change of a node's displacement between two
+cycles is at most `tol`; or after `max_cycles`. The result says which. A cell
+that a cycle would break is removed by a T2 event and the cycle taken again.
 
 A run is reproducible from :attr:`SimulationResult.parameters`: every parameter,
 the integer RNG seed that grew the Gilbert tessellation and the package version
 are recorded (:func:`rerun` repeats a run from them).
 
-The topology never changes during a run, so the mosaic after any recorded
-cycle t is ``result.initial.with_nodes(x_t)``: :attr:`SimulationResult.node_positions`
-keeps x_t for every cycle whose metrics were recorded (:meth:`SimulationResult.mosaic_at`).
+The topology changes only by the recorded events, so the mosaic after any
+recorded cycle t is the initial mosaic after the events up to t
+(:func:`crackvision.topology.replay`) with the positions x_t:
+:attr:`SimulationResult.node_positions` keeps x_t for every cycle whose metrics
+were recorded (:meth:`SimulationResult.mosaic_at`).
 """
 
 from __future__ import annotations
@@ -315,12 +319,15 @@ def _check_tol(tol) -> float:
     return tol
 
 
-def load_initial_mosaic(path) -> Mosaic:
+def load_initial_mosaic(path, *, with_frame: bool = False):
     """Read a mosaic written by crackvision (GeoJSON, JSON or NPZ) to start a run from.
 
     Parameters
     ----------
     path : str or Path
+    with_frame : bool
+        Also return the file's frame (``"image"`` for a photo's mosaic), as
+        :func:`crackvision.io.read_mosaic` does.
 
     Raises
     ------
@@ -329,7 +336,7 @@ def load_initial_mosaic(path) -> Mosaic:
     """
     from crackvision.io import read_mosaic
 
-    return read_mosaic(Path(path))
+    return read_mosaic(Path(path), with_frame=with_frame)
 
 
 STOP_RULES = ("residual", "paper")
@@ -348,7 +355,7 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
                    tau: float = 10.0, delta: float | None = None, gamma: float = 0.0, eta: float = 1.0,
                    snapshot_every: int = 0, fixed_topology: bool = False, raise_on_inversion: bool = True,
                    callback: Callable[[int, float, float], None] | None = None,
-                   source: str | None = None) -> SimulationResult:
+                   source: str | None = None, frame: str = "cartesian") -> SimulationResult:
     """Run the wetting–drying spring model until the stopping rule.
 
     Parameters
@@ -416,6 +423,10 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
         cycle (`residual` is the quantity of the stopping rule).
     source : str, optional
         A description of `initial` recorded in the parameters (e.g. a file name).
+    frame : {"cartesian", "image"}
+        The coordinate frame of `initial` (``"image"`` for a photo's mosaic: y is
+        the row), recorded so that the run's mosaic files are written the right
+        way up (:func:`crackvision.io.write_mosaic`).
 
     Returns
     -------
@@ -486,8 +497,12 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     else:
         if not isinstance(initial, Mosaic):
             raise ParameterError(f"initial must be a crackvision Mosaic, got {type(initial).__name__}")
+        from crackvision.io import FRAMES
+
+        if frame not in FRAMES:
+            raise ParameterError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}")
         record.update(source=source or "mosaic", n_seeds=None, size=None, rng_seed=None,
-                      cells=int(initial.n_cells))
+                      cells=int(initial.n_cells), frame=frame)
     # the interior flags are kept explicit, so that each new mosaic does not recompute them from the domain
     initial = initial.with_interior(initial.interior)
     model = SpringModel(initial, params)
@@ -744,7 +759,7 @@ def rerun(parameters: dict, initial: Mosaic | None = None, **overrides) -> Simul
     ParameterError
         If the run started from a mosaic and `initial` is not given.
     """
-    keys = ("a", "b", "N", "kappa", "stop", "tol", "max_cycles", "fixed_topology", "tau", "delta", "gamma", "eta",
+    keys = ("a", "b", "N", "kappa", "stop", "tol", "frame", "max_cycles", "fixed_topology", "tau", "delta", "gamma", "eta",
             "metrics_every", "hausdorff", "hausdorff_every")
     opts = {k: parameters[k] for k in keys if k in parameters}
     if parameters.get("source") == "gilbert" and initial is None:

@@ -111,3 +111,18 @@ def test_an_inverted_cell_writes_the_planar_part_and_fails(tmp_path, capsys):
     run = json.loads((out / "run.json").read_text())
     assert run["stop_reason"] == "inverted" and run["converged"] is False and "kappa = 2.2" in run["error"]
     read_mosaic(out / "final.geojson").validate()
+
+
+def test_a_run_from_a_photos_mosaic_writes_its_mosaics_in_the_photos_frame(tmp_path):
+    from crackvision.io import read_mosaic, write_mosaic
+    from crackvision.synth import poisson_voronoi
+
+    m = poisson_voronoi(40, size=50.0, rng=2)
+    src = write_mosaic(m, tmp_path / "photo.geojson", frame="image")
+    out = tmp_path / "run"
+    assert main(["simulate", "--from", str(src), "--max-cycles", "2", "--no-hausdorff", "--out", str(out),
+                 "--quiet"]) == 0
+    initial, frame = read_mosaic(out / "initial.geojson", with_frame=True)
+    assert frame == "image" and json.loads((out / "run.json").read_text())["parameters"]["frame"] == "image"
+    np.testing.assert_array_equal(initial.nodes, m.nodes)
+    assert read_mosaic(out / "final.geojson", with_frame=True)[1] == "image"
