@@ -586,7 +586,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
         "Default 1.2.")
     arg("--N", type=_values(int), default=25, help="Drying steps per cycle (N >= 1); a list sweeps it. Default 25.")
     arg("--kappa", type=_values(float), default=1.0, help="Spring constant kappa (> 0); a list sweeps it. Default 1. "
-        "It must be below the stable bound (2.638 at the default a, b, N for T/Y junctions, 1.978 with X "
+        "It must be below the stable bound (2.569 at the default a, b, N for T/Y junctions, 1.927 with X "
         "junctions) and, from a Gilbert start, below the no-overshoot bound (1.505 at the defaults); the error "
         "names both for the given a, b, N.")
     arg("--ensemble", type=int, default=None, metavar="K", help="Run K seeds (--rng-seed, +1, ...) into OUT/members, "

@@ -342,9 +342,14 @@ def load_initial_mosaic(path, *, with_frame: bool = False):
 STOP_RULES = ("residual", "paper")
 #: Default tolerance of each stopping rule: relative to the mean cell size (residual), absolute (paper).
 DEFAULT_TOL = {"residual": 1e-3, "paper": 1e-3}
-#: A cycle that breaks more than this share of the cells (at least MAX_T2_PER_CYCLE_MIN) is unstable, not T2.
-MAX_T2_SHARE = 0.01
-MAX_T2_PER_CYCLE_MIN = 5
+#: A cycle that breaks more than this share of the cells (at least MAX_T2_PER_CYCLE_MIN) is unstable, not T2;
+#: so is a run whose events removed more than MAX_T2_RUN_SHARE of its initial cells.
+MAX_T2_SHARE = 0.02
+MAX_T2_PER_CYCLE_MIN = 8
+MAX_T2_RUN_SHARE = 0.1
+#: A T2 merge may make a node of at most this many cells; a cell whose merge would make more (a thin strip with
+#: T-junctions along its sides) joins its neighbour instead (crackvision.topology.absorb_cell).
+MAX_MERGED_CELLS = 4
 
 
 def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float = 1.2, N: int = 25,
@@ -507,14 +512,8 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     initial = initial.with_interior(initial.interior)
     model = SpringModel(initial, params)
     bound, mu = model.spectral_kappa_bound(initial)
-    record.update(kappa_bound_linear=model.kappa_bound, kappa_bound_spectral=bound, spectral_radius=mu)
-    if not params.kappa < bound:
-        raise InstabilityError(
-            f"kappa = {params.kappa:g} is beyond the stable bound kappa < {bound:.4g} of this mosaic (a = {params.a:g}, "
-            f"b = {params.b:g}, N = {params.N}; the largest eigenvalue of the linearised cycle is {mu:.3f}, the "
-            f"estimate with fixed centroids gives {model.kappa_bound:.4g}); use kappa below {bound:.4g}, and from a "
-            f"Gilbert start below the no-overshoot bound {model.monotone_bound:.4g} (the fixed point does not "
-            "depend on kappa)")
+    record.update(kappa_bound=model.kappa_bound, kappa_bound_linear=model.linear_bound,
+                  kappa_bound_start=bound, spectral_radius_start=mu)
     run = _Run(initial, model, params, record, stop=stop, tol=tol, max_cycles=max_cycles, metrics=metrics,
                metric_options=dict(tau=tau, delta=delta, gamma=gamma, eta=eta, hausdorff=hausdorff,
                                    hausdorff_every=hausdorff_every, metrics_every=metrics_every),
@@ -540,6 +539,12 @@ class _Run:
         self.warnings: list[str] = []
         self.initial_areas = initial.cell_signed_areas
         self.step_T = params.maturity_step
+        if not params.kappa < record["kappa_bound_start"]:
+            self.warnings.append(
+                f"kappa = {params.kappa:g} is beyond the stable bound of the starting mosaic, "
+                f"{record['kappa_bound_start']:.3g} (its thin cells give the cycle an eigenvalue of "
+                f"{record['spectral_radius_start']:.3g}, against about 3 once relaxed): expect those cells to turn "
+                "inside out in the first cycles" + ("" if fixed_topology else " and be removed by T2 events"))
 
     # ------------------------------------------------------------ recording
     def _row(self, cycle, disp, change, residual) -> dict:
@@ -592,6 +597,7 @@ class _Run:
         be removed) the run's state is that of the cycle's start.
         """
         cap = max(MAX_T2_PER_CYCLE_MIN, int(MAX_T2_SHARE * self.initial.n_cells))
+        run_cap = max(cap, int(MAX_T2_RUN_SHARE * self.initial.n_cells))
         cur, model, events, removed_here = self.current, self.model, [], 0
         while True:
             x = model.step(cur.nodes, cur.cell_centroids)
@@ -607,10 +613,12 @@ class _Run:
                     raise
                 inverted, tangled = broken_cells(new)
                 broken = np.union1d(inverted, tangled)
-                if removed_here + 1 > cap or len(broken) > cap:
+                so_far = sum(e.removed for e in self.events) + removed_here
+                if removed_here + 1 > cap or len(broken) > cap or so_far + 1 > run_cap:
                     raise InstabilityError(
                         f"{exc} ({len(broken)} cell(s) break at cycle {cycle} after {removed_here} removed by T2 "
-                        f"events in it: more than vanishing cells, at most {cap} per cycle)") from None
+                        f"events in it and {so_far} in the run: more than vanishing cells, at most {cap} per cycle "
+                        f"and {run_cap} per run)") from None
                 f = int(broken[np.argmin(cur.cell_areas[broken])])
                 cur, model, event = self._remove(cur, f, cycle)
                 events.append(event)
@@ -620,14 +628,16 @@ class _Run:
         return new
 
     def _remove(self, cur: Mosaic, f: int, cycle: int):
-        """Cell `f` removed by a T2 event, or, where merging its nodes cannot be done or would make a node of
-        more springs than κ allows, joined to its neighbour; the new mosaic, its model and the event."""
+        """Cell `f` removed by a T2 event, or, where merging its nodes cannot be done, would make a node of more
+        than :data:`MAX_MERGED_CELLS` cells or more springs than κ allows, joined to its neighbour; the new
+        mosaic, its model and the event."""
         point = t2_point_or_none(cur, f)
         if point is not None:
             try:
                 after, removed = merge_cell(cur, f, point)
-                return after, SpringModel(after, self.params), TopologyEvent(
-                    cycle=cycle, cell=f, point=(float(point[0]), float(point[1])), removed=removed)
+                if after.node_cell_counts[-1] <= MAX_MERGED_CELLS:
+                    return after, SpringModel(after, self.params), TopologyEvent(
+                        cycle=cycle, cell=f, point=(float(point[0]), float(point[1])), removed=removed)
             except (MosaicError, InstabilityError):
                 pass
         after, removed = absorb_cell(cur, f)  # a MosaicError here stops the run
@@ -718,7 +728,7 @@ class _Run:
             stop_reason=stop_reason, n_cycles=n_cycles, parameters=self.record, fits=fits,
             node_cycles=np.array([c for c, _ in self.kept], dtype=np.int64),
             node_positions=[x for _, x in self.kept], error=error,
-            kappa_bound=min(self.model.kappa_bound, self.record["kappa_bound_spectral"]),
+            kappa_bound=self.model.kappa_bound,
             monotone_bound=self.model.monotone_bound, events=list(self.events), warnings=list(self.warnings),
         )
 

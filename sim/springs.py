@@ -72,6 +72,11 @@ __all__ = [
 # a cell that breaks after shrinking below this fraction of its initial area collapsed gradually
 COLLAPSE_FRACTION = 0.5
 
+#: The largest eigenvalue of the linearised cycle's operator K − ∂(A C)/∂x over the largest spring count, at fixed
+#: points (measured: 3.03–3.04 on converged Gilbert mosaics, 3.07 on a honeycomb, 3.08 on a Poisson–Voronoi mosaic,
+#: all with k = 3; :func:`cycle_spectral_radius`): the enforced bound is z* / (EIGENVALUE_RATIO · k_max).
+EIGENVALUE_RATIO = 3.08 / 3
+
 #: The eigenvalue mu of the cycle's linear operator whose decay defines the maturity time (see
 #: :attr:`SpringParameters.maturity_step`): half a T-junction's largest, k = 3.
 MATURITY_MODE = 1.5
@@ -356,7 +361,8 @@ class SpringModel:
         self._k_column = self.springs_per_node[:, None]
         self.free = ~self.on_boundary
         self.k_max = int(self.springs_per_node.max())
-        self.kappa_bound = self.params.kappa_bound(self.k_max)
+        self.linear_bound = self.params.kappa_bound(self.k_max)
+        self.kappa_bound = self.linear_bound / EIGENVALUE_RATIO
         self.monotone_bound = self.params.kappa_bound_monotone(self.k_max)
         self._gain_dry = self.params.kappa * self.params.shrink
         self._gain_wet = self.params.kappa * self.params.swell
@@ -379,8 +385,10 @@ class SpringModel:
         p = self.params
         return (
             f"kappa = {p.kappa:g} is beyond the stable bound kappa < {self.kappa_bound:.4g} for a = {p.a:g}, "
-            f"b = {p.b:g}, N = {p.N} and nodes with up to {self.k_max} springs{detail}; "
-            f"use kappa below {self.kappa_bound:.4g} (the cycles then converge to the same mosaic)"
+            f"b = {p.b:g}, N = {p.N} and nodes with up to {self.k_max} springs (the fixed-centroid estimate "
+            f"{self.linear_bound:.4g}, lowered by the measured eigenvalues of the cycle){detail}; "
+            f"use kappa below {self.kappa_bound:.4g}, and from a Gilbert start below the no-overshoot bound "
+            f"{self.monotone_bound:.4g} (the cycles then converge to the same mosaic)"
         )
 
     def project(self, g: np.ndarray) -> np.ndarray:

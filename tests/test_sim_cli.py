@@ -105,11 +105,11 @@ def test_refuses_to_overwrite_a_run(tmp_path, capsys):
 
 def test_an_inverted_cell_writes_the_planar_part_and_fails(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["simulate", "--kappa", "2.2", "--rng-seed", "1", "--no-hausdorff", "--out", str(out), "-q"]) == 1
+    assert main(["simulate", "--kappa", "2.5", "--rng-seed", "1", "--no-hausdorff", "--out", str(out), "-q"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "turned inside out" in err and f"was written to {out}" in err
     run = json.loads((out / "run.json").read_text())
-    assert run["stop_reason"] == "inverted" and run["converged"] is False and "kappa = 2.2" in run["error"]
+    assert run["stop_reason"] == "inverted" and run["converged"] is False and "kappa = 2.5" in run["error"]
     read_mosaic(out / "final.geojson").validate()
 
 

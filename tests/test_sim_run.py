@@ -210,16 +210,21 @@ def test_tiny_a_moves_by_the_first_order_amount():
 
 
 def test_kappa_beyond_the_bound_never_returns_nan_or_a_non_planar_mosaic():
-    bound = SpringParameters().kappa_bound(3)
+    from sim.springs import EIGENVALUE_RATIO
+
+    bound = SpringParameters().kappa_bound(3) / EIGENVALUE_RATIO
     start = gilbert_tessellation(120, size=100.0, rng=1)
     with pytest.raises(InstabilityError, match=rf"kappa = 2\.7 is beyond the stable bound kappa < {bound:.4g}"):
         run_simulation(start, kappa=2.7)
+    # between the fixed-centroid estimate and the bound the cycle's eigenvalues give: refused too
+    with pytest.raises(InstabilityError, match=rf"kappa = 2\.6 is beyond the stable bound kappa < {bound:.4g}"):
+        run_simulation(start, kappa=2.6)
     # between the no-overshoot bound G(3 kappa) = 1 and the stable bound, a Gilbert start's thin cells turn
-    # inside out in the first cycle, too many for T2 events: the error names the no-overshoot bound
+    # inside out in the first cycle, at 2.5 too many for T2 events: the error names the no-overshoot bound
     overshoot = SpringParameters().kappa_bound_monotone(3)
-    with pytest.raises(InstabilityError, match=rf"kappa = 2\.2 .*no-overshoot bound {overshoot:.4g}.*break at cycle 1") \
+    with pytest.raises(InstabilityError, match=rf"kappa = 2\.5 .*no-overshoot bound {overshoot:.4g}.*break at cycle 1") \
             as info:
-        run_simulation(start, kappa=2.2)
+        run_simulation(start, kappa=2.5)
     partial = info.value.result
     assert partial.stop_reason == "inverted" and not partial.converged and partial.n_cycles == 0
     assert np.isfinite(partial.final.nodes).all() and not partial.events

@@ -143,7 +143,9 @@ def test_honeycomb_is_a_fixed_point():
 
 def test_kappa_beyond_the_bound_is_refused_with_the_bound():
     m = gilbert_tessellation(30, size=10.0, rng=0)
-    bound = stable_kappa_bound(0.05, 1.2, 25, k_max=3)
+    from sim.springs import EIGENVALUE_RATIO
+
+    bound = stable_kappa_bound(0.05, 1.2, 25, k_max=3) / EIGENVALUE_RATIO
     with pytest.raises(InstabilityError, match=rf"kappa = 3 is beyond the stable bound kappa < {bound:.4g}"):
         wetting_drying_cycle(m, kappa=3.0)
 
@@ -151,7 +153,7 @@ def test_kappa_beyond_the_bound_is_refused_with_the_bound():
 def test_inverted_cell_is_an_error_never_a_returned_mosaic():
     # between the monotone and the stable bound the first steps overshoot on thin Gilbert cells
     m = gilbert_tessellation(120, size=100.0, rng=3)
-    with pytest.raises(InstabilityError, match=r"kappa = 2 is below the stable bound kappa < 2\.638 but above "
+    with pytest.raises(InstabilityError, match=r"kappa = 2 is below the stable bound kappa < 2\.569 but above "
                        r"the no-overshoot bound 1\.505 .*turned inside out"):
         wetting_drying_cycle(m, kappa=2.0)
 
@@ -196,13 +198,15 @@ def test_the_spectral_radius_is_the_largest_eigenvalue_of_the_finite_difference_
     assert cycle_spectral_radius(m, model, iterations=300) == pytest.approx(expected, rel=1e-3)
 
 
-def test_a_kappa_between_the_mosaics_spectral_bound_and_the_fixed_centroid_estimate_is_refused():
-    from sim.gilbert import gilbert_tessellation
+def test_the_enforced_bound_is_the_measured_eigenvalue_ratio_below_the_fixed_centroid_estimate():
+    from crackvision.synth import poisson_voronoi
+    from sim.springs import EIGENVALUE_RATIO, cycle_spectral_radius
+
+    # the ratio holds the largest eigenvalues measured at fixed points: a honeycomb and a relaxed Voronoi mosaic
+    assert cycle_spectral_radius(hexagon_lattice(8, 8)) / 3 <= EIGENVALUE_RATIO
     from sim.run import run_simulation
 
-    m = gilbert_tessellation(120, size=100.0, rng=1)
-    bound, mu = SpringModel(m).spectral_kappa_bound(m)
-    assert mu > 3 and bound < SpringParameters().kappa_bound(3)
-    kappa = 0.5 * (bound + SpringParameters().kappa_bound(3))
-    with pytest.raises(InstabilityError, match=rf"beyond the stable bound kappa < {bound:.4g} of this mosaic"):
-        run_simulation(m, kappa=kappa, max_cycles=1)
+    relaxed = run_simulation(poisson_voronoi(60, size=10.0, rng=2), metrics=False).final
+    assert cycle_spectral_radius(relaxed) / 3 <= EIGENVALUE_RATIO
+    model = SpringModel(hexagon_lattice(4, 4))
+    assert model.kappa_bound == pytest.approx(SpringParameters().kappa_bound(3) / EIGENVALUE_RATIO, rel=1e-12)
