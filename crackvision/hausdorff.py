@@ -876,7 +876,7 @@ def _cell_table(x: np.ndarray, mosaic: Mosaic, crack_id: np.ndarray) -> _RegionT
 
     A convex cell all of whose sides are crack edges is fast.
     """
-    nodes, nxt, offsets = np.asarray(mosaic.cell_nodes), np.asarray(mosaic._ring_next), np.asarray(mosaic.cell_offsets)
+    nodes, nxt, offsets = np.asarray(mosaic.cell_nodes), np.asarray(mosaic.ring_next), np.asarray(mosaic.cell_offsets)
     a = x[nodes]
     b = a[nxt]
     seg = crack_id[mosaic.corner_edge]

@@ -29,12 +29,12 @@ import shapely.affinity
 import shapely.errors
 from scipy import sparse
 from scipy.sparse import csgraph
-from scipy.spatial import cKDTree
 from shapely.geometry import Polygon, box
 
 from .errors import MosaicError, NoInteriorCellsError, ParameterError
+from .planar import cells_of_graph, clean_rings, insert_hanging_nodes, snap_points
 
-__all__ = ["Mosaic", "as_domain", "interior_frame", "MAX_COORDINATE", "MIN_EXTENT"]
+__all__ = ["Mosaic", "as_domain", "check_units", "interior_frame", "MAX_COORDINATE", "MIN_EXTENT"]
 
 # Relative tolerance (times the domain's size) under which two points are one.
 SNAP_RTOL = 1e-9
@@ -46,7 +46,7 @@ MAX_COORDINATE = 1e12
 MIN_EXTENT = 1e-100
 
 # Cached values that depend on the rings alone, not on node positions (shared by with_nodes).
-_TOPOLOGY_CACHE = ("cell_sizes", "corner_cell", "_ring_next", "_ring_prev", "_ring_first", "_edge_index", "edges",
+_TOPOLOGY_CACHE = ("cell_sizes", "corner_cell", "ring_next", "_ring_prev", "_ring_first", "_edge_index", "edges",
                    "corner_edge", "edge_cells", "node_cell_counts", "cell_adjacency", "_node_graph")
 
 
@@ -157,7 +157,18 @@ def _index_array(data, name: str) -> np.ndarray:
     return arr.astype(np.int64)
 
 
-def _units(units) -> str:
+def check_units(units) -> str:
+    """`units` if it is a non-empty printable string (``"px"``, ``"mm"``, ``"1"``), else a ParameterError.
+
+    Examples
+    --------
+    >>> check_units("mm")
+    'mm'
+    >>> check_units("")
+    Traceback (most recent call last):
+    ...
+    crackvision.errors.ParameterError: units must be a non-empty string such as 'px', 'mm' or '1' (unitless), got ''
+    """
     if not isinstance(units, str) or not units.strip() or not units.isprintable():
         raise ParameterError(f"units must be a non-empty string such as 'px', 'mm' or '1' (unitless), got {units!r}")
     return units
@@ -301,7 +312,7 @@ class Mosaic:
             raise MosaicError(f"cell {f} has {sizes[f]} node(s); every cell needs at least 3")
         if cell_nodes.min() < 0 or cell_nodes.max() >= len(nodes):
             raise MosaicError(f"cell_nodes refer to nodes outside 0..{len(nodes) - 1}")
-        self._units = _units(units)
+        self._units = check_units(units)
         if interior is not None:
             interior = _flags(interior, len(sizes))
         self._nodes = _readonly(nodes)
@@ -339,6 +350,19 @@ class Mosaic:
         return self._units
 
     @property
+    def interior_explicit(self) -> bool:
+        """Whether the interior flags were given (kept by :meth:`with_nodes`), not computed from the domain.
+
+        Examples
+        --------
+        >>> from crackvision.synth import square_lattice
+        >>> m = square_lattice(2, 2)
+        >>> m.interior_explicit, m.with_interior([True, False, False, False]).interior_explicit
+        (False, True)
+        """
+        return self._explicit_interior
+
+    @property
     def n_nodes(self) -> int:
         return len(self._nodes)
 
@@ -372,8 +396,19 @@ class Mosaic:
         return _readonly(np.repeat(np.arange(self.n_cells), self.cell_sizes))
 
     @cached_property
-    def _ring_next(self) -> np.ndarray:
-        """(K,) flat index of the next entry of the same ring."""
+    def ring_next(self) -> np.ndarray:
+        """(K,) flat index of the next entry of the same ring.
+
+        ``cell_nodes[ring_next]`` is the node after each ring entry (the last entry
+        of a ring wraps to its first), so the edge vectors of every cell at once are
+        ``nodes[cell_nodes[ring_next]] - nodes[cell_nodes]``.
+
+        Examples
+        --------
+        >>> from crackvision.synth import square_lattice
+        >>> square_lattice(2, 1).ring_next.tolist()
+        [1, 2, 3, 0, 5, 6, 7, 4]
+        """
         k = np.arange(len(self._cell_nodes))
         nxt = k + 1
         ends = self._cell_offsets[1:] - 1
@@ -384,7 +419,7 @@ class Mosaic:
     def _ring_prev(self) -> np.ndarray:
         """(K,) flat index of the previous entry of the same ring."""
         prv = np.empty(len(self._cell_nodes), dtype=np.int64)
-        prv[self._ring_next] = np.arange(len(self._cell_nodes))
+        prv[self.ring_next] = np.arange(len(self._cell_nodes))
         return _readonly(prv)
 
     @cached_property
@@ -406,7 +441,7 @@ class Mosaic:
     def _shoelace(self) -> np.ndarray:
         """(F, 3) per-cell sums of the shoelace terms: 2A, 6A·cx, 6A·cy (relative to the ring's first node)."""
         p = self._ring_local
-        q = p[self._ring_next]
+        q = p[self.ring_next]
         cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
         terms = np.column_stack([cross, (p[:, 0] + q[:, 0]) * cross, (p[:, 1] + q[:, 1]) * cross])
         return np.add.reduceat(terms, self._cell_offsets[:-1], axis=0)
@@ -425,7 +460,7 @@ class Mosaic:
     @cached_property
     def edge_vectors(self) -> np.ndarray:
         """(K,) vector from each ring entry to the next node of its ring."""
-        return _readonly(self._ring_local[self._ring_next] - self._ring_local)
+        return _readonly(self._ring_local[self.ring_next] - self._ring_local)
 
     @cached_property
     def cell_perimeters(self) -> np.ndarray:
@@ -466,7 +501,7 @@ class Mosaic:
     @cached_property
     def _edge_index(self) -> tuple[np.ndarray, np.ndarray]:
         u = self._cell_nodes
-        v = self._cell_nodes[self._ring_next]
+        v = self._cell_nodes[self.ring_next]
         lo = np.minimum(u, v)
         hi = np.maximum(u, v)
         key = lo * np.int64(self.n_nodes) + hi
@@ -575,7 +610,7 @@ class Mosaic:
         recomputed from the domain otherwise. The geometry is not checked (a
         simulation step checks its own cells); call :meth:`validate` for that.
         """
-        interior = self.interior if self._explicit_interior else None
+        interior = self.interior if self.interior_explicit else None
         out = Mosaic(nodes, self._cell_nodes, self._cell_offsets, domain=self._domain, units=self._units,
                      interior=interior)
         if out.n_nodes == self.n_nodes:  # same rings: the values that depend on topology alone carry over
@@ -620,7 +655,7 @@ class Mosaic:
             raise MosaicError("transformed() needs a matrix with a positive determinant")
         nodes = self._nodes @ A.T + b
         dom = shapely.affinity.affine_transform(self._domain, [A[0, 0], A[0, 1], A[1, 0], A[1, 1], b[0], b[1]])
-        interior = self.interior if self._explicit_interior else None
+        interior = self.interior if self.interior_explicit else None
         return Mosaic(nodes, self._cell_nodes, self._cell_offsets, domain=dom,
                       units=self._units if units is None else units, interior=interior)
 
@@ -659,7 +694,7 @@ class Mosaic:
         used = np.zeros(self.n_nodes, bool)
         used[self._cell_nodes[keep]] = True
         remap = np.cumsum(used) - 1
-        interior = self.interior if self._explicit_interior else None
+        interior = self.interior if self.interior_explicit else None
         return Mosaic(self._nodes[used], remap[self._cell_nodes[keep]], np.concatenate([[0], np.cumsum(sizes)]),
                       domain=self._domain, units=self._units, interior=interior)
 
@@ -667,6 +702,27 @@ class Mosaic:
         """(F,) array of shapely polygons, one per cell."""
         ring_xy = self._nodes[self._cell_nodes]
         return shapely.polygons(shapely.linearrings(ring_xy, indices=self.corner_cell))
+
+    def to_networkx(self, *, tau: float = 10.0):
+        """The crack network as a ``networkx.Graph``: :func:`crackvision.graphs.crack_graph` of this mosaic.
+
+        Nodes carry ``pos``, ``junction`` (T/Y/X at corner tolerance `tau`, degrees),
+        ``corner_degree``, ``interior`` and ``on_boundary``; edges carry ``length`` and
+        ``cells``. The dual (cells joined where they share an edge) is
+        :func:`crackvision.graphs.cell_graph`.
+
+        Examples
+        --------
+        A 3 x 3 grid of unit squares: 16 junctions, 24 edges, the 4 inner ones X's.
+
+        >>> from crackvision.synth import square_lattice
+        >>> g = square_lattice(3, 3).to_networkx()
+        >>> g.number_of_nodes(), g.number_of_edges(), sum(j == "X" for _, j in g.nodes(data="junction"))
+        (16, 24, 4)
+        """
+        from .graphs import crack_graph
+
+        return crack_graph(self, tau=tau)
 
     # --------------------------------------------------------- invariants
     def validate(self) -> "Mosaic":
@@ -937,7 +993,7 @@ class Mosaic:
         ...
         crackvision.errors.MosaicError: polygon 0 and polygon 1 are the same cell (duplicate polygons at (0.5, 0.5)); remove one
         """
-        units = _units(units)
+        units = check_units(units)
         snap = _snap_distance(snap)
         if labels is not None:
             labels = [str(x) for x in labels]
@@ -977,11 +1033,11 @@ class Mosaic:
             if snap is None:
                 extent = np.ptp(pts, axis=0).max() if domain is None else np.sqrt(domain.area)
                 snap = SNAP_RTOL * extent
-            nodes, index = _snap_points(pts, snap)
+            nodes, index = snap_points(pts, snap)
             offsets = np.concatenate([[0], np.cumsum(sizes)])
             ring_lists = [index[offsets[k] : offsets[k + 1]] for k in range(len(rings))]
-            ring_lists = _insert_hanging_nodes(nodes, ring_lists, snap)
-            cell_nodes, cell_offsets, kept = _clean_rings(nodes, ring_lists, return_kept=True)
+            ring_lists = insert_hanging_nodes(nodes, ring_lists, snap)
+            cell_nodes, cell_offsets, kept = clean_rings(nodes, ring_lists, return_kept=True)
             source = np.flatnonzero(kept)  # the input polygon of each cell
             if len(source) < len(rings):
                 # a polygon thinner than snap collapses and is merged away; anything else that collapses is refused
@@ -1061,7 +1117,7 @@ class Mosaic:
         >>> sorted(m.cell_areas.tolist())
         [1.0, 1.0, 2.0]
         """
-        units = _units(units)
+        units = check_units(units)
         snap = _snap_distance(snap)
         domain = as_domain(domain)
         seg = _float_array(segments, "segments")
@@ -1099,11 +1155,11 @@ class Mosaic:
             a = coords[:-1][same]
             b = coords[1:][same]
             pts = np.concatenate([a, b])
-            nodes, index = _snap_points(pts, snap)
+            nodes, index = snap_points(pts, snap)
             ea, eb = index[: len(a)], index[len(a) :]
             keep = ea != eb
             edges = np.unique(np.sort(np.column_stack([ea[keep], eb[keep]]), axis=1), axis=0)
-            cell_nodes, cell_offsets, nodes = _cells_of_graph(nodes, edges, domain)
+            cell_nodes, cell_offsets, nodes = cells_of_graph(nodes, edges, domain)
             mosaic = cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
             problems = mosaic._problems()
             if problems:
@@ -1115,69 +1171,7 @@ class Mosaic:
 
 
 # ---------------------------------------------------------------------------
-# construction helpers
-
-
-def _snap_points(pts: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Merge points closer than `tol`; return unique points and each input's index."""
-    uniq, inverse = np.unique(pts, axis=0, return_inverse=True)
-    inverse = inverse.ravel()
-    if len(uniq) > 1 and tol > 0:
-        pairs = cKDTree(uniq).query_pairs(tol, output_type="ndarray")
-        if len(pairs):
-            g = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(uniq),) * 2)
-            _, label = csgraph.connected_components(g, directed=False)
-            first = np.full(label.max() + 1, -1)
-            order = np.arange(len(uniq))[::-1]
-            first[label[order]] = order
-            rep = first[label]
-            keep, new = np.unique(rep, return_inverse=True)
-            uniq = uniq[keep]
-            inverse = new.ravel()[inverse]
-    return uniq, inverse
-
-
-def _insert_hanging_nodes(nodes: np.ndarray, rings: list[np.ndarray], tol: float) -> list[np.ndarray]:
-    """Insert into each ring the nodes that lie on its sides (T-junctions of neighbours)."""
-    u = np.concatenate(rings)
-    sizes = np.array([len(r) for r in rings])
-    starts = np.concatenate([[0], np.cumsum(sizes)])[:-1]
-    nxt = np.arange(len(u)) + 1
-    nxt[starts + sizes - 1] = starts
-    v = u[nxt]
-    key = np.minimum(u, v) * len(nodes) + np.maximum(u, v)
-    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    cand = np.flatnonzero(cnt[inv.ravel()] == 1)  # sides used once: boundary, or a hanging node
-    if len(cand) == 0:
-        return rings
-    lines = shapely.linestrings(np.stack([nodes[u[cand]], nodes[v[cand]]], axis=1).reshape(-1, 2),
-                                indices=np.repeat(np.arange(len(cand)), 2))
-    tree = shapely.STRtree(shapely.points(nodes))
-    li, ni = tree.query(lines, predicate="dwithin", distance=tol)
-    side = cand[li]
-    ok = (ni != u[side]) & (ni != v[side])
-    side, ni = side[ok], ni[ok]
-    if len(side) == 0:
-        return rings
-    p, q = nodes[u[side]], nodes[v[side]]
-    d = q - p
-    t = ((nodes[ni] - p) * d).sum(axis=1) / (d * d).sum(axis=1)
-    inner = (t > 0) & (t < 1)
-    side, ni, t = side[inner], ni[inner], t[inner]
-    order = np.lexsort((t, side))
-    side, ni = side[order], ni[order]
-    ring_of = np.repeat(np.arange(len(rings)), sizes)
-    out = [r.copy() for r in rings]
-    inserts: dict[int, dict[int, list[int]]] = {}
-    for s, n in zip(side.tolist(), ni.tolist()):
-        inserts.setdefault(int(ring_of[s]), {}).setdefault(s - int(starts[ring_of[s]]), []).append(n)
-    for r, by_pos in inserts.items():
-        new = []
-        for pos, node in enumerate(rings[r].tolist()):
-            new.append(node)
-            new.extend(by_pos.get(pos, []))
-        out[r] = np.asarray(new, dtype=np.int64)
-    return out
+# input checks of from_polygons (which polygon is wrong, and where)
 
 
 def _polygon_ring(poly, label, k: int) -> np.ndarray:
@@ -1255,182 +1249,3 @@ def _polygon_error(rings: list[np.ndarray], domain, label) -> MosaicError | None
     return None
 
 
-def _clean_rings(nodes: np.ndarray, rings: list[np.ndarray], *, return_kept: bool = False):
-    """Drop repeated consecutive nodes, orient rings counter-clockwise, flatten.
-
-    Rings that collapse to fewer than three nodes or to zero area are dropped;
-    with `return_kept`, a third value says which rings were kept.
-    """
-    if not len(rings):
-        raise MosaicError("the mosaic is empty: no polygon was given")
-    sizes = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
-    flat = np.concatenate([np.asarray(r, dtype=np.int64) for r in rings])
-    return _clean_flat(nodes, flat, sizes, return_kept=return_kept)
-
-
-def _clean_flat(nodes: np.ndarray, flat: np.ndarray, sizes: np.ndarray, *, return_kept: bool = False):
-    """Vectorised :func:`_clean_rings` on flat rings given by their sizes."""
-    ring = np.repeat(np.arange(len(sizes)), sizes)
-    starts = np.concatenate([[0], np.cumsum(sizes)])[:-1]
-    prev = np.arange(len(flat)) - 1
-    prev[starts] = starts + sizes - 1
-    keep = flat != flat[prev]
-    flat, ring = flat[keep], ring[keep]
-    sizes = np.bincount(ring, minlength=len(sizes))
-    starts = np.concatenate([[0], np.cumsum(sizes)])[:-1]
-    nxt = np.arange(len(flat)) + 1
-    nz = sizes > 0
-    nxt[(starts + sizes - 1)[nz]] = starts[nz]
-    rel = nodes[flat] - nodes[flat[np.repeat(starts, sizes)]]
-    q = rel[nxt]
-    cross = rel[:, 0] * q[:, 1] - rel[:, 1] * q[:, 0]
-    area = np.bincount(ring, weights=cross, minlength=len(sizes))
-    good = (sizes >= 3) & (area != 0)
-    if not good.any():
-        raise MosaicError("the mosaic is empty: every polygon collapsed to zero area")
-    # reverse clockwise rings in place: position k of a ring maps to size-1-k
-    pos = np.arange(len(flat)) - np.repeat(starts, sizes)
-    rev = np.repeat(area < 0, sizes)
-    src = np.where(rev, np.repeat(starts + sizes - 1, sizes) - pos, np.arange(len(flat)))
-    flat = flat[src]
-    sel = np.repeat(good, sizes)
-    flat = flat[sel]
-    sizes = sizes[good]
-    if return_kept:
-        return flat, np.concatenate([[0], np.cumsum(sizes)]), good
-    return flat, np.concatenate([[0], np.cumsum(sizes)])
-
-
-def _prune_dangling(nodes: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Remove dead-end edges repeatedly, then unused nodes."""
-    while len(edges):
-        deg = np.bincount(edges.ravel(), minlength=len(nodes))
-        dead = deg[edges].min(axis=1) <= 1
-        if not dead.any():
-            break
-        edges = edges[~dead]
-    used = np.zeros(len(nodes), bool)
-    used[edges.ravel()] = True
-    remap = np.cumsum(used) - 1
-    return nodes[used], remap[edges]
-
-
-def _cells_of_graph(nodes: np.ndarray, edges: np.ndarray, domain: Polygon):
-    """The cells of a noded planar graph: prune spurs and bridges, walk the faces, keep those in the domain.
-
-    Returns (cell_nodes, cell_offsets, nodes) with unused nodes dropped.
-
-    A bridge (a crack with the same face on both sides) joins two parts of the
-    network by a single crack; once it is removed the far part lies inside one
-    cell, which would then have a hole. Cells are simple polygons, so that is an
-    error, as is a part that touches nothing at all.
-
-    Raises
-    ------
-    MosaicError
-        If no cell is enclosed, or a part of the network (a closed crack loop, a
-        hole of the domain) is joined to the rest by at most one crack.
-    """
-    while True:
-        nodes, edges = _prune_dangling(nodes, edges)
-        if len(edges) == 0:
-            raise MosaicError("the segments and the domain boundary enclose no cell")
-        label, flat, offsets, area = _walk_faces(nodes, edges)
-        bridge = label[0::2] == label[1::2]  # the same face on both sides: bounds no cell
-        if not bridge.any():
-            break
-        edges = edges[~bridge]
-    outer = area <= 0  # the unbounded face of each connected part is clockwise
-    if outer.sum() > 1:
-        raise MosaicError(
-            f"{int(outer.sum()) - 1} part(s) of the crack network (a closed crack loop, or a hole of the "
-            "domain) are joined to the rest by at most one crack, so a cell would surround them like a hole; "
-            "connect them by two or more cracks, or remove them"
-        )
-    ring_of = np.repeat(np.arange(len(area)), np.diff(offsets))
-    keep = ~outer
-    if len(domain.interiors):  # faces that fill a hole of the domain are not cells
-        polys = shapely.polygons(shapely.linearrings(nodes[flat], indices=ring_of))
-        inside = shapely.within(shapely.point_on_surface(polys), domain)
-        keep &= inside
-    sel = keep[ring_of]
-    cell_nodes = flat[sel]
-    cell_offsets = np.concatenate([[0], np.cumsum(np.diff(offsets)[keep])])
-    used = np.zeros(len(nodes), bool)
-    used[cell_nodes] = True
-    remap = np.cumsum(used) - 1
-    return remap[cell_nodes], cell_offsets, nodes[used]
-
-
-def _walk_faces(nodes: np.ndarray, edges: np.ndarray):
-    """Faces of a planar straight-line graph by a half-edge walk.
-
-    Half-edge 2e goes edges[e, 0] -> edges[e, 1], 2e + 1 the other way. The face
-    on the left of a half-edge a -> b continues with the half-edge leaving b
-    just clockwise of b -> a. Bounded faces come out counter-clockwise (positive
-    area); the unbounded face of each connected component is clockwise.
-
-    Returns
-    -------
-    label : (2E,) int
-        The face of each half-edge.
-    flat, offsets : int arrays
-        The faces as rings of node indices (flat, with offsets).
-    area : (faces,) float
-        Twice the signed area of each face.
-    """
-    E = len(edges)
-    org = np.empty(2 * E, np.int64)
-    dst = np.empty(2 * E, np.int64)
-    org[0::2], dst[0::2] = edges[:, 0], edges[:, 1]
-    org[1::2], dst[1::2] = edges[:, 1], edges[:, 0]
-    twin = np.arange(2 * E) ^ 1
-    d = nodes[dst] - nodes[org]
-    ang = np.arctan2(d[:, 1], d[:, 0])
-    order = np.lexsort((ang, org))  # outgoing half-edges, counter-clockwise around each node
-    pos = np.empty(2 * E, np.int64)
-    pos[order] = np.arange(2 * E)
-    counts = np.bincount(org, minlength=len(nodes))
-    start = np.concatenate([[0], np.cumsum(counts)])[:-1]
-    t = twin
-    local = pos[t] - start[org[t]]
-    nxt = order[start[org[t]] + (local - 1) % counts[org[t]]]
-    # label the cycles of the permutation nxt, then rank each half-edge in its cycle
-    g = sparse.coo_matrix((np.ones(2 * E), (np.arange(2 * E), nxt)), shape=(2 * E, 2 * E))
-    n_faces, label = csgraph.connected_components(g, directed=True, connection="weak")
-    root = np.full(n_faces, 2 * E)
-    np.minimum.at(root, label, np.arange(2 * E))
-    rank = _cycle_rank(nxt, root[label])
-    face_order = np.lexsort((rank, label))
-    sizes = np.bincount(label, minlength=n_faces)
-    # signed areas of the faces, relative to each face's first node
-    o = org[face_order]
-    lab = label[face_order]
-    first = np.repeat(o[np.concatenate([[0], np.cumsum(sizes)])[:-1]], sizes)
-    p = nodes[o] - nodes[first]
-    q = nodes[dst[face_order]] - nodes[first]
-    cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
-    area = np.bincount(lab, weights=cross, minlength=n_faces)
-    return label, o, np.concatenate([[0], np.cumsum(sizes)]), area
-
-
-def _cycle_rank(nxt: np.ndarray, root: np.ndarray) -> np.ndarray:
-    """Position of each element along its cycle of `nxt`, counted from the cycle's root.
-
-    Pointer jumping: O(H log L) for H elements in cycles of length at most L.
-    """
-    H = len(nxt)
-    idx = np.arange(H)
-    is_root = idx == root
-    # distance to the root going forward; roots are at distance 0
-    dist = np.where(is_root, 0, 1)
-    ptr = np.where(is_root, idx, nxt)
-    while True:
-        done = is_root[ptr]
-        if done.all():
-            break
-        dist = dist + np.where(done, 0, dist[ptr])
-        ptr = np.where(done, ptr, ptr[ptr])
-    # dist is the number of steps from an element to its root; rank = cycle length - dist
-    length = np.bincount(root, minlength=H)[root]
-    return np.where(is_root, 0, length - dist)

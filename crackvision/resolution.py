@@ -300,7 +300,7 @@ def at_resolution(mosaic: Mosaic, r_min: float) -> Resolved:
     remap = np.cumsum(used) - 1
     if not keep_cell.any():  # pragma: no cover - boundary nodes never merge, so boundary cells survive
         raise ParameterError(f"r_min = {r} merges every cell away; use a smaller r_min")
-    interior = mosaic.interior[keep_cell] if mosaic._explicit_interior else None
+    interior = mosaic.interior[keep_cell] if mosaic.interior_explicit else None
     out = Mosaic(positions[used], remap[flat], out_offsets[np.r_[True, keep_cell]], domain=mosaic.domain,
                  units=mosaic.units, interior=interior)
     return Resolved(

@@ -27,7 +27,8 @@ from scipy.spatial import Voronoi
 from shapely.geometry import Polygon
 
 from .errors import ParameterError
-from .mosaic import Mosaic, _clean_flat, _units, as_domain
+from .mosaic import Mosaic, as_domain, check_units
+from .planar import clean_flat_rings
 
 __all__ = [
     "hexagon_lattice",
@@ -122,7 +123,7 @@ def _place(rings: list[np.ndarray], *, rotation: float, offset, domain, units: s
     """Rotate and shift lattice cells, clip them to the domain if given, build the mosaic."""
     R = _rotation(_finite("rotation", rotation))
     b = _offset(offset)
-    _units(units)
+    check_units(units)
     rings = [r @ R.T + b for r in rings]
     if domain is None:
         return Mosaic.from_polygons(rings, units=units)
@@ -287,7 +288,7 @@ def voronoi_mosaic(points, *, domain, units: str = "1") -> Mosaic:
     if not np.isclose(dom.area, shapely.envelope(dom).area, rtol=1e-12):
         raise ParameterError("voronoi_mosaic needs a rectangular (axis-aligned) domain")
     x0, y0, x1, y1 = dom.bounds
-    _units(units)
+    check_units(units)
     try:
         p = np.asarray(points, dtype=float) if not isinstance(points, (str, bytes)) else np.zeros(0)
     except (TypeError, ValueError):
@@ -326,7 +327,7 @@ def voronoi_mosaic(points, *, domain, units: str = "1") -> Mosaic:
     # snap vertices that lie on the box sides onto them exactly
     for k, val in ((0, x0), (0, x1), (1, y0), (1, y1)):
         verts[np.abs(verts[:, k] - val) < tol, k] = val
-    cell_nodes, cell_offsets = _clean_flat(verts, flat, sizes)
+    cell_nodes, cell_offsets = clean_flat_rings(verts, flat, sizes)
     used = np.zeros(len(verts), bool)
     used[cell_nodes] = True
     remap = np.cumsum(used) - 1
@@ -369,7 +370,7 @@ def poisson_voronoi(n_cells: int, *, size=1.0, rng=None, units: str = "1") -> Mo
     """
     n_cells = _count("n_cells", n_cells, least=2)
     x0, y0, x1, y1 = _box(size)
-    _units(units)
+    check_units(units)
     g = _rng(rng)
     pts = np.column_stack([g.uniform(x0, x1, n_cells), g.uniform(y0, y1, n_cells)])
     return voronoi_mosaic(pts, domain=(x0, y0, x1, y1), units=units)
@@ -406,7 +407,7 @@ def centroidal_voronoi(n_cells: int, *, size=1.0, rng=None, tol: float = 1e-10, 
     box_ = (x0, y0, x1, y1)
     g = _rng(rng)
     n = _count("n_cells", n_cells, least=2)
-    _units(units)
+    check_units(units)
     if not (0 < _finite("relaxation", relaxation) < 2):
         raise ParameterError(f"relaxation must be in (0, 2), got {relaxation}")
     if not _positive("tol", tol) < 1:

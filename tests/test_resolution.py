@@ -207,11 +207,11 @@ def test_explicit_interior_flags_are_kept_for_surviving_cells():
     flags = np.zeros(m.n_cells, bool)
     flags[[0, 5, 16]] = True
     r = at_resolution(m.with_interior(flags), 0.15)
-    assert r.mosaic._explicit_interior
+    assert r.mosaic.interior_explicit
     np.testing.assert_array_equal(r.mosaic.interior, flags[r.input_cells])
     # without explicit flags the new mosaic computes them from its domain
     r = at_resolution(m, 0.15)
-    assert not r.mosaic._explicit_interior and int(r.mosaic.interior.sum()) == 4
+    assert not r.mosaic.interior_explicit and int(r.mosaic.interior.sum()) == 4
 
 
 def test_needle_cell_leaves_a_spike_that_is_removed():
@@ -319,7 +319,7 @@ def test_input_is_not_modified():
     assert r.mosaic is not m
     for k, v in before.items():
         np.testing.assert_array_equal(getattr(m, k), v)
-    assert m.domain.equals(domain) and not m._explicit_interior
+    assert m.domain.equals(domain) and not m.interior_explicit
     assert not m.nodes.flags.writeable and not r.mosaic.nodes.flags.writeable
     assert not r.input_cells.flags.writeable
     assert r.mosaic.units == m.units and r.mosaic.domain.equals(m.domain)
