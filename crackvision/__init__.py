@@ -10,6 +10,7 @@ The public API, small on purpose:
 - :func:`measure` (a photo or a GeoJSON of cells → mosaic and metrics);
 - :func:`compare` (photos, mosaics and simulation runs, pairwise);
 - :func:`read_mosaic`, :func:`write_mosaic` (GeoJSON, JSON, npz);
+- :mod:`crackvision.graphs` (a mosaic as networkx graphs; :meth:`Mosaic.to_networkx`);
 - the simulator is the separate package :mod:`sim`.
 
 Examples
@@ -23,7 +24,7 @@ Examples
 
 from .errors import CrackvisionError, InputFileError, MosaicError, NoInteriorCellsError, ParameterError
 from .mosaic import Mosaic
-from . import synth
+from . import graphs, synth
 from .io import read_mosaic, write_mosaic
 from .metrics import compute_metrics
 
@@ -42,6 +43,7 @@ __all__ = [
     "read_mosaic",
     "write_mosaic",
     "synth",
+    "graphs",
     "CrackvisionError",
     "MosaicError",
     "NoInteriorCellsError",

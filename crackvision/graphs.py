@@ -30,13 +30,12 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ParameterError
+from .mosaic import Mosaic
 
 __all__ = ["crack_graph", "cell_graph"]
 
 
 def _check(mosaic, name):
-    from .mosaic import Mosaic
-
     if not isinstance(mosaic, Mosaic):
         raise ParameterError(f"{name} needs a Mosaic, got {type(mosaic).__name__}")
 
