@@ -242,12 +242,13 @@ def test_untangle_pulls_back_only_as_far_as_the_ring_needs():
     # A square whose two right-hand nodes the refinement moved so far that the ring
     # crosses itself; putting back the farther one alone does not untangle it, so both
     # go back, and then each moves out again as far as the ring stays simple.
-    from crackvision.image.graph import _untangle
+    from crackvision.image.junctions import Rings
+    from crackvision.image.repair import untangle
 
     pos0 = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
     moved = np.array([[0, 0], [11.31, 13.05], [19.48, -4.92], [0, 10]])
     assert not shapely.Polygon(moved).is_valid
-    out, pulled = _untangle(pos0, moved, np.arange(4), np.array([4]))
+    out, pulled = untangle(pos0, moved, Rings(np.array([1]), np.arange(4), np.array([4])))
     assert shapely.Polygon(out).is_valid and pulled == 2
     kept = np.hypot(*(out[1] - pos0[1])) / np.hypot(*(moved[1] - pos0[1]))
     assert 0.5 < kept < 1.0
@@ -257,13 +258,14 @@ def test_contraction_removes_the_spike_it_leaves_in_a_ring():
     # Ring A reaches out to node 1 and back to node 6, which sits 0.5 px from node 0; the
     # short edge 0-6 of ring B merges them, and A would visit the merged node twice
     # (2, 0, 1, 0, 3): a spike of no area that makes A an invalid polygon.
-    from crackvision.image.graph import _contract_short
+    from crackvision.image.junctions import Rings
+    from crackvision.image.repair import contract_short
 
     pos = np.array([[0, 0], [0, 5], [-5, -5], [5, -5], [0, 0], [0, 0], [0.5, 0], [0.25, -3]], float)
     rings = np.array([2, 0, 1, 6, 3, 0, 6, 7])
     sizes = np.array([5, 3])
-    nodes, sizes2, cells, pos2, _, merged = _contract_short(pos, np.array([1, 2]), rings, sizes, 1.0,
-                                                              np.zeros(len(pos), int))
+    out, pos2, _, merged = contract_short(pos, Rings(np.array([1, 2]), rings, sizes), 1.0, np.zeros(len(pos), int))
+    nodes, sizes2 = out.nodes, out.sizes
     assert merged == 1 and sizes2.tolist() == [3]   # B collapses to two nodes and is dropped
     a = nodes[:3]
     assert len(set(a.tolist())) == 3 and shapely.Polygon(pos2[a]).is_valid

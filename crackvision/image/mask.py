@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import InputFileError, ParameterError
 from .ridge import ridge_mask
 
-__all__ = ["CrackMask", "crack_mask", "detect_polarity", "crack_width", "bridge_gaps", "lone_crack_ends"]
+__all__ = ["CrackMask", "crack_mask", "detect_polarity", "crack_width", "bridge_gaps", "lone_crack_ends", "remove_small"]
 
 # Thresholds of the stage decisions (dimensionless, not lengths).
 FLAT_TOL = 0.08          # background variation (relative) below which flattening is skipped
@@ -119,7 +119,7 @@ def _despeckle(mask: np.ndarray) -> tuple[np.ndarray, float, int, float]:
     dt = cv2.distanceTransform(m, cv2.DIST_L2, 3)
     w = _strip_width(float(dt[mask].mean(dtype=np.float64)))
     floor = (2.0 * w) ** 2
-    kept, n_specks = _remove_small(mask, floor)
+    kept, n_specks = remove_small(mask, floor)
     if n_specks and kept.any():
         w = _strip_width(float(dt[kept].mean(dtype=np.float64)))
     return kept, w, n_specks, floor
@@ -311,7 +311,16 @@ def _branches(sk: np.ndarray, ends: np.ndarray, radius: float) -> tuple[np.ndarr
     return count, mean
 
 
-def _remove_small(mask: np.ndarray, min_area: float) -> tuple[np.ndarray, int]:
+def remove_small(mask: np.ndarray, min_area: float) -> tuple[np.ndarray, int]:
+    """The mask without its 8-connected components smaller than `min_area` pixels, and how many went.
+
+    Examples
+    --------
+    >>> m = np.zeros((6, 6), bool); m[0, 0] = True; m[2:5, 2:5] = True
+    >>> kept, n = remove_small(m, 4)
+    >>> int(kept.sum()), n
+    (9, 1)
+    """
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     small = stats[:, cv2.CC_STAT_AREA] < min_area
     small[0] = False

@@ -154,7 +154,7 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     24.0
     """
     from ..hausdorff import point_segment_distance
-    from .graph import label_sides
+    from .junctions import label_sides
 
     labels = np.asarray(labels)
     sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))

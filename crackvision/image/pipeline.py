@@ -428,7 +428,7 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
     from skimage.morphology import skeletonize
 
     from .gaps import texture_level
-    from .mask import _remove_small
+    from .mask import remove_small
     from .ridge import LINE_WIDTHS, MIN_EVIDENCE, TEXTURE_LINE_WIDTHS, crack_evidence, evidence_support
 
     w = cm.crack_width
@@ -457,7 +457,7 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
                              MIN_EVIDENCE / ev.levels[1])
         how = (f"{100 * share:.0f} % of the thresholded pixels lie within w of line evidence; added "
                f"{int(long_enough.sum())} faint cracks from the evidence's centre lines")
-    mask, _ = _remove_small(mask, (2.0 * w) ** 2)
+    mask, _ = remove_small(mask, (2.0 * w) ** 2)
     note = (f"run (line evidence over {ev.length / w:g} w, ridge scales σ {ridge.scales[0]:.1f}-{ridge.scales[-1]:.1f} px, "
             f"hysteresis {ev.levels[0]:.2f}/{ev.levels[1]:.2f}: {how})")
     return mask, evidence, note

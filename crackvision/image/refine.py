@@ -1,0 +1,558 @@
+"""Sub-pixel refinement: each node moves to where the crack centre lines near it meet.
+
+Near each end of each edge, a straight line is fitted to the medial-axis points
+(the mid-points of the pixel sides between the two labels) between 0.75 w + 1 and
+half the edge from the node (4 w farther at most where the crack curves: its points
+stray from the line by over 0.5 px RMS); each interior node moves to the
+least-squares intersection of its lines. At the tip of an acute wedge (two cracks
+meeting at a small angle, as at most T-junctions of young mud cracks) the node
+moves instead to the intersection of the wedge's two sides, since the third edge's
+centre line runs between the two cracks there. Nodes move one by one; what that
+breaks is mended by :mod:`crackvision.image.repair`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .junctions import Rings, label_sides
+
+__all__ = ["refine_nodes", "STRAIGHT_TURN", "WEDGE_ANGLE", "CURVED_PX", "FIT_WIDTHS"]
+
+# An edge too short to fit borrows the line of the next edge when the crack turns less than
+# this many degrees between them (twice the default corner tolerance τ).
+STRAIGHT_TURN = 20.0
+# Nodes whose two closest crack directions are less than this many degrees apart are wedge
+# tips: they may move farther than their shortest edge in the refinement.
+WEDGE_ANGLE = 60.0
+# Where the centre line strays from its fitted line by more than this (RMS, pixels), the crack
+# curves, and the line near that end covers at most FIT_WIDTHS crack widths of it.
+CURVED_PX = 0.5
+FIT_WIDTHS = 4.0
+
+
+@dataclass(frozen=True, eq=False)
+class _Edges:
+    """The interior edges of the rings, each once, with their centre-line points.
+
+    ``ea``, ``eb`` (E,) end nodes; ``elen`` (E,) chord lengths in pixels; ``points``
+    (P, 2) the mid-points of the pixel sides between the edge's two labels and
+    ``point_edge`` (P,) the edge of each.
+    """
+
+    ea: np.ndarray
+    eb: np.ndarray
+    elen: np.ndarray
+    point_edge: np.ndarray
+    points: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class _Fits:
+    """The lines fitted at the edge ends, with the edges and node positions they were fitted for.
+
+    ``lines`` holds, for the ends at ``ea`` and then at ``eb``, a tuple (node (L,), edge
+    (L,), unit normal (L, 2), centre (L, 2)); ``d0`` is the start of the fit window
+    from the node and ``w`` the crack width, pixels.
+    """
+
+    pos: np.ndarray
+    edges: _Edges
+    lines: list
+    d0: float
+    w: float
+
+
+class _NormalEquations:
+    """The least-squares intersection of each node's lines: Σ n nᵀ x = Σ n (n · c).
+
+    ``A`` (V, 2, 2) and ``b`` (V, 2) sum over each node's lines (unit normal n through
+    the point c); ``count`` (V,) is how many lines a node has.
+    """
+
+    def __init__(self, n_nodes: int):
+        self.A = np.zeros((n_nodes, 2, 2))
+        self.b = np.zeros((n_nodes, 2))
+        self.count = np.zeros(n_nodes, np.int64)
+
+    def add(self, u, nn, c) -> None:
+        """Add the lines (unit normals `nn`, points `c`) to nodes `u`."""
+        np.add.at(self.A, u, nn[:, :, None] * nn[:, None, :])
+        np.add.at(self.b, u, nn * (nn * c).sum(axis=1)[:, None])
+        np.add.at(self.count, u, 1)
+
+    def swap(self, changes) -> None:
+        """Apply (node, old line or None, normal, centre) changes: the old line out (or one line more), the new in."""
+        for x, old, n, c in changes:
+            if old is not None:
+                self.A[x] -= np.outer(old[0], old[0])
+                self.b[x] -= old[0] * float(np.dot(old[0], old[1]))
+            else:
+                self.count[x] += 1
+            self.A[x] += np.outer(n, n)
+            self.b[x] += n * float(np.dot(n, c))
+
+    def unplaced(self) -> np.ndarray:
+        """(V,) nodes their lines cannot place: fewer than two, or (nearly) parallel ones only."""
+        return (self.count < 2) | _parallel(self.A)
+
+    def solve(self, movable) -> tuple[np.ndarray, np.ndarray]:
+        """The movable nodes that two non-parallel lines place, and their intersection points."""
+        cand = np.flatnonzero((self.count >= 2) & movable)
+        cand = cand[~_parallel(self.A[cand])]
+        M, b = self.A[cand], self.b[cand]
+        det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
+        q = np.column_stack([M[:, 1, 1] * b[:, 0] - M[:, 0, 1] * b[:, 1],
+                             M[:, 0, 0] * b[:, 1] - M[:, 1, 0] * b[:, 0]]) / det[:, None]
+        return cand, q
+
+
+def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *, crack_width: float,
+                 movable: np.ndarray, grey: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """Move nodes to the intersection of lines fitted to the crack centre lines near them.
+
+    Each edge end gets a line fitted to the medial-axis points of the edge between
+    0.75 w + 1 and half the edge from the node (where those points stray from their
+    line by more than 0.5 px RMS, the crack curves: only up to 4 w farther); with `grey` (cracks dark), each point is
+    first moved across the crack to the darkness-weighted centre of the crack's
+    profile (w + 2 px each side, ground level a straight line through the
+    profile's outer quarters; twice, the second time centred on the first), which is sub-pixel.
+    A node its own lines cannot place also takes, for each edge too short to fit, the
+    line of the edge that continues it straight (:func:`_continuation_lines`), and a T
+    between two close junctions on a straight crack takes that crack's line
+    (:func:`_straight_t`). A node moves up to its shortest edge (1-8 w); at the tip of a wedge of angle φ < 60° up to
+    w / sin(φ/2) (at most 8 w), but that far only back along the wedge's bisector.
+    Wedge tips are then moved by :func:`_wedge_tips`.
+
+    Parameters
+    ----------
+    pos : (V, 2) float
+        Node positions (x, y), pixels.
+    rings : Rings
+    node_sets : list of frozenset
+        The labels around each node.
+    labels : (H, W) int
+    crack_width : float
+        w, pixels.
+    movable : (V,) bool
+        The nodes that may move (not on the frame or the ROI edge).
+    grey : (H, W) float, optional
+        The photo with cracks dark.
+
+    Returns
+    -------
+    pos : (V, 2) float
+        The refined positions (a new array).
+    n_moved : int
+
+    Examples
+    --------
+    A straight vertical crack from the top of the frame to a T on a horizontal one:
+    the junction at the pixel corner (20, 20) stays where the centre lines meet.
+
+    >>> from crackvision.image.junctions import label_graph
+    >>> lab = np.ones((40, 40), np.int32); lab[:, 20:] = 2; lab[20:, :] = 3
+    >>> g = label_graph(lab)
+    >>> movable = g.node_kind == 0
+    >>> new, n = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=movable)
+    >>> new[movable].tolist()
+    [[20.0, 20.0]]
+    """
+    w = float(crack_width)
+    if grey is not None:  # profiles are read from the image smoothed at a quarter crack width
+        grey = cv2.GaussianBlur(np.asarray(grey, np.float32), (0, 0), max(0.5, w / 4.0))
+    edges = _interior_edges(pos, rings, node_sets, labels)
+    if edges is None:
+        return pos, 0
+    fits = _Fits(pos, edges, _fit_end_lines(pos, edges, w, grey), _fit_start(w), w)
+    eqs = _NormalEquations(len(pos))
+    for u, _, nn, c in fits.lines:
+        eqs.add(u, nn, c)
+    # a node its own lines cannot place (fewer than two, or parallel: the two halves of the
+    # crack a T sits on) borrows lines for its edges too short to fit
+    unplaced = eqs.unplaced()
+    borrowed = _continuation_lines(pos, edges.ea, edges.eb, fits.lines, unplaced)
+    if len(borrowed[0]):
+        eqs.add(borrowed[0], borrowed[1], borrowed[2])
+    # a T between two close junctions on a straight crack takes the crack's line
+    eqs.swap(_straight_t(fits, unplaced))
+    reach, reach_tip, bis = _reach(fits)
+    cand, q = eqs.solve(movable)
+    step = q - pos[cand]
+    dist = np.hypot(*step.T)
+    # a wedge-tip node moves farther only towards the tip: back along its wedge's bisector
+    ahead = -(step * bis[cand]).sum(axis=1) >= 0.8 * dist
+    near = (dist <= reach[cand]) | ((dist <= reach_tip[cand]) & ahead)
+    new = pos.copy()
+    new[cand[near]] = q[near]
+    # wedge tips: where two cracks meet at an acute angle the ground between them
+    # ends well before they do, and the third edge's centre line runs between the
+    # two cracks there; the tip is where the two wedge sides meet
+    tip, tq = _wedge_tips(fits, movable)
+    new[tip] = tq
+    return new, int(len(np.union1d(cand[near], tip)))
+
+
+def _fit_start(w: float) -> float:
+    """Start of the fit window from the node, pixels: clear of the junction's own blob."""
+    return 0.75 * w + 1.0
+
+
+def _interior_edges(pos, rings: Rings, node_sets, labels) -> _Edges | None:
+    """The edges between two cells (a, b, and the neighbour across) each once, with their centre-line points."""
+    pts, _, _, lo, hi = label_sides(labels)
+    key = lo * np.int64(2**31) + hi
+    o = np.argsort(key, kind="stable")
+    key_s, pts_s = key[o], pts[o]
+    # edges (a, b, neighbour) from consecutive ring nodes
+    cells = np.repeat(rings.cell, rings.sizes)
+    ea, eb = rings.nodes, rings.nodes[rings.next_entry]
+    nb = np.full(len(ea), -1, np.int64)
+    for k in range(len(ea)):
+        common = (node_sets[ea[k]] & node_sets[eb[k]]) - {int(cells[k])}
+        if len(common) == 1:
+            nb[k] = next(iter(common))
+    ok = (nb > 0) & (cells < nb)  # each interior edge once
+    ea, eb, ekey = ea[ok], eb[ok], cells[ok] * np.int64(2**31) + nb[ok]
+    if len(ea) == 0:
+        return None
+    s0 = np.searchsorted(key_s, ekey, "left")
+    s1 = np.searchsorted(key_s, ekey, "right")
+    cnt = s1 - s0
+    edge_id = np.repeat(np.arange(len(ea)), cnt)
+    idx = np.repeat(s0 - np.concatenate([[0], np.cumsum(cnt)])[:-1], cnt) + np.arange(cnt.sum())
+    return _Edges(ea, eb, np.hypot(*(pos[eb] - pos[ea]).T), edge_id, pts_s[idx])
+
+
+def _fit_end_lines(pos, edges: _Edges, w: float, grey) -> list:
+    """The line fitted near each end of each edge: per end (``ea``'s, then ``eb``'s), (node, edge, unit normal, centre)."""
+    p, edge_id, elen, m = edges.points, edges.point_edge, edges.elen, len(edges.ea)
+    half = w + 2.0                # crack profile half-length: the crack and w/2 + 2 px of ground each side
+    d0 = _fit_start(w)
+    d1 = np.maximum(d0 + 3.0, np.minimum(0.5 * elen, elen - d0))
+    # on a curved crack, only 4 w beyond the start: the crack's tangent near the node (a
+    # line fitted farther along it meets the others off the junction)
+    d1_curved = np.maximum(d0 + 3.0, np.minimum(d1, d0 + FIT_WIDTHS * w))
+    lines = []
+    for end in (edges.ea, edges.eb):
+        dist = np.hypot(*(p - pos[end[edge_id]]).T)
+        sel = (dist >= d0) & (dist <= d1[edge_id])
+        _, _, _, _, spread = _fit_lines(edge_id[sel], p[sel], m, spread=True)
+        curved = np.sqrt(np.nan_to_num(spread)) > CURVED_PX
+        sel = (dist >= d0) & (dist <= np.where(curved, d1_curved, d1)[edge_id])
+        gid, q = edge_id[sel], p[sel]
+        mx, my, theta, good = _fit_lines(gid, q, m)
+        if grey is not None and len(q):
+            normal = np.column_stack([-np.sin(theta), np.cos(theta)])[gid]
+            q2, tot = _centre_points(grey, q, normal, half)
+            q2, tot = _centre_points(grey, q2, normal, half)  # again, centred on the crack
+            okp = tot > 0
+            mx, my, theta, good2 = _fit_lines(gid[okp], q2[okp], m)
+            good &= good2
+        e_ok = np.flatnonzero(good)
+        nn = np.column_stack([-np.sin(theta[e_ok]), np.cos(theta[e_ok])])
+        lines.append((end[e_ok], e_ok, nn, np.column_stack([mx[e_ok], my[e_ok]])))
+    return lines
+
+
+def _reach(fits: _Fits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """How far each node may move: anywhere, and back along its wedge's bisector; and that bisector.
+
+    A node may move up to its shortest edge (the tip of a thin wedge lies well beyond
+    the last pixel of the wedge), at least one and at most 8 crack widths. At the tip
+    of a wedge of angle phi the ground ends w / (2 sin(phi/2)) short of where the two
+    cracks meet (farther when blurred): such a node may move twice that, even past its
+    shortest edge (which often runs from it to the tip).
+    """
+    pos, w, e = fits.pos, fits.w, fits.edges
+    reach = np.full(len(pos), np.inf)
+    np.minimum.at(reach, e.ea, e.elen)
+    np.minimum.at(reach, e.eb, e.elen)
+    reach = np.clip(reach, max(1.0, w), max(1.0, 8.0 * w))
+    phi, bis = _wedge_angles(pos, fits.lines)
+    acute = phi < np.deg2rad(WEDGE_ANGLE)
+    reach_tip = reach.copy()
+    reach_tip[acute] = np.maximum(reach[acute], np.minimum(w / np.maximum(np.sin(phi[acute] / 2), 1e-9), 8.0 * w))
+    return reach, reach_tip, bis
+
+
+def _straight_t(fits: _Fits, borrowed: np.ndarray) -> list:
+    """A T on a straight crack between two close junctions takes that crack's line.
+
+    Both of the node's edges along the crack are short (their fit windows reach the
+    next junction's blob), so their own fits rest on a few points and turn the T's
+    straight angle into a corner. When each short edge continues straight beyond its
+    far node into a fitted line and the two lines agree (within 5° and w/2), they
+    replace the node's own short fits, or join its lines where an edge has no fit
+    and the node did not borrow it already (`borrowed`).
+
+    Returns
+    -------
+    list of (node, old, normal, centre)
+        In order: the node's own fit `old` ((normal, centre), or None where the line
+        joins the node's lines) is replaced by the line (`normal`, `centre`); for
+        :meth:`_NormalEquations.swap`.
+    """
+    pos, e, lines, d0, w = fits.pos, fits.edges, fits.lines, fits.d0, fits.w
+    short = e.elen < 2 * d0 + 3.0
+    if not short.any():
+        return []
+    strong = [(u[~short[k]], k[~short[k]], nn[~short[k]], c[~short[k]]) for u, k, nn, c in lines]
+    bu, bn, bc, bk = _continuation_lines(pos, e.ea, e.eb, strong, np.ones(len(pos), bool))
+    keep = short[bk]
+    bu, bn, bc, bk = bu[keep], bn[keep], bc[keep], bk[keep]
+    order = np.argsort(bu, kind="stable")
+    bu, bn, bc, bk = bu[order], bn[order], bc[order], bk[order]
+    first = np.flatnonzero(np.r_[True, bu[1:] != bu[:-1]])
+    count = np.diff(np.r_[first, len(bu)])
+    own = _lines_by_end(lines)
+    cos5 = np.cos(np.deg2rad(5.0))
+    changes = []
+    for i in first[count == 2]:
+        x = int(bu[i])
+        n1, n2, c1, c2 = bn[i], bn[i + 1], bc[i], bc[i + 1]
+        if abs(float(np.dot(n1, n2))) < cos5 or abs(float(np.dot(n1, c2 - c1))) > w / 2:
+            continue
+        for j in (i, i + 1):
+            fit = own.get((x, int(bk[j])))
+            if fit is None and borrowed[x]:
+                continue          # an unplaced node already took this line
+            changes.append((x, fit, bn[j], bc[j]))
+    return changes
+
+
+def _fit_lines(gid: np.ndarray, q: np.ndarray, m: int, wts: np.ndarray | None = None, spread: bool = False):
+    """Total-least-squares line per group: (centre x, y, direction angle, ok[, variance across the line])."""
+    wts = np.ones(len(gid)) if wts is None else wts
+    n = np.bincount(gid, wts, minlength=m)
+    cnt = np.bincount(gid, minlength=m)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mx = np.bincount(gid, wts * q[:, 0], m) / n
+        my = np.bincount(gid, wts * q[:, 1], m) / n
+        dx, dy = q[:, 0] - mx[gid], q[:, 1] - my[gid]
+        sxx = np.bincount(gid, wts * dx * dx, m) / n
+        syy = np.bincount(gid, wts * dy * dy, m) / n
+        sxy = np.bincount(gid, wts * dx * dy, m) / n
+    theta = 0.5 * np.arctan2(2 * sxy, sxx - syy)
+    tr = sxx + syy
+    det = sxx * syy - sxy ** 2
+    disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0))
+    l1, l2 = tr / 2 + disc, tr / 2 - disc
+    ok = (cnt >= 4) & np.isfinite(theta) & (l1 > 4.0 * np.maximum(l2, 1e-12))
+    if spread:
+        return mx, my, theta, ok, l2
+    return mx, my, theta, ok
+
+
+def _centre_points(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, half: float) -> np.ndarray:
+    """Move points across the crack to the darkness-weighted centre of the crack profile."""
+    k = min(int(np.ceil(half * 2)), 16)   # samples every 0.5 px, at most 33 per profile
+    t = np.linspace(-half, half, 2 * k + 1)
+    sx = (q[:, 0:1] + normal[:, 0:1] * t[None, :] - 0.5).astype(np.float32)   # pixel centres sit at +0.5
+    sy = (q[:, 1:2] + normal[:, 1:2] * t[None, :] - 0.5).astype(np.float32)
+    if len(q) == 0:
+        return q, np.zeros(0)
+    chunk = 30000  # cv2.remap takes maps of fewer than 32767 rows
+    v = np.concatenate([cv2.remap(grey, sx[i:i + chunk], sy[i:i + chunk], cv2.INTER_LINEAR,
+                                  borderMode=cv2.BORDER_REPLICATE) for i in range(0, len(sx), chunk)])
+    v = v.astype(np.float64)
+    # ground level: a straight line through the means of the outer quarters of
+    # the profile, so that shading across the crack does not pull the centre
+    q4 = max(1, len(t) // 4)
+    left, right = v[:, :q4].mean(axis=1), v[:, -q4:].mean(axis=1)
+    tl, tr = t[:q4].mean(), t[-q4:].mean()
+    base = left[:, None] + (right - left)[:, None] * ((t[None, :] - tl) / (tr - tl))
+    wt = np.maximum(base - v, 0.0)
+    tot = wt.sum(axis=1)
+    off = np.where(tot > 0, (wt * t[None, :]).sum(axis=1) / np.maximum(tot, 1e-12), 0.0)
+    return q + normal * off[:, None], tot
+
+
+def _parallel(A: np.ndarray) -> np.ndarray:
+    """Whether each node's normal-equation matrix Σ n nᵀ comes from (nearly) parallel lines only."""
+    tr = A[..., 0, 0] + A[..., 1, 1]
+    det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
+    return det < 0.05 * tr * tr / 4
+
+
+def _flat_lines(pos, lines):
+    """The fitted lines of all edge ends as flat arrays: node, edge, normal, centre, direction.
+
+    The direction is the line's unit vector pointing from the node into its edge.
+    """
+    u = np.concatenate([x[0] for x in lines])
+    e = np.concatenate([x[1] for x in lines])
+    nn = np.concatenate([x[2] for x in lines])
+    c = np.concatenate([x[3] for x in lines])
+    d = np.column_stack([nn[:, 1], -nn[:, 0]])
+    d[((c - pos[u]) * d).sum(axis=1) < 0] *= -1
+    return u, e, nn, c, d
+
+
+def _wedge_angles(pos, lines) -> tuple[np.ndarray, np.ndarray]:
+    """The two closest fitted crack directions at each node: their angle and bisector.
+
+    Returns the angle (radians; π where a node has fewer than two lines) and the unit
+    bisector of the two directions (pointing from the node into the wedge between them).
+    """
+    phi, bis = np.full(len(pos), np.pi), np.zeros((len(pos), 2))
+    u, _, _, _, d = _flat_lines(pos, lines)
+    o = np.argsort(u, kind="stable")
+    u, d = u[o], d[o]
+    i, j = [], []
+    for k in range(1, len(u)):   # pairs of lines at the same node, k apart in the sorted list
+        same = np.flatnonzero(u[k:] == u[:-k])
+        if not len(same):
+            break
+        i.append(same)
+        j.append(same + k)
+    if not i:
+        return phi, bis
+    i, j = np.concatenate(i), np.concatenate(j)
+    cos = (d[i] * d[j]).sum(axis=1)
+    o = np.lexsort((-cos, u[i]))
+    first = o[np.concatenate([[True], u[i][o][1:] != u[i][o][:-1]])]   # the closest pair per node
+    node = u[i][first]
+    phi[node] = np.arccos(np.clip(cos[first], -1.0, 1.0))
+    b = d[i][first] + d[j][first]
+    bis[node] = b / np.maximum(np.hypot(*b.T), 1e-12)[:, None]
+    return phi, bis
+
+
+def _lines_by_end(lines) -> dict:
+    """The fitted lines keyed by edge end: (node, edge) -> (unit normal, centre)."""
+    out = {}
+    for u, e, nn, c in lines:
+        for x, k, n1, c1 in zip(u.tolist(), e.tolist(), nn, c):
+            out[(x, k)] = (n1, c1)
+    return out
+
+
+def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
+    """Lines for edge ends too short to fit, from the crack they continue straight.
+
+    An edge shorter than the fit window has no centre-line points of its own, and
+    its ends are placed by the other edges alone: a wedge tip 1.5 w from a
+    T-junction on the same straight crack lands a pixel off that crack, which
+    turns the T's straight angle by 10° or more. When the crack runs on straight
+    through the edge's other end (the next edge there turns by less than
+    `max_turn` degrees), the line fitted to that next edge near the shared node
+    is the short edge's line as well.
+
+    Parameters
+    ----------
+    pos : (V, 2) float
+    ea, eb : (E,) int
+        End nodes of the fitted edges.
+    lines : list of (u, e, normal, centre)
+        Fitted lines per edge end, as built by :func:`refine_nodes` (ends at `ea`, then at `eb`).
+    unplaced : (V,) bool
+        Nodes their own lines cannot place (fewer than two, or nearly parallel); only
+        these borrow, so a node its own lines fix is never pulled onto a neighbour's line.
+    max_turn : float
+        Degrees.
+
+    Returns
+    -------
+    nodes : (L,) int
+        The node of each borrowed line (the short edge's far end from the continuation).
+    normals, centres : (L, 2) float
+    edges : (L,) int
+        The short edge each line is borrowed for.
+    """
+    have = _lines_by_end(lines)
+    inc: dict[int, list[int]] = {}
+    for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
+        inc.setdefault(a, []).append(k)
+        inc.setdefault(b, []).append(k)
+    cos_max = -np.cos(np.deg2rad(max_turn))
+    out_u, out_k, out_n, out_c = [], [], [], []
+    for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
+        for x, y in ((a, b), (b, a)):
+            if (x, k) in have or not unplaced[x]:
+                continue
+            d = pos[x] - pos[y]
+            dn = np.hypot(*d)
+            if dn == 0:
+                continue
+            best, line = cos_max, None
+            for k2 in inc.get(y, ()):
+                if k2 == k or (y, k2) not in have:
+                    continue
+                n2, c2 = have[(y, k2)]
+                t = np.array([n2[1], -n2[0]])
+                z = ea[k2] if eb[k2] == y else eb[k2]
+                if np.dot(t, pos[z] - pos[y]) < 0:
+                    t = -t
+                cosang = float(np.dot(t, d)) / dn
+                if cosang < best:
+                    best, line = cosang, (n2, c2)
+            if line is not None and abs(np.dot(line[0], pos[x] - line[1])) <= dn:
+                out_u.append(x)
+                out_k.append(k)
+                out_n.append(line[0])
+                out_c.append(line[1])
+    if not out_u:
+        return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, np.int64)
+    return np.asarray(out_u, np.int64), np.asarray(out_n), np.asarray(out_c), np.asarray(out_k, np.int64)
+
+
+def _wedge_tips(fits: _Fits, movable) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes at the tip of an acute wedge, and the tips: where the wedge's two sides meet.
+
+    At a three-edge node the two edges with the smallest angle between them bound
+    a wedge of ground. The ground ends where the two cracks touch, short of the
+    tip by about w / (2 sin(φ/2)) for a wedge of angle φ, so the node (where the
+    labels meet) sits there, and the third edge's centre line starts between the
+    two cracks, not on the one that runs on. When the wedge is acute and its two
+    sides' lines meet ahead of the node (along the third edge, before its far end)
+    and farther than the fit window's start, the third line is not used: the node
+    moves to the two sides' intersection.
+
+    Parameters
+    ----------
+    fits : _Fits
+        The fitted lines per edge end, the edges (end nodes and lengths) and the start
+        of the fit window.
+    movable : (V,) bool
+
+    Returns
+    -------
+    nodes : (T,) int
+    tips : (T, 2) float
+    """
+    pos, lines, ea, eb, elen, d0 = fits.pos, fits.lines, fits.edges.ea, fits.edges.eb, fits.edges.elen, fits.d0
+    u, e, nn, c, d = _flat_lines(pos, lines)
+    deg = np.bincount(np.concatenate([ea, eb]), minlength=len(pos))
+    nl = np.bincount(u, minlength=len(pos))
+    three = (nl == 3) & (deg == 3) & movable
+    sel = three[u]
+    u, e, nn, c, d = u[sel], e[sel], nn[sel], c[sel], d[sel]
+    if len(u) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 2))
+    o = np.argsort(u, kind="stable")
+    u, e = u[o].reshape(-1, 3), e[o].reshape(-1, 3)
+    nn, c, d = nn[o].reshape(-1, 3, 2), c[o].reshape(-1, 3, 2), d[o].reshape(-1, 3, 2)   # d: into the edge
+    node = u[:, 0]
+    p = pos[node]
+    pairs = np.array([[0, 1], [0, 2], [1, 2]])
+    third = np.array([2, 1, 0])
+    cosang = np.stack([(d[:, i] * d[:, j]).sum(axis=-1) for i, j in pairs], axis=1)
+    k = np.argmax(cosang, axis=1)                               # the smallest angle: the wedge
+    r = np.arange(len(node))
+    i, j, t = pairs[k, 0], pairs[k, 1], third[k]
+    n1, n2 = nn[r, i], nn[r, j]
+    b1, b2 = (n1 * c[r, i]).sum(axis=1), (n2 * c[r, j]).sum(axis=1)
+    det = n1[:, 0] * n2[:, 1] - n1[:, 1] * n2[:, 0]
+    acute = (cosang[r, k] > 0) & (np.abs(det) > 1e-3)
+    sdet = np.where(acute, det, 1.0)
+    x = np.column_stack([(b1 * n2[:, 1] - b2 * n1[:, 1]) / sdet, (n1[:, 0] * b2 - n2[:, 0] * b1) / sdet])
+    dx = x - p
+    dist = np.hypot(dx[:, 0], dx[:, 1])
+    et = e[r, t]
+    along = (dx * d[r, t]).sum(axis=1)
+    ok = acute & (dist > d0) & (along > 0.5 * dist) & (dist < elen[et])
+    return node[ok], x[ok]
