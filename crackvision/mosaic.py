@@ -995,37 +995,9 @@ class Mosaic:
         """
         units = check_units(units)
         snap = _snap_distance(snap)
-        if labels is not None:
-            labels = [str(x) for x in labels]
-        named = (lambda k: labels[k] if k < len(labels) else f"polygon {k}") if labels else (lambda k: f"polygon {k}")
-        if polygons is None or isinstance(polygons, (str, bytes, shapely.Geometry, np.ndarray)) and (
-                not isinstance(polygons, np.ndarray) or polygons.ndim == 0):
-            raise MosaicError(f"polygons must be a list of polygons, got {type(polygons).__name__}")
-        try:
-            polygons = list(polygons)
-        except TypeError:
-            raise MosaicError(f"polygons must be a list of polygons, got {type(polygons).__name__}") from None
-        # empty polygons (as clipping cells to a frame leaves) hold no cell and are skipped
-        given = [k for k, poly in enumerate(polygons) if not (isinstance(poly, Polygon) and poly.is_empty)]
-        label = lambda i: named(given[i])  # noqa: E731  (messages name the polygon as the caller numbered it)
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")  # complex numbers and the like: refused, not silently truncated
-            rings = [_polygon_ring(polygons[k], label, i) for i, k in enumerate(given)]
-        if not rings:
-            raise MosaicError("the mosaic is empty: no polygon was given")
+        rings, label = _polygon_rings(polygons, labels)
         sizes = np.array([len(r) for r in rings])
-        if (sizes < 3).any():
-            k = int(np.argmax(sizes < 3))
-            raise MosaicError(f"{label(k)} has {sizes[k]} vertices; a cell needs at least 3")
         pts = np.concatenate(rings)
-        finite = np.isfinite(pts).all(axis=1)
-        if not finite.all():
-            k = int(np.searchsorted(np.cumsum(sizes), np.argmin(finite), side="right"))
-            raise MosaicError(f"{label(k)} has non-finite coordinates; remove NaN/inf vertices")
-        big = np.abs(pts).max(axis=1) > MAX_COORDINATE
-        if big.any():
-            k = int(np.searchsorted(np.cumsum(sizes), np.argmax(big), side="right"))
-            _check_magnitude(rings[k], label(k))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # GEOS's warnings on degenerate input: the checks below say what is wrong
             if domain is not None:
@@ -1040,21 +1012,7 @@ class Mosaic:
             cell_nodes, cell_offsets, kept = clean_rings(nodes, ring_lists, return_kept=True)
             source = np.flatnonzero(kept)  # the input polygon of each cell
             if len(source) < len(rings):
-                # a polygon thinner than snap collapses and is merged away; anything else that collapses is refused
-                lost = np.flatnonzero(~kept)
-                polys = shapely.polygons(shapely.linearrings(np.concatenate([rings[k] for k in lost]),
-                                                             indices=np.repeat(np.arange(len(lost)), sizes[lost])))
-                valid = shapely.is_valid(polys)
-                thin = valid & (shapely.area(polys) > 0) & (shapely.area(polys) <= snap * shapely.length(polys))
-                if not thin.all():
-                    i = int(np.argmin(thin))
-                    k = int(lost[i])
-                    if not valid[i]:
-                        raise MosaicError(
-                            f"{label(k)} is not a simple polygon ({_point_reason(shapely.is_valid_reason(polys[i]))}); "
-                            "its outline must not cross or touch itself: fix the vertex order or split it")
-                    raise MosaicError(f"{label(k)} has zero area once vertices closer than {snap:.3g} are merged "
-                                      f"(at {_xy(rings[k][0])}); remove it or fix its vertices")
+                _refuse_collapsed(rings, ~kept, snap, label)
             cell_label = lambda f: label(int(source[f]))  # noqa: E731
             if domain is None:
                 ring_of = np.repeat(np.arange(len(cell_offsets) - 1), np.diff(cell_offsets))
@@ -1172,6 +1130,69 @@ class Mosaic:
 
 # ---------------------------------------------------------------------------
 # input checks of from_polygons (which polygon is wrong, and where)
+
+
+def _polygon_rings(polygons, labels) -> tuple[list[np.ndarray], object]:
+    """The vertex rings of the non-empty input polygons, and ``label(i)``, the caller's name of ring `i`.
+
+    Refuses (MosaicError naming the polygon) what is no list of polygons, a polygon
+    that is not one, fewer than three vertices, non-finite or too large coordinates.
+    """
+    if labels is not None:
+        labels = [str(x) for x in labels]
+    named = (lambda k: labels[k] if k < len(labels) else f"polygon {k}") if labels else (lambda k: f"polygon {k}")
+    if polygons is None or isinstance(polygons, (str, bytes, shapely.Geometry, np.ndarray)) and (
+            not isinstance(polygons, np.ndarray) or polygons.ndim == 0):
+        raise MosaicError(f"polygons must be a list of polygons, got {type(polygons).__name__}")
+    try:
+        polygons = list(polygons)
+    except TypeError:
+        raise MosaicError(f"polygons must be a list of polygons, got {type(polygons).__name__}") from None
+    # empty polygons (as clipping cells to a frame leaves) hold no cell and are skipped
+    given = [k for k, poly in enumerate(polygons) if not (isinstance(poly, Polygon) and poly.is_empty)]
+    label = lambda i: named(given[i])  # noqa: E731  (messages name the polygon as the caller numbered it)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # complex numbers and the like: refused, not silently truncated
+        rings = [_polygon_ring(polygons[k], label, i) for i, k in enumerate(given)]
+    if not rings:
+        raise MosaicError("the mosaic is empty: no polygon was given")
+    sizes = np.array([len(r) for r in rings])
+    if (sizes < 3).any():
+        k = int(np.argmax(sizes < 3))
+        raise MosaicError(f"{label(k)} has {sizes[k]} vertices; a cell needs at least 3")
+    pts = np.concatenate(rings)
+    finite = np.isfinite(pts).all(axis=1)
+    if not finite.all():
+        k = int(np.searchsorted(np.cumsum(sizes), np.argmin(finite), side="right"))
+        raise MosaicError(f"{label(k)} has non-finite coordinates; remove NaN/inf vertices")
+    big = np.abs(pts).max(axis=1) > MAX_COORDINATE
+    if big.any():
+        k = int(np.searchsorted(np.cumsum(sizes), np.argmax(big), side="right"))
+        _check_magnitude(rings[k], label(k))
+    return rings, label
+
+
+def _refuse_collapsed(rings: list[np.ndarray], lost: np.ndarray, snap: float, label) -> None:
+    """MosaicError for a polygon that collapsed once snapped, unless it is a sliver thinner than `snap`.
+
+    A polygon thinner than snap collapses and is merged away (`lost`: the rings that
+    collapsed); anything else that collapses is refused.
+    """
+    lost = np.flatnonzero(lost)
+    sizes = np.array([len(rings[k]) for k in lost])
+    polys = shapely.polygons(shapely.linearrings(np.concatenate([rings[k] for k in lost]),
+                                                 indices=np.repeat(np.arange(len(lost)), sizes)))
+    valid = shapely.is_valid(polys)
+    thin = valid & (shapely.area(polys) > 0) & (shapely.area(polys) <= snap * shapely.length(polys))
+    if not thin.all():
+        i = int(np.argmin(thin))
+        k = int(lost[i])
+        if not valid[i]:
+            raise MosaicError(
+                f"{label(k)} is not a simple polygon ({_point_reason(shapely.is_valid_reason(polys[i]))}); "
+                "its outline must not cross or touch itself: fix the vertex order or split it")
+        raise MosaicError(f"{label(k)} has zero area once vertices closer than {snap:.3g} are merged "
+                          f"(at {_xy(rings[k][0])}); remove it or fix its vertices")
 
 
 def _polygon_ring(poly, label, k: int) -> np.ndarray:

@@ -311,6 +311,21 @@ def _branches(sk: np.ndarray, ends: np.ndarray, radius: float) -> tuple[np.ndarr
     return count, mean
 
 
+def _grey_range(g: np.ndarray, roi) -> tuple[float, float]:
+    """The 1st and 99th percentiles of the grey values (in the ROI); InputFileError when they show no contrast."""
+    vals = g[roi] if roi is not None else g
+    if vals.size == 0:
+        raise InputFileError("the region of interest is empty")
+    lo, hi = np.percentile(vals[:: max(1, vals.size // 200_000)], (1, 99))
+    if not (hi - lo > MIN_CONTRAST * max(abs(hi), abs(lo), 1e-6)) or hi - lo <= 1e-6:
+        full_lo, full_hi = float(vals.min()), float(vals.max())
+        if full_hi - full_lo > MIN_CONTRAST * max(abs(full_hi), abs(full_lo), 1e-6) and full_hi - full_lo > 1e-6:
+            raise InputFileError("the image is uniform but for under 1 % of its pixels (a few lines or specks): "
+                                 "they cannot close cells; use a photo whose cracks enclose several cells")
+        raise InputFileError("the image is uniform (no contrast): there are no cracks to find")
+    return lo, hi
+
+
 def remove_small(mask: np.ndarray, min_area: float) -> tuple[np.ndarray, int]:
     """The mask without its 8-connected components smaller than `min_area` pixels, and how many went.
 
@@ -373,16 +388,7 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
         raise ParameterError(f"cracks must be 'auto', 'dark' or 'light', got {cracks!r}")
     g = np.asarray(grey, dtype=np.float32)
     stages: dict[str, str] = {}
-    vals = g[roi] if roi is not None else g
-    if vals.size == 0:
-        raise InputFileError("the region of interest is empty")
-    lo, hi = np.percentile(vals[:: max(1, vals.size // 200_000)], (1, 99))
-    if not (hi - lo > MIN_CONTRAST * max(abs(hi), abs(lo), 1e-6)) or hi - lo <= 1e-6:
-        full_lo, full_hi = float(vals.min()), float(vals.max())
-        if full_hi - full_lo > MIN_CONTRAST * max(abs(full_hi), abs(full_lo), 1e-6) and full_hi - full_lo > 1e-6:
-            raise InputFileError("the image is uniform but for under 1 % of its pixels (a few lines or specks): "
-                                 "they cannot close cells; use a photo whose cracks enclose several cells")
-        raise InputFileError("the image is uniform (no contrast): there are no cracks to find")
+    lo, hi = _grey_range(g, roi)
     polarity = detect_polarity(g, roi) if cracks == "auto" else cracks
     stages["polarity"] = f"{polarity} ({'detected' if cracks == 'auto' else 'given'})"
     if polarity == "light":

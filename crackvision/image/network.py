@@ -153,7 +153,6 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     >>> p = net.path(inner); round(float(p[:, 0].max()), 1)   # the chord is x = 20
     24.0
     """
-    from ..hausdorff import point_segment_distance
     from .junctions import label_sides
 
     labels = np.asarray(labels)
@@ -180,22 +179,7 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
         p_width = np.full(len(pa), np.nan)
     p_ridge = (np.maximum(strength.ravel()[pa], strength.ravel()[pb]) if strength is not None
                else np.full(len(pa), np.nan))
-    # points of each label pair, and the edges of each pair (usually one)
-    o_e = np.argsort(e_key, kind="stable")
-    sorted_keys = e_key[o_e]
-    first = np.searchsorted(sorted_keys, p_key, side="left")
-    last = np.searchsorted(sorted_keys, p_key, side="right")
-    has = last > first
-    # assign each point to the nearest chord among its pair's edges
-    owner = np.full(len(p_key), -1, np.int64)
-    single = has & (last - first == 1)
-    owner[single] = o_e[first[single]]
-    multi = np.flatnonzero(has & (last - first > 1))
-    if len(multi):
-        for k in multi.tolist():
-            cand = o_e[first[k]:last[k]]
-            ab = np.hstack([nodes_px[edges[cand, 0]], nodes_px[edges[cand, 1]]])
-            owner[k] = cand[int(np.argmin(point_segment_distance(np.broadcast_to(xy[k], (len(cand), 2)), ab)))]
+    owner = _point_owners(xy, p_key, e_key, nodes_px, edges)
     sel = np.flatnonzero(owner >= 0)
     own = owner[sel]
     a, b = nodes_px[edges[own, 0]], nodes_px[edges[own, 1]]
@@ -227,14 +211,8 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     clear = ((np.hypot(*(pts - nodes_px[edges[own, 0]]).T) >= clear_of)
              & (np.hypot(*(pts - nodes_px[edges[own, 1]]).T) >= clear_of))
     ridge = _group_median(p_ridge[sel][clear], own[clear], E)
-    # running mean over k_smooth points within each edge, its ends repeated (edges longer than k)
     if k_smooth > 1 and len(pts):
-        j_local = np.arange(len(own)) - starts[own]
-        c_own = counts[own]
-        acc = np.zeros_like(pts)
-        for o in range(-(k_smooth // 2), k_smooth - k_smooth // 2):
-            acc += pts[starts[own] + np.clip(j_local + o, 0, c_own - 1)]
-        pts = np.where((c_own > k_smooth)[:, None], acc / k_smooth, pts)
+        pts = _running_mean(pts, own, starts, counts, k_smooth)
     # each path: its first node, the points, its last node
     total = len(pts) + 2 * E
     path_start = starts[:-1] + 2 * np.arange(E)
@@ -249,6 +227,36 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     width = width * float(np.sqrt(sxy[0] * sxy[1]))
     generation = np.where(frame, 0, 1).astype(np.int64)
     return CrackNetwork(edges, ecells, coords, offsets, width, ridge, generation)
+
+
+def _point_owners(xy, p_key, e_key, nodes_px, edges) -> np.ndarray:
+    """(P,) the edge each centre-line point belongs to: the nearest chord among the edges of its label pair; -1 if none."""
+    from ..hausdorff import point_segment_distance
+
+    # points of each label pair, and the edges of each pair (usually one)
+    o_e = np.argsort(e_key, kind="stable")
+    sorted_keys = e_key[o_e]
+    first = np.searchsorted(sorted_keys, p_key, side="left")
+    last = np.searchsorted(sorted_keys, p_key, side="right")
+    has = last > first
+    owner = np.full(len(p_key), -1, np.int64)
+    single = has & (last - first == 1)
+    owner[single] = o_e[first[single]]
+    for k in np.flatnonzero(has & (last - first > 1)).tolist():
+        cand = o_e[first[k]:last[k]]
+        ab = np.hstack([nodes_px[edges[cand, 0]], nodes_px[edges[cand, 1]]])
+        owner[k] = cand[int(np.argmin(point_segment_distance(np.broadcast_to(xy[k], (len(cand), 2)), ab)))]
+    return owner
+
+
+def _running_mean(pts, own, starts, counts, k: int) -> np.ndarray:
+    """Running mean over `k` points within each edge, its ends repeated; only on edges of more than `k` points."""
+    j_local = np.arange(len(own)) - starts[own]
+    c_own = counts[own]
+    acc = np.zeros_like(pts)
+    for o in range(-(k // 2), k - k // 2):
+        acc += pts[starts[own] + np.clip(j_local + o, 0, c_own - 1)]
+    return np.where((c_own > k)[:, None], acc / k, pts)
 
 
 def _walk(pts: np.ndarray, start: np.ndarray) -> np.ndarray:

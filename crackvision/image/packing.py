@@ -499,22 +499,7 @@ def packing_partition(grey, *, roi=None, cell_size: float | None = None) -> Pack
     r0 = _roi(roi, g0.shape)
     stages: dict[str, str] = {}
     H, W = g0.shape
-    if cell_size is None:
-        ev = packing_evidence(g0, roi=r0)
-        if not np.isfinite(ev.spacing):
-            raise ParameterError(f"cannot measure a cell spacing: {ev.reason}")
-        d0 = ev.spacing
-        how = f"from the power spectrum ({ev.regularity:.1f} times its surroundings"
-        how += ")" if ev.is_packing else ": the scene looks like no packing)"
-    else:
-        try:
-            size = float(cell_size)
-        except (TypeError, ValueError):
-            size = float("nan")
-        if not (np.isfinite(size) and size > 0):
-            raise ParameterError(f"cell_size must be a positive number of pixels, got {cell_size!r}")
-        d0 = size * float(np.sqrt(2.0 / SQ3))
-        how = f"from the cell size given ({size:.1f} px)"
+    d0, how = _cell_spacing(g0, r0, cell_size)
     stages["cell_spacing"] = f"run ({d0:.1f} px {how})"
     if d0 < 4.0:
         raise ParameterError(f"cells {d0:.1f} px apart are too small to segment")
@@ -573,6 +558,24 @@ def packing_partition(grey, *, roi=None, cell_size: float | None = None) -> Pack
                          "watershed on the wall ridge response)")
     return PackingPartition(labels.astype(np.int32, copy=False), len(areas), float(np.sqrt(np.median(areas))),
                             stages, areas, spacing=float(d0), wall_width=float(WALL_WIDTH * d0))
+
+
+def _cell_spacing(g0, r0, cell_size) -> tuple[float, str]:
+    """The centre spacing d of the packing, pixels (measured, or from the cell size given), and how it was found."""
+    if cell_size is None:
+        ev = packing_evidence(g0, roi=r0)
+        if not np.isfinite(ev.spacing):
+            raise ParameterError(f"cannot measure a cell spacing: {ev.reason}")
+        how = f"from the power spectrum ({ev.regularity:.1f} times its surroundings"
+        how += ")" if ev.is_packing else ": the scene looks like no packing)"
+        return ev.spacing, how
+    try:
+        size = float(cell_size)
+    except (TypeError, ValueError):
+        size = float("nan")
+    if not (np.isfinite(size) and size > 0):
+        raise ParameterError(f"cell_size must be a positive number of pixels, got {cell_size!r}")
+    return size * float(np.sqrt(2.0 / SQ3)), f"from the cell size given ({size:.1f} px)"
 
 
 def _split_and_merge(labels: np.ndarray, land: np.ndarray, d: float) -> tuple[np.ndarray, int, int]:

@@ -702,31 +702,14 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     >>> sorted(set(m.cell_sizes[m.interior].tolist())), info["polarity"], info["image_size"]
     ([6], 'dark', [160, 140])
     """
-    if preset not in PRESETS:
-        raise ParameterError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")
-    if cracks not in ("auto", "dark", "light"):
-        raise ParameterError(f"cracks must be 'auto', 'dark' or 'light', got {cracks!r}")
-    _network_option(network)
-    if scene not in SCENES:
-        raise ParameterError(f"scene must be one of {', '.join(SCENES)}, got {scene!r}")
+    _check_options(preset=preset, cracks=cracks, network=network, scene=scene)
     factor, units = parse_scale(scale)
     cfg = PRESETS[preset]
     seconds = {}
     t0 = time.perf_counter()
-    if isinstance(image, LoadedImage):
-        im = image
-    else:
-        # the fast preset decodes large JPEGs at half size directly (it works below 2 MP anyway)
-        reduce = 2 if preset == "fast" and roi is None and _jpeg_pixels(image) > 4 * cfg["max_pixels"] else 1
-        im = load_image(image, max_pixels=max_pixels, reduce=reduce)
+    im = _loaded(image, preset=preset, roi=roi, max_pixels=max_pixels)
     H, W = im.grey.shape
     FW, FH = im.file_size
-    user_roi = load_roi(roi, (H, W))
-    if user_roi is not None:
-        combined = user_roi if im.roi is None else (user_roi & im.roi)
-        im = LoadedImage(im.grey, combined, im.source, im.mode, im.full_size)
-    if im.roi is not None and not im.roi.any():
-        raise InputFileError(f"{im.source}: the region of interest is empty (fully transparent or blank mask)")
     seconds["load"] = time.perf_counter() - t0
     t = time.perf_counter()
     polarity_note, trial, pilot_support = None, None, None
@@ -746,29 +729,12 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     else:
         g, roi_w = im.grey, im.roi
     seconds["pilot"] = time.perf_counter() - t  # polarity trial and working-scale pilot
-    t = time.perf_counter()
     try:
-        cm = crack_mask(g, cracks=cracks, roi=roi_w)
-        seconds["mask"] = time.perf_counter() - t
-        t = time.perf_counter()
-        evidence = None
-        if cfg["bridge"]:
-            t_r = time.perf_counter()
-            ridge = ridge_response(cm.dark, cm.crack_width, contrast=crack_contrast(cm.dark, cm.mask, roi_w),
-                                   roi=roi_w)
-            mask, evidence, note = _with_ridge_evidence(cm, ridge, roi_w)
-            cm = dataclasses.replace(cm, mask=mask, stages={**cm.stages, "ridge": note})
-            seconds["ridge"] = time.perf_counter() - t_r
-        part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi_w, bridge=cfg["bridge"],
-                               ridge=None if evidence is None else evidence.gap_strength,
-                               support=None if evidence is None else evidence.gap_support)
+        cm, evidence, part = _segment(g, roi_w, cracks=cracks, bridge=cfg["bridge"], seconds=seconds)
     except (InputFileError, NoInteriorCellsError) as exc:
         if str(exc).startswith(im.source):
             raise
         raise type(exc)(f"{im.source}: {exc}") from None
-    if not cfg["bridge"]:
-        part.stages["bridge_gaps"] = "skipped: fast preset (the closing alone joins gaps up to ~1.5 w)"
-    seconds["cells"] = time.perf_counter() - t
     t = time.perf_counter()
     hs, ws = g.shape
     sx, sy = FW / ws, FH / hs
@@ -789,14 +755,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     if polarity_note is not None:
         cm.stages["polarity"] = polarity_note
     stages = {"scene": packing_note, "working_scale": why, **cm.stages, **part.stages,
-              **net_stages,
-              "merge_junctions": (f"run (merged {ginfo.n_nodes_merged} close junction pairs < w)"
-                                  if ginfo.n_nodes_merged else "skipped: no junctions closer than w"),
-              "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections"
-                         + (f"; {ginfo.n_nodes_untangled} nodes pulled back, where their cells crossed themselves or did "
-                            "not tile the frame)"
-                            if ginfo.n_nodes_untangled else ")")
-                         if cfg["refine"] else "skipped: fast preset")}
+              **net_stages, **_graph_stages(ginfo, refine=cfg["refine"])}
     info = {
         "source": im.source,
         "preset": preset,
@@ -821,6 +780,71 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     share = _evidence_share(mosaic, network, evidence) if evidence is not None else pilot_support
     _finish_info(info, mosaic, evidence_share=share, cnr=contrast_to_noise(cm.dark, cm.mask, roi_w))
     return mosaic, info
+
+
+def _check_options(*, preset, cracks, network, scene) -> None:
+    """ParameterError for a preset, crack polarity, network or scene option that is not one of the choices."""
+    if preset not in PRESETS:
+        raise ParameterError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    if cracks not in ("auto", "dark", "light"):
+        raise ParameterError(f"cracks must be 'auto', 'dark' or 'light', got {cracks!r}")
+    _network_option(network)
+    if scene not in SCENES:
+        raise ParameterError(f"scene must be one of {', '.join(SCENES)}, got {scene!r}")
+
+
+def _loaded(image, *, preset, roi, max_pixels) -> LoadedImage:
+    """The photo loaded (or as given), with the region of interest `roi` combined with its own."""
+    if isinstance(image, LoadedImage):
+        im = image
+    else:
+        # the fast preset decodes large JPEGs at half size directly (it works below 2 MP anyway)
+        reduce = 2 if preset == "fast" and roi is None and _jpeg_pixels(image) > 4 * PRESETS[preset]["max_pixels"] else 1
+        im = load_image(image, max_pixels=max_pixels, reduce=reduce)
+    user_roi = load_roi(roi, im.grey.shape)
+    if user_roi is not None:
+        combined = user_roi if im.roi is None else (user_roi & im.roi)
+        im = LoadedImage(im.grey, combined, im.source, im.mode, im.full_size)
+    if im.roi is not None and not im.roi.any():
+        raise InputFileError(f"{im.source}: the region of interest is empty (fully transparent or blank mask)")
+    return im
+
+
+def _segment(g, roi_w, *, cracks, bridge, seconds):
+    """The crack mask of the working image `g`, the ridge evidence (with `bridge`) and the cell partition.
+
+    Adds the times of the stages to `seconds`.
+    """
+    t = time.perf_counter()
+    cm = crack_mask(g, cracks=cracks, roi=roi_w)
+    seconds["mask"] = time.perf_counter() - t
+    t = time.perf_counter()
+    evidence = None
+    if bridge:
+        t_r = time.perf_counter()
+        ridge = ridge_response(cm.dark, cm.crack_width, contrast=crack_contrast(cm.dark, cm.mask, roi_w),
+                               roi=roi_w)
+        mask, evidence, note = _with_ridge_evidence(cm, ridge, roi_w)
+        cm = dataclasses.replace(cm, mask=mask, stages={**cm.stages, "ridge": note})
+        seconds["ridge"] = time.perf_counter() - t_r
+    part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi_w, bridge=bridge,
+                           ridge=None if evidence is None else evidence.gap_strength,
+                           support=None if evidence is None else evidence.gap_support)
+    if not bridge:
+        part.stages["bridge_gaps"] = "skipped: fast preset (the closing alone joins gaps up to ~1.5 w)"
+    seconds["cells"] = time.perf_counter() - t
+    return cm, evidence, part
+
+
+def _graph_stages(ginfo, *, refine: bool) -> dict:
+    """The stage notes of the image graph stage: junctions merged, nodes refined and pulled back."""
+    return {"merge_junctions": (f"run (merged {ginfo.n_nodes_merged} close junction pairs < w)"
+                                if ginfo.n_nodes_merged else "skipped: no junctions closer than w"),
+            "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections"
+                       + (f"; {ginfo.n_nodes_untangled} nodes pulled back, where their cells crossed themselves or did "
+                          "not tile the frame)"
+                          if ginfo.n_nodes_untangled else ")")
+                       if refine else "skipped: fast preset")}
 
 
 def _require_interior(mosaic, source: str) -> None:

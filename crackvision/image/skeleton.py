@@ -104,35 +104,9 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     stages: dict[str, str] = {}
     w = float(crack_width)
     r = max(0, int(round(CLOSE_WIDTHS * w)))
-    from .mask import bridge_gaps
-
-    if bridge and ridge is not None:
-        from .gaps import join_dead_ends
-
-        if cell_size is None:
-            cell_size = _ground_cell_size(mask, w, roi)
-        mask, n_bridges = bridge_gaps(mask, w)
-        joins = join_dead_ends(mask, ridge, w, cell_size=cell_size, roi=roi, support=support)
-        mask = joins.mask
-        stages["bridge_gaps"] = (f"run (joined {n_bridges} crack ends to the crack ahead across gaps up to ~2.5 w, "
-                                 f"then {len(joins.paths)} of {joins.n_ends} dead ends along "
-                                 f"minimum-cost paths of crack evidence, reach {joins.reach:.0f} px; "
-                                 f"support above evidence {joins.support:.2f})")
-    elif bridge:
-        mask, n_bridges = bridge_gaps(mask, w)
-        stages["bridge_gaps"] = (f"run (joined {n_bridges} crack ends to the crack ahead: gaps up to ~2.5 w)"
-                                 if n_bridges else "skipped: no crack end points at another crack")
-    m = mask.astype(np.uint8)
-    if r >= 1:
-        # closing joins crack ends up to ~2r apart; padding with ground first keeps
-        # thin cells along the frame from being filled
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-        pad = r + 1
-        mp = cv2.copyMakeBorder(m, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
-        m = cv2.morphologyEx(mp, cv2.MORPH_CLOSE, kernel)[pad:-pad, pad:-pad]
-        stages["close_gaps"] = f"run (closing by a disk of radius {r} px = 3w/4: gaps up to ~1.5 w closed)"
-    else:
-        stages["close_gaps"] = "skipped: cracks thinner than 2 px"
+    if bridge:
+        mask, stages["bridge_gaps"] = _bridged(mask, w, ridge=ridge, support=support, cell_size=cell_size, roi=roi)
+    m, stages["close_gaps"] = _closed(mask, r)
     ground = m == 0
     if roi is not None:
         ground &= roi
@@ -176,26 +150,7 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
                                f"{INSCRIBED_WIDTHS:g} crack widths across)" if dropped
                                else "skipped: none below the cell-size floor")
     if r >= 1:
-        # the closing also fills the tip of every acute wedge of ground (back to where
-        # the wedge is 1.5 w wide); ground it filled that unclosed ground joins to one
-        # cell alone is that cell's, so the boundaries follow the cracks to the tip
-        # (ground that joins two cells through a gap in a crack stays shared out)
-        ground0 = mask == 0
-        if roi is not None:
-            ground0 &= roi
-        n0, lab0 = cv2.connectedComponents(ground0.astype(np.uint8), connectivity=4)
-        # each cell lies in one unclosed component, so plain assignment maps cell -> component
-        sel = cells > 0
-        comp = np.zeros(n_cells + 1, np.int64)
-        comp[cells[sel]] = lab0[sel]
-        single = np.bincount(comp[1:], minlength=n0) == 1
-        comp_cell = np.zeros(n0, np.int32)
-        own = np.flatnonzero(single[comp[1:]]) + 1
-        comp_cell[comp[own]] = own
-        comp_cell[0] = 0
-        filled = ground0 & (m > 0)
-        cells = cells.copy()
-        cells[filled] = comp_cell[lab0[filled]]
+        cells = _wedge_tips_returned(cells, n_cells, mask, m, roi)
     # give every other pixel to the nearest cell (approximate Euclidean, 5x5 mask)
     src = (cells == 0).astype(np.uint8)
     _, nearest = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
@@ -209,6 +164,67 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
         raise NoInteriorCellsError("the cracks enclose no cell inside the region of interest")
     ground_areas = areas[keep[1:]]
     return CellPartition(labels, n_cells, float(np.sqrt(np.median(cell_areas))), stages, ground_areas)
+
+
+def _bridged(mask, w, *, ridge, support, cell_size, roi) -> tuple[np.ndarray, str]:
+    """The mask with crack ends bridged to the crack ahead (and, with `ridge`, dead ends joined), and the note."""
+    from .mask import bridge_gaps
+
+    if ridge is not None:
+        from .gaps import join_dead_ends
+
+        if cell_size is None:
+            cell_size = _ground_cell_size(mask, w, roi)
+        mask, n_bridges = bridge_gaps(mask, w)
+        joins = join_dead_ends(mask, ridge, w, cell_size=cell_size, roi=roi, support=support)
+        return joins.mask, (f"run (joined {n_bridges} crack ends to the crack ahead across gaps up to ~2.5 w, "
+                            f"then {len(joins.paths)} of {joins.n_ends} dead ends along "
+                            f"minimum-cost paths of crack evidence, reach {joins.reach:.0f} px; "
+                            f"support above evidence {joins.support:.2f})")
+    mask, n_bridges = bridge_gaps(mask, w)
+    return mask, (f"run (joined {n_bridges} crack ends to the crack ahead: gaps up to ~2.5 w)"
+                  if n_bridges else "skipped: no crack end points at another crack")
+
+
+def _closed(mask, r: int) -> tuple[np.ndarray, str]:
+    """The mask (uint8) closed by a disk of radius `r` px, and the note."""
+    m = mask.astype(np.uint8)
+    if r < 1:
+        return m, "skipped: cracks thinner than 2 px"
+    # closing joins crack ends up to ~2r apart; padding with ground first keeps
+    # thin cells along the frame from being filled
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    pad = r + 1
+    mp = cv2.copyMakeBorder(m, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
+    m = cv2.morphologyEx(mp, cv2.MORPH_CLOSE, kernel)[pad:-pad, pad:-pad]
+    return m, f"run (closing by a disk of radius {r} px = 3w/4: gaps up to ~1.5 w closed)"
+
+
+def _wedge_tips_returned(cells, n_cells: int, mask, closed, roi) -> np.ndarray:
+    """The cells with the wedge tips the closing filled given back to the one cell they belong to.
+
+    The closing also fills the tip of every acute wedge of ground (back to where the
+    wedge is 1.5 w wide); ground it filled that unclosed ground joins to one cell alone
+    is that cell's, so the boundaries follow the cracks to the tip (ground that joins
+    two cells through a gap in a crack stays shared out).
+    """
+    ground0 = mask == 0
+    if roi is not None:
+        ground0 &= roi
+    n0, lab0 = cv2.connectedComponents(ground0.astype(np.uint8), connectivity=4)
+    # each cell lies in one unclosed component, so plain assignment maps cell -> component
+    sel = cells > 0
+    comp = np.zeros(n_cells + 1, np.int64)
+    comp[cells[sel]] = lab0[sel]
+    single = np.bincount(comp[1:], minlength=n0) == 1
+    comp_cell = np.zeros(n0, np.int32)
+    own = np.flatnonzero(single[comp[1:]]) + 1
+    comp_cell[comp[own]] = own
+    comp_cell[0] = 0
+    filled = ground0 & (closed > 0)
+    cells = cells.copy()
+    cells[filled] = comp_cell[lab0[filled]]
+    return cells
 
 
 def _ground_cell_size(mask: np.ndarray, w: float, roi: np.ndarray | None) -> float:
