@@ -754,16 +754,24 @@ class Mosaic:
         ...
         crackvision.errors.MosaicError: invalid mosaic: ...cell 0 is not a simple polygon (Self-intersection at (0.5, 0.5))...
         """
-        problems = self._problems()
+        problems = self.problems()
         if problems:
             raise MosaicError("invalid mosaic: " + "; ".join(problems))
         return self
 
-    def _problems(self, names=None) -> list[str]:
+    def problems(self, names=None) -> list[str]:
         """What :meth:`validate` finds wrong, one message per broken invariant (empty if none).
 
         `names`, if given, is a function from a cell index to how messages call it
         (for example the polygon or file feature it came from).
+
+        Examples
+        --------
+        A unit square traced clockwise:
+
+        >>> m = Mosaic([[0, 0], [1, 0], [1, 1], [0, 1]], [0, 3, 2, 1], [0, 4], domain=(0, 0, 1, 1))
+        >>> m.problems(names=lambda f: f"field {f + 1}")
+        ['1 cell(s) are clockwise or have zero area (first: field 1, at (0, 0)); rings must be counter-clockwise with positive area']
         """
         name = names or (lambda f: f"cell {f}")
         problems: list[str] = []
@@ -830,6 +838,8 @@ class Mosaic:
                     "node the segments at their intersections (Mosaic.from_segments does this)"
                 )
         return problems
+
+    _problems = problems   # kept for crackvision/io.py, which calls it by this name
 
     def _same_rings(self, cells) -> bool:
         """Whether the given cells have the same set of nodes."""
@@ -1031,7 +1041,7 @@ class Mosaic:
                         "the polygons do not form one connected region; pass domain= explicitly")
                 domain = as_domain(union)
             mosaic = cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
-            problems = mosaic._problems(names=cell_label)
+            problems = mosaic.problems(names=cell_label)
             if problems:
                 raise _polygon_error([rings[k] for k in source], domain, cell_label) or MosaicError(
                     "the polygons do not make a valid mosaic: " + "; ".join(problems))
@@ -1119,7 +1129,7 @@ class Mosaic:
             edges = np.unique(np.sort(np.column_stack([ea[keep], eb[keep]]), axis=1), axis=0)
             cell_nodes, cell_offsets, nodes = cells_of_graph(nodes, edges, domain)
             mosaic = cls(nodes, cell_nodes, cell_offsets, domain=domain, units=units, interior=interior)
-            problems = mosaic._problems()
+            problems = mosaic.problems()
             if problems:
                 raise MosaicError(
                     "the segments do not make a valid mosaic (cracks that meet each other or the domain boundary at "

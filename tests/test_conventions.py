@@ -55,3 +55,8 @@ def test_networkx_graphs_of_a_square_grid():
     assert cells.number_of_edges() == 12
     assert np.allclose([d["length"] for *_, d in cells.edges(data=True)], side)
     assert sorted(d for _, d in cells.degree()) == [2] * 4 + [3] * 4 + [4]
+    # Mosaic.to_networkx is the crack graph, attributes and all
+    g = m.to_networkx()
+    assert dict(g.nodes(data=True)) == dict(cracks.nodes(data=True))
+    assert {frozenset((u, v)): d for u, v, d in g.edges(data=True)} == \
+        {frozenset((u, v)): d for u, v, d in cracks.edges(data=True)}

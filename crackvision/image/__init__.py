@@ -6,7 +6,10 @@ Stages, one module each: :mod:`~crackvision.image.load` (files → grey + ROI),
 :mod:`~crackvision.image.gaps` (dead ends joined along minimum-cost paths),
 :mod:`~crackvision.image.skeleton` (cells and the medial-axis boundaries between
 them), :mod:`~crackvision.image.packing` (scenes of walled cells: comb, foam),
-:mod:`~crackvision.image.graph` (junctions, rings, refinement, Mosaic),
+:mod:`~crackvision.image.junctions` (junction nodes and cell rings),
+:mod:`~crackvision.image.refine` (sub-pixel node refinement),
+:mod:`~crackvision.image.repair` (rings made valid after refinement),
+:mod:`~crackvision.image.graph` (those three assembled into the Mosaic),
 :mod:`~crackvision.image.network` (traced cracks, widths, generations),
 :mod:`~crackvision.image.confidence` (how far a photo is understood), and
 :mod:`~crackvision.image.pipeline`, whose :func:`extract_mosaic` runs them all.
