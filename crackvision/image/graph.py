@@ -47,7 +47,7 @@ class GraphInfo:
     cell_labels: np.ndarray | None = None   # (F,) the label of each cell of the mosaic
 
 
-def _frame_domain(labels: np.ndarray) -> np.ndarray:
+def _touching_frame(labels: np.ndarray) -> np.ndarray:
     """(labels.max() + 1,) bool: the labels of cells touching label 0 (the frame or the ROI edge)."""
     lp = np.pad(labels, 1)
     border = np.zeros(int(labels.max()) + 1, bool)
@@ -62,7 +62,7 @@ def _assemble(pos, labels, rings: Rings, *, scale, roi_used, units):
     Returns the mosaic, which rings were kept, and which of `pos` it uses.
     """
     H, W = labels.shape
-    interior = ~_frame_domain(labels)[rings.cell]   # cells touching label 0 are not interior
+    interior = ~_touching_frame(labels)[rings.cell]   # cells touching label 0 are not interior
     flat, offsets, good = clean_flat_rings(pos, rings.nodes, rings.sizes, return_kept=True)
     used = np.zeros(len(pos), bool)
     used[flat] = True
