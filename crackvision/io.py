@@ -124,7 +124,7 @@ def mosaic_to_dict(mosaic: Mosaic, *, frame: str = "cartesian") -> dict:
         "cell_nodes": mosaic.cell_nodes.tolist(),
         "cell_offsets": mosaic.cell_offsets.tolist(),
         "interior": mosaic.interior.tolist(),
-        "interior_explicit": bool(mosaic._explicit_interior),
+        "interior_explicit": bool(mosaic.interior_explicit),
         "domain": _domain_to_lists(mosaic.domain),
     }
 
@@ -371,7 +371,7 @@ def mosaic_to_geojson(mosaic: Mosaic, *, layer: str = "cells", frame: str = "car
         features = _edge_features(mosaic, frame, units, network)
     meta = {"format": FORMAT, "version": FORMAT_VERSION, "layer": layer, "frame": frame,
             "axes": "x = column, y = -row of the photo, in units" if frame == "image" else "x, y (y up), in units",
-            "units": units, "tau_deg": float(tau), "interior_explicit": bool(mosaic._explicit_interior),
+            "units": units, "tau_deg": float(tau), "interior_explicit": bool(mosaic.interior_explicit),
             "n_cells": mosaic.n_cells, "n_nodes": mosaic.n_nodes, "n_edges": mosaic.n_edges}
     if layer == "cells":
         dom = mosaic.domain
@@ -537,13 +537,13 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None, with_frame: bool 
         m = Mosaic(nodes, np.concatenate(rings), np.concatenate([[0], np.cumsum(sizes)]),
                    domain=domain if domain is not None else _union_outline([c for c, _, _ in cells]),
                    units=units, interior=interior)
-        problems = m._problems(names=lambda f: labels[order[f]])
+        problems = m.problems(names=lambda f: labels[order[f]])
         if problems:
             raise MosaicError("the GeoJSON's cells do not make a valid mosaic: " + "; ".join(problems))
         return (m, frame) if with_frame else m
     traced = Mosaic.from_polygons([c for c, _, _ in cells], domain=domain, units=units, labels=labels)
     m = traced.to_junctions()
-    problems = m._problems(names=lambda f: labels[f])
+    problems = m.problems(names=lambda f: labels[f])
     if problems:
         raise MosaicError("the cells, with their traced cracks straightened into chords between junctions, do not "
                           "make a valid mosaic (trace the cracks with vertices at their bends and junctions): "
@@ -665,7 +665,7 @@ def write_mosaic(mosaic: Mosaic, path, *, frame: str = "cartesian", tau: float |
                 f, format=np.array(FORMAT), version=np.array(FORMAT_VERSION), units=np.array(mosaic.units),
                 frame=np.array(frame),
                 nodes=mosaic.nodes, cell_nodes=mosaic.cell_nodes, cell_offsets=mosaic.cell_offsets,
-                interior=mosaic.interior, interior_explicit=np.array(mosaic._explicit_interior),
+                interior=mosaic.interior, interior_explicit=np.array(mosaic.interior_explicit),
                 domain_exterior=np.asarray(d["domain"]["exterior"], dtype=float),
                 domain_holes=np.concatenate(holes) if holes else np.zeros((0, 2)),
                 domain_hole_sizes=np.array([len(h) for h in holes], dtype=np.int64),
@@ -762,7 +762,7 @@ def read_mosaic(path, *, units: str | None = None, with_frame: bool = False):
                 m, frame = mosaic_from_dict(data, with_frame=True)
                 if units is not None:
                     m = Mosaic(m.nodes, m.cell_nodes, m.cell_offsets, domain=m.domain, units=units,
-                               interior=m.interior if m._explicit_interior else None)
+                               interior=m.interior if m.interior_explicit else None)
                 return (m, frame) if with_frame else m
         except (InputFileError, MosaicError) as exc:
             raise type(exc)(f"{path}: {exc}") from None

@@ -38,7 +38,7 @@ import numpy as np
 
 from crackvision.errors import CrackvisionError, InputFileError, ParameterError
 
-from .run import TRAJECTORY_COLUMNS, _draw_seed
+from .run import TRAJECTORY_COLUMNS, draw_seed
 
 __all__ = ["run_ensemble", "EnsembleResult", "ensemble_members", "ensemble_summary", "read_ensemble",
            "write_summary_csv", "read_summary_csv", "run_member", "SWEEPABLE", "QUANTILES", "ENSEMBLE_FORMAT"]
@@ -265,7 +265,7 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
         held = read_ensemble(out)
         if rng_seed is None:
             rng_seed = held["seeds"][0] if held.get("seeds") else 0
-    seed0 = _draw_seed(rng_seed) if rng_seed is None else rng_seed
+    seed0 = draw_seed(rng_seed) if rng_seed is None else rng_seed
     members = ensemble_members(ensemble=ensemble, sweep=sweep, rng_seed=seed0)
     _check_member_options(options, members)
     spec = _spec({k: options[k] for k in sorted(options)}, sweep, [seed0 + j for j in range(int(ensemble))], ensemble)

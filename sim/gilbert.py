@@ -35,7 +35,7 @@ __all__ = ["gilbert_tessellation", "gilbert_cracks", "DIRECTIONS"]
 DIRECTIONS = ("uniform", "orthogonal")
 
 
-def _check_size_and_seeds(n_seeds, size) -> tuple[int, float]:
+def check_size_and_seeds(n_seeds, size) -> tuple[int, float]:
     try:
         L = float(size)
     except (TypeError, ValueError):
@@ -126,7 +126,7 @@ def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None,
     >>> len(np.unique(a.round(9))), round(float(np.ptp(a)), 9)        # two families, 90° apart
     (2, 90.0)
     """
-    M, L = _check_size_and_seeds(n_seeds, size)
+    M, L = check_size_and_seeds(n_seeds, size)
     directions = _check_directions(directions)
     gen = np.random.default_rng(rng)
     seeds = gen.uniform(0.0, L, size=(M, 2))
@@ -268,7 +268,7 @@ def gilbert_tessellation(n_seeds: int = 120, *, size: float = 100.0, rng=None, u
     >>> sorted(set(np.round(junction_angles(o), 6).tolist()))       # every junction a right-angled T
     [90.0, 180.0]
     """
-    M, L = _check_size_and_seeds(n_seeds, size)
+    M, L = check_size_and_seeds(n_seeds, size)
     directions = _check_directions(directions)
     g = gilbert_cracks(M, size=L, rng=rng, directions=directions)
     mosaic = Mosaic.from_segments(g["segments"], domain=(0.0, 0.0, L, L), units=units)

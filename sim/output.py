@@ -76,7 +76,7 @@ def write_animation(result: SimulationResult, path, *, max_frames: int = MAX_GIF
     if len(frames) > max_frames:
         pick = np.unique(np.linspace(0, len(frames) - 1, max_frames).round().astype(int))
         frames = [frames[i] for i in pick]
-    fig = plots._figure(5, 5)
+    fig = plots.new_figure(5, 5)
     ax = fig.subplots()
     writer = PillowWriter(fps=fps)
     with writer.saving(fig, str(path), dpi=80):

@@ -71,7 +71,8 @@ LOG_TIME_CHANGE = 0.5
 LOG_TIME_FRACTION = 0.1
 
 
-def _figure(w: float, h: float) -> Figure:
+def new_figure(w: float, h: float) -> Figure:
+    """A figure with its own Agg canvas and constrained layout (never pyplot: the caller's backend is left alone)."""
     fig = Figure(figsize=(w, h), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
@@ -214,7 +215,7 @@ def draw_mosaic(ax, mosaic: Mosaic, *, color: str = "k", linewidth: float = 0.8,
 
 def figure_mosaics(result) -> Figure:
     """The initial and the final mosaic side by side."""
-    fig = _figure(10, 5.2)
+    fig = new_figure(10, 5.2)
     axes = fig.subplots(1, 2)
     t = result.trajectory
     time, cycle, use_T = _run_time(t)
@@ -230,7 +231,7 @@ def figure_mosaics(result) -> Figure:
 
 def figure_angle_histograms(result) -> Figure:
     """Junction-angle histograms of the initial and final mosaic (the 90° → 120° shift), labelled by T and cycle."""
-    fig = _figure(7, 4)
+    fig = new_figure(7, 4)
     ax = fig.subplots()
     time, cycle, use_T = _run_time(result.trajectory)
     edges = result.angle_bin_edges
@@ -257,7 +258,7 @@ def figure_metrics(result) -> Figure:
 
     The time axis is logarithmic when λ settles early (module notes).
     """
-    fig = _figure(7, 10.5)
+    fig = new_figure(7, 10.5)
     names = (("lambda", "λ"), ("p", "p"), ("d_H_rel", "d_H / √⟨A⟩"), ("d_M_rel", "d_M / √⟨A⟩"), ("n", "n"),
              ("v", "v"))
     axes = fig.subplots(len(names), 1, sharex=True)
@@ -286,7 +287,7 @@ def figure_trajectory(result) -> Figure:
     Poisson–Voronoi, CVT and regular hexagons. On the (D, λ) plane those without
     a tabulated D are a dotted vertical line at their λ.
     """
-    fig = _figure(11, 4.8)
+    fig = new_figure(11, 4.8)
     ax_nv, ax_dl = fig.subplots(1, 2)
     t = result.trajectory
     time, _cycle, use_T = _run_time(t)
@@ -353,7 +354,7 @@ def figure_energy(result) -> Figure:
     Each panel shows the recorded cycles, the fitted line, and β, R² and the
     cycles fitted; E is the run's E = γ ΣA + η L (E = L at the defaults γ = 0, η = 1).
     """
-    fig = _figure(13, 4.4)
+    fig = new_figure(13, 4.4)
     axes = fig.subplots(1, len(_ENERGY_LABELS))
     t = result.trajectory
     time, _cycle, use_T = _run_time(t)
@@ -415,7 +416,7 @@ def figure_ensemble_bands(summary: dict, metrics=(("lambda", "λ"), ("n", "n"), 
     early (module notes). The cycles are labelled along the top when every group
     has the same T at each cycle.
     """
-    fig = _figure(7, 2.0 * len(metrics) + 0.8)
+    fig = new_figure(7, 2.0 * len(metrics) + 0.8)
     axes = np.atleast_1d(fig.subplots(len(metrics), 1, sharex=True))
     colors = ("#4c72b0", "#c44e52", "#55a868", "#8172b2", "#ccb974", "#64b5cd", "#8c8c8c", "#e17c05")
     times = {group: _group_time(entry) for group, entry in summary.items()}

@@ -35,7 +35,7 @@ from crackvision.metrics import compute_metrics, fit_energy_power_law
 from crackvision.mosaic import Mosaic
 from crackvision.topology import TopologyEvent, absorb_cell, merge_cell, replay, t2_point
 
-from .gilbert import _check_size_and_seeds, gilbert_tessellation
+from .gilbert import check_size_and_seeds, gilbert_tessellation
 from .springs import InstabilityError, SpringModel, SpringParameters, broken_cells
 
 __all__ = ["run_simulation", "rerun", "SimulationResult", "load_initial_mosaic", "estimate_work", "WorkEstimate",
@@ -288,7 +288,7 @@ def _size_and_seeds(n_seeds, size) -> tuple[int, float]:
     """M and L of a Gilbert tessellation, checked: L at most the largest coordinate a mosaic holds."""
     from crackvision.mosaic import MAX_COORDINATE
 
-    M, L = _check_size_and_seeds(n_seeds, size)
+    M, L = check_size_and_seeds(n_seeds, size)
     if L > MAX_COORDINATE:
         raise ParameterError(f"size (L) = {L:g} is beyond {MAX_COORDINATE:g}, the largest coordinate a mosaic "
                              "holds; give the side in a larger unit")
@@ -493,7 +493,7 @@ def run_simulation(initial: Mosaic | None = None, *, a: float = 0.05, b: float =
     gilbert = initial is None
     if gilbert:
         M, L = _size_and_seeds(n_seeds, size)
-        seed = _draw_seed(rng)
+        seed = draw_seed(rng)
         if directions == "uniform":
             initial = gilbert_tessellation(M, size=L, rng=seed)
         else:
@@ -741,7 +741,7 @@ def t2_point_or_none(mosaic: Mosaic, cell: int):
         return None
 
 
-def _draw_seed(rng) -> int:
+def draw_seed(rng) -> int:
     """An integer seed: `rng` itself if it is one, else drawn from it (or from fresh entropy)."""
     if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
         if rng < 0:

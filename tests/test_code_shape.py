@@ -18,8 +18,7 @@ ROOT = Path(__file__).parent.parent
 LIMIT = 80
 # the modules each rule holds (the rest of the tree is listed by running this file)
 HELD_LENGTH = ["crackvision/image", "crackvision/mosaic.py", "crackvision/planar.py"]
-HELD_PRIVATE = HELD_LENGTH + ["crackvision/synth.py", "crackvision/graphs.py", "crackvision/metrics.py",
-                              "crackvision/hausdorff.py", "crackvision/resolution.py"]
+HELD_PRIVATE = ["crackvision", "sim"]  # the whole tree
 
 
 def long_functions(paths, limit: int = LIMIT) -> list[tuple[str, str, int, bool]]:
