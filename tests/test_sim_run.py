@@ -327,3 +327,17 @@ def test_run_on_a_domain_of_many_short_sides_stays_inside():
     assert r.final.cell_areas.sum() == pytest.approx(circ.area, rel=1e-12)
     assert shapely.covers(circ.buffer(1e-9), shapely.points(r.final.nodes)).all()
     r.final.validate()
+
+
+def test_a_hundred_seeds_of_the_papers_setup_all_finish():
+    removed_cells = events = 0
+    for seed in range(100):
+        r = run_simulation(rng=seed, metrics=False)
+        assert r.converged, seed
+        assert r.final.n_cells == r.initial.n_cells - sum(e.removed for e in r.events)
+        assert r.final.cell_areas.sum() == pytest.approx(1e4, rel=1e-12)
+        assert (r.final.cell_signed_areas > 0).all()
+        events += len(r.events)
+        removed_cells += sum(e.removed for e in r.events)
+    # T2 events are rare (docs/simulation.md counts them): at most one cell in a hundred is removed
+    assert events >= 1 and removed_cells <= 0.01 * 100 * 121
