@@ -465,8 +465,8 @@ def _duration(seconds: float) -> str:
 
 
 def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: str, cracks: str,
-            scale: str | None, tau: float, n_boot: int) -> None:
-    """Place photos on simulated trajectories, and compare photos or runs with each other."""
+            scale: str | None, tau: float, n_boot: int, systematics: bool) -> None:
+    """Place photos on simulated trajectories or ensembles (maturity time T), and compare photos or runs with each other."""
     import json as _json
 
     from .compare import compare as compare_sources
@@ -479,7 +479,7 @@ def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: s
     try:
         result = compare_sources(*sources, measure_kwargs={"preset": preset, "cracks": cracks, "scale": scale,
                                                            "tau": tau, "n_boot": n_boot},
-                                 progress=lambda k, name: bar.update(k, f"{Path(name).name} ..."))
+                                 systematics=systematics, progress=lambda k, name: bar.update(k, f"{Path(name).name} ..."))
     finally:
         bar.close()
     if plot is not None:
@@ -644,6 +644,9 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance, degrees. Default 10.")
     arg("--n-boot", type=int, default=1000, metavar="K", help="Bootstrap resamples for the standard errors (>= 2). "
         "Default 1000.")
+    arg("--systematics", action="store_true", help="Also measure every photo with the presets fast, balanced, "
+        "accurate and tau 5, 10, 15 degrees (a mosaic file: tau only), and widen its maturity range by the spread "
+        "(docs/compare.md).")
     return p, subs
 
 

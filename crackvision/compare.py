@@ -46,7 +46,7 @@ from .errors import InputFileError, MosaicError, ParameterError, reading
 from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES, check_options
 from .mosaic import Mosaic
 
-__all__ = ["compare", "Comparison", "Observation", "Trajectory", "load_source", "place_on_trajectory",
+__all__ = ["compare", "Comparison", "Observation", "Trajectory", "Band", "load_source", "place_on_trajectory",
            "compare_observations", "read_trajectory_csv", "load_ensemble_group", "PLACEMENT_METRICS"]
 
 #: Metrics of the (n, v, D, λ) domain used to place an observation on a trajectory.
@@ -403,73 +403,285 @@ def _num(x):
     return float(x) if _finite(x) else None
 
 
-def place_on_trajectory(obs: Observation, traj: Trajectory) -> dict:
-    """Place an observation on a trajectory in the (n, v, D, λ) domain.
+@dataclass
+class Band:
+    """A trajectory over maturity time T: the mean of (n, v, D, λ) and the spread between seeds at every T.
 
-    χ²(t) = Σ_k (x_k − m_k(t))² / (σ_obs,k² + σ_run,k²) over k ∈ {n, v, D, λ},
-    σ_obs the observation's bootstrap standard error and σ_run that of the
-    run's final mosaic (the run's own sampling error, taken as the same at every
-    cycle). The nearest cycle minimises χ²; the consistent range is where
-    χ²(t) ≤ χ²_min + 3.84; the observation is consistent with the trajectory
-    when χ²_min is below the 95 % quantile of χ² with 3 degrees of freedom.
-    Correlations between the metrics (v ≈ 2n) are ignored, which makes the
-    test conservative in the direction of declaring consistency less often.
+    Attributes
+    ----------
+    name : str
+        The run or ensemble (group) it comes from.
+    T : (G,) float
+        The time grid: the dimensionless maturity time T of the runs (the
+        ``T`` column of ``trajectory.csv``), or the cycle number for runs
+        written without it (``time == "cycle"``).
+    mean : dict of (G,) float
+        (n, v, D, λ) of the run, or the mean of the members at every T.
+    sd : dict of (G,) float or None
+        The standard deviation between members (ddof = 1) at every T; None for a
+        single run (the spread between seeds is unknown).
+    count : (G,) int
+        Members with a value at every T.
+    cycles : (G,) int or None
+        The cycle of every grid point (a single run only).
+    time : str
+        ``"T"`` or ``"cycle"``.
+    members : list of Trajectory
+        The runs the band is made of (one for a single run).
+    notes : list of str
+        What the band could not do (no T column, ...).
+    """
 
-    Returns a JSON-ready dict.
+    name: str
+    T: np.ndarray
+    mean: dict
+    sd: dict | None
+    count: np.ndarray
+    cycles: np.ndarray | None
+    time: str
+    members: list = field(repr=False, default_factory=list)
+    notes: list = field(default_factory=list)
+
+    @property
+    def ensemble(self) -> bool:
+        return self.sd is not None
+
+
+def _time_axis(traj: Trajectory) -> np.ndarray | None:
+    """The maturity time T of every row of a run, or None if the run has no (finite) T column."""
+    t = traj.table.get("T")
+    if t is None:
+        return None
+    t = np.asarray(t, dtype=float)
+    return t if np.isfinite(t).all() else None
+
+
+def _member_rows(traj: Trajectory) -> np.ndarray:
+    M = np.column_stack([np.asarray(traj.table[k], dtype=float) for k in PLACEMENT_METRICS])
+    return np.flatnonzero(np.isfinite(M).all(axis=1))
+
+
+def _band(traj: Trajectory) -> Band:
+    """The band of a run (its own trajectory) or of an ensemble group (its members interpolated onto one T grid)."""
+    runs = traj.members or [traj]
+    times = [_time_axis(r) for r in runs]
+    notes = []
+    time = "T"
+    if any(t is None for t in times):
+        time = "cycle"
+        times = [r.cycles.astype(float) for r in runs]
+        notes.append("the run(s) have no maturity time T (trajectory.csv without a T column: simulated by an older "
+                     "crackvision): placed by cycle number instead, which is not comparable between parameters")
+    if not traj.members:
+        rows = _member_rows(traj)
+        if not len(rows):
+            raise InputFileError(f"{traj.name}: no cycle of the trajectory has all of {', '.join(PLACEMENT_METRICS)}")
+        return Band(name=traj.name, T=times[0][rows], mean={k: np.asarray(traj.table[k], float)[rows]
+                                                             for k in PLACEMENT_METRICS},
+                    sd=None, count=np.ones(len(rows), np.int64), cycles=traj.cycles[rows].astype(np.int64),
+                    time=time, members=[traj], notes=notes)
+    grid = np.unique(np.concatenate([t[_member_rows(r)] for r, t in zip(runs, times)]))
+    stack = {k: np.full((len(runs), len(grid)), np.nan) for k in PLACEMENT_METRICS}
+    for j, (r, t) in enumerate(zip(runs, times)):
+        rows = _member_rows(r)
+        if not len(rows):
+            continue
+        tr = t[rows]
+        inside = (grid >= tr[0]) & (grid <= tr[-1])
+        held = grid > tr[-1] if r.run.get("converged") else np.zeros(len(grid), bool)  # a converged run stays put
+        for k in PLACEMENT_METRICS:
+            y = np.asarray(r.table[k], float)[rows]
+            stack[k][j, inside] = np.interp(grid[inside], tr, y)
+            stack[k][j, held] = y[-1]
+    count = np.isfinite(stack["lambda"]).sum(axis=0)
+    keep = count >= min(2, len(runs))
+    if not keep.any():
+        raise InputFileError(f"{traj.name}: no maturity time at which two members of the ensemble have metrics")
+    with np.errstate(invalid="ignore"):
+        mean = {k: np.nanmean(stack[k][:, keep], axis=0) for k in PLACEMENT_METRICS}
+        sd = {k: (np.nanstd(stack[k][:, keep], axis=0, ddof=1) if len(runs) > 1 else np.zeros(int(keep.sum())))
+              for k in PLACEMENT_METRICS}
+    if len(runs) == 1:
+        notes.append("an ensemble of one run: the spread between seeds is unknown")
+    return Band(name=traj.name, T=grid[keep], mean=mean, sd=sd if len(runs) > 1 else None, count=count[keep],
+                cycles=None, time=time, members=runs, notes=notes)
+
+
+def _run_se(traj: Trajectory, keys: list) -> np.ndarray:
+    """The run's own bootstrap standard error of each metric (of its final mosaic; the mean over members)."""
+    finals = [m.final for m in traj.members] if traj.members else [traj.final]
+    out = []
+    for k in keys:
+        se = np.array([f.se.get(k, np.nan) if f is not None else np.nan for f in finals], dtype=float)
+        out.append(float(np.nanmean(se)) if np.isfinite(se).any() else np.nan)
+    return np.array(out)
+
+
+def _range_rows(chi2: np.ndarray) -> tuple[int, int]:
+    """The first and last grid points with χ² ≤ χ²_min + 3.84."""
+    inside = np.flatnonzero(chi2 <= chi2.min() + DELTA_CHI2_95)
+    return int(inside.min()), int(inside.max())
+
+
+def _t_range(chi2: np.ndarray, T: np.ndarray) -> list:
+    lo, hi = _range_rows(chi2)
+    return [float(T[lo]), float(T[hi])]
+
+
+def _away_from_end(Z: np.ndarray, end: int) -> int:
+    """The grid point nearest to the end point `end` (0 or -1) that is at least one standard error away from it."""
+    d = np.sqrt(((Z - Z[end]) ** 2).sum(axis=1))
+    far = np.flatnonzero(d >= 1.0)
+    if not len(far):
+        return 0 if end == -1 else len(Z) - 1
+    return int(far[-1] if end == -1 else far[0])
+
+
+def _position(x: np.ndarray, M: np.ndarray, sig2: np.ndarray, best: int, off: bool) -> str:
+    """``before``, ``beyond``, ``off`` or ``within``: where `x` lies against the band `M` (G, K)."""
+    last = len(M) - 1
+    if best == last and last > 0:
+        s = np.sqrt(sig2[last])
+        Z = M / s
+        step = Z[-1] - Z[_away_from_end(Z, -1)]
+        if float(np.dot(x / s - Z[-1], step)) > 0:
+            return "beyond"
+    if best == 0 and last > 0:
+        s = np.sqrt(sig2[0])
+        Z = M / s
+        step = Z[_away_from_end(Z, 0)] - Z[0]
+        if float(np.dot(x / s - Z[0], step)) < 0:
+            return "before"
+    return "off" if off else "within"
+
+
+def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict | None = None) -> dict:
+    """Place an observation on a run's or an ensemble's band in the (n, v, D, λ) domain, over maturity time T.
+
+    χ²(T) = Σ_k (x_k − m_k(T))² / (se_obs,k² + sd_seed,k(T)² + sys_k²) over
+    k ∈ {n, v, D, λ}: se_obs the observation's bootstrap standard error,
+    m_k(T) and sd_seed,k(T) the mean and the spread between the members of an
+    ensemble at the same T (the members interpolated onto one T grid), sys_k the
+    half-range of the observation's metrics over presets and τ (`systematics`,
+    else 0). For a single run the spread between seeds is unknown: the run's
+    own bootstrap standard error (of its final mosaic) stands in for it, and the
+    result says so. The nearest T minimises χ²; the range is where
+    χ²(T) ≤ χ²_min + 3.84. The position is ``before`` (best at the band's first
+    T, the observation further back along the direction of travel there),
+    ``beyond`` (best at its last T, further along), ``off`` (χ²_min above the
+    95 % quantile of χ² with 3 degrees of freedom) or ``within``; only
+    ``within`` places a maturity (``nearest_T`` and ``T_range`` are None
+    otherwise). Correlations between the metrics are ignored (docs/compare.md).
+
+    Parameters
+    ----------
+    obs : Observation
+    traj : Trajectory
+        A run, or an ensemble group (:func:`load_ensemble_group`).
+    systematics : dict, optional
+        ``{"sys": {metric: half-range}, ...}`` from the observation measured
+        with other presets and τ (:func:`compare` with ``systematics=True``).
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``position``, ``nearest_T``, ``T_range``, ``band_T``,
+        ``closest_T``, ``nearest_cycle`` and ``cycle_range`` (a single run),
+        ``chi2``, ``dof``, ``chi2_95``, ``p_value``, ``consistent``,
+        ``uncertainty`` (the components per metric), ``T_range_by_uncertainty``,
+        ``differences``, ``notes``.
     """
     from scipy import stats
 
+    band = _band(traj)
     keys = [k for k in PLACEMENT_METRICS if _finite(obs.values.get(k))]
     if not keys:
         raise ParameterError(f"{obs.name}: no metric of (n, v, D, lambda) to place on the trajectory")
-    sig2 = []
-    for k in keys:
-        so = obs.se.get(k)
-        sr = traj.final.se.get(k) if traj.final is not None else None
-        if not _finite(so) or not _finite(sr):
-            raise ParameterError(
-                f"{obs.name}: no standard error for {k}; measure with n_boot > 0 (e.g. --n-boot 1000)"
-            )
-        sig2.append(max(so**2 + sr**2, 1e-30))
-    sig2 = np.array(sig2)
-    M = np.column_stack([traj.table[k] for k in keys])
-    x = np.array([obs.values[k] for k in keys])
-    ok = np.isfinite(M).all(axis=1)
-    if not ok.any():
-        raise InputFileError(f"{traj.name}: no cycle of the trajectory has all of {', '.join(keys)}")
-    chi2 = np.where(ok, (((M - x) ** 2) / sig2).sum(axis=1), np.inf)
+    se_obs = np.array([obs.se.get(k, np.nan) for k in keys], dtype=float)
+    if not np.isfinite(se_obs).all():
+        k = keys[int(np.flatnonzero(~np.isfinite(se_obs))[0])]
+        raise ParameterError(f"{obs.name}: no standard error for {k}; measure with n_boot > 0 (e.g. --n-boot 1000)")
+    se_run = _run_se(traj, keys)
+    notes = list(band.notes)
+    G = len(band.T)
+    if band.ensemble:
+        seed2 = np.column_stack([band.sd[k] for k in keys]) ** 2
+        seeds_how = f"the spread between the {len(band.members)} runs of the ensemble at the same {band.time}"
+    else:
+        if not np.isfinite(se_run).all():
+            k = keys[int(np.flatnonzero(~np.isfinite(se_run))[0])]
+            raise ParameterError(f"{traj.name}: no standard error for {k} of the run's final mosaic; measure with "
+                                 "n_boot > 0 (e.g. --n-boot 1000)")
+        seed2 = np.broadcast_to(se_run ** 2, (G, len(keys)))
+        seeds_how = "unknown (a single run): the run's own bootstrap standard error stands in for it"
+        notes.append("seed-to-seed spread unknown (a single run): the run's own bootstrap standard error stands in "
+                     "for it, and runs of other seeds differ by more than that; compare against an ensemble "
+                     "(crackvision simulate --ensemble K) for an honest range")
+    sys = np.zeros(len(keys))
+    if systematics is not None:
+        sys = np.array([systematics["sys"].get(k, 0.0) for k in keys], dtype=float)
+        notes.extend(systematics.get("notes", []))
+    seed2 = np.where(np.isfinite(seed2), seed2, 0.0)
+    M = np.column_stack([band.mean[k] for k in keys])
+    x = np.array([obs.values[k] for k in keys], dtype=float)
+
+    def chi2_of(sig2):
+        return (((M - x) ** 2) / np.maximum(sig2, 1e-30)).sum(axis=1)
+
+    boot2 = np.broadcast_to(se_obs ** 2 + np.where(np.isfinite(se_run), se_run, 0.0) ** 2, (G, len(keys)))
+    sig2 = se_obs ** 2 + seed2 + sys ** 2
+    chi2 = chi2_of(sig2)
     best = int(np.argmin(chi2))
-    within = np.flatnonzero(chi2 <= chi2[best] + DELTA_CHI2_95)
     dof = max(len(keys) - 1, 1)
+    chi2_95 = float(stats.chi2.ppf(0.95, dof))
     p_value = float(stats.chi2.sf(chi2[best], dof))
-    rows = np.flatnonzero(ok)  # cycles with metrics (a run may record them every k cycles)
-    first, last = int(rows[0]), int(rows[-1])
-    position = "within"
-    if best == last:  # beyond the end if the photo lies further along the last direction of travel
-        step = M[last] - M[rows[max(0, len(rows) - 6)]]
-        position = "beyond end" if float(np.dot((x - M[last]) / np.sqrt(sig2), step / np.sqrt(sig2))) > 0 else "at end"
-    elif best == first:
-        step = M[rows[min(len(rows) - 1, 5)]] - M[first]
-        position = "before start" if float(np.dot((x - M[first]) / np.sqrt(sig2), step / np.sqrt(sig2))) < 0 \
-            else "at start"
-    return {
+    position = _position(x, M, sig2, best, chi2[best] > chi2_95)
+    placed = position == "within"
+    single = not band.ensemble and band.cycles is not None
+    t_range = _t_range(chi2, band.T)
+    by_uncertainty = {"bootstrap": _t_range(chi2_of(boot2), band.T)}
+    if band.ensemble:
+        by_uncertainty["bootstrap+seeds"] = _t_range(chi2_of(se_obs ** 2 + seed2), band.T)
+    if systematics is not None:
+        by_uncertainty["bootstrap+seeds+systematics"] = t_range
+    out = {
         "observation": obs.name,
         "run": traj.name,
+        "kind": "ensemble" if traj.members else "run",
+        "runs": len(band.members),
+        "time": band.time,
         "metrics": keys,
-        "nearest_cycle": int(traj.cycles[best]),
-        "cycle_range": [int(traj.cycles[within.min()]), int(traj.cycles[within.max()])],
-        "run_cycles": [int(traj.cycles[first]), int(traj.cycles[last])],
         "position": position,
+        "nearest_T": float(band.T[best]) if placed else None,
+        "T_range": t_range if placed else None,
+        "band_T": [float(band.T[0]), float(band.T[-1])],
+        "closest_T": float(band.T[best]),
+        "nearest_cycle": int(band.cycles[best]) if placed and single else None,
+        "cycle_range": [int(band.cycles[i]) for i in _range_rows(chi2)] if placed and single else None,
+        "run_cycles": [int(band.cycles[0]), int(band.cycles[-1])] if single else None,
         "chi2": float(chi2[best]),
         "dof": dof,
+        "chi2_95": chi2_95,
         "p_value": p_value,
         "consistent": bool(p_value >= 0.05),
+        "systematics": systematics is not None,
+        "T_range_by_uncertainty": by_uncertainty if placed else None,
+        "uncertainty": {
+            "seed_spread": seeds_how,
+            "per_metric": {k: {"se_obs": float(se_obs[i]), "sd_seed": float(np.sqrt(seed2[best, i])),
+                               "sys": float(sys[i]), "sigma": float(np.sqrt(sig2[best, i]))}
+                           for i, k in enumerate(keys)},
+        },
         "differences": {
             k: {"observation": float(x[i]), "run": float(M[best, i]), "difference": float(x[i] - M[best, i]),
-                "sigma": float(np.sqrt(sig2[i])), "z": float((x[i] - M[best, i]) / np.sqrt(sig2[i]))}
+                "sigma": float(np.sqrt(sig2[best, i])), "z": float((x[i] - M[best, i]) / np.sqrt(sig2[best, i]))}
             for i, k in enumerate(keys)
         },
+        "notes": notes,
     }
+    if systematics is not None:
+        out["systematics_variants"] = systematics.get("variants", [])
+    return out
 
 
 def compare_observations(a: Observation, b: Observation, *, level: float = 0.95) -> dict:
@@ -523,6 +735,61 @@ def compare_observations(a: Observation, b: Observation, *, level: float = 0.95)
     }
 
 
+#: The presets and corner tolerances (degrees) over which ``systematics=True`` re-measures an observation.
+SYSTEMATIC_PRESETS = ("fast", "balanced", "accurate")
+SYSTEMATIC_TAUS = (5.0, 10.0, 15.0)
+
+
+def _variants(source, kw: dict) -> tuple[list, list]:
+    """The measurements of `source` with other presets (photos) and τ: (list of (label, Observation), notes)."""
+    from .errors import CrackvisionError
+
+    photo = not isinstance(source, Mosaic) and Path(os.fspath(source)).suffix.lower() in PHOTO_SUFFIXES
+    preset, tau = kw.get("preset", "balanced"), float(kw.get("tau", 10.0))
+    settings = [(p, tau) for p in SYSTEMATIC_PRESETS] if photo else []
+    settings += [(preset if photo else None, t) for t in SYSTEMATIC_TAUS]
+    settings = list(dict.fromkeys(settings))
+    notes = [] if photo else ["systematics of a mosaic file (not a photo): only tau varies (5, 10, 15 degrees); "
+                              "there is no image preset to vary"]
+    out = []
+    for p, t in settings:
+        label = {"tau": t} if p is None else {"preset": p, "tau": t}
+        try:
+            o = load_source(source, measure_kwargs={**kw, **label, "n_boot": 0})
+        except CrackvisionError as exc:
+            notes.append(f"systematics: {label} could not be measured ({' '.join(str(exc).split())}); left out")
+            continue
+        out.append((label, o))
+    return out, notes
+
+
+def _systematics(variants: list, notes: list, r_min_rel: float) -> dict:
+    """Half the range of each of (n, v, D, λ) over the variants, each measured at relative resolution `r_min_rel`."""
+    rows = []
+    for label, o in variants:
+        o = _remeasure(o, r_min_rel)
+        rows.append({**label, **{k: _num(o.values.get(k)) for k in PLACEMENT_METRICS}})
+    sys = {}
+    for k in PLACEMENT_METRICS:
+        x = np.array([r[k] for r in rows if r[k] is not None], dtype=float)
+        sys[k] = float((x.max() - x.min()) / 2) if len(x) > 1 else 0.0
+    return {"sys": sys, "variants": rows, "notes": list(notes)}
+
+
+def _snapshot_near(band: "Band", T: float) -> dict | None:
+    """The saved mosaic of a member nearest to maturity time `T`: member, cycle, its T and path."""
+    best = None
+    for j, r in enumerate(band.members):
+        t = _time_axis(r) if band.time == "T" else None
+        t = r.cycles.astype(float) if t is None else t
+        for c, path in sorted(r.snapshots.items()):
+            tc = float(np.interp(c, r.cycles.astype(float), t))
+            key = (abs(tc - T), j, c)
+            if best is None or key < best[0]:
+                best = (key, {"member": r.name, "cycle": int(c), "T": tc, "path": str(path)})
+    return None if best is None else best[1]
+
+
 @dataclass
 class Comparison:
     """The result of :func:`compare`: every source and every pairwise comparison."""
@@ -531,6 +798,24 @@ class Comparison:
     placements: list
     pairs: list
     params: dict
+    bands: list = field(repr=False, default_factory=list)
+
+    def snapshot_observation(self, i: int = 0) -> Observation | None:
+        """The saved mosaic of the run nearest to placement `i`'s maturity, measured at that placement's resolution.
+
+        The mosaic is the member's snapshot nearest in T to the placed maturity
+        (to the closest T of the band when nothing was placed), named under
+        ``histogram_snapshot`` in the placement; None when no run saved one.
+        """
+        p = self.placements[i]
+        snap = p.get("histogram_snapshot")
+        if snap is None:
+            return None
+        tau = float(self.params.get("measure", {}).get("tau", 10.0))
+        o = load_source(snap["path"], measure_kwargs={"tau": tau, "n_boot": 0})
+        o = _remeasure(o, float(p.get("resolution", {}).get("r_min_rel", 0.0)))
+        at = f", T = {snap['T']:.4g}" if p["time"] == "T" else ""
+        return replace(o, name=f"{snap['member']}, cycle {snap['cycle']}{at}")
 
     def to_dict(self) -> dict:
         out = {"sources": [], "placements": self.placements, "comparisons": self.pairs, "params": self.params}
@@ -546,17 +831,7 @@ class Comparison:
         """A plain-text table of the comparison."""
         lines = []
         for p in self.placements:
-            lines.append(f"{p['observation']}  vs run  {p['run']}")
-            lines.append(f"  nearest cycle {p['nearest_cycle']} (consistent range {p['cycle_range'][0]}-"
-                         f"{p['cycle_range'][1]} of {p['run_cycles'][0]}-{p['run_cycles'][1]}; {p['position']})")
-            lines.append(f"  chi2 = {p['chi2']:.2f} on {p['dof']} dof, p = {p['p_value']:.3g}: "
-                         f"{'consistent' if p['consistent'] else 'NOT consistent'} with the trajectory")
-            if "resolution" in p:
-                lines.append(f"  resolution: {p['resolution']['how']}")
-            lines.append(f"  {'metric':<8} {'photo':>9} {'run':>9} {'diff':>9} {'z':>7}")
-            for k, d in p["differences"].items():
-                lines.append(f"  {k:<8} {d['observation']:>9.4f} {d['run']:>9.4f} {d['difference']:>+9.4f} "
-                             f"{d['z']:>+7.2f}")
+            lines.extend(_placement_lines(p))
         for c in self.pairs:
             lines.append(f"{c['a']}  vs  {c['b']}")
             if "resolution" in c:
@@ -572,6 +847,51 @@ class Comparison:
         return "\n".join(lines)
 
 
+_UNPLACED = {
+    "before": "before the start of the band (further back than its first {time})",
+    "beyond": "beyond the end of the band (further along than its last {time})",
+    "off": "off the band (chi2 above its 95% quantile at every {time})",
+}
+
+
+def _placement_lines(p: dict) -> list:
+    """The text of one placement."""
+    what = f"ensemble of {p['runs']} runs" if p["kind"] == "ensemble" else "run"
+    t = p["time"]
+    at = "T = " if t == "T" else "cycle "
+    lines = [f"{p['observation']}  vs {what}  {p['run']}"]
+    span = f"{p['band_T'][0]:.4g}-{p['band_T'][1]:.4g}"
+    if p["position"] == "within":
+        cyc = ""
+        if p.get("nearest_cycle") is not None:
+            cyc = f"; cycle {p['nearest_cycle']}, range {p['cycle_range'][0]}-{p['cycle_range'][1]}"
+        lines.append(f"  within: maturity {at}{p['nearest_T']:.4g} (95% range {p['T_range'][0]:.4g}-"
+                     f"{p['T_range'][1]:.4g} of {span}{cyc})")
+    else:
+        lines.append(f"  {p['position']}: NO maturity placed: the photo lies "
+                     f"{_UNPLACED[p['position']].format(time=t)}; closest at {at}{p['closest_T']:.4g} of {span}")
+    lines.append(f"  chi2 = {p['chi2']:.2f} on {p['dof']} dof (95% quantile {p['chi2_95']:.2f}), p = "
+                 f"{p['p_value']:.3g}: {'consistent' if p['consistent'] else 'NOT consistent'} with the band")
+    parts = ["photo bootstrap se", f"seed spread {p['uncertainty']['seed_spread']}"]
+    if p["systematics"]:
+        parts.append("systematics (half-range over " + ", ".join(
+            "/".join(f"{k} {v:g}" if not isinstance(v, str) else v for k, v in var.items() if k in ("preset", "tau"))
+            for var in p.get("systematics_variants", [])) + ")")
+    lines.append("  uncertainty: " + "; ".join(parts))
+    if p.get("T_range_by_uncertainty"):
+        lines.append("  range by uncertainty: " + ", ".join(f"{k} {a:.4g}-{b:.4g}"
+                                                          for k, (a, b) in p["T_range_by_uncertainty"].items()))
+    if "resolution" in p:
+        lines.append(f"  resolution: {p['resolution']['how']}")
+    for note in p.get("notes", []):
+        lines.append(f"  note: {note}")
+    lines.append(f"  {'metric':<8} {'photo':>9} {'run':>9} {'diff':>9} {'sigma':>8} {'z':>7}")
+    for k, d in p["differences"].items():
+        lines.append(f"  {k:<8} {d['observation']:>9.4f} {d['run']:>9.4f} {d['difference']:>+9.4f} "
+                     f"{d['sigma']:>8.4f} {d['z']:>+7.2f}")
+    return lines
+
+
 def _obs_dict(o: Observation) -> dict:
     return {"name": o.name, "kind": o.kind, "units": o.units,
             "values": {k: _num(v) for k, v in o.values.items()},
@@ -579,7 +899,8 @@ def _obs_dict(o: Observation) -> dict:
             "se": {k: _num(v) for k, v in o.se.items()}}
 
 
-def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, progress=None) -> Comparison:
+def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, systematics: bool = False,
+            progress=None) -> Comparison:
     """Compare photos, mosaics and simulation runs, every pair.
 
     Parameters
@@ -592,6 +913,12 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
         standard errors.
     level : float
         Confidence level of the difference intervals.
+    systematics : bool
+        Also measure every photo with the presets fast, balanced and accurate
+        and with τ = 5°, 10° and 15° (a mosaic file: τ only), and add half the
+        range of each metric over these to the uncertainty of its placement
+        (``T_range_by_uncertainty`` and ``without_systematics`` keep the range
+        without them).
     progress : callable, optional
         Called as ``progress(k, source)`` before the k-th source is measured.
 
@@ -623,7 +950,7 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
     check_options(**{k: v for k, v in kw.items() if k in checked})
     if int(kw["n_boot"]) < 2:
         raise ParameterError("compare needs standard errors: n_boot must be at least 2")
-    loaded = []
+    loaded, raw = [], []
     for k, s in enumerate(sources):
         if progress is not None:
             progress(k, str(s))
@@ -634,9 +961,17 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
             if not isinstance(s, Mosaic) and (Path(os.fspath(s)) / "ensemble.json").is_file():
                 for group, members in _ensemble_groups(Path(os.fspath(s))):  # one trajectory per group
                     loaded.append(load_ensemble_group(os.fspath(s), group, members, measure_kwargs=kw))
+                    raw.append(s)
             else:
                 loaded.append(load_source(s, measure_kwargs=kw))
-    placements, pairs = [], []
+                raw.append(s)
+    variants = {}
+    if systematics and any(isinstance(t, Trajectory) for t in loaded):
+        for i, o in enumerate(loaded):
+            if isinstance(o, Observation):
+                with reading(raw[i] if not isinstance(raw[i], Mosaic) else "<mosaic>"):
+                    variants[i] = _variants(raw[i], kw)
+    placements, pairs, bands = [], [], []
     for i in range(len(loaded)):
         for j in range(i + 1, len(loaded)):
             a, b = loaded[i], loaded[j]
@@ -644,12 +979,22 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
                 if isinstance(a, Trajectory) and isinstance(b, Trajectory):
                     a, b = a.final, b.final
                 else:
-                    obs, traj = (b, a) if isinstance(a, Trajectory) else (a, b)
+                    (io, obs), traj = ((j, b), a) if isinstance(a, Trajectory) else ((i, a), b)
                     r = max(obs.values["r_min_rel"], traj.final.values["r_min_rel"])
                     traj_r, how = _trajectory_at(traj, r)
-                    placement = place_on_trajectory(_remeasure(obs, r), traj_r)
+                    at = _remeasure(obs, r)
+                    placement = place_on_trajectory(at, traj_r)
+                    if io in variants:
+                        plain = placement
+                        placement = place_on_trajectory(at, traj_r, systematics=_systematics(*variants[io], r))
+                        placement["without_systematics"] = {k: plain[k] for k in (
+                            "position", "nearest_T", "T_range", "closest_T", "nearest_cycle", "cycle_range", "chi2",
+                            "p_value")}
                     placement["resolution"] = {"r_min_rel": r, "how": how}
+                    band = _band(traj_r)
+                    placement["histogram_snapshot"] = _snapshot_near(band, placement["closest_T"])
                     placements.append(placement)
+                    bands.append(band)
                     continue
             # both sides at the coarser of their resolutions relative to the cell size
             r = max(a.values["r_min_rel"], b.values["r_min_rel"])
@@ -658,5 +1003,6 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, p
                                                          f"{r:.4g} (the coarser of the two)"}
             pairs.append(pair)
     params = {"level": level, "delta_chi2": DELTA_CHI2_95, "placement_metrics": list(PLACEMENT_METRICS),
+              "systematics": bool(systematics),
               "measure": {k: (v if isinstance(v, (int, float, str, type(None))) else str(v)) for k, v in kw.items()}}
-    return Comparison(sources=loaded, placements=placements, pairs=pairs, params=params)
+    return Comparison(sources=loaded, placements=placements, pairs=pairs, params=params, bands=bands)

@@ -44,9 +44,13 @@ def test_run_against_its_own_snapshot_finds_that_cycle(run_dir):
 def test_honeycomb_is_mature_and_gilbert_is_young(run_dir, files):
     c = compare(files["hex"], files["gilbert"], run_dir, measure_kwargs=KW)
     hexp, gilp = c.placements
-    last = gilp["run_cycles"][1]
-    assert hexp["nearest_cycle"] == last and hexp["position"] in ("at end", "beyond end")
-    assert gilp["nearest_cycle"] == 0 and gilp["position"] in ("at start", "before start")
+    # the honeycomb lies beyond the run's last cycle: no maturity placed, the closest point is the end
+    assert hexp["position"] == "beyond" and hexp["nearest_T"] is None and hexp["nearest_cycle"] is None
+    assert hexp["closest_T"] == hexp["band_T"][1] and hexp["T_range"] is None
+    # a Gilbert mosaic of another seed is at the run's start: before it, or placed with a range holding T = 0
+    assert gilp["closest_T"] == 0
+    assert gilp["position"] == "before" or (gilp["position"] == "within" and gilp["T_range"][0] == 0)
+    assert any("seed-to-seed spread unknown" in n for n in gilp["notes"])  # one run: said so
     pair = c.pairs[0]
     assert not pair["consistent"]
     assert all(t["p_value"] < 1e-10 for t in pair["tests"].values())
@@ -81,7 +85,7 @@ def test_cli_json_and_plot(run_dir, files, tmp_path, capsys):
     plot = tmp_path / "map.png"
     assert main(["compare", str(files["hex"]), str(run_dir), "--json", "--n-boot", "200", "--plot", str(plot)]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["placements"][0]["position"] in ("at end", "beyond end")
+    assert d["placements"][0]["position"] == "beyond" and d["placements"][0]["nearest_T"] is None
     assert plot.stat().st_size > 10_000
 
 
