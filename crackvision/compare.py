@@ -537,22 +537,31 @@ def _away_from_end(Z: np.ndarray, end: int) -> int:
     return int(far[-1] if end == -1 else far[0])
 
 
-def _position(x: np.ndarray, M: np.ndarray, sig2: np.ndarray, best: int, off: bool) -> str:
-    """``before``, ``beyond``, ``off`` or ``within``: where `x` lies against the band `M` (G, K)."""
+def _position(x: np.ndarray, M: np.ndarray, sig2: np.ndarray, chi2: np.ndarray, off: bool) -> tuple[str, int]:
+    """Where `x` lies against the band `M` (G, K): ``before``, ``beyond``, ``off`` or ``within``, and the grid
+    point it is nearest to.
+
+    The observation is at the band's end (start) when its nearest point in a fixed scaling (each metric divided
+    by its σ averaged over the band) is the end (start), or when the range χ² ≤ χ²_min + 3.84 reaches it. A
+    fixed scaling, because χ²(T) also moves with the spread between seeds: a point far beyond the end of a band
+    that has nearly stopped moving can have its χ² minimum a step before the end, where the spread is larger.
+    It is ``beyond`` (``before``) when it lies further along (back) the direction of travel there: from the
+    grid point nearest to the end that is at least one σ away from it.
+    """
     last = len(M) - 1
-    if best == last and last > 0:
-        s = np.sqrt(sig2[last])
-        Z = M / s
+    lo, hi = _range_rows(chi2)
+    s = np.sqrt(sig2.mean(axis=0))
+    Z, z = M / s, x / s
+    near = int(np.argmin(((Z - z) ** 2).sum(axis=1)))
+    if last > 0 and (near == last or hi == last):
         step = Z[-1] - Z[_away_from_end(Z, -1)]
-        if float(np.dot(x / s - Z[-1], step)) > 0:
-            return "beyond"
-    if best == 0 and last > 0:
-        s = np.sqrt(sig2[0])
-        Z = M / s
+        if float(np.dot(z - Z[-1], step)) > 0:
+            return "beyond", last
+    if last > 0 and (near == 0 or lo == 0):
         step = Z[_away_from_end(Z, 0)] - Z[0]
-        if float(np.dot(x / s - Z[0], step)) < 0:
-            return "before"
-    return "off" if off else "within"
+        if float(np.dot(z - Z[0], step)) < 0:
+            return "before", 0
+    return ("off" if off else "within"), int(np.argmin(chi2))
 
 
 def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict | None = None) -> dict:
@@ -566,9 +575,11 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
     else 0). For a single run the spread between seeds is unknown: the run's
     own bootstrap standard error (of its final mosaic) stands in for it, and the
     result says so. The nearest T minimises χ²; the range is where
-    χ²(T) ≤ χ²_min + 3.84. The position is ``before`` (best at the band's first
-    T, the observation further back along the direction of travel there),
-    ``beyond`` (best at its last T, further along), ``off`` (χ²_min above the
+    χ²(T) ≤ χ²_min + 3.84. The position is ``before`` (the observation is at
+    the band's first T and further back along the direction of travel there),
+    ``beyond`` (at its last T and further along; "at" the end: its nearest
+    point with each metric scaled by its σ averaged over the band is the end,
+    or the range reaches it), ``off`` (χ²_min above the
     95 % quantile of χ² with 3 degrees of freedom) or ``within``; only
     ``within`` places a maturity (``nearest_T`` and ``T_range`` are None
     otherwise). Correlations between the metrics are ignored (docs/compare.md).
@@ -635,7 +646,7 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
     dof = max(len(keys) - 1, 1)
     chi2_95 = float(stats.chi2.ppf(0.95, dof))
     p_value = float(stats.chi2.sf(chi2[best], dof))
-    position = _position(x, M, sig2, best, chi2[best] > chi2_95)
+    position, closest = _position(x, M, sig2, chi2, chi2[best] > chi2_95)
     placed = position == "within"
     single = not band.ensemble and band.cycles is not None
     t_range = _t_range(chi2, band.T)
@@ -655,7 +666,7 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
         "nearest_T": float(band.T[best]) if placed else None,
         "T_range": t_range if placed else None,
         "band_T": [float(band.T[0]), float(band.T[-1])],
-        "closest_T": float(band.T[best]),
+        "closest_T": float(band.T[closest]),
         "nearest_cycle": int(band.cycles[best]) if placed and single else None,
         "cycle_range": [int(band.cycles[i]) for i in _range_rows(chi2)] if placed and single else None,
         "run_cycles": [int(band.cycles[0]), int(band.cycles[-1])] if single else None,
