@@ -542,24 +542,23 @@ def _position(x: np.ndarray, M: np.ndarray, sig2: np.ndarray, chi2: np.ndarray, 
     point it is nearest to.
 
     The observation is at the band's end (start) when its nearest point in a fixed scaling (each metric divided
-    by its σ averaged over the band) is the end (start), or when the range χ² ≤ χ²_min + 3.84 reaches it. A
-    fixed scaling, because χ²(T) also moves with the spread between seeds: a point far beyond the end of a band
-    that has nearly stopped moving can have its χ² minimum a step before the end, where the spread is larger.
-    It is ``beyond`` (``before``) when it lies further along (back) the direction of travel there: from the
-    grid point nearest to the end that is at least one σ away from it.
+    by its σ averaged over the band) is less than one σ from the end (start), or when the range
+    χ² ≤ χ²_min + 3.84 reaches it. A fixed scaling, because χ²(T) also moves with the spread between seeds: a
+    point far beyond the end of a band that has nearly stopped moving can have its χ² minimum well before the
+    end, where the spread is larger. It is ``beyond`` (``before``) when it lies further along (back) the
+    direction of travel there: from the grid point nearest to the end that is at least one σ away from it.
     """
     last = len(M) - 1
     lo, hi = _range_rows(chi2)
     s = np.sqrt(sig2.mean(axis=0))
     Z, z = M / s, x / s
     near = int(np.argmin(((Z - z) ** 2).sum(axis=1)))
-    if last > 0 and (near == last or hi == last):
-        step = Z[-1] - Z[_away_from_end(Z, -1)]
-        if float(np.dot(z - Z[-1], step)) > 0:
+    j_end, j_start = _away_from_end(Z, -1), _away_from_end(Z, 0)
+    if last > 0 and (near > j_end or hi == last):
+        if float(np.dot(z - Z[-1], Z[-1] - Z[j_end])) > 0:
             return "beyond", last
-    if last > 0 and (near == 0 or lo == 0):
-        step = Z[_away_from_end(Z, 0)] - Z[0]
-        if float(np.dot(z - Z[0], step)) < 0:
+    if last > 0 and (near < j_start or lo == 0):
+        if float(np.dot(z - Z[0], Z[j_start] - Z[0])) < 0:
             return "before", 0
     return ("off" if off else "within"), int(np.argmin(chi2))
 
@@ -578,8 +577,8 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
     χ²(T) ≤ χ²_min + 3.84. The position is ``before`` (the observation is at
     the band's first T and further back along the direction of travel there),
     ``beyond`` (at its last T and further along; "at" the end: its nearest
-    point with each metric scaled by its σ averaged over the band is the end,
-    or the range reaches it), ``off`` (χ²_min above the
+    point, each metric scaled by its σ averaged over the band, is within one σ
+    of the end, or the range reaches it), ``off`` (χ²_min above the
     95 % quantile of χ² with 3 degrees of freedom) or ``within``; only
     ``within`` places a maturity (``nearest_T`` and ``T_range`` are None
     otherwise). Correlations between the metrics are ignored (docs/compare.md).
@@ -1000,7 +999,7 @@ def compare(*sources, measure_kwargs: dict | None = None, level: float = 0.95, s
                         placement = place_on_trajectory(at, traj_r, systematics=_systematics(*variants[io], r))
                         placement["without_systematics"] = {k: plain[k] for k in (
                             "position", "nearest_T", "T_range", "closest_T", "nearest_cycle", "cycle_range", "chi2",
-                            "p_value")}
+                            "p_value", "T_range_by_uncertainty")}
                     placement["resolution"] = {"r_min_rel": r, "how": how}
                     band = _band(traj_r)
                     placement["histogram_snapshot"] = _snapshot_near(band, placement["closest_T"])

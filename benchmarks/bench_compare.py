@@ -1,0 +1,123 @@
+"""Every sample photo against a 30-seed ensemble at the paper's parameters, with and without --systematics.
+
+Runs (or resumes) the ensemble ``crackvision simulate --ensemble 30 --rng-seed 1 --snapshot-every 5`` (the
+default options of simulate otherwise: 120 Gilbert seeds in a box of 100, a = 0.05, b = 1.2, N = 25, kappa = 1,
+tol 1e-3, at most 1000 cycles), then places every photo of sample_images/ on it with
+``crackvision.compare(photo, ensemble, systematics=True)`` and prints one row per photo: where it lies without and
+with the systematics, the nearest T, the range of T from the bootstrap alone (the photo's and the runs' own
+standard errors, as a single run is compared), with the seed-to-seed spread (the default) and with the systematics
+too, how much wider the honest ranges are, and chi2.
+
+    python benchmarks/bench_compare.py [--ensemble DIR] [--seeds 30] [--max-cycles N] [--jobs 2]
+
+The ensemble directory is kept (default /tmp/crackvision-bench-compare/ens30): a second run reuses it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _machine import machine_line  # noqa: E402
+
+PHOTO_OPTIONS = {"rock_joints_orkney.tiff": {"cracks": "dark"}}  # as in the README's table
+
+
+def _range(r) -> str:
+    return "–" if r is None else f"{r[0]:.3g}–{r[1]:.3g}"
+
+
+def _width(r) -> float | None:
+    return None if r is None else r[1] - r[0]
+
+
+def _ratio(a, b) -> str:
+    wa, wb = _width(a), _width(b)
+    if wa is None or wb is None:
+        return "–"
+    if wb == 0:
+        return "∞" if wa > 0 else "1"
+    return f"{wa / wb:.2f}"
+
+
+def main() -> None:
+    import numpy as np
+
+    import crackvision
+    from crackvision.compare import compare
+    from crackvision.errors import CrackvisionError
+    from crackvision.measure import PHOTO_SUFFIXES
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ensemble", type=Path, default=Path("/tmp/crackvision-bench-compare/ens30"))
+    ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--max-cycles", type=int, default=None, help="Bound the runs (default: simulate's, 1000).")
+    ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--photos", nargs="*", default=None, help="Only these sample photos (file names).")
+    args = ap.parse_args()
+
+    simulate = [sys.executable, "-m", "crackvision", "simulate", "--out", str(args.ensemble), "--ensemble",
+                str(args.seeds), "--rng-seed", "1", "--snapshot-every", "5", "--quiet"]
+    if args.max_cycles is not None:
+        simulate += ["--max-cycles", str(args.max_cycles)]
+    if args.jobs is not None:
+        simulate += ["--jobs", str(args.jobs)]
+    t0 = time.perf_counter()
+    done = subprocess.run(simulate, cwd=ROOT, capture_output=True, text=True)  # runs the missing members only
+    seconds = time.perf_counter() - t0
+    if done.returncode != 0 and not (args.ensemble / "ensemble.json").is_file():
+        sys.exit(f"the ensemble could not be run: {done.stderr.strip()}")
+    members = json.loads((args.ensemble / "ensemble.json").read_text())["members"]
+    statuses = {}
+    for m in members:
+        statuses[m.get("status")] = statuses.get(m.get("status"), 0) + 1
+    print(f"machine: {machine_line(numpy=np.__version__)}, crackvision {crackvision.__version__}")
+    print("command: python benchmarks/bench_compare.py" + (f" --max-cycles {args.max_cycles}" if args.max_cycles
+                                                          else "") + (f" --seeds {args.seeds}" if args.seeds != 30
+                                                                      else ""))
+    print(f"ensemble: crackvision {' '.join(simulate[3:])}: {len(members)} members "
+          f"({', '.join(f'{v} {k}' for k, v in statuses.items())}); {seconds:.0f} s for this call (members already "
+          f"complete are skipped)")
+    for line in done.stderr.strip().splitlines():  # simulate's summary, and the error of every member that stopped
+        print(f"  {line}")
+    photos = sorted(p for p in (ROOT / "sample_images").iterdir() if p.suffix.lower() in PHOTO_SUFFIXES)
+    if args.photos:
+        photos = [p for p in photos if p.name in args.photos]
+    header = ("| photo | position (without / with systematics) | T best | T range, bootstrap alone | "
+              "without systematics | with systematics | width ratio without / bootstrap | "
+              "with / without | chi2 without / with | s |")
+    print()
+    print(header)
+    print("|" + "---|" * (header.count("|") - 1))
+    rows = []
+    for photo in photos:
+        t = time.perf_counter()
+        try:
+            c = compare(photo, args.ensemble, systematics=True, measure_kwargs=PHOTO_OPTIONS.get(photo.name, {}))
+        except CrackvisionError as exc:
+            print(f"| {photo.name} | not measured: {' '.join(str(exc).split())} | | | | | | | | |")
+            continue
+        p = c.placements[0]
+        w = p["without_systematics"]
+        boot = (w["T_range_by_uncertainty"] or {}).get("bootstrap")
+        best = p["nearest_T"] if p["nearest_T"] is not None else w["nearest_T"]
+        print(f"| {photo.name} | {w['position']} / {p['position']} | "
+              f"{'–' if best is None else f'{best:.3g}'} | {_range(boot)} | {_range(w['T_range'])} | "
+              f"{_range(p['T_range'])} | {_ratio(w['T_range'], boot)} | {_ratio(p['T_range'], w['T_range'])} | "
+              f"{w['chi2']:.1f} / {p['chi2']:.1f} | {time.perf_counter() - t:.0f} |", flush=True)
+        rows.append({"photo": photo.name, "placement": p})
+    print()
+    print(f"time axis: {rows[0]['placement']['time'] if rows else '?'}; "
+          f"notes of the first photo: {json.dumps(rows[0]['placement']['notes']) if rows else ''}")
+
+
+if __name__ == "__main__":
+    main()
