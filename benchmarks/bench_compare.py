@@ -35,19 +35,6 @@ def _range(r) -> str:
     return "–" if r is None else f"{r[0]:.3g}–{r[1]:.3g}"
 
 
-def _width(r) -> float | None:
-    return None if r is None else r[1] - r[0]
-
-
-def _ratio(a, b) -> str:
-    wa, wb = _width(a), _width(b)
-    if wa is None or wb is None:
-        return "–"
-    if wb == 0:
-        return "∞" if wa > 0 else "1"
-    return f"{wa / wb:.2f}"
-
-
 def main() -> None:
     import numpy as np
 
@@ -91,9 +78,8 @@ def main() -> None:
     photos = sorted(p for p in (ROOT / "sample_images").iterdir() if p.suffix.lower() in PHOTO_SUFFIXES)
     if args.photos:
         photos = [p for p in photos if p.name in args.photos]
-    header = ("| photo | position (without / with systematics) | T best | T range, bootstrap alone | "
-              "without systematics | with systematics | width ratio without / bootstrap | "
-              "with / without | chi2 without / with | s |")
+    header = ("| photo | position without / with systematics | T best | T range: bootstrap alone | "
+              "+ seed spread | + systematics | σ honest / σ bootstrap: n, v, D, λ | χ² without / with | s |")
     print()
     print(header)
     print("|" + "---|" * (header.count("|") - 1))
@@ -103,18 +89,31 @@ def main() -> None:
         try:
             c = compare(photo, args.ensemble, systematics=True, measure_kwargs=PHOTO_OPTIONS.get(photo.name, {}))
         except CrackvisionError as exc:
-            print(f"| {photo.name} | not measured: {' '.join(str(exc).split())} | | | | | | | | |")
+            print(f"| {photo.name} | not measured: {' '.join(str(exc).split())} | | | | | | | |")
             continue
         p = c.placements[0]
         w = p["without_systematics"]
         boot = (w["T_range_by_uncertainty"] or {}).get("bootstrap")
         best = p["nearest_T"] if p["nearest_T"] is not None else w["nearest_T"]
+        ratios = []
+        for k, u in p["uncertainty"]["per_metric"].items():  # at the nearest (closest) T
+            boot_sigma = np.hypot(u["se_obs"], u["se_run"] or 0.0)
+            ratios.append(f"{u['sigma'] / boot_sigma:.1f}")
         print(f"| {photo.name} | {w['position']} / {p['position']} | "
               f"{'–' if best is None else f'{best:.3g}'} | {_range(boot)} | {_range(w['T_range'])} | "
-              f"{_range(p['T_range'])} | {_ratio(w['T_range'], boot)} | {_ratio(p['T_range'], w['T_range'])} | "
-              f"{w['chi2']:.1f} / {p['chi2']:.1f} | {time.perf_counter() - t:.0f} |", flush=True)
+              f"{_range(p['T_range'])} | {', '.join(ratios)} | {w['chi2']:.1f} / {p['chi2']:.1f} | "
+              f"{time.perf_counter() - t:.0f} |", flush=True)
         rows.append({"photo": photo.name, "placement": p})
+        if len(rows) == 1:  # the spread between seeds against a member's own bootstrap se, at the band's last T
+            band = c.bands[0]
+            own = {k: np.nanmean([m.final.se.get(k, np.nan) for m in band.members]) for k in band.sd}
+            spread = ", ".join(f"{k} {band.sd[k][-1]:.3g} / {own[k]:.3g} = {band.sd[k][-1] / own[k]:.2f}"
+                               for k in band.sd)
+
     print()
+    if rows:
+        print(f"sd between seeds / members' own bootstrap se (mean), at the band's last {band.time} "
+              f"({band.T[-1]:.4g}), measured at the resolution of {rows[0]['photo']}: {spread}")
     print(f"time axis: {rows[0]['placement']['time'] if rows else '?'}; "
           f"notes of the first photo: {json.dumps(rows[0]['placement']['notes']) if rows else ''}")
 

@@ -678,7 +678,8 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
         "T_range_by_uncertainty": by_uncertainty if placed else None,
         "uncertainty": {
             "seed_spread": seeds_how,
-            "per_metric": {k: {"se_obs": float(se_obs[i]), "sd_seed": float(np.sqrt(seed2[best, i])),
+            "per_metric": {k: {"se_obs": float(se_obs[i]), "se_run": _num(se_run[i]),
+                               "sd_seed": float(np.sqrt(seed2[best, i])),
                                "sys": float(sys[i]), "sigma": float(np.sqrt(sig2[best, i]))}
                            for i, k in enumerate(keys)},
         },
