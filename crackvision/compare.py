@@ -648,6 +648,15 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
     position, closest = _position(x, M, sig2, chi2, chi2[best] > chi2_95)
     placed = position == "within"
     single = not band.ensemble and band.cycles is not None
+    z = M / np.sqrt(sig2[closest])
+    for a, b in ((closest - 1, closest), (closest, closest + 1)):  # a gap in the band next to the closest point
+        if 0 <= a and b < G:
+            jump = float(np.sqrt(((z[b] - z[a]) ** 2).sum()))
+            if jump > 2.0:
+                notes.append(f"the band jumps by {jump:.1f} sigma between {band.time} {band.T[a]:.4g} and "
+                             f"{band.T[b]:.4g}, next to the closest point: nothing is recorded in between, where the "
+                             "photo may lie; simulate with a smaller kappa (a smaller gain per cycle, more points "
+                             "along the same curve in T) to resolve it")
     t_range = _t_range(chi2, band.T)
     by_uncertainty = {"bootstrap": _t_range(chi2_of(boot2), band.T)}
     if band.ensemble:
@@ -874,7 +883,7 @@ def _placement_lines(p: dict) -> list:
     span = f"{p['band_T'][0]:.4g}-{p['band_T'][1]:.4g}"
     if p["position"] == "within":
         cyc = ""
-        if p.get("nearest_cycle") is not None:
+        if p.get("nearest_cycle") is not None and t == "T":
             cyc = f"; cycle {p['nearest_cycle']}, range {p['cycle_range'][0]}-{p['cycle_range'][1]}"
         lines.append(f"  within: maturity {at}{p['nearest_T']:.4g} (95% range {p['T_range'][0]:.4g}-"
                      f"{p['T_range'][1]:.4g} of {span}{cyc})")

@@ -76,6 +76,8 @@ def test_gilbert_mosaic_of_another_seed_is_before_or_at_the_start(ens, tmp_path)
     p = compare(gilbert, ens, measure_kwargs=KW).placements[0]
     assert p["closest_T"] == p["band_T"][0] == 0
     assert p["position"] == "before" or (p["position"] == "within" and p["T_range"][0] == 0)
+    # the first cycle moves n from about 2.0 to 2.7, many sigma: the placement says the band is coarse there
+    assert any("jumps by" in n and "between" in n for n in p["notes"])
 
 
 def test_systematics_widen_the_range_by_the_spread_over_tau(ens):
