@@ -186,7 +186,7 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
         table = _mean_table([t for t, _ in at], traj.cycles)
         return replace(traj, table={**traj.table, **table}, members=[t for t, _ in at],
                        final=_combine_finals(traj.final.name, [t.final for t, _ in at])), \
-            f"{len(at)} runs of the ensemble: {at[0][1]}; their mean at every cycle"
+            f"{len(at)} runs of the ensemble: {at[0][1]}; their mean and spread at every T"
     if not r_min_rel > 0:
         return traj, "both exact (r_min = 0)"
     history = Path(traj.name) / "nodes.npz"

@@ -46,8 +46,9 @@ def _label(name) -> str:
     return Path(name).name or name
 
 
-def _draw_band(axes, band, label_members: bool) -> None:
+def _draw_band(axes, band) -> None:
     """The band over T on the four metric-against-T axes: members thin, the mean with ±1 sd shaded."""
+    name = _label(band.name)
     for ax, k in zip(axes, PLACEMENT_KEYS):
         if band.ensemble:
             for j, m in enumerate(band.members):
@@ -56,12 +57,13 @@ def _draw_band(axes, band, label_members: bool) -> None:
                 y = np.asarray(m.table[k], float)
                 ok = np.isfinite(y)
                 ax.plot(np.asarray(t, float)[ok], y[ok], color="0.75", lw=0.5, zorder=1,
-                        label=f"{len(band.members)} runs" if (j == 0 and label_members) else None)
+                        label=f"{name}: {len(band.members)} runs" if j == 0 else None)
             lo, hi = band.mean[k] - band.sd[k], band.mean[k] + band.sd[k]
             ax.fill_between(band.T, lo, hi, color="0.45", alpha=0.35, lw=0, zorder=2,
-                            label="mean ± 1 sd between seeds" if label_members else None)
-        ax.plot(band.T, band.mean[k], color="k", lw=1.2, zorder=3,
-                label=("mean of the ensemble" if band.ensemble else "run") if label_members else None)
+                            label=f"{name}: mean ± 1 sd between seeds")
+        ax.plot(band.T, band.mean[k], color="k" if band.ensemble else "0.35", lw=1.2, zorder=3,
+                ls="-" if band.ensemble else "--",
+                label=f"{name}: mean" if band.ensemble else f"{name}: one run")
         ax.set_xlabel("maturity time T" if band.time == "T" else "cycle (the runs have no T)")
         ax.set_ylabel(_LABEL[k])
 
@@ -95,7 +97,7 @@ def figure_comparison(comparison):
     ax_txt = fig.add_subplot(grid[2, 2:])
     ax_txt.axis("off")
     for i, band in enumerate(bands):
-        _draw_band(t_axes, band, label_members=(i == 0))
+        _draw_band(t_axes, band)
         m = band.mean
         ax3.plot(m["n"], m["v"], m["lambda"], color="0.6", lw=0.8)
         sc = ax3.scatter(m["n"], m["v"], m["lambda"], c=band.T, cmap="viridis", s=6)
