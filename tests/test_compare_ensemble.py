@@ -69,6 +69,10 @@ def test_honeycomb_is_beyond_a_gilbert_ensemble_with_null_maturity_in_json(ens, 
     assert run(["compare", str(hexagons), str(ens)]) == 0
     text = capsys.readouterr().out
     assert "beyond: NO maturity placed" in text and "within" not in text
+    assert run(["compare", str(hexagons), str(ens), "--json", "--n-boot", "200", "--systematics"]) == 0
+    p = json.loads(capsys.readouterr().out)["placements"][0]
+    assert p["systematics"] and p["position"] == p["without_systematics"]["position"] == "beyond"
+    assert p["nearest_T"] is None and p["without_systematics"]["nearest_T"] is None
 
 
 def test_gilbert_mosaic_of_another_seed_is_before_or_at_the_start(ens, tmp_path):
