@@ -8,7 +8,8 @@ with the systematics, the nearest T, the range of T from the bootstrap alone (th
 standard errors, as a single run is compared), with the seed-to-seed spread (the default) and with the systematics
 too, how much wider the honest ranges are, and chi2.
 
-    python benchmarks/bench_compare.py [--ensemble DIR] [--seeds 30] [--max-cycles N] [--jobs 2]
+    python benchmarks/bench_compare.py [--ensemble DIR] [--seeds 30] [--max-cycles N] [--kappa K] [--no-hausdorff]
+                                       [--jobs 2] [--photos NAME ...]
 
 The ensemble directory is kept (default /tmp/crackvision-bench-compare/ens30): a second run reuses it.
 """
@@ -47,6 +48,9 @@ def main() -> None:
     ap.add_argument("--ensemble", type=Path, default=Path("/tmp/crackvision-bench-compare/ens30"))
     ap.add_argument("--seeds", type=int, default=30)
     ap.add_argument("--max-cycles", type=int, default=None, help="Bound the runs (default: simulate's, 1000).")
+    ap.add_argument("--kappa", type=float, default=None, help="Another kappa (a smaller gain per cycle: more points "
+                    "along the same curve in T).")
+    ap.add_argument("--no-hausdorff", action="store_true", help="Runs without d_H, d_M (compare does not use them).")
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--photos", nargs="*", default=None, help="Only these sample photos (file names).")
     args = ap.parse_args()
@@ -55,6 +59,10 @@ def main() -> None:
                 str(args.seeds), "--rng-seed", "1", "--snapshot-every", "5", "--quiet"]
     if args.max_cycles is not None:
         simulate += ["--max-cycles", str(args.max_cycles)]
+    if args.kappa is not None:
+        simulate += ["--kappa", str(args.kappa)]
+    if args.no_hausdorff:
+        simulate += ["--no-hausdorff"]
     if args.jobs is not None:
         simulate += ["--jobs", str(args.jobs)]
     t0 = time.perf_counter()
@@ -67,9 +75,7 @@ def main() -> None:
     for m in members:
         statuses[m.get("status")] = statuses.get(m.get("status"), 0) + 1
     print(f"machine: {machine_line(numpy=np.__version__)}, crackvision {crackvision.__version__}")
-    print("command: python benchmarks/bench_compare.py" + (f" --max-cycles {args.max_cycles}" if args.max_cycles
-                                                          else "") + (f" --seeds {args.seeds}" if args.seeds != 30
-                                                                      else ""))
+    print("command: python " + " ".join(["benchmarks/bench_compare.py"] + sys.argv[1:]))
     print(f"ensemble: crackvision {' '.join(simulate[3:])}: {len(members)} members "
           f"({', '.join(f'{v} {k}' for k, v in statuses.items())}); {seconds:.0f} s for this call (members already "
           f"complete are skipped)")

@@ -72,7 +72,8 @@ def figure_comparison(comparison):
     """The ensemble's (or run's) band over maturity time T with every photo placed on it, the (n, v, D, λ) map,
     and the first placed photo's histograms against the run's at the same T.
 
-    Top row: n, v, D, λ against T, the members as thin lines, their mean and ±1
+    Top row: n, v, D, λ against T (linear up to the first step of T and
+    logarithmic beyond when the transient is short), the members as thin lines, their mean and ±1
     standard deviation between seeds shaded; every photo is a horizontal line at
     its value over its T range with a star at its nearest T and the placement's
     σ as error bar, or, when no maturity is placed (before, beyond, off), a
@@ -108,6 +109,10 @@ def figure_comparison(comparison):
             ax.annotate(f"end ({band.time} {band.T[-1]:.3g})", (m[x][-1], m[y][-1]), fontsize=7, color="0.3")
         if i == 0:
             fig.colorbar(sc, ax=ax3, shrink=0.6, label=band.time, pad=0.1)
+    positive = np.concatenate([b.T[b.T > 0] for b in bands]) if bands else np.zeros(0)
+    if len(positive) and positive.max() > 30 * positive.min():  # a short transient: T on a log axis beyond one step
+        for ax in t_axes:
+            ax.set_xscale("symlog", linthresh=float(positive.min()), linscale=0.5)
     colors = dict(zip([o.name for o in obs], _colors(len(obs))))
     for p in comparison.placements:
         col = colors.get(p["observation"], "tab:red")
