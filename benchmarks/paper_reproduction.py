@@ -261,11 +261,48 @@ def bands_figure(starts: dict, img: Path) -> None:
     fig.savefig(img / "sim_paper_trajectories.png")
 
 
+def kappa_thresholds() -> None:
+    """Table 5: per seed, the largest κ for which 200 cycles from the Gilbert start stay planar (fixed topology)."""
+    # where does kappa break in practice? bisection per seed on "the first 200 cycles stay planar"
+    p0 = SpringParameters()
+    print(f"\nStability in kappa at the paper's a, b, N (fixed-centroid bound {p0.kappa_bound(3):.3f}, "
+          f"no-overshoot bound {p0.kappa_bound_monotone(3):.3f}): the largest kappa for which 200 cycles from the "
+          "Gilbert "
+          "tessellation stay planar with fixed topology (up to the enforced stable bound)")
+    print("| seed | kappa threshold | cycle of the first failure just above it |")
+    print("|---|---|---|")
+    thresholds = []
+    for seed in range(10):
+        lo, hi, fail_cycle = 0.25, p0.kappa_bound(3) * 0.999, None
+        start = gilbert_tessellation(120, size=100.0, rng=seed)
+        hi = 0.999 * SpringModel(start, p0).kappa_bound
+        ok_hi = run_simulation(start, kappa=hi, stop="paper", tol=0.0, max_cycles=200, metrics=False,
+                               raise_on_inversion=False, fixed_topology=True)
+        if ok_hi.stop_reason != "inverted":
+            thresholds.append(hi)
+            print(f"| {seed} | ≥ {hi:.3f} (no failure below the stable bound) | – |")
+            continue
+        fail_cycle = ok_hi.n_cycles + 1
+        for _ in range(9):
+            mid = 0.5 * (lo + hi)
+            r = run_simulation(start, kappa=mid, stop="paper", tol=0.0, max_cycles=200, metrics=False,
+                               raise_on_inversion=False, fixed_topology=True)
+            if r.stop_reason == "inverted":
+                hi, fail_cycle = mid, r.n_cycles + 1
+            else:
+                lo = mid
+        thresholds.append(lo)
+        print(f"| {seed} | {lo:.3f} | {fail_cycle} |")
+    print(f"median threshold {statistics.median(thresholds):.3f}, min {min(thresholds):.3f}, "
+          f"max {max(thresholds):.3f}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=30, help="seeds per start (default 30)")
     ap.add_argument("--img", default=str(ROOT / "docs" / "img"), help="where to write the figures")
     ap.add_argument("--distances-only", action="store_true", help="print only the d_H / d_M table")
+    ap.add_argument("--thresholds-only", action="store_true", help="print only the kappa thresholds (table 5)")
     args = ap.parse_args(argv)
     img = Path(args.img)
     img.mkdir(parents=True, exist_ok=True)
@@ -273,6 +310,9 @@ def main(argv=None):
     print(f"machine: {machine_line(numpy=np.__version__)}")
     print(f"command: python benchmarks/paper_reproduction.py --seeds {args.seeds}"
           f"{' --distances-only' if args.distances_only else ''}")
+    if args.thresholds_only:
+        kappa_thresholds()
+        return
     starts, seconds = {}, {}
     for directions in ("uniform", "orthogonal"):
         runs, failed, sec = paper_setup(args.seeds, directions)
@@ -318,7 +358,8 @@ def main(argv=None):
     fig = figure(12, 6.5)
     axes = fig.subplots(2, 3)
     print(f"Maturation speed (λ, mean over seeds 0-{n_seeds - 1}; others at the paper's values; kappa = 1)")
-    print("| varied | value | ΔT per cycle | cycles to λ ≥ 0.75 (mean) | T at λ ≥ 0.75 | final λ | κ bound |")
+    print("| varied | value | ΔT per cycle | cycles to λ ≥ 0.75 (mean) | T at λ ≥ 0.75 | final λ | "
+          "κ bound (fixed centroids) |")
     print("|---|---|---|---|---|---|")
     for col, (name, values) in enumerate(variants.items()):
         ax, ax_rescaled = axes[0, col], axes[1, col]
@@ -356,37 +397,7 @@ def main(argv=None):
                  "the curves collapse (bottom)")
     fig.savefig(img / "sim_parameters.png")
 
-    # where does kappa break in practice? bisection per seed on "the first 200 cycles stay planar"
-    p0 = SpringParameters()
-    print(f"\nStability in kappa at the paper's a, b, N (stable bound {p0.kappa_bound(3):.3f}, no-overshoot bound "
-          f"{p0.kappa_bound_monotone(3):.3f}): the largest kappa for which 200 cycles from the Gilbert "
-          "tessellation stay planar with fixed topology (up to the start's measured stable bound)")
-    print("| seed | kappa threshold | cycle of the first failure just above it |")
-    print("|---|---|---|")
-    thresholds = []
-    for seed in range(10):
-        lo, hi, fail_cycle = 0.25, p0.kappa_bound(3) * 0.999, None
-        start = gilbert_tessellation(120, size=100.0, rng=seed)
-        hi = min(hi, 0.999 * SpringModel(start, p0).spectral_kappa_bound(start)[0])
-        ok_hi = run_simulation(start, kappa=hi, stop="paper", tol=0.0, max_cycles=200, metrics=False,
-                               raise_on_inversion=False, fixed_topology=True)
-        if ok_hi.stop_reason != "inverted":
-            thresholds.append(hi)
-            print(f"| {seed} | ≥ {hi:.3f} (no failure below the start's stable bound) | – |")
-            continue
-        fail_cycle = ok_hi.n_cycles + 1
-        for _ in range(9):
-            mid = 0.5 * (lo + hi)
-            r = run_simulation(start, kappa=mid, stop="paper", tol=0.0, max_cycles=200, metrics=False,
-                               raise_on_inversion=False, fixed_topology=True)
-            if r.stop_reason == "inverted":
-                hi, fail_cycle = mid, r.n_cycles + 1
-            else:
-                lo = mid
-        thresholds.append(lo)
-        print(f"| {seed} | {lo:.3f} | {fail_cycle} |")
-    print(f"median threshold {statistics.median(thresholds):.3f}, min {min(thresholds):.3f}, "
-          f"max {max(thresholds):.3f}")
+    kappa_thresholds()
     print(f"\nfigures written to {img}")
 
 

@@ -43,7 +43,8 @@ __all__ = ["run_simulation", "rerun", "SimulationResult", "load_initial_mosaic",
 
 #: Scalar columns of the trajectory, in order (the angle histogram is kept apart).
 TRAJECTORY_COLUMNS = (
-    "cycle", "T", "max_displacement", "max_change", "residual", "cells", "t2_events", "n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel",
+    "cycle", "T", "max_displacement", "max_change", "residual", "cells", "t2_events",
+    "n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel",
     "T_fraction", "Y_fraction", "X_fraction", "crack_length", "E", "epsilon", "epsilon_hat",
     "interior_cells", "interior_nodes",
 )
@@ -691,7 +692,8 @@ class _Run:
         if converged and cycle <= 2:
             self.warnings.append(
                 f"the run met its stopping rule ({self.stop}, tol {self.tol:g}) in the first two cycles (after "
-                f"{cycle}), at maturity time T = {cycle * self.step_T:.3g}: the mosaic may be at its fixed point already, or the rule too "
+                f"{cycle}), at maturity time T = {cycle * self.step_T:.3g}: the mosaic may be at its fixed point "
+                "already, or the rule too "
                 "loose for it" + (" (the paper's rule measures moves in mosaic units: use --stop residual)"
                                   if self.stop == "paper" else ""))
         return self.finish(converged, stop_reason, cycle, error, measured_last)
