@@ -809,12 +809,34 @@ def _snapshot_near(band: "Band", T: float) -> dict | None:
     for j, r in enumerate(band.members):
         t = _time_axis(r) if band.time == "T" else None
         t = r.cycles.astype(float) if t is None else t
-        for c, path in sorted(r.snapshots.items()):
+        saved = {int(c): str(path) for c, path in r.snapshots.items()}
+        if (Path(r.name) / "nodes.npz").is_file() and r.cycles[0] in r.snapshots:
+            # every recorded cycle can be rebuilt from the node history (initial mosaic, T2 events, positions)
+            saved.update({int(c): None for c in r.cycles if int(c) not in saved})
+        for c, path in sorted(saved.items()):
             tc = float(np.interp(c, r.cycles.astype(float), t))
             key = (abs(tc - T), j, c)
             if best is None or key < best[0]:
-                best = (key, {"member": r.name, "cycle": int(c), "T": tc, "path": str(path)})
+                best = (key, {"member": r.name, "cycle": int(c), "T": tc,
+                              "path": path if path is not None else str(Path(r.name) / "nodes.npz")})
     return None if best is None else best[1]
+
+
+def _mosaic_from_history(run_dir: Path, cycle: int) -> Mosaic:
+    """The mosaic of a run after `cycle`, rebuilt from ``initial.geojson`` and ``nodes.npz``."""
+    from .io import read_mosaic, read_run_history
+    from .topology import replay
+
+    cycles, positions, events = read_run_history(run_dir / "nodes.npz")
+    hit = np.flatnonzero(cycles == cycle)
+    if not len(hit):
+        raise InputFileError(f"{run_dir / 'nodes.npz'}: no node positions for cycle {cycle}")
+    try:
+        topology = replay(read_mosaic(run_dir / "initial.geojson"), [e for e in events if e["cycle"] <= cycle])
+        return topology.with_nodes(positions[hit[0]]).validate()
+    except MosaicError as exc:
+        raise InputFileError(f"{run_dir / 'nodes.npz'}: the mosaic at cycle {cycle} cannot be rebuilt ({exc}); "
+                             "the run directory is corrupt") from None
 
 
 @dataclass
@@ -830,8 +852,9 @@ class Comparison:
     def snapshot_observation(self, i: int = 0) -> Observation | None:
         """The saved mosaic of the run nearest to placement `i`'s maturity, measured at that placement's resolution.
 
-        The mosaic is the member's snapshot nearest in T to the placed maturity
-        (to the closest T of the band when nothing was placed), named under
+        The mosaic is the member's recorded cycle nearest in T to the placed
+        maturity (to the closest T of the band when nothing was placed): a saved
+        snapshot, or the cycle rebuilt from the run's ``nodes.npz``; named under
         ``histogram_snapshot`` in the placement; None when no run saved one.
         """
         p = self.placements[i]
@@ -839,7 +862,10 @@ class Comparison:
         if snap is None:
             return None
         tau = float(self.params.get("measure", {}).get("tau", 10.0))
-        o = load_source(snap["path"], measure_kwargs={"tau": tau, "n_boot": 0})
+        source = snap["path"]
+        if Path(source).name == "nodes.npz":
+            source = _mosaic_from_history(Path(source).parent, int(snap["cycle"]))
+        o = load_source(source, measure_kwargs={"tau": tau, "n_boot": 0})
         o = _remeasure(o, float(p.get("resolution", {}).get("r_min_rel", 0.0)))
         at = f", T = {snap['T']:.4g}" if p["time"] == "T" else ""
         return replace(o, name=f"{snap['member']}, cycle {snap['cycle']}{at}")

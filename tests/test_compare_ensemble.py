@@ -115,10 +115,11 @@ def test_plot_labels_every_photo_in_full_and_names_the_snapshot(ens, tmp_path):
     assert any(long_name in t for t in texts) and not any("…" in t for t in texts)
     placed = next(p for p in c.placements if p["position"] == "within")
     hist = placed["histogram_snapshot"]
-    # the members share the T of every cycle: the first member's snapshot nearest in T (ties: the first member)
+    # the members share the T of every cycle: the first member's recorded cycle nearest in T (ties: the first
+    # member); every recorded cycle can be rebuilt from nodes.npz, so it is the placed cycle itself
     rows = _member_rows(ens, SEEDS[0])
-    saved = [int(q.stem.split("_")[1]) for q in (ens / "members" / f"seed-{SEEDS[0]}" / "snapshots").iterdir()]
-    expect = min(saved, key=lambda cyc: (abs(_time(rows[cyc]) - placed["nearest_T"]), cyc))
+    expect = min(range(len(rows)), key=lambda cyc: (abs(_time(rows[cyc]) - placed["nearest_T"]), cyc))
+    assert _time(rows[expect]) == pytest.approx(placed["nearest_T"], rel=1e-12)
     assert (hist["member"].endswith(f"seed-{SEEDS[0]}"), hist["cycle"]) == (True, expect)
     assert any(f"cycle {hist['cycle']}" in t for t in texts)
     out = tmp_path / "cmp.png"
@@ -207,3 +208,15 @@ def test_a_single_run_says_that_the_seed_spread_is_unknown(hand_band):
     assert p["kind"] == "run" and p["runs"] == 1
     assert any("seed-to-seed spread unknown" in n for n in p["notes"])
     assert p["nearest_cycle"] is not None and p["uncertainty"]["per_metric"]["n"]["sd_seed"] == 0.02
+
+
+def test_a_cycle_rebuilt_from_the_node_history_is_the_saved_snapshot(ens):
+    from crackvision.compare import _mosaic_from_history
+    from crackvision.io import read_mosaic
+
+    member = ens / "members" / f"seed-{SEEDS[2]}"
+    for cycle in (2, 4, 6):
+        saved = read_mosaic(member / "snapshots" / f"cycle_{cycle:05d}.geojson")
+        rebuilt = _mosaic_from_history(member, cycle)
+        np.testing.assert_array_equal(rebuilt.cell_nodes, saved.cell_nodes)
+        np.testing.assert_allclose(rebuilt.nodes, saved.nodes, rtol=0, atol=1e-12)
