@@ -161,7 +161,7 @@ def main(argv=None):
             f"{1e3 * statistics.median(t / (c + 1) for t, c in zip(times, cycles)):.1f}",
         ])
     print("1. Paper setup (M = 120, L = 100, a = 0.05, b = 1.2, N = 25, kappa = 1), Gilbert growth + cycles to "
-          "convergence (tol 1e-3), seeds 0-4 (target < 1 s)")
+          "convergence (residual rule, tol 1e-3), seeds 0-4 (target < 1 s)")
     table(rows, ["per-cycle record", "cycles (range)", "median s", "max s", "ms per cycle"])
 
     # 2. 10^4 cells for 200 cycles
