@@ -11,7 +11,10 @@ with ``scheduler="tcp://host:8786"`` an existing cluster is used.
 What is sent to a worker is the task function (by reference: it must be importable
 there) and its small arguments (paths and options, never pixels); what comes back
 is the task's small return value. A worker that dies is replaced and its tasks are
-run again by the scheduler; each item's result is handed back once.
+run again by the scheduler; each item's result is handed back once. A task whose
+workers keep dying (Dask gives it up after ``distributed.scheduler.allowed-failures``
+deaths, 3 by default: the fourth raises ``KilledWorker``) is handed to ``on_killed``
+with a one-line reason, and the other tasks go on.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from typing import Callable, Iterable
 
 from .errors import ParameterError
 
-__all__ = ["run_tasks", "check_engine", "EngineStats", "DASK_MISSING"]
+__all__ = ["run_tasks", "check_engine", "scheduler_workers", "killed_message", "EngineStats", "DASK_MISSING"]
 
 DASK_MISSING = ("--jobs and --scheduler need dask.distributed, which is not installed: "
                 "pip install 'crackvision[dask]' (or pip install 'dask[distributed]')")
@@ -79,6 +82,38 @@ def check_engine(*, jobs: int | None = None, scheduler: str | None = None) -> No
             raise ParameterError(DASK_MISSING)
 
 
+def killed_message(workers: int | None) -> str:
+    """The one-line reason of a task given up because the worker processes running it died.
+
+    Parameters
+    ----------
+    workers : int or None
+        How many workers died running it (Dask's allowed-failures + 1), if known.
+
+    Examples
+    --------
+    >>> killed_message(4)[:59]
+    'killed 4 worker processes (each died while running it: out '
+    """
+    how_many = f"{workers} worker processes" if workers else "the worker processes that ran it"
+    return (f"killed {how_many} (each died while running it: out of the worker's memory, or a crash in compiled "
+            "code), so Dask gave it up (distributed.scheduler.allowed-failures); the other tasks went on. Give the "
+            "workers more memory, or run it alone without --jobs/--scheduler to see the error")
+
+
+def scheduler_workers(scheduler: str) -> int:
+    """The number of workers connected to the Dask scheduler at `scheduler` now (0 on a cluster still scaling up).
+
+    Raises
+    ------
+    ParameterError
+        The scheduler cannot be reached (after :data:`CONNECT_TIMEOUT` seconds), or Dask is not installed.
+    """
+    check_engine(scheduler=scheduler)
+    with _client(jobs=None, scheduler=scheduler, memory_limit=None, stats=EngineStats()) as client:
+        return len(client.scheduler_info().get("workers", {}))
+
+
 def _peak_rss() -> int:
     """The peak resident memory of this process, bytes (run on each worker)."""
     import resource
@@ -88,8 +123,9 @@ def _peak_rss() -> int:
     return int(peak if sys.platform == "darwin" else peak * 1024)
 
 
-def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, jobs: int | None = None,
-              scheduler: str | None = None, memory_limit="auto", stats: EngineStats | None = None) -> EngineStats:
+def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed: Callable | None = None,
+              jobs: int | None = None, scheduler: str | None = None, memory_limit="auto",
+              stats: EngineStats | None = None) -> EngineStats:
     """Call ``func(item)`` for every item and ``on_result(index, result)`` as each one finishes.
 
     Parameters
@@ -103,6 +139,12 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, jobs: int
     on_result : callable
         ``on_result(index, result)`` in this process, once per item, in the order
         the tasks finish (a worker's death does not repeat it).
+    on_killed : callable, optional
+        ``on_killed(index, reason)`` for a task that Dask gave up because the
+        workers running it died (``KilledWorker``; `reason` is
+        :func:`killed_message`), after which the other tasks go on. Without it,
+        such a task stops the call with a :class:`~crackvision.errors.ParameterError`
+        carrying the reason.
     jobs : int, optional
         Start a LocalCluster of this many worker processes for the call.
     scheduler : str, optional
@@ -143,8 +185,13 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, jobs: int
         futures = {client.submit(func, item, pure=False): i for i, item in enumerate(items)}
         try:
             for fut in as_completed(futures):
-                result = fut.result()
-                on_result(futures[fut], result)
+                if fut.status == "error" and _is_killed_worker(exc := fut.exception()):
+                    reason = killed_message(_killed_count(exc))
+                    if on_killed is None:
+                        raise ParameterError(f"task {futures[fut]}: {reason}")
+                    on_killed(futures[fut], reason)
+                else:
+                    on_result(futures[fut], fut.result())
                 fut.release()
         finally:
             stats.seconds = time.perf_counter() - t0
@@ -155,6 +202,20 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, jobs: int
             for fut in futures:
                 fut.cancel()
     return stats
+
+
+def _is_killed_worker(exc) -> bool:
+    from distributed.scheduler import KilledWorker
+
+    return isinstance(exc, KilledWorker)
+
+
+def _killed_count(exc) -> int | None:
+    """How many workers died running the task: Dask's allowed-failures + 1."""
+    try:
+        return int(exc.allowed_failures) + 1
+    except (AttributeError, TypeError, ValueError):
+        return None
 
 
 class _client:

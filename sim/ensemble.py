@@ -21,6 +21,15 @@ Member k has seed ``rng_seed + k`` (the same seeds in every group of a sweep).
 A member that converged holds its final state, so it counts at the later cycles
 of the others with its last values. Running the same ensemble into the same
 directory again runs only the members that are missing (resume).
+
+With ``initial=FILE`` (``simulate --from FILE``) every member starts from that
+mosaic (:func:`load_initial`, run again by each member from the path). The seed
+only grows Gilbert tessellations, so the members differ only by a sweep: one
+member per group (``ensemble=1``), named by its group (``kappa-0.5``, or ``run``
+without a sweep); ``ensemble > 1`` is refused, its members would be identical.
+
+A member whose task Dask gives up because the workers running it died
+(``KilledWorker``) has status ``failed`` with that reason; the others go on.
 """
 
 from __future__ import annotations
@@ -41,7 +50,8 @@ from crackvision.errors import CrackvisionError, InputFileError, ParameterError
 from .run import TRAJECTORY_COLUMNS, _draw_seed
 
 __all__ = ["run_ensemble", "EnsembleResult", "ensemble_members", "ensemble_summary", "read_ensemble",
-           "write_summary_csv", "read_summary_csv", "run_member", "SWEEPABLE", "QUANTILES", "ENSEMBLE_FORMAT"]
+           "write_summary_csv", "read_summary_csv", "run_member", "load_initial", "SWEEPABLE", "QUANTILES",
+           "ENSEMBLE_FORMAT"]
 
 ENSEMBLE_FORMAT = "crackvision-ensemble"
 ENSEMBLE_VERSION = 1
@@ -59,7 +69,8 @@ def _value_text(v) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def ensemble_members(*, ensemble: int = 1, sweep: dict | None = None, rng_seed: int = 0) -> list[dict]:
+def ensemble_members(*, ensemble: int = 1, sweep: dict | None = None, rng_seed: int = 0,
+                     seeded: bool = True) -> list[dict]:
     """The members of an ensemble: every combination of the `sweep` values, `ensemble` seeds each.
 
     Parameters
@@ -69,6 +80,10 @@ def ensemble_members(*, ensemble: int = 1, sweep: dict | None = None, rng_seed: 
     sweep : dict of str to list, optional
         Values of the parameters of :data:`SWEEPABLE`.
     rng_seed : int
+    seeded : bool
+        False for members that start from one given mosaic (the seed is not used):
+        one member per group (`ensemble` must be 1), named by the group (``run``
+        without a sweep), seed None.
 
     Returns
     -------
@@ -81,6 +96,8 @@ def ensemble_members(*, ensemble: int = 1, sweep: dict | None = None, rng_seed: 
     ['a-0.01_seed-7', 'a-0.01_seed-8', 'a-0.05_seed-7', 'a-0.05_seed-8']
     >>> [m["name"] for m in ensemble_members(ensemble=2, rng_seed=3)]
     ['seed-3', 'seed-4']
+    >>> [(m["name"], m["seed"]) for m in ensemble_members(sweep={"kappa": [0.5, 1.0]}, seeded=False)]
+    [('kappa-0.5', None), ('kappa-1', None)]
     """
     if isinstance(ensemble, bool) or not isinstance(ensemble, (int, np.integer)) or ensemble < 1:
         raise ParameterError(f"ensemble must be a number of seeds >= 1, got {ensemble!r}")
@@ -92,11 +109,18 @@ def ensemble_members(*, ensemble: int = 1, sweep: dict | None = None, rng_seed: 
             raise ParameterError(f"the sweep of {k} needs distinct values, got {values!r}")
     if isinstance(rng_seed, bool) or not isinstance(rng_seed, (int, np.integer)) or rng_seed < 0:
         raise ParameterError(f"rng_seed must be a non-negative integer, got {rng_seed!r}")
+    if not seeded and ensemble != 1:
+        raise ParameterError(f"--from FILE starts every member from the same mosaic and the seed only grows Gilbert "
+                             f"tessellations, so the {ensemble} members of each group would be identical: give "
+                             "--ensemble 1 (sweep --a, --b, --N, --kappa), or leave out --from to run seeds")
     keys = [k for k in SWEEPABLE if k in sweep]
     members = []
     for combo in itertools.product(*(sweep[k] for k in keys)):
         params = dict(zip(keys, combo))
         group = "_".join(f"{k}-{_value_text(v)}" for k, v in params.items()) or "all"
+        if not seeded:
+            members.append({"name": group if keys else "run", "group": group, "params": params, "seed": None})
+            continue
         for j in range(int(ensemble)):
             seed = int(rng_seed) + j
             name = f"{group}_seed-{seed}" if keys else f"seed-{seed}"
@@ -104,20 +128,92 @@ def ensemble_members(*, ensemble: int = 1, sweep: dict | None = None, rng_seed: 
     return members
 
 
+def load_initial(path):
+    """The starting mosaic of ``simulate --from FILE`` and the description its runs record.
+
+    A photo (:data:`crackvision.measure.PHOTO_SUFFIXES`) is read with the default
+    preset of :func:`crackvision.image.extract_mosaic`; another file with
+    :func:`sim.run.load_initial_mosaic`.
+
+    Returns
+    -------
+    initial : Mosaic
+    source : str
+        ``FILE``, or ``FILE (photo, measured with the default preset)``.
+
+    Raises
+    ------
+    InputFileError, MosaicError
+        The file cannot be read, or has no interior cell (no metric could be recorded).
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> from crackvision.io import write_mosaic
+    >>> from crackvision.synth import hexagon_lattice
+    >>> p = os.path.join(tempfile.mkdtemp(), "hex.geojson")
+    >>> _ = write_mosaic(hexagon_lattice(4, 4), p)
+    >>> m, source = load_initial(p)
+    >>> m.n_cells > 0, source == p
+    (True, True)
+    """
+    from crackvision.errors import NoInteriorCellsError, reading
+    from crackvision.measure import PHOTO_SUFFIXES, is_mosaic_file
+
+    from .run import load_initial_mosaic
+
+    path = Path(path)
+    hint = ("the file declares more cells, nodes or array elements than fit (is it corrupt, or crafted?)"
+            if is_mosaic_file(path) else
+            "try --preset fast, or a smaller image (--max-pixels refuses larger ones before decoding)")
+    with reading(path, memory_hint=hint):
+        if path.suffix.lower() in PHOTO_SUFFIXES:
+            from crackvision.image import extract_mosaic
+
+            initial, _info = extract_mosaic(str(path))
+            source = f"{path} (photo, measured with the default preset)"
+        else:
+            initial, source = load_initial_mosaic(path), str(path)
+    if not initial.interior.any():
+        raise NoInteriorCellsError(f"{path}: no interior cell (all {initial.n_cells} cells touch the domain "
+                                   "boundary), so no metric of the run could be recorded; start from a mosaic with "
+                                   "whole cells inside its domain")
+    return initial, source
+
+
 def run_member(task: dict) -> dict:
     """Run one member and write its run directory: the task of :func:`run_ensemble` (in a worker or here).
 
+    `task` holds ``name``, ``out`` (the member's directory), ``seed``, ``options``
+    (of :func:`sim.run.run_simulation`, passed through as they are), optionally
+    ``initial`` (the path of a starting mosaic or photo, :func:`load_initial`),
+    ``animate`` and ``figures``.
+
     Errors of the run are caught: a member whose cells turned inside out is written
-    up to its last good cycle (status ``inverted``); bad parameters are status
-    ``failed``; both with their one-line error.
+    up to its last good cycle (status ``inverted``); bad parameters or a starting
+    file that cannot be read are status ``failed``; both with their one-line error.
+
+    A member whose directory is complete already (its ``run.json`` exists) is not
+    run again: its status is read back. Dask runs a finished task again when the
+    worker holding its result dies before the result is gathered.
     """
     from .output import write_run
     from .run import run_simulation
     from .springs import InstabilityError
 
     out = Path(task["out"])
+    if (out / "run.json").is_file():
+        try:
+            done = json.loads((out / "run.json").read_text(encoding="utf-8"))
+            status = "converged" if done.get("converged") else str(done.get("stop_reason", "done"))
+            error = " ".join(str(done["error"]).split()) if done.get("error") else None
+            return {"name": task["name"], "status": status, "error": error}
+        except (OSError, ValueError, AttributeError):
+            pass  # unreadable: run it again (write_run then refuses the directory, a failed member)
     try:
-        result = run_simulation(None, rng=task["seed"], **task["options"])
+        initial, source = load_initial(task["initial"]) if task.get("initial") else (None, None)
+        extra = {"source": source} if source is not None else {}
+        result = run_simulation(initial, rng=task["seed"], **task["options"], **extra)
         write_run(result, out, animate=task.get("animate", False), figures=task.get("figures", True))
         status, error = ("converged" if result.converged else result.stop_reason), None
     except InstabilityError as exc:
@@ -130,9 +226,14 @@ def run_member(task: dict) -> dict:
     return {"name": task["name"], "status": status, "error": error}
 
 
-def _spec(options: dict, sweep: dict, seeds: list, ensemble: int) -> dict:
-    return {"format": ENSEMBLE_FORMAT, "version": ENSEMBLE_VERSION, "options": options,
+def _spec(options: dict, sweep: dict, seeds: list, ensemble: int, initial=None) -> dict:
+    spec = {"format": ENSEMBLE_FORMAT, "version": ENSEMBLE_VERSION, "options": options,
             "sweep": {k: list(v) for k, v in sweep.items()}, "ensemble": int(ensemble), "seeds": seeds}
+    if initial is not None:  # the starting file and its content (resuming with another content is refused)
+        from crackvision.batch import content_hash
+
+        spec["from"] = {"path": os.fspath(initial), "sha256": content_hash(initial)}
+    return spec
 
 
 def read_ensemble(path) -> dict:
@@ -200,8 +301,8 @@ class EnsembleResult:
 
 
 def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed: int | None = None,
-                 jobs: int | None = None, scheduler: str | None = None, animate: bool = False, figures: bool = True,
-                 progress=None, **options) -> EnsembleResult:
+                 initial=None, jobs: int | None = None, scheduler: str | None = None, animate: bool = False,
+                 figures: bool = True, progress=None, **options) -> EnsembleResult:
     """Run an ensemble (K seeds) or a sweep of simulation runs into one directory, resumably.
 
     Parameters
@@ -215,6 +316,10 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
         Values of :data:`SWEEPABLE` parameters; each combination is a group.
     rng_seed : int, optional
         The first seed (member k has ``rng_seed + k``); drawn and recorded if not given.
+    initial : str or os.PathLike, optional
+        A mosaic file or photo every member starts from (:func:`load_initial`;
+        each member reads it from this path, which the workers must see). The
+        members then differ only by the sweep: `ensemble` must be 1.
     jobs, scheduler
         Where the members run (:func:`crackvision.engine.run_tasks`).
     animate, figures : bool
@@ -231,7 +336,8 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
     Raises
     ------
     ParameterError, InputFileError
-        Bad options, or `out` holding something else (another ensemble, other files).
+        Bad options, `ensemble` > 1 with `initial`, an `initial` that cannot be read,
+        or `out` holding something else (another ensemble, other files).
 
     Examples
     --------
@@ -265,9 +371,11 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
         if rng_seed is None:
             rng_seed = held["seeds"][0] if held.get("seeds") else 0
     seed0 = _draw_seed(rng_seed) if rng_seed is None else rng_seed
-    members = ensemble_members(ensemble=ensemble, sweep=sweep, rng_seed=seed0)
-    _check_member_options(options, members)
-    spec = _spec({k: options[k] for k in sorted(options)}, sweep, [seed0 + j for j in range(int(ensemble))], ensemble)
+    members = ensemble_members(ensemble=ensemble, sweep=sweep, rng_seed=seed0, seeded=initial is None)
+    start = load_initial(initial)[0] if initial is not None else None  # refused here, before any member
+    _check_member_options(options, members, initial=start)
+    spec = _spec({k: options[k] for k in sorted(options)}, sweep,
+                 [seed0 + j for j in range(int(ensemble))] if initial is None else [], ensemble, initial)
     if resuming:
         mine = {k: held.get(k) for k in spec}
         if json.loads(json.dumps(spec)) != mine:
@@ -294,6 +402,9 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
     tasks = [{"name": result.members[i]["name"], "out": os.fspath(out / "members" / result.members[i]["name"]),
               "seed": result.members[i]["seed"], "animate": animate, "figures": figures,
               "options": {**options, **result.members[i]["params"]}} for i in todo]
+    if initial is not None:
+        for t in tasks:
+            t["initial"] = os.fspath(initial)
 
     def on_result(k: int, r: dict) -> None:
         nonlocal done
@@ -303,9 +414,12 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
         if progress is not None:
             progress(done, len(members), r["name"])
 
+    def on_killed(k: int, reason: str) -> None:
+        on_result(k, {"name": tasks[k]["name"], "status": "failed", "error": reason})
+
     try:
-        stats = run_tasks(run_member, tasks, on_result=on_result, jobs=jobs, scheduler=scheduler,
-                          stats=EngineStats())
+        stats = run_tasks(run_member, tasks, on_result=on_result, on_killed=on_killed, jobs=jobs,
+                          scheduler=scheduler, stats=EngineStats())
     finally:  # the statuses known so far, also when interrupted
         _write_json(out / "ensemble.json", {**spec, "members": result.members})
     result.where, result.seconds = stats.where, stats.seconds
@@ -319,12 +433,12 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
     return result
 
 
-def _check_member_options(options: dict, members: list) -> None:
+def _check_member_options(options: dict, members: list, *, initial=None) -> None:
     """Check every member's parameters before any run (a sweep value out of range fails here, not in a worker)."""
     from .run import estimate_work
     from .springs import SpringParameters
 
-    estimate_work(**{k: options[k] for k in ("n_seeds", "size", "max_cycles", "metrics_every", "hausdorff_every",
+    estimate_work(initial, **{k: options[k] for k in ("n_seeds", "size", "max_cycles", "metrics_every", "hausdorff_every",
                                              "snapshot_every") if k in options})
     for m in members:
         p = {k: options.get(k, d) for k, d in (("a", 0.05), ("b", 1.2), ("N", 25), ("kappa", 1.0))}

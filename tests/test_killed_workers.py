@@ -1,0 +1,97 @@
+"""Tasks that kill their workers (issue 16): Dask gives such a task up after distributed.scheduler.allowed-failures
+deaths; the command ends with one line naming the photo or member, keeps every other row or member, exit code 1."""
+
+from __future__ import annotations
+
+import csv
+import logging
+
+import cv2
+import pytest
+
+from cli_helpers import run
+from crackvision.batch import RESULT_COLUMNS, measure_batch
+from crackvision.render import render_mosaic
+from crackvision.synth import hexagon_lattice
+
+distributed = pytest.importorskip("distributed")
+dask = pytest.importorskip("dask")
+
+from dask_helpers import KILL_SEED, KillingTasks  # noqa: E402
+
+#: Dask gives a task up when it has been on more than this many workers that died: 3 deaths here.
+ALLOWED_FAILURES = 2
+SMALL = ["--seeds", "30", "--size", "20", "--max-cycles", "3", "--tol", "2e-4", "--no-hausdorff", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def killing_cluster():
+    """Two worker processes whose tasks on *killer* photos and seed 2 end the worker. One task per worker at a
+    time (worker-saturation 1), so a death takes no other task with it."""
+    config = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+              "distributed.scheduler.worker-saturation": 1.0}
+    with dask.config.set(config):
+        cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                      silence_logs=logging.ERROR)
+        with distributed.Client(cl) as client:
+            client.register_plugin(KillingTasks())
+        yield cl
+        cl.close()
+
+
+@pytest.fixture(scope="module")
+def photos(tmp_path_factory):
+    d = tmp_path_factory.mktemp("killing")
+    names = []
+    for k, name in enumerate(["a.png", "killer.png", "b.png", "c.png"]):
+        img, _ = render_mosaic(hexagon_lattice(domain=(0, 0, 160, 160), side=16.0 + k), crack_width=3, rng=k)
+        cv2.imwrite(str(d / name), img)
+        names.append(str(d / name))
+    return names
+
+
+def _rows(path):
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == RESULT_COLUMNS
+    return [dict(zip(RESULT_COLUMNS, r)) for r in rows[1:]]
+
+
+def test_a_photo_that_kills_its_workers_is_one_line_and_the_batch_goes_on(killing_cluster, photos, tmp_path, capsys):
+    results = tmp_path / "r.csv"
+    code = run(["measure", *photos, "--results", results, "--n-boot", "0", "--scheduler",
+                killing_cluster.scheduler_address])
+    out, err = capsys.readouterr()
+    assert code == 1 and "Traceback" not in err
+    errors = [line for line in err.splitlines() if line.startswith("crackvision: error: ")]
+    assert len(errors) == 1, err
+    assert photos[1] in errors[0] and f"killed {ALLOWED_FAILURES + 1} worker processes" in errors[0]
+    assert "3 measured, 0 skipped, 1 failed" not in err  # the killed photo is a row too:
+    assert "4 measured, 0 skipped, 1 failed" in err.splitlines()[-1]
+    rows = {r["source"]: r for r in _rows(results)}
+    assert sorted(rows) == sorted(photos)
+    assert rows[photos[1]]["status"] == "failed" and "killed 3 worker processes" in rows[photos[1]]["error"]
+    assert all(rows[p]["status"] == "ok" and float(rows[p]["n"]) == pytest.approx(3.0, abs=0.05)
+               for p in photos if p != photos[1])  # hexagons: n = 3
+    # the same command again skips the failed row; --retry-failed measures it again (here in this process,
+    # where it does not kill) and replaces its row
+    assert measure_batch(photos, results=results, n_boot=0).skipped == 4
+    b = measure_batch(photos, results=results, n_boot=0, retry_failed=True)
+    assert (b.retried, b.measured, b.skipped, b.failed) == (1, 1, 3, 0)
+    rows = _rows(results)
+    assert len(rows) == 4 and all(r["status"] == "ok" for r in rows)
+
+
+def test_a_member_that_kills_its_workers_is_one_line_and_the_others_are_kept(killing_cluster, tmp_path, capsys):
+    out_dir = tmp_path / "ens"
+    code = run(["simulate", "--out", out_dir, "--ensemble", "3", "--rng-seed", "1", *SMALL, "--scheduler",
+                killing_cluster.scheduler_address])
+    out, err = capsys.readouterr()
+    assert code == 1 and "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("crackvision: error: "), err
+    assert f"members/seed-{KILL_SEED}:" in lines[0] and "killed 3 worker processes" in lines[0]
+    done = sorted(p.name for p in (out_dir / "members").iterdir() if (p / "run.json").is_file())
+    assert done == ["seed-1", "seed-3"]
+    assert "2 runs" in out or "3 runs" in out  # the summary of the members that ran
+    assert (out_dir / "summary.csv").is_file()
