@@ -13,7 +13,14 @@ Each row is written with one ``write`` of a whole line, flushed and fsynced, so 
 interrupted batch keeps every row it wrote (a last line cut short by a crash is
 dropped when the table is opened again). Running the same batch again skips every
 source whose (source, hash, parameters) already has a row, so a batch resumes
-where it stopped; the rows of other parameters are kept beside the new ones.
+where it stopped; the rows of other parameters are kept beside the new ones. With
+``retry_failed=True`` the sources whose row is a failure are measured again and their
+new row replaces the old one (:meth:`ResultsTable.append` then
+:meth:`ResultsTable.compact`; of two rows with one key, the later one counts).
+
+A source whose task Dask gives up because the worker processes running it died
+(``KilledWorker``: the photo exhausts a worker's memory, or crashes compiled code) is
+a failed row saying so; the batch goes on.
 
 A worker is sent a source's path and the options, never its pixels; it returns the
 row (and, when asked, writes the photo's JSON, GeoJSON and overlay into a folder).
@@ -279,7 +286,10 @@ class ResultsTable:
 
     The file starts with the header :data:`RESULT_COLUMNS`; a file with another
     header is refused (it is not a results table of this version, or not one at
-    all). A last line cut short (a crash in the middle of a write) is dropped.
+    all). A last line cut short (a crash in the middle of a write) is dropped. Of
+    several rows with one key (source, hash, parameters), the last one counts, at
+    the place of the first: :attr:`rows` holds it alone, and :meth:`compact`
+    rewrites the file so.
 
     Parameters
     ----------
@@ -299,6 +309,8 @@ class ResultsTable:
     def __init__(self, path):
         self.path = Path(path)
         self.rows: list[dict] = []
+        #: Rows of the file replaced by a later row with the same key (removed by :meth:`compact`).
+        self.superseded = 0
         if self.path.is_dir():
             raise InputFileError(f"{self.path}: is a folder; give --results a file name ending in .csv")
         if self.path.exists() and self.path.stat().st_size > 0:
@@ -328,7 +340,9 @@ class ResultsTable:
         if bad:
             raise InputFileError(f"{self.path}: line {bad[0]} has {len(rows[bad[0] - 1])} fields, not "
                                  f"{len(RESULT_COLUMNS)}; the table was edited or is corrupt")
-        self.rows = [dict(zip(RESULT_COLUMNS, r)) for r in rows[1:]]
+        self.rows = []
+        self._replace_rows([dict(zip(RESULT_COLUMNS, r)) for r in rows[1:]])
+        self.superseded = len(rows) - 1 - len(self.rows)
         if len(complete) < len(data):  # a line cut short by a crash: drop it before appending
             with open(self.path, "r+b") as f:
                 f.truncate(len(complete))
@@ -345,10 +359,51 @@ class ResultsTable:
         """The resume keys (source, hash, parameters) of the rows held."""
         return {_key(r) for r in self.rows}
 
+    def _replace_rows(self, rows) -> None:
+        """Add `rows` to :attr:`rows`, each replacing a held row with its key (in that row's place)."""
+        where = {_key(r): i for i, r in enumerate(self.rows)}
+        for r in rows:
+            i = where.get(_key(r))
+            if i is None:
+                where[_key(r)] = len(self.rows)
+                self.rows.append(r)
+            else:
+                self.rows[i] = r
+
     def append(self, row: dict) -> None:
-        """Append one row (a whole line, flushed and fsynced)."""
+        """Append one row (a whole line, flushed and fsynced); it replaces a held row with its key.
+
+        The replaced row stays in the file, before it, until :meth:`compact`.
+        """
+        before = len(self.rows)
         self._write_line(_csv_line([row.get(k, "") for k in RESULT_COLUMNS]))
-        self.rows.append({k: row.get(k, "") for k in RESULT_COLUMNS})
+        self._replace_rows([{k: row.get(k, "") for k in RESULT_COLUMNS}])
+        self.superseded += 1 - (len(self.rows) - before)
+
+    def compact(self) -> None:
+        """Rewrite the file with :attr:`rows` alone (atomically: the old file or the new one, never half).
+
+        Examples
+        --------
+        >>> import tempfile, pathlib
+        >>> p = pathlib.Path(tempfile.mkdtemp(), "results.csv")
+        >>> t = ResultsTable(p)
+        >>> row = dict.fromkeys(RESULT_COLUMNS, "x")
+        >>> t.append({**row, "status": "failed"}); t.append({**row, "status": "ok"})
+        >>> len(p.read_text().splitlines()), [r["status"] for r in ResultsTable(p).rows], t.superseded
+        (3, ['ok'], 1)
+        >>> t.compact(); len(p.read_text().splitlines()), t.superseded
+        (2, 0)
+        """
+        from .io import atomic_write
+
+        with atomic_write(self.path, encoding="utf-8", newline="") as f:
+            f.write(_csv_line(RESULT_COLUMNS))
+            for r in self.rows:
+                f.write(_csv_line([r[k] for k in RESULT_COLUMNS]))
+            f.flush()
+            os.fsync(f.fileno())
+        self.superseded = 0
 
 
 def _csv_line(values) -> str:
@@ -372,6 +427,10 @@ class BatchResult:
         sources; a skipped source's row is the one already in the table.
     measured, skipped, failed : int
         Sources measured now, skipped (a row held already), and failed (now or before).
+    retried : int
+        Sources measured now because their held row was a failure (`retry_failed`).
+    skipped_failed : int
+        Skipped sources whose held row is a failure (without `retry_failed`).
     other_parameters : int
         Rows of the table measured with other parameters (kept as they are).
     summaries : list of str
@@ -385,7 +444,9 @@ class BatchResult:
 
     rows: list
     measured: int = 0
+    retried: int = 0
     skipped: int = 0
+    skipped_failed: int = 0
     failed: int = 0
     other_parameters: int = 0
     summaries: list = field(default_factory=list)
@@ -394,8 +455,8 @@ class BatchResult:
     worker_peak: dict = field(default_factory=dict)
 
 
-def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False, jobs: int | None = None,
-                  scheduler: str | None = None, progress=None, summaries: bool = False,
+def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False, retry_failed: bool = False,
+                  jobs: int | None = None, scheduler: str | None = None, progress=None, summaries: bool = False,
                   **options) -> BatchResult:
     """Measure every source, one row each, appending the rows to a results table as they finish.
 
@@ -406,6 +467,10 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
     results : str or os.PathLike, optional
         The results CSV (:class:`ResultsTable`): sources already in it with the same
         hash and parameters are skipped; new rows are appended as they finish.
+    retry_failed : bool
+        Measure again the sources whose row in `results` (same hash and
+        parameters) is a failure; the new row replaces it. Without it they are
+        skipped like the others.
     outputs : str or os.PathLike, optional
         A folder (created if absent) for each source's ``<stem>.json`` and
         ``<stem>.geojson`` (and ``<stem>.png`` with `overlays`).
@@ -430,7 +495,8 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
     ------
     ParameterError, InputFileError
         Bad options, a results file that is not a results table, sources with the
-        same file name when `outputs` is given, before any work.
+        same file name when `outputs` is given, `retry_failed` without `results`,
+        before any work.
 
     Examples
     --------
@@ -445,6 +511,11 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
     ([('ok', '3.0'), ('failed', '')], 1)
     >>> measure_batch([os.path.join(d, "hex.geojson")], results=os.path.join(d, "results.csv"), n_boot=0).skipped
     1
+    >>> again = measure_batch([os.path.join(d, "gone.png")], results=os.path.join(d, "results.csv"), n_boot=0,
+    ...                       retry_failed=True)  # measured again (still missing), its row replaced
+    >>> import pathlib
+    >>> again.retried, again.failed, len(pathlib.Path(d, "results.csv").read_text().splitlines())
+    (1, 1, 3)
     """
     from .engine import EngineStats, check_engine, run_tasks
 
@@ -454,6 +525,9 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
                              f"{', '.join(PARAM_COLUMNS)}")
     check_options(**{k: v for k, v in options.items() if k not in ("roi", "traced")})
     check_engine(jobs=jobs, scheduler=scheduler)
+    if retry_failed and results is None:
+        raise ParameterError("retry_failed (--retry-failed) measures again the failed rows of a results table: "
+                             "give results (--results FILE.csv)")
     names = expand_sources(sources)
     if outputs is not None:
         stems: dict[str, str] = {}
@@ -480,10 +554,12 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
     todo = []
     for i, (s, h) in enumerate(zip(names, digests)):
         row = held.get((s, h) + tuple(params[k] for k in PARAM_COLUMNS))
-        if row is not None:
+        if row is not None and not (retry_failed and row["status"] != "ok"):
             batch.rows[i] = row
             batch.skipped += 1
+            batch.skipped_failed += row["status"] != "ok"
         else:
+            batch.retried += row is not None
             todo.append(i)
     done = batch.skipped
     if progress is not None and done:
@@ -507,8 +583,16 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
         if progress is not None:
             progress(done, len(names), names[i])
 
-    stats = run_tasks(measure_task, tasks, on_result=on_result, jobs=jobs, scheduler=scheduler,
-                      stats=EngineStats())
+    def on_killed(k: int, reason: str) -> None:
+        task = tasks[k]
+        on_result(k, {"row": _failed_row(task["source"], task["hash"], options, reason), "summary": None})
+
+    try:
+        stats = run_tasks(measure_task, tasks, on_result=on_result, on_killed=on_killed, jobs=jobs,
+                          scheduler=scheduler, stats=EngineStats())
+    finally:  # the replaced failures out of the file (also when interrupted: the rows written are kept)
+        if table is not None and table.superseded:
+            table.compact()
     batch.where, batch.seconds = stats.where, stats.seconds
     batch.worker_peak = dict(stats.worker_peak_rss)
     batch.failed = sum(1 for r in batch.rows if r["status"] != "ok")

@@ -238,7 +238,8 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
             overlay: Path | None, preset: str, cracks: str, scale: str | None, roi: Path | None, tau: float,
             r_min: float | None, eps_p: float, n_boot: int, max_pixels: int, network: str = "all",
             scene: str = "auto", traced: bool = False, results: Path | None = None, outputs: Path | None = None,
-            overlays: bool = False, jobs: int | None = None, scheduler: str | None = None) -> int:
+            overlays: bool = False, retry_failed: bool = False, jobs: int | None = None,
+            scheduler: str | None = None) -> int:
     """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).
 
     Folders (their photos) and globs ('tiles/*.png', quoted) are expanded.
@@ -247,9 +248,9 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
 
     A batch (--results, --outputs, --jobs or --scheduler) writes one row per photo
     to --results as each finishes, skips the photos already there with the same
-    content hash and parameters (re-run the command to resume), and runs on a
-    LocalCluster of --jobs worker processes or an existing Dask cluster
-    (docs/scale-out.md).
+    content hash and parameters (re-run the command to resume; --retry-failed
+    measures the failed ones again), and runs on a LocalCluster of --jobs worker
+    processes or an existing Dask cluster (docs/scale-out.md).
     """
     import importlib
     import json as _json
@@ -263,10 +264,11 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
                      max_pixels=max_pixels, network=network, scene=scene)
     patterns = photos
     photos = [Path(s) for s in expand_sources(patterns)]
-    if results is not None or outputs is not None or overlays or jobs is not None or scheduler is not None:
+    if (results is not None or outputs is not None or overlays or retry_failed or jobs is not None
+            or scheduler is not None):
         return _measure_batch(patterns, photos, json_out=json_out, geojson=geojson, csv_out=csv_out,
-                              overlay=overlay, results=results, outputs=outputs, overlays=overlays, jobs=jobs,
-                              scheduler=scheduler, roi=roi,
+                              overlay=overlay, results=results, outputs=outputs, overlays=overlays,
+                              retry_failed=retry_failed, jobs=jobs, scheduler=scheduler, roi=roi,
                               options=dict(preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau, r_min=r_min,
                                            eps_p=eps_p, n_boot=n_boot, max_pixels=max_pixels, network=network,
                                            scene=scene, traced=traced))
@@ -320,33 +322,43 @@ def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out
 
 def _simulate_ensemble(*, out, ensemble, sweep, from_file, animate, quiet, jobs, scheduler, rng_seed, max_minutes,
                        max_memory, options) -> int:
-    """`crackvision simulate` of an ensemble or a sweep (sim.ensemble.run_ensemble)."""
+    """`crackvision simulate` of an ensemble or a sweep (sim.ensemble.run_ensemble).
+
+    The work limit: each member's estimate (sim.run.estimate_work) against --max-memory (a worker holds one
+    member at a time), and the members' minutes in rounds of as many members as there are workers (--jobs, or
+    the workers the scheduler reports now) against --max-minutes; a scheduler with no worker yet (a cluster
+    that scales up) gets the per-member check alone.
+    """
     import time
 
-    from sim.ensemble import ensemble_members, run_ensemble
+    from sim.ensemble import ensemble_members, load_initial, run_ensemble
     from sim.run import estimate_work
 
-    from .engine import check_engine
-    from .errors import ParameterError, WorkLimitError
+    from .engine import check_engine, scheduler_workers
+    from .errors import WorkLimitError
 
-    if from_file is not None:
-        raise ParameterError("--ensemble, sweeps, --jobs and --scheduler run Gilbert tessellations (one per seed); "
-                             "--from starts one run: leave it out, or run the mosaic without them")
     check_engine(jobs=jobs, scheduler=scheduler)
+    if from_file is not None:
+        _refuse_outputs_onto_inputs([("--out", out)], [("--from", from_file)])
     options = {k: v for k, v in options.items() if k not in sweep}
-    members = ensemble_members(ensemble=ensemble, sweep=sweep, rng_seed=0 if rng_seed is None else rng_seed)
-    work = estimate_work(n_seeds=options["n_seeds"], size=options["size"], max_cycles=options["max_cycles"],
+    members = ensemble_members(ensemble=ensemble, sweep=sweep, rng_seed=0 if rng_seed is None else rng_seed,
+                               seeded=from_file is None)
+    initial = load_initial(from_file)[0] if from_file is not None else None
+    work = estimate_work(initial, n_seeds=options["n_seeds"], size=options["size"], max_cycles=options["max_cycles"],
                          hausdorff=options["hausdorff"], metrics_every=options["metrics_every"],
                          hausdorff_every=options["hausdorff_every"], snapshot_every=options["snapshot_every"])
-    workers = jobs or 1
-    minutes = work.seconds * math.ceil(len(members) / workers) / 60
+    workers = jobs or (scheduler_workers(scheduler) if scheduler is not None else 1)
+    rounds = math.ceil(len(members) / workers) if workers else 1
+    minutes = work.seconds * rounds / 60
     over = [f"{o} {lim:g}" for o, lim, need in (("--max-minutes", max_minutes, minutes),
                                                 ("--max-memory", max_memory, work.bytes / 1e9)) if need > lim]
-    if over and scheduler is None:
-        raise WorkLimitError(f"refused before starting: {len(members)} runs of {work.describe()} on {workers} "
-                             f"worker(s): up to about {minutes:.0f} min (at the rates of docs/performance.md), above "
-                             f"{' and '.join(over)}; lower --max-cycles, --seeds or --ensemble, use more --jobs, or "
-                             f"raise {' and '.join(o.split()[0] for o in over)}")
+    if over:
+        where = (f"on {workers} worker(s): up to about {minutes:.0f} min" if workers else
+                 f"each up to about {minutes:.0f} min (the scheduler has no worker yet: each member counted alone)")
+        raise WorkLimitError(f"refused before starting: {len(members)} runs of {work.describe()} {where} (at the "
+                             f"rates of docs/performance.md), above {' and '.join(over)}; lower --max-cycles, "
+                             "--seeds or --ensemble, use more workers, or raise "
+                             f"{' and '.join(o.split()[0] for o in over)}")
     bar = _Progress("crackvision simulate", len(members), enabled=_show_progress(quiet=quiet))
     start = time.perf_counter()
 
@@ -355,8 +367,8 @@ def _simulate_ensemble(*, out, ensemble, sweep, from_file, animate, quiet, jobs,
         bar.update(done, f"{rate * 60:.1f} runs/min  ETA {_duration((total - done) / rate) if rate else '?'}  {name}")
 
     try:
-        result = run_ensemble(out, ensemble=ensemble, sweep=sweep, rng_seed=rng_seed, jobs=jobs, scheduler=scheduler,
-                              animate=animate, progress=progress, **options)
+        result = run_ensemble(out, ensemble=ensemble, sweep=sweep, rng_seed=rng_seed, initial=from_file, jobs=jobs,
+                              scheduler=scheduler, animate=animate, progress=progress, **options)
     finally:
         bar.close()
     for m in result.members:
@@ -386,8 +398,8 @@ def _typed(text: str):
     return text
 
 
-def _measure_batch(patterns, photos, *, json_out, geojson, csv_out, overlay, results, outputs, overlays, jobs,
-                   scheduler, roi, options) -> int:
+def _measure_batch(patterns, photos, *, json_out, geojson, csv_out, overlay, results, outputs, overlays,
+                   retry_failed, jobs, scheduler, roi, options) -> int:
     """`crackvision measure` as a batch: rows to --results, outputs to --outputs, on a Dask cluster if asked."""
     import json as _json
     import time
@@ -403,6 +415,9 @@ def _measure_batch(patterns, photos, *, json_out, geojson, csv_out, overlay, res
                              "--overlays)")
     if overlays and outputs is None:
         raise ParameterError("--overlays writes the overlay of each photo into the --outputs folder: give --outputs DIR")
+    if retry_failed and results is None:
+        raise ParameterError("--retry-failed measures again the photos whose row in --results is a failure: give "
+                             "--results FILE.csv")
     check_engine(jobs=jobs, scheduler=scheduler)
     if results is not None:
         _check_outputs([("--results", results)], {"--results": (".csv",)}, inputs=[("", p) for p in photos])
@@ -427,15 +442,19 @@ def _measure_batch(patterns, photos, *, json_out, geojson, csv_out, overlay, res
 
     try:
         batch = measure_batch([str(p) for p in patterns], results=results, outputs=outputs, overlays=overlays,
-                              jobs=jobs, scheduler=scheduler, progress=progress, **options)
+                              retry_failed=retry_failed, jobs=jobs, scheduler=scheduler, progress=progress, **options)
     finally:
         bar.close()
     for r in batch.rows:
         if r["status"] != "ok":
             _report(r["error"])
     notes = []
+    if batch.retried:
+        notes.append(f"{batch.retried} failed before and measured again, their rows replaced")
     if batch.skipped:
-        notes.append(f"skipped: already in {results} with the same content and parameters")
+        stale = batch.skipped_failed
+        notes.append(f"skipped: already in {results} with the same content and parameters"
+                     + (f" ({stale} of them failed rows: --retry-failed measures them again)" if stale else ""))
     if batch.other_parameters:
         notes.append(f"{results} also holds {batch.other_parameters} rows measured with other parameters, kept")
     if json_out:
@@ -628,6 +647,8 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     arg("--outputs", type=Path, default=None, metavar="DIR", help="A batch: write each photo's <stem>.json and "
         "<stem>.geojson into this folder.")
     arg("--overlays", action="store_true", help="With --outputs: also write each photo's overlay <stem>.png.")
+    arg("--retry-failed", action="store_true", help="With --results: measure again the photos whose row is a "
+        "failure (same content and parameters), replacing the row; without it they are skipped like the others.")
     _engine_options(arg)
 
     arg = command(compare, "Place photos on simulated trajectories, and compare photos or runs.")

@@ -297,3 +297,119 @@ def test_cli_jobs_two_and_killed_command_resumes(photos, one_by_one, tmp_path):
     rows = _file_rows(results)
     assert len(rows) == 20 == len({r["source"] for r in rows})
     _check_rows(rows, one_by_one)
+
+
+def _png_declaring(path, width, height):
+    """A valid PNG header declaring width x height grey pixels, with an empty image stream: ~60 bytes on disk."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    Path(path).write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0))
+                           + chunk(b"IDAT", zlib.compress(b"")) + chunk(b"IEND", b""))
+
+
+def test_huge_images_are_failed_rows_without_decoding(photos, one_by_one, tmp_path, monkeypatch):
+    """A PNG declaring 10^10 pixels (62 bytes on disk) is refused from its header by --max-pixels: a failed row
+    naming the limit, no decoding (the decoders are made to fail here), and the batch goes on."""
+    import PIL.ImageFile
+
+    d, names = photos
+    huge = tmp_path / "huge.png"
+    _png_declaring(huge, 100_000, 100_000)
+    assert huge.stat().st_size < 100
+    b = measure_batch([huge, names[1]], results=tmp_path / "r.csv", **OPTIONS)  # the default limit, 10^8
+    assert [r["status"] for r in b.rows] == ["failed", "ok"] and b.failed == 1
+    assert str(huge) in b.rows[0]["error"] and "exceeds the limit of 100 megapixels" in b.rows[0]["error"]
+    assert "--max-pixels" in b.rows[0]["error"]
+    _check_rows([b.rows[1]], {names[1]: one_by_one[names[1]]})
+
+    def no_decoding(*args, **kwargs):
+        raise AssertionError("an image was decoded")
+
+    monkeypatch.setattr(cv2, "imread", no_decoding)
+    monkeypatch.setattr(PIL.ImageFile.ImageFile, "load", no_decoding)
+    side = 200 * 200  # the photos' pixels: a limit below them refuses them all from their headers
+    b = measure_batch([huge, names[0], names[1]], max_pixels=side - 1, **OPTIONS)
+    assert [r["status"] for r in b.rows] == ["failed"] * 3
+    assert all("exceeds the limit" in r["error"] for r in b.rows)
+    assert all(r["max_pixels"] == str(side - 1) for r in b.rows)
+
+
+def test_cli_huge_image_in_a_batch(photos, tmp_path, capsys):
+    d, names = photos
+    huge = tmp_path / "huge.png"
+    _png_declaring(huge, 50_000, 50_000)
+    code = run(["measure", huge, names[1], "--results", tmp_path / "r.csv", "--n-boot", "0", "--max-pixels",
+                "1000000"])
+    out, err = capsys.readouterr()
+    assert code == 1 and "Traceback" not in err
+    errors = [line for line in err.splitlines() if line.startswith("crackvision: error: ")]
+    assert len(errors) == 1 and str(huge) in errors[0] and "megapixels" in errors[0]
+    assert "1 failed" in err.splitlines()[-1]
+    assert [r["status"] for r in _file_rows(tmp_path / "r.csv")] == ["failed", "ok"]
+
+
+def test_retry_failed_replaces_the_failed_rows(photos, one_by_one, tmp_path):
+    """A failed row with the photo's own hash and parameters (as a worker's death or a full disk leaves it) is
+    skipped by a re-run, and measured again with retry_failed, its row replaced in place; the others stay."""
+    from crackvision.batch import _failed_row, content_hash
+
+    d, names = photos
+    srcs = names[:3]
+    results = tmp_path / "r.csv"
+    table = ResultsTable(results)
+    table.append(_failed_row(srcs[0], content_hash(srcs[0]), OPTIONS, "killed 4 worker processes"))
+    assert measure_batch(srcs, results=results, **OPTIONS).measured == 2
+    again = measure_batch(srcs, results=results, **OPTIONS)
+    assert (again.measured, again.skipped, again.skipped_failed, again.retried) == (0, 3, 1, 0)
+    assert _file_rows(results)[0]["status"] == "failed"
+    b = measure_batch(srcs, results=results, retry_failed=True, **OPTIONS)
+    assert (b.measured, b.skipped, b.retried, b.failed) == (1, 2, 1, 0)
+    rows = _file_rows(results)
+    assert [r["source"] for r in rows] == srcs  # replaced in its place, nothing twice
+    _check_rows(rows, {s: one_by_one[s] for s in srcs})
+    # a still failing source is measured again, its new row replaces the old
+    missing = str(d / "missing.png")
+    measure_batch([missing], results=results, **OPTIONS)
+    b = measure_batch([missing], results=results, retry_failed=True, **OPTIONS)
+    assert (b.retried, b.failed) == (1, 1) and len(_file_rows(results)) == 4
+
+
+def test_an_interrupted_retry_keeps_the_later_row(photos, tmp_path):
+    """Between the new row's append and the rewrite of the table, the file holds both rows: the later counts, and
+    the next batch on the table rewrites it with one row per key."""
+    from crackvision.batch import _failed_row
+
+    d, names = photos
+    results = tmp_path / "r.csv"
+    ok = measure_batch(names[:1], results=results, **OPTIONS).rows[0]
+    lines = results.read_text().splitlines()
+    results.write_text(lines[0] + "\n")  # the header: a table whose photo failed
+    ResultsTable(results).append(_failed_row(names[0], ok["hash"], OPTIONS, "a disk was full"))
+    results.write_text(results.read_text() + lines[1] + "\n")  # the retried row appended, no rewrite yet
+    assert len(_file_rows(results)) == 2
+    held = ResultsTable(results)
+    assert [r["status"] for r in held.rows] == ["ok"] and held.superseded == 1
+    b = measure_batch(names[:1], results=results, **OPTIONS)
+    assert (b.skipped, b.measured) == (1, 0)
+    assert [r["status"] for r in _file_rows(results)] == ["ok"]
+
+
+def test_cli_retry_failed(photos, tmp_path, capsys):
+    d, names = photos
+    code = run(["measure", names[0], "--retry-failed", "--n-boot", "0"])
+    err = capsys.readouterr().err
+    assert code == 1 and "give --results" in err and len(err.splitlines()) == 1
+    results = tmp_path / "r.csv"
+    assert run(["measure", d / "missing.png", "--results", results]) == 1
+    capsys.readouterr()
+    assert run(["measure", d / "missing.png", "--results", results]) == 1
+    err = capsys.readouterr().err
+    assert "0 measured, 1 skipped" in err and "--retry-failed measures them again" in err
+    assert run(["measure", d / "missing.png", "--results", results, "--retry-failed"]) == 1
+    err = capsys.readouterr().err
+    assert "1 measured, 0 skipped, 1 failed" in err and "measured again, their rows replaced" in err
+    assert len(_file_rows(results)) == 1

@@ -108,7 +108,9 @@ def test_sweep_groups_and_compare_on_an_ensemble(tmp_path):
 @pytest.mark.parametrize("argv, message", [
     (["--ensemble", "0"], "ensemble must be a number of seeds >= 1"),
     (["--a", "0.05,2"], "a"),
-    (["--ensemble", "2", "--from", "{t}/cells.geojson"], "--from starts one run"),
+    (["--ensemble", "2", "--from", "{t}/cells.geojson"], "the 2 members of each group would be identical"),
+    (["--ensemble", "3", "--kappa", "0.5,1", "--from", "{t}/cells.geojson"], "would be identical"),
+    (["--kappa", "0.5,1", "--from", "{t}/cells.geojson"], "cells.geojson"),  # missing: one line naming it
     (["--ensemble", "2", "--jobs", "0"], "positive number of worker processes"),
     (["--kappa", "1,x"], "invalid float value"),
 ])
@@ -133,3 +135,87 @@ def test_another_ensemble_into_the_same_directory_is_refused(tmp_path, capsys):
 def test_members_are_named_by_parameters_and_seed():
     names = [m["name"] for m in ensemble_members(ensemble=1, sweep={"a": [0.01], "kappa": [0.5, 1.0]}, rng_seed=9)]
     assert names == ["a-0.01_kappa-0.5_seed-9", "a-0.01_kappa-1_seed-9"]
+
+
+@pytest.fixture(scope="module")
+def start_file(tmp_path_factory):
+    from crackvision.io import write_mosaic
+    from crackvision.synth import centroidal_voronoi
+
+    path = tmp_path_factory.mktemp("from") / "cells.geojson"
+    write_mosaic(centroidal_voronoi(30, size=(20.0, 20.0), rng=5, tol=1e-4), path)
+    return path
+
+
+def test_a_sweep_from_one_mosaic_equals_single_runs_from_it(start_file, cluster, tmp_path):
+    """--from FILE with a sweep: one member per value, each byte for byte the single run --from FILE with it."""
+    out = tmp_path / "sweep"
+    code = run(["simulate", "--out", out, "--from", start_file, "--kappa", "0.5,1", *SMALL, "--no-hausdorff",
+                "--scheduler", cluster.scheduler_address])
+    assert code == 0
+    assert sorted(os.listdir(out / "members")) == ["kappa-0.5", "kappa-1"]
+    for kappa, name in (("0.5", "kappa-0.5"), ("1", "kappa-1")):
+        single = tmp_path / f"single-{kappa}"
+        assert run(["simulate", "--out", single, "--from", start_file, "--kappa", kappa, *SMALL,
+                    "--no-hausdorff"]) == 0
+        for f in ("trajectory.csv", "initial.geojson", "final.geojson", "run.json"):
+            assert (out / "members" / name / f).read_bytes() == (single / f).read_bytes(), (kappa, f)
+    spec = json.loads((out / "ensemble.json").read_text())
+    assert spec["from"]["path"] == str(start_file) and len(spec["from"]["sha256"]) == 64
+    assert [m["seed"] for m in spec["members"]] == [None, None]
+
+
+def test_one_member_from_a_mosaic_and_resuming_with_another_content(start_file, tmp_path, capsys):
+    start = tmp_path / "cells.geojson"
+    start.write_bytes(start_file.read_bytes())
+    out = tmp_path / "one"
+    assert run(["simulate", "--out", out, "--from", start, "--ensemble", "1", *SMALL, "--no-hausdorff"]) == 0
+    assert os.listdir(out / "members") == ["run"]
+    params = json.loads((out / "members" / "run" / "run.json").read_text())["parameters"]
+    assert params["source"] == str(start) and params["rng_seed"] is None
+    capsys.readouterr()
+    from crackvision.io import write_mosaic
+    from crackvision.synth import centroidal_voronoi
+
+    write_mosaic(centroidal_voronoi(25, size=(20.0, 20.0), rng=6, tol=1e-4), start)  # another mosaic, same name
+    code = run(["simulate", "--out", out, "--from", start, "--ensemble", "1", *SMALL, "--no-hausdorff"])
+    err = capsys.readouterr().err
+    assert code == 1 and "holds another ensemble" in err and len(err.splitlines()) == 1
+
+
+def test_work_limit_with_a_scheduler_counts_its_workers(cluster, tmp_path, capsys):
+    """With --scheduler the members' estimate is split over the workers the scheduler reports (2 here): 4 members
+    are 2 rounds. Limits between 2 and 4 rounds pass (not run here: --max-memory refuses them), below 2 rounds
+    refuse, naming the 2 workers; below one member refuse too."""
+    from distributed import Client
+
+    from sim.run import estimate_work
+
+    with Client(cluster) as client:  # a worker killed by an earlier test is back
+        client.wait_for_workers(2, timeout=60)
+    e = estimate_work(n_seeds=30, size=20.0, max_cycles=8, hausdorff=False).seconds / 60  # one member, minutes
+    args = ["simulate", "--out", tmp_path / "e", "--ensemble", "4", *SMALL, "--no-hausdorff", "--scheduler",
+            cluster.scheduler_address]
+    for limit, refused in ((1.5 * e, True), (0.5 * e, True), (3 * e, False)):
+        code = run(args + ["--max-minutes", f"{limit:.6g}", "--max-memory", "1e-6"])  # memory always over
+        err = capsys.readouterr().err
+        assert code == 1 and len(err.splitlines()) == 1, err
+        assert ("--max-minutes" in err) == refused, (limit, err)
+        assert "on 2 worker(s)" in err and "--max-memory 1e-06" in err
+    assert not (tmp_path / "e").exists()
+
+
+def test_work_limit_with_a_scheduler_without_workers_is_per_member(tmp_path, capsys):
+    import logging
+
+    distributed = pytest.importorskip("distributed")
+    from sim.run import estimate_work
+
+    e = estimate_work(n_seeds=30, size=20.0, max_cycles=8, hausdorff=False).seconds / 60
+    with distributed.LocalCluster(n_workers=0, processes=True, dashboard_address=":0",
+                                  silence_logs=logging.ERROR) as empty:
+        code = run(["simulate", "--out", tmp_path / "e", "--ensemble", "50", *SMALL, "--no-hausdorff",
+                    "--scheduler", empty.scheduler_address, "--max-minutes", f"{0.5 * e:.6g}"])
+    err = capsys.readouterr().err
+    assert code == 1 and len(err.splitlines()) == 1 and "no worker yet" in err and "--max-minutes" in err
+    assert not (tmp_path / "e").exists()
