@@ -11,7 +11,10 @@ In one run, on the same inputs:
 2. throughput (tasks per minute) and its ratio to the loop; the cluster's start-up is reported apart and
    not counted in the throughput (it is paid once per command);
 3. the per-task overhead of Dask: (time with 1 worker - loop time) / tasks;
-4. the peak resident memory of each worker (``ru_maxrss``).
+4. the CPU time per task and the cores kept busy (CPU time of the loop's process, or of the workers together,
+   over the wall time): a loop that keeps more than one core busy (OpenCV's threads) cannot be sped up by
+   2 / 1 on two cores, at most by 2 / its cores;
+5. the peak resident memory of each worker (``ru_maxrss``).
 
 Prints a Markdown table with the machine and the command line.
 """
@@ -64,17 +67,18 @@ def timed_cluster_start(jobs: int) -> float:
 
 def bench_photos(folder: Path, paths: list[str], n_boot: int) -> list[dict]:
     rows = []
-    t = time.perf_counter()
+    measure(paths[0], n_boot=10)  # the imports, as a worker does them before its first task
+    t, cpu = time.perf_counter(), time.process_time()
     for p in paths:
         measure(p, n_boot=n_boot)
-    loop = time.perf_counter() - t
-    rows.append({"how": "sequential loop", "seconds": loop, "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-                 * 1024})
+    loop, cpu = time.perf_counter() - t, time.process_time() - cpu
+    rows.append({"how": "sequential loop", "seconds": loop, "cpu": cpu,
+                 "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024})
     for jobs in (1, 2):
         b = measure_batch(paths, results=folder / f"results-{jobs}.csv", jobs=jobs, n_boot=n_boot)
         assert b.failed == 0, [r["error"] for r in b.rows if r["error"]]
-        rows.append({"how": f"measure_batch, {jobs} worker(s)", "seconds": b.seconds, "jobs": jobs,
-                     "peak": _worker_peak(b)})
+        rows.append({"how": f"measure_batch, {jobs} worker(s)", "seconds": b.seconds, "cpu": b.cpu_seconds,
+                     "jobs": jobs, "peak": _worker_peak(b)})
     return rows
 
 
@@ -84,16 +88,17 @@ def _worker_peak(result) -> float:
 
 def bench_runs(folder: Path, runs: int) -> list[dict]:
     rows = []
-    t = time.perf_counter()
+    run_member({"name": "warm", "out": str(folder / "warm"), "seed": 0, "options": {"max_cycles": 2}})  # imports
+    t, cpu = time.perf_counter(), time.process_time()
     for seed in range(1, runs + 1):  # the task of run_ensemble, one after another (a run that inverts is kept)
         run_member({"name": f"seed-{seed}", "out": str(folder / f"loop-{seed}"), "seed": seed, "options": {}})
-    loop = time.perf_counter() - t
-    rows.append({"how": "sequential loop", "seconds": loop, "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-                 * 1024})
+    loop, cpu = time.perf_counter() - t, time.process_time() - cpu
+    rows.append({"how": "sequential loop", "seconds": loop, "cpu": cpu,
+                 "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024})
     for jobs in (1, 2):
         e = run_ensemble(folder / f"ens-{jobs}", ensemble=runs, rng_seed=1, jobs=jobs)
-        rows.append({"how": f"run_ensemble, {jobs} worker(s)", "seconds": e.seconds, "jobs": jobs,
-                     "peak": _worker_peak(e)})
+        rows.append({"how": f"run_ensemble, {jobs} worker(s)", "seconds": e.seconds, "cpu": e.cpu_seconds,
+                     "jobs": jobs, "peak": _worker_peak(e)})
     return rows
 
 
@@ -101,13 +106,18 @@ def table(title: str, rows: list[dict], tasks: int, start: dict) -> str:
     loop = rows[0]["seconds"]
     one = next(r["seconds"] for r in rows if r.get("jobs") == 1)
     out = [f"**{title}** ({tasks} tasks)", "",
-           "| how | wall s | tasks/min | × loop | cluster start s | peak MB per process |", "|---|---|---|---|---|---|"]
+           "| how | wall s | tasks/min | × loop | CPU s per task | cores busy | cluster start s | peak MB per process |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         st = f"{start[r['jobs']]:.1f}" if "jobs" in r else "–"
         out.append(f"| {r['how']} | {r['seconds']:.1f} | {60 * tasks / r['seconds']:.1f} | {loop / r['seconds']:.2f} "
-                   f"| {st} | {r['peak'] / 1e6:.0f} |")
+                   f"| {r['cpu'] / tasks:.2f} | {r['cpu'] / r['seconds']:.2f} | {st} | {r['peak'] / 1e6:.0f} |")
     out.append("")
     out.append(f"Per-task overhead of Dask (1 worker - loop, per task): {1000 * (one - loop) / tasks:+.0f} ms")
+    cores = rows[0]["cpu"] / loop
+    bound = min(2.0, os.cpu_count() or 2) / max(cores, 1e-9) * rows[0]["cpu"] / max(rows[-1]["cpu"], 1e-9)
+    out.append(f"Bound for 2 workers from the CPU times: 2 cores / {cores:.2f} cores of the loop × (loop CPU / "
+               f"2-worker CPU per task) = {bound:.2f}× the loop")
     return "\n".join(out)
 
 

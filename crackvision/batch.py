@@ -74,6 +74,8 @@ _NOT_METRICS = ("source", "kind", "params", "stages", "seconds", "angle_histogra
 #: JSON keys whose column is renamed because a parameter has the same name.
 _RENAMED = {"preset": "preset_used", "scene": "scene_read"}
 _GLOB_CHARS = "*?["
+#: What a worker imports before its first photo (crackvision.engine.run_tasks' preload).
+_TASK_MODULES = ("crackvision.image", "crackvision.image.network", "crackvision.metrics", "crackvision.io")
 
 
 def expand_sources(patterns) -> list[str]:
@@ -438,6 +440,10 @@ class BatchResult:
     where : str
         Where the tasks ran (:class:`crackvision.engine.EngineStats`).
     seconds : float
+        Wall time of the tasks (from the first submission to the last result).
+    cpu_seconds : float
+        CPU time of the process(es) that ran the tasks over `seconds`
+        (:class:`crackvision.engine.EngineStats`).
     worker_peak : dict
         Peak resident memory (bytes) of each worker (or of this process).
     """
@@ -452,6 +458,7 @@ class BatchResult:
     summaries: list = field(default_factory=list)
     where: str = "this process"
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     worker_peak: dict = field(default_factory=dict)
 
 
@@ -589,11 +596,11 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
 
     try:
         stats = run_tasks(measure_task, tasks, on_result=on_result, on_killed=on_killed, jobs=jobs,
-                          scheduler=scheduler, stats=EngineStats())
+                          scheduler=scheduler, preload=_TASK_MODULES, stats=EngineStats())
     finally:  # the replaced failures out of the file (also when interrupted: the rows written are kept)
         if table is not None and table.superseded:
             table.compact()
-    batch.where, batch.seconds = stats.where, stats.seconds
+    batch.where, batch.seconds, batch.cpu_seconds = stats.where, stats.seconds, stats.cpu_seconds
     batch.worker_peak = dict(stats.worker_peak_rss)
     batch.failed = sum(1 for r in batch.rows if r["status"] != "ok")
     batch.summaries = [kept_summaries[i] for i in sorted(kept_summaries)]

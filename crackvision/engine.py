@@ -45,6 +45,12 @@ class EngineStats:
     seconds : float
         Wall time from the first submission to the last result.
     workers : int
+    worker_peak_rss : dict
+        Peak resident memory (bytes) of each worker, or of this process.
+    cpu_seconds : float
+        CPU time (user + system, all threads) of this process, or of the workers
+        together, over `seconds`: ``cpu_seconds / seconds`` is the number of cores
+        the tasks kept busy.
     """
 
     where: str = "this process"
@@ -52,6 +58,7 @@ class EngineStats:
     seconds: float = 0.0
     workers: int = 1
     worker_peak_rss: dict = field(default_factory=dict)
+    cpu_seconds: float = 0.0
 
 
 def check_engine(*, jobs: int | None = None, scheduler: str | None = None) -> None:
@@ -114,6 +121,21 @@ def scheduler_workers(scheduler: str) -> int:
         return len(client.scheduler_info().get("workers", {}))
 
 
+def _cpu_seconds() -> float:
+    """The CPU time (user + system, all threads) of this process so far, seconds (run on each worker)."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _import_module(name: str) -> None:
+    """Import a module (run on each worker before the tasks, so that the first task does not pay for it)."""
+    import importlib
+
+    importlib.import_module(name)
+
+
 def _peak_rss() -> int:
     """The peak resident memory of this process, bytes (run on each worker)."""
     import resource
@@ -125,7 +147,7 @@ def _peak_rss() -> int:
 
 def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed: Callable | None = None,
               jobs: int | None = None, scheduler: str | None = None, memory_limit="auto",
-              stats: EngineStats | None = None) -> EngineStats:
+              preload: tuple = (), stats: EngineStats | None = None) -> EngineStats:
     """Call ``func(item)`` for every item and ``on_result(index, result)`` as each one finishes.
 
     Parameters
@@ -151,6 +173,9 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed
         Address of an existing Dask scheduler.
     memory_limit : str or int
         Memory limit per worker of a LocalCluster (Dask's ``memory_limit``).
+    preload : tuple of str
+        Modules each worker imports before the clock of `stats` starts (with the
+        module of `func`), so that the first task on a worker does not pay for them.
     stats : EngineStats, optional
         Filled in (and returned).
 
@@ -169,11 +194,11 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed
     stats = stats or EngineStats()
     items = list(items)
     stats.tasks = len(items)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
     if jobs is None and scheduler is None:
         for i, item in enumerate(items):
             on_result(i, func(item))
-        stats.seconds = time.perf_counter() - t0
+        stats.seconds, stats.cpu_seconds = time.perf_counter() - t0, _cpu_seconds() - cpu0
         stats.worker_peak_rss = {"this process": _peak_rss()}
         return stats
     if not items:
@@ -181,6 +206,10 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed
     with _client(jobs=jobs, scheduler=scheduler, memory_limit=memory_limit, stats=stats) as client:
         from distributed import as_completed
 
+        module = getattr(func, "__module__", None)
+        for name in ((module,) if module and module != "__main__" else ()) + tuple(preload):
+            client.run(_import_module, name)  # the task's imports (crackvision, OpenCV, ...) before the clock
+        cpu0 = client.run(_cpu_seconds)
         t0 = time.perf_counter()
         futures = {client.submit(func, item, pure=False): i for i, item in enumerate(items)}
         try:
@@ -196,6 +225,8 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed
         finally:
             stats.seconds = time.perf_counter() - t0
             try:
+                cpu1 = client.run(_cpu_seconds)
+                stats.cpu_seconds = sum(cpu1[w] - cpu0.get(w, 0.0) for w in cpu1)  # a new worker: since its start
                 stats.worker_peak_rss = client.run(_peak_rss)
             except Exception:  # a cluster shutting down: the peaks are a courtesy
                 stats.worker_peak_rss = {}
@@ -236,11 +267,14 @@ class _client:
             # the dashboard on a free port: the fixed 8787 of another cluster would be a warning (an error under -W error)
             # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its workers, which makes glibc hand
             # every large array back to the system and fault it in again: a 4 MP photo then takes
-            # 1.46 s instead of 1.06 s. The workers keep glibc's default; the one-thread limits stay.
+            # 1.46 s instead of 1.06 s. The workers keep glibc's default; the one-thread limits of
+            # OpenMP and BLAS stay, and OpenCV's thread pool gets one too (OPENCV_FOR_THREADS_NUM):
+            # N one-thread workers on N cores, not N pools of N threads each.
             import dask
 
             environ = {k: v for k, v in dict(dask.config.get("distributed.nanny.pre-spawn-environ", {})).items()
                        if k != "MALLOC_TRIM_THRESHOLD_"}
+            environ.setdefault("OPENCV_FOR_THREADS_NUM", 1)
             with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
                 self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
                                             dashboard_address=":0", memory_limit=self.memory_limit,

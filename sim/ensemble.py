@@ -282,6 +282,9 @@ class EnsembleResult:
         :func:`ensemble_summary` of the members.
     where : str
     seconds : float
+        Wall time of the members (from the first submission to the last result).
+    cpu_seconds : float
+        CPU time of the process(es) that ran them over `seconds`.
     worker_peak : dict
         Peak resident memory (bytes) of each worker (or of this process).
     """
@@ -293,6 +296,7 @@ class EnsembleResult:
     summary: dict = field(default_factory=dict)
     where: str = "this process"
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     worker_peak: dict = field(default_factory=dict)
 
     @property
@@ -419,10 +423,10 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
 
     try:
         stats = run_tasks(run_member, tasks, on_result=on_result, on_killed=on_killed, jobs=jobs,
-                          scheduler=scheduler, stats=EngineStats())
+                          scheduler=scheduler, preload=("sim.run", "sim.output", "sim.plots"), stats=EngineStats())
     finally:  # the statuses known so far, also when interrupted
         _write_json(out / "ensemble.json", {**spec, "members": result.members})
-    result.where, result.seconds = stats.where, stats.seconds
+    result.where, result.seconds, result.cpu_seconds = stats.where, stats.seconds, stats.cpu_seconds
     result.worker_peak = dict(stats.worker_peak_rss)
     result.summary = ensemble_summary(out, result.members)
     write_summary_csv(result.summary, out / "summary.csv")

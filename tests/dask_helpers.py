@@ -43,3 +43,16 @@ class KillingTasks(WorkerPlugin):
             return run_simulation(initial, **kwargs)
 
         measure_module.measure, run_module.run_simulation = killing_measure, killing_run
+
+
+def opencv_threads_and_cpu(seconds: float) -> tuple[int, float]:
+    """The size of OpenCV's thread pool in the process that runs this task, and `seconds` of this thread's CPU
+    time burnt in a busy loop (returned as measured)."""
+    import time
+
+    import cv2
+
+    start = time.thread_time()
+    while time.thread_time() - start < seconds:
+        pass
+    return cv2.getNumThreads(), time.thread_time() - start

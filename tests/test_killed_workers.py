@@ -1,5 +1,6 @@
-"""Tasks that kill their workers (issue 16): Dask gives such a task up after distributed.scheduler.allowed-failures
-deaths; the command ends with one line naming the photo or member, keeps every other row or member, exit code 1."""
+"""The workers of the engine (issue 16). Tasks that kill their workers: Dask gives such a task up after allowed-failures
+deaths; the command ends with one line naming the photo or member, keeps every other row or member, exit code 1.
+A LocalCluster's workers run OpenCV on one thread, and their CPU time is counted."""
 
 from __future__ import annotations
 
@@ -95,3 +96,18 @@ def test_a_member_that_kills_its_workers_is_one_line_and_the_others_are_kept(kil
     assert done == ["seed-1", "seed-3"]
     assert "2 runs" in out or "3 runs" in out  # the summary of the members that ran
     assert (out_dir / "summary.csv").is_file()
+
+
+def test_local_cluster_workers_are_one_thread_and_count_their_cpu():
+    """--jobs N: each worker runs OpenCV on one thread (N one-thread workers on N cores, no oversubscription),
+    and the CPU time the tasks burn is counted (0.4 s of busy loop per task, two tasks)."""
+    from crackvision.engine import run_tasks
+    from dask_helpers import opencv_threads_and_cpu
+
+    out = []
+    stats = run_tasks(opencv_threads_and_cpu, [0.4, 0.4], on_result=lambda i, r: out.append(r), jobs=2)
+    assert [threads for threads, _ in out] == [1, 1]
+    burnt = sum(cpu for _, cpu in out)
+    assert burnt >= 0.8 and burnt <= stats.cpu_seconds < burnt + 0.5 * stats.seconds + 0.5
+    local = run_tasks(opencv_threads_and_cpu, [0.2], on_result=lambda i, r: out.append(r))  # this process
+    assert out[-1][0] == __import__("cv2").getNumThreads() and 0.2 <= local.cpu_seconds < 0.2 + local.seconds
