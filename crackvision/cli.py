@@ -143,7 +143,8 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
     OUT/members, and OUT/summary.csv, OUT/bands.png with the per-cycle mean, sd and
     quantile bands; the same command again runs only the missing members. --jobs N
     runs them on a Dask LocalCluster, --scheduler on an existing cluster
-    (docs/scale-out.md).
+    (docs/scale-out.md). With --from, the members start from that mosaic and
+    differ only by the sweep (--ensemble K > 1 is refused: identical members).
 
     Writes trajectory.csv, run.json, nodes.npz (the node positions of every recorded cycle),
     initial.geojson, final.geojson and plots (docs/simulation.md).

@@ -300,7 +300,7 @@ def test_cli_jobs_two_and_killed_command_resumes(photos, one_by_one, tmp_path):
 
 
 def _png_declaring(path, width, height):
-    """A valid PNG header declaring width x height grey pixels, with an empty image stream: ~60 bytes on disk."""
+    """A valid PNG header declaring width x height grey pixels, with an empty image stream: 65 bytes on disk."""
     import struct
     import zlib
 
@@ -312,7 +312,7 @@ def _png_declaring(path, width, height):
 
 
 def test_huge_images_are_failed_rows_without_decoding(photos, one_by_one, tmp_path, monkeypatch):
-    """A PNG declaring 10^10 pixels (62 bytes on disk) is refused from its header by --max-pixels: a failed row
+    """A PNG declaring 10^10 pixels (65 bytes on disk) is refused from its header by --max-pixels: a failed row
     naming the limit, no decoding (the decoders are made to fail here), and the batch goes on."""
     import PIL.ImageFile
 
