@@ -14,7 +14,8 @@ In one run, on the same inputs:
 4. the CPU time per task and the cores kept busy (CPU time of the loop's process, or of the workers together,
    over the wall time): a loop that keeps more than one core busy (OpenCV's threads) cannot be sped up by
    2 / 1 on two cores, at most by 2 / its cores;
-5. the peak resident memory of each worker (``ru_maxrss``).
+5. the peak resident memory of each worker (``VmHWM``: ``ru_maxrss`` survives ``exec`` and would give a worker
+   the peak of the process it was started from).
 
 Prints a Markdown table with the machine and the command line.
 """
@@ -23,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import shutil
 import sys
 import tempfile
@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 
 from _machine import machine_line  # noqa: E402
 from crackvision.batch import measure_batch  # noqa: E402
+from crackvision.engine import _peak_rss  # noqa: E402
 from crackvision.measure import measure  # noqa: E402
 from crackvision.render import render_mosaic  # noqa: E402
 from crackvision.synth import centroidal_voronoi  # noqa: E402
@@ -73,7 +74,7 @@ def bench_photos(folder: Path, paths: list[str], n_boot: int) -> list[dict]:
         measure(p, n_boot=n_boot)
     loop, cpu = time.perf_counter() - t, time.process_time() - cpu
     rows.append({"how": "sequential loop", "seconds": loop, "cpu": cpu,
-                 "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024})
+                 "peak": _peak_rss()})
     for jobs in (1, 2):
         b = measure_batch(paths, results=folder / f"results-{jobs}.csv", jobs=jobs, n_boot=n_boot)
         assert b.failed == 0, [r["error"] for r in b.rows if r["error"]]
@@ -94,7 +95,7 @@ def bench_runs(folder: Path, runs: int) -> list[dict]:
         run_member({"name": f"seed-{seed}", "out": str(folder / f"loop-{seed}"), "seed": seed, "options": {}})
     loop, cpu = time.perf_counter() - t, time.process_time() - cpu
     rows.append({"how": "sequential loop", "seconds": loop, "cpu": cpu,
-                 "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024})
+                 "peak": _peak_rss()})
     for jobs in (1, 2):
         e = run_ensemble(folder / f"ens-{jobs}", ensemble=runs, rng_seed=1, jobs=jobs)
         rows.append({"how": f"run_ensemble, {jobs} worker(s)", "seconds": e.seconds, "cpu": e.cpu_seconds,
@@ -106,7 +107,8 @@ def table(title: str, rows: list[dict], tasks: int, start: dict) -> str:
     loop = rows[0]["seconds"]
     one = next(r["seconds"] for r in rows if r.get("jobs") == 1)
     out = [f"**{title}** ({tasks} tasks)", "",
-           "| how | wall s | tasks/min | × loop | CPU s per task | cores busy | cluster start s | peak MB per process |",
+           "| how | wall s | tasks/min | × loop | CPU s per task | cores busy | cluster start s "
+           "| peak MB per process |",
            "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         st = f"{start[r['jobs']]:.1f}" if "jobs" in r else "–"
@@ -137,6 +139,7 @@ def main() -> None:
         paths = make_photos(folder, args.photos, args.megapixels) if args.photos else []
         h, w = cv2.imread(paths[0], cv2.IMREAD_GRAYSCALE).shape if paths else (0, 0)
         print(f"Machine: {machine_line(dask=dask.__version__, distributed=distributed.__version__)}")
+        print(f"Load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
         print(f"Command: python benchmarks/bench_scale.py {' '.join(sys.argv[1:])}".rstrip())
         print()
         if paths:
@@ -146,6 +149,8 @@ def main() -> None:
         if args.runs:
             print(table(f"Ensemble: {args.runs} paper-size runs (M = 120, L = 100, to convergence, run directories "
                         "with figures)", bench_runs(folder, args.runs), args.runs, start))
+        print()
+        print(f"Load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 

@@ -137,10 +137,22 @@ def _import_module(name: str) -> None:
 
 
 def _peak_rss() -> int:
-    """The peak resident memory of this process, bytes (run on each worker)."""
+    """The peak resident memory of this process, bytes (run on each worker).
+
+    On Linux the high-water mark of this process's own memory (``VmHWM``):
+    ``ru_maxrss`` survives ``exec``, so a worker would report the peak of the
+    process it was started from when that was larger.
+    """
     import resource
     import sys
 
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return int(peak if sys.platform == "darwin" else peak * 1024)
 

@@ -442,8 +442,8 @@ def _check_member_options(options: dict, members: list, *, initial=None) -> None
     from .run import estimate_work
     from .springs import SpringParameters
 
-    estimate_work(initial, **{k: options[k] for k in ("n_seeds", "size", "max_cycles", "metrics_every", "hausdorff_every",
-                                             "snapshot_every") if k in options})
+    estimate_work(initial, **{k: options[k] for k in ("n_seeds", "size", "max_cycles", "metrics_every",
+                                                      "hausdorff_every", "snapshot_every") if k in options})
     for m in members:
         p = {k: options.get(k, d) for k, d in (("a", 0.05), ("b", 1.2), ("N", 25), ("kappa", 1.0))}
         p.update(m["params"])
