@@ -48,9 +48,9 @@ class EngineStats:
     worker_peak_rss : dict
         Peak resident memory (bytes) of each worker, or of this process.
     cpu_seconds : float
-        CPU time (user + system, all threads) of this process, or of the workers
-        together, over `seconds`: ``cpu_seconds / seconds`` is the number of cores
-        the tasks kept busy.
+        CPU time (user + system, all threads) of this process over `seconds`, or of
+        the workers' processes over their tasks, summed: ``cpu_seconds / seconds``
+        is the number of cores the tasks kept busy.
     """
 
     where: str = "this process"
@@ -129,6 +129,19 @@ def _cpu_seconds() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+def _accounted(func: Callable, item):
+    """``func(item)`` on a worker, with the CPU time of the worker's process over it and the worker's peak memory.
+
+    The accounting travels with each result (no call to every worker after the tasks, which would wait on a
+    worker that is being replaced).
+    """
+    from distributed import get_worker
+
+    cpu = _cpu_seconds()
+    result = func(item)
+    return result, _cpu_seconds() - cpu, (get_worker().address, _peak_rss())
+
+
 def _import_module(name: str) -> None:
     """Import a module (run on each worker before the tasks, so that the first task does not pay for it)."""
     import importlib
@@ -186,8 +199,9 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed
     memory_limit : str or int
         Memory limit per worker of a LocalCluster (Dask's ``memory_limit``).
     preload : tuple of str
-        Modules each worker imports before the clock of `stats` starts (with the
-        module of `func`), so that the first task on a worker does not pay for them.
+        Modules each worker of a new LocalCluster (`jobs`) imports before the clock
+        of `stats` starts (with the module of `func`), so that the first task on a
+        worker does not pay for them.
     stats : EngineStats, optional
         Filled in (and returned).
 
@@ -218,12 +232,13 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed
     with _client(jobs=jobs, scheduler=scheduler, memory_limit=memory_limit, stats=stats) as client:
         from distributed import as_completed
 
-        module = getattr(func, "__module__", None)
-        for name in ((module,) if module and module != "__main__" else ()) + tuple(preload):
-            client.run(_import_module, name)  # the task's imports (crackvision, OpenCV, ...) before the clock
-        cpu0 = client.run(_cpu_seconds)
+        if jobs is not None:  # workers just started, all alive: the task's imports before the clock
+            module = getattr(func, "__module__", None)
+            for name in ((module,) if module and module != "__main__" else ()) + tuple(preload):
+                client.run(_import_module, name)
         t0 = time.perf_counter()
-        futures = {client.submit(func, item, pure=False): i for i, item in enumerate(items)}
+        futures = {client.submit(_accounted, func, item, pure=False): i for i, item in enumerate(items)}
+        peaks: dict = {}
         try:
             for fut in as_completed(futures):
                 if fut.status == "error" and _is_killed_worker(exc := fut.exception()):
@@ -232,16 +247,14 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed
                         raise ParameterError(f"task {futures[fut]}: {reason}")
                     on_killed(futures[fut], reason)
                 else:
-                    on_result(futures[fut], fut.result())
+                    result, cpu, (worker, peak) = fut.result()
+                    stats.cpu_seconds += cpu
+                    peaks[worker] = max(peaks.get(worker, 0), peak)
+                    on_result(futures[fut], result)
                 fut.release()
         finally:
             stats.seconds = time.perf_counter() - t0
-            try:
-                cpu1 = client.run(_cpu_seconds)
-                stats.cpu_seconds = sum(cpu1[w] - cpu0.get(w, 0.0) for w in cpu1)  # a new worker: since its start
-                stats.worker_peak_rss = client.run(_peak_rss)
-            except Exception:  # a cluster shutting down: the peaks are a courtesy
-                stats.worker_peak_rss = {}
+            stats.worker_peak_rss = peaks
             for fut in futures:
                 fut.cancel()
     return stats
