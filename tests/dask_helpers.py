@@ -8,11 +8,15 @@ from __future__ import annotations
 
 import os
 import signal
+import time
 
 from distributed import WorkerPlugin
 
 #: A photo whose file name holds this kills the worker measuring it (os._exit); so does a run of seed KILL_SEED
-#: (SIGKILL of its own process).
+#: (SIGKILL of its own process). Each waits KILL_DELAY seconds first, so that the result of the task the worker
+#: ran before has reached the client: a result lost with its worker is computed again, and a client waiting on it
+#: has been seen to wait for good (distributed 2026.11: in two of three runs of the batch, ensemble and engine tests).
+KILL_DELAY = 1.0
 KILL_NAME = "killer"
 KILL_SEED = 2
 
@@ -34,11 +38,13 @@ class KillingTasks(WorkerPlugin):
 
         def killing_measure(source, **kwargs):
             if KILL_NAME in os.path.basename(str(source)):
+                time.sleep(KILL_DELAY)
                 os._exit(3)
             return measure(source, **kwargs)
 
         def killing_run(initial=None, **kwargs):
             if kwargs.get("rng") == KILL_SEED:
+                time.sleep(KILL_DELAY)
                 os.kill(os.getpid(), signal.SIGKILL)
             return run_simulation(initial, **kwargs)
 
