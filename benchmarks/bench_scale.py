@@ -11,7 +11,11 @@ In one run, on the same inputs:
 2. throughput (tasks per minute) and its ratio to the loop; the cluster's start-up is reported apart and
    not counted in the throughput (it is paid once per command);
 3. the per-task overhead of Dask: (time with 1 worker - loop time) / tasks;
-4. the peak resident memory of each worker (``ru_maxrss``).
+4. the CPU time per task and the cores kept busy (CPU time of the loop's process, or of the workers together,
+   over the wall time): a loop that keeps more than one core busy (OpenCV's threads) cannot be sped up by
+   2 / 1 on two cores, at most by 2 / its cores;
+5. the peak resident memory of each worker (``VmHWM``: ``ru_maxrss`` survives ``exec`` and would give a worker
+   the peak of the process it was started from).
 
 Prints a Markdown table with the machine and the command line.
 """
@@ -20,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import shutil
 import sys
 import tempfile
@@ -34,6 +37,7 @@ import numpy as np  # noqa: E402
 
 from _machine import machine_line  # noqa: E402
 from crackvision.batch import measure_batch  # noqa: E402
+from crackvision.engine import _peak_rss  # noqa: E402
 from crackvision.measure import measure  # noqa: E402
 from crackvision.render import render_mosaic  # noqa: E402
 from crackvision.synth import centroidal_voronoi  # noqa: E402
@@ -64,17 +68,18 @@ def timed_cluster_start(jobs: int) -> float:
 
 def bench_photos(folder: Path, paths: list[str], n_boot: int) -> list[dict]:
     rows = []
-    t = time.perf_counter()
+    measure(paths[0], n_boot=10)  # the imports, as a worker does them before its first task
+    t, cpu = time.perf_counter(), time.process_time()
     for p in paths:
         measure(p, n_boot=n_boot)
-    loop = time.perf_counter() - t
-    rows.append({"how": "sequential loop", "seconds": loop, "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-                 * 1024})
+    loop, cpu = time.perf_counter() - t, time.process_time() - cpu
+    rows.append({"how": "sequential loop", "seconds": loop, "cpu": cpu,
+                 "peak": _peak_rss()})
     for jobs in (1, 2):
         b = measure_batch(paths, results=folder / f"results-{jobs}.csv", jobs=jobs, n_boot=n_boot)
         assert b.failed == 0, [r["error"] for r in b.rows if r["error"]]
-        rows.append({"how": f"measure_batch, {jobs} worker(s)", "seconds": b.seconds, "jobs": jobs,
-                     "peak": _worker_peak(b)})
+        rows.append({"how": f"measure_batch, {jobs} worker(s)", "seconds": b.seconds, "cpu": b.cpu_seconds,
+                     "jobs": jobs, "peak": _worker_peak(b)})
     return rows
 
 
@@ -84,16 +89,17 @@ def _worker_peak(result) -> float:
 
 def bench_runs(folder: Path, runs: int) -> list[dict]:
     rows = []
-    t = time.perf_counter()
+    run_member({"name": "warm", "out": str(folder / "warm"), "seed": 0, "options": {"max_cycles": 2}})  # imports
+    t, cpu = time.perf_counter(), time.process_time()
     for seed in range(1, runs + 1):  # the task of run_ensemble, one after another (a run that inverts is kept)
         run_member({"name": f"seed-{seed}", "out": str(folder / f"loop-{seed}"), "seed": seed, "options": {}})
-    loop = time.perf_counter() - t
-    rows.append({"how": "sequential loop", "seconds": loop, "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-                 * 1024})
+    loop, cpu = time.perf_counter() - t, time.process_time() - cpu
+    rows.append({"how": "sequential loop", "seconds": loop, "cpu": cpu,
+                 "peak": _peak_rss()})
     for jobs in (1, 2):
         e = run_ensemble(folder / f"ens-{jobs}", ensemble=runs, rng_seed=1, jobs=jobs)
-        rows.append({"how": f"run_ensemble, {jobs} worker(s)", "seconds": e.seconds, "jobs": jobs,
-                     "peak": _worker_peak(e)})
+        rows.append({"how": f"run_ensemble, {jobs} worker(s)", "seconds": e.seconds, "cpu": e.cpu_seconds,
+                     "jobs": jobs, "peak": _worker_peak(e)})
     return rows
 
 
@@ -101,13 +107,19 @@ def table(title: str, rows: list[dict], tasks: int, start: dict) -> str:
     loop = rows[0]["seconds"]
     one = next(r["seconds"] for r in rows if r.get("jobs") == 1)
     out = [f"**{title}** ({tasks} tasks)", "",
-           "| how | wall s | tasks/min | × loop | cluster start s | peak MB per process |", "|---|---|---|---|---|---|"]
+           "| how | wall s | tasks/min | × loop | CPU s per task | cores busy | cluster start s "
+           "| peak MB per process |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         st = f"{start[r['jobs']]:.1f}" if "jobs" in r else "–"
         out.append(f"| {r['how']} | {r['seconds']:.1f} | {60 * tasks / r['seconds']:.1f} | {loop / r['seconds']:.2f} "
-                   f"| {st} | {r['peak'] / 1e6:.0f} |")
+                   f"| {r['cpu'] / tasks:.2f} | {r['cpu'] / r['seconds']:.2f} | {st} | {r['peak'] / 1e6:.0f} |")
     out.append("")
     out.append(f"Per-task overhead of Dask (1 worker - loop, per task): {1000 * (one - loop) / tasks:+.0f} ms")
+    cores = rows[0]["cpu"] / loop
+    bound = min(2.0, os.cpu_count() or 2) / max(cores, 1e-9) * rows[0]["cpu"] / max(rows[-1]["cpu"], 1e-9)
+    out.append(f"Bound for 2 workers from the CPU times: 2 cores / {cores:.2f} cores of the loop × (loop CPU / "
+               f"2-worker CPU per task) = {bound:.2f}× the loop")
     return "\n".join(out)
 
 
@@ -127,6 +139,7 @@ def main() -> None:
         paths = make_photos(folder, args.photos, args.megapixels) if args.photos else []
         h, w = cv2.imread(paths[0], cv2.IMREAD_GRAYSCALE).shape if paths else (0, 0)
         print(f"Machine: {machine_line(dask=dask.__version__, distributed=distributed.__version__)}")
+        print(f"Load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
         print(f"Command: python benchmarks/bench_scale.py {' '.join(sys.argv[1:])}".rstrip())
         print()
         if paths:
@@ -136,6 +149,8 @@ def main() -> None:
         if args.runs:
             print(table(f"Ensemble: {args.runs} paper-size runs (M = 120, L = 100, to convergence, run directories "
                         "with figures)", bench_runs(folder, args.runs), args.runs, start))
+        print()
+        print(f"Load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 

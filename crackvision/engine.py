@@ -11,7 +11,10 @@ with ``scheduler="tcp://host:8786"`` an existing cluster is used.
 What is sent to a worker is the task function (by reference: it must be importable
 there) and its small arguments (paths and options, never pixels); what comes back
 is the task's small return value. A worker that dies is replaced and its tasks are
-run again by the scheduler; each item's result is handed back once.
+run again by the scheduler; each item's result is handed back once. A task whose
+workers keep dying (Dask gives it up after ``distributed.scheduler.allowed-failures``
+deaths, 3 by default: the fourth raises ``KilledWorker``) is handed to ``on_killed``
+with a one-line reason, and the other tasks go on.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from typing import Callable, Iterable
 
 from .errors import ParameterError
 
-__all__ = ["run_tasks", "check_engine", "EngineStats", "DASK_MISSING"]
+__all__ = ["run_tasks", "check_engine", "scheduler_workers", "killed_message", "EngineStats", "DASK_MISSING"]
 
 DASK_MISSING = ("--jobs and --scheduler need dask.distributed, which is not installed: "
                 "pip install 'crackvision[dask]' (or pip install 'dask[distributed]')")
@@ -42,6 +45,12 @@ class EngineStats:
     seconds : float
         Wall time from the first submission to the last result.
     workers : int
+    worker_peak_rss : dict
+        Peak resident memory (bytes) of each worker, or of this process.
+    cpu_seconds : float
+        CPU time (user + system, all threads) of this process over `seconds`, or of
+        the workers' processes over their tasks, summed: ``cpu_seconds / seconds``
+        is the number of cores the tasks kept busy.
     """
 
     where: str = "this process"
@@ -49,6 +58,7 @@ class EngineStats:
     seconds: float = 0.0
     workers: int = 1
     worker_peak_rss: dict = field(default_factory=dict)
+    cpu_seconds: float = 0.0
 
 
 def check_engine(*, jobs: int | None = None, scheduler: str | None = None) -> None:
@@ -79,17 +89,90 @@ def check_engine(*, jobs: int | None = None, scheduler: str | None = None) -> No
             raise ParameterError(DASK_MISSING)
 
 
+def killed_message(workers: int | None) -> str:
+    """The one-line reason of a task given up because the worker processes running it died.
+
+    Parameters
+    ----------
+    workers : int or None
+        How many workers died running it (Dask's allowed-failures + 1), if known.
+
+    Examples
+    --------
+    >>> killed_message(4)[:59]
+    'killed 4 worker processes (each died while running it: out '
+    """
+    how_many = f"{workers} worker processes" if workers else "the worker processes that ran it"
+    return (f"killed {how_many} (each died while running it: out of the worker's memory, or a crash in compiled "
+            "code), so Dask gave it up (distributed.scheduler.allowed-failures); the other tasks went on. Give the "
+            "workers more memory, or run it alone without --jobs/--scheduler to see the error")
+
+
+def scheduler_workers(scheduler: str) -> int:
+    """The number of workers connected to the Dask scheduler at `scheduler` now (0 on a cluster still scaling up).
+
+    Raises
+    ------
+    ParameterError
+        The scheduler cannot be reached (after :data:`CONNECT_TIMEOUT` seconds), or Dask is not installed.
+    """
+    check_engine(scheduler=scheduler)
+    with _client(jobs=None, scheduler=scheduler, memory_limit=None, stats=EngineStats()) as client:
+        return len(client.scheduler_info().get("workers", {}))
+
+
+def _cpu_seconds() -> float:
+    """The CPU time (user + system, all threads) of this process so far, seconds (run on each worker)."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _accounted(func: Callable, item):
+    """``func(item)`` on a worker, with the CPU time of the worker's process over it and the worker's peak memory.
+
+    The accounting travels with each result (no call to every worker after the tasks, which would wait on a
+    worker that is being replaced).
+    """
+    from distributed import get_worker
+
+    cpu = _cpu_seconds()
+    result = func(item)
+    return result, _cpu_seconds() - cpu, (get_worker().address, _peak_rss())
+
+
+def _import_module(name: str) -> None:
+    """Import a module (run on each worker before the tasks, so that the first task does not pay for it)."""
+    import importlib
+
+    importlib.import_module(name)
+
+
 def _peak_rss() -> int:
-    """The peak resident memory of this process, bytes (run on each worker)."""
+    """The peak resident memory of this process, bytes (run on each worker).
+
+    On Linux the high-water mark of this process's own memory (``VmHWM``):
+    ``ru_maxrss`` survives ``exec``, so a worker would report the peak of the
+    process it was started from when that was larger.
+    """
     import resource
     import sys
 
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return int(peak if sys.platform == "darwin" else peak * 1024)
 
 
-def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, jobs: int | None = None,
-              scheduler: str | None = None, memory_limit="auto", stats: EngineStats | None = None) -> EngineStats:
+def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed: Callable | None = None,
+              jobs: int | None = None, scheduler: str | None = None, memory_limit="auto",
+              preload: tuple = (), stats: EngineStats | None = None) -> EngineStats:
     """Call ``func(item)`` for every item and ``on_result(index, result)`` as each one finishes.
 
     Parameters
@@ -103,12 +186,22 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, jobs: int
     on_result : callable
         ``on_result(index, result)`` in this process, once per item, in the order
         the tasks finish (a worker's death does not repeat it).
+    on_killed : callable, optional
+        ``on_killed(index, reason)`` for a task that Dask gave up because the
+        workers running it died (``KilledWorker``; `reason` is
+        :func:`killed_message`), after which the other tasks go on. Without it,
+        such a task stops the call with a :class:`~crackvision.errors.ParameterError`
+        carrying the reason.
     jobs : int, optional
         Start a LocalCluster of this many worker processes for the call.
     scheduler : str, optional
         Address of an existing Dask scheduler.
     memory_limit : str or int
         Memory limit per worker of a LocalCluster (Dask's ``memory_limit``).
+    preload : tuple of str
+        Modules each worker of a new LocalCluster (`jobs`) imports before the clock
+        of `stats` starts (with the module of `func`), so that the first task on a
+        worker does not pay for them.
     stats : EngineStats, optional
         Filled in (and returned).
 
@@ -127,11 +220,11 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, jobs: int
     stats = stats or EngineStats()
     items = list(items)
     stats.tasks = len(items)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
     if jobs is None and scheduler is None:
         for i, item in enumerate(items):
             on_result(i, func(item))
-        stats.seconds = time.perf_counter() - t0
+        stats.seconds, stats.cpu_seconds = time.perf_counter() - t0, _cpu_seconds() - cpu0
         stats.worker_peak_rss = {"this process": _peak_rss()}
         return stats
     if not items:
@@ -139,22 +232,46 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, jobs: int
     with _client(jobs=jobs, scheduler=scheduler, memory_limit=memory_limit, stats=stats) as client:
         from distributed import as_completed
 
+        if jobs is not None:  # workers just started, all alive: the task's imports before the clock
+            module = getattr(func, "__module__", None)
+            for name in ((module,) if module and module != "__main__" else ()) + tuple(preload):
+                client.run(_import_module, name)
         t0 = time.perf_counter()
-        futures = {client.submit(func, item, pure=False): i for i, item in enumerate(items)}
+        futures = {client.submit(_accounted, func, item, pure=False): i for i, item in enumerate(items)}
+        peaks: dict = {}
         try:
             for fut in as_completed(futures):
-                result = fut.result()
-                on_result(futures[fut], result)
+                if fut.status == "error" and _is_killed_worker(exc := fut.exception()):
+                    reason = killed_message(_killed_count(exc))
+                    if on_killed is None:
+                        raise ParameterError(f"task {futures[fut]}: {reason}")
+                    on_killed(futures[fut], reason)
+                else:
+                    result, cpu, (worker, peak) = fut.result()
+                    stats.cpu_seconds += cpu
+                    peaks[worker] = max(peaks.get(worker, 0), peak)
+                    on_result(futures[fut], result)
                 fut.release()
         finally:
             stats.seconds = time.perf_counter() - t0
-            try:
-                stats.worker_peak_rss = client.run(_peak_rss)
-            except Exception:  # a cluster shutting down: the peaks are a courtesy
-                stats.worker_peak_rss = {}
+            stats.worker_peak_rss = peaks
             for fut in futures:
                 fut.cancel()
     return stats
+
+
+def _is_killed_worker(exc) -> bool:
+    from distributed.scheduler import KilledWorker
+
+    return isinstance(exc, KilledWorker)
+
+
+def _killed_count(exc) -> int | None:
+    """How many workers died running the task: Dask's allowed-failures + 1."""
+    try:
+        return int(exc.allowed_failures) + 1
+    except (AttributeError, TypeError, ValueError):
+        return None
 
 
 class _client:
@@ -175,11 +292,14 @@ class _client:
             # the dashboard on a free port: the fixed 8787 of another cluster would be a warning (an error under -W error)
             # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its workers, which makes glibc hand
             # every large array back to the system and fault it in again: a 4 MP photo then takes
-            # 1.46 s instead of 1.06 s. The workers keep glibc's default; the one-thread limits stay.
+            # 1.46 s instead of 1.06 s. The workers keep glibc's default; the one-thread limits of
+            # OpenMP and BLAS stay, and OpenCV's thread pool gets one too (OPENCV_FOR_THREADS_NUM):
+            # N one-thread workers on N cores, not N pools of N threads each.
             import dask
 
             environ = {k: v for k, v in dict(dask.config.get("distributed.nanny.pre-spawn-environ", {})).items()
                        if k != "MALLOC_TRIM_THRESHOLD_"}
+            environ.setdefault("OPENCV_FOR_THREADS_NUM", 1)
             with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
                 self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
                                             dashboard_address=":0", memory_limit=self.memory_limit,
