@@ -132,26 +132,49 @@ def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None,
     seeds = gen.uniform(0.0, L, size=(M, 2))
     angle = _crack_angles(gen, M, directions)
     u = np.column_stack([np.cos(angle), np.sin(angle)])
-
-    # half h = 2c + 0 grows along +u_c, h = 2c + 1 along -u_c
-    H = 2 * M
-    crack = np.repeat(np.arange(M), 2)
-    p = seeds[crack]
-    v = u[crack] * np.tile([1.0, -1.0], M)[:, None]
-    t_box, box_axis = _boundary_times(p, v, L)
-
-    alive = np.ones(H, dtype=bool)
-    length = t_box.copy()  # final length of each half; valid once the half has stopped
-    end = np.empty((H, 2))
-    stopped_on = np.full(H, -1, dtype=np.int64)
-    split_crack: list[int] = []  # T-junctions: the crack hit, the signed position on it, the point
-    split_param: list[float] = []
-    split_xy: list[np.ndarray] = []
-
+    growth = _Growth(seeds, u, L)
     t_prev = 0.0
     t_now = 0.5 * L / np.sqrt(M)
-    while alive.any():
-        reach = np.where(alive, np.minimum(t_now, t_box), length)
+    while growth.alive.any():
+        growth.stop_tips(*growth.epoch_events(t_prev, t_now))
+        t_prev, t_now = t_now, 2.0 * t_now
+    lengths = growth.length.reshape(M, 2)
+    return {
+        "seeds": seeds,
+        "directions": u,
+        "ends": growth.end.reshape(M, 2, 2),
+        "lengths": lengths,
+        "stopped_on": growth.stopped_on.reshape(M, 2),
+        "segments": growth.segments(),
+    }
+
+
+class _Growth:
+    """The state of the growing half-cracks: half h = 2c + 0 grows along +u_c, h = 2c + 1 along -u_c."""
+
+    def __init__(self, seeds: np.ndarray, u: np.ndarray, L: float):
+        M = len(seeds)
+        self.M, self.L = M, L
+        self.crack = np.repeat(np.arange(M), 2)
+        self.p = seeds[self.crack]
+        self.v = u[self.crack] * np.tile([1.0, -1.0], M)[:, None]
+        self.t_box, self.box_axis = _boundary_times(self.p, self.v, L)
+        self.alive = np.ones(2 * M, dtype=bool)
+        self.length = self.t_box.copy()  # final length of each half; valid once the half has stopped
+        self.end = np.empty((2 * M, 2))
+        self.stopped_on = np.full(2 * M, -1, dtype=np.int64)
+        self.split_crack: list[int] = []  # T-junctions: the crack hit, the signed position on it, the point
+        self.split_param: list[float] = []
+        self.split_xy: list[np.ndarray] = []
+
+    def epoch_events(self, t_prev: float, t_now: float):
+        """The candidate stops of the epoch (t_prev, t_now], in time order.
+
+        Returns the times, the halves that stop, the halves they stop on (-1 for the
+        box) and the time at which the blocking half reached the meeting point.
+        """
+        p, v, crack, alive, t_box = self.p, self.v, self.crack, self.alive, self.t_box
+        reach = np.where(alive, np.minimum(t_now, t_box), self.length)
         seg = np.stack([p, p + reach[:, None] * v], axis=1)
         live = np.flatnonzero(alive)
         new = np.stack([p[live] + t_prev * v[live], p[live] + reach[live, None] * v[live]], axis=1)
@@ -183,45 +206,42 @@ def gilbert_cracks(n_seeds: int = 120, *, size: float = 100.0, rng=None,
         ev_b = np.concatenate([blocker, np.full(len(at_box), -1)])
         ev_tb = np.concatenate([t_block, np.zeros(len(at_box))])
         order = np.argsort(ev_t, kind="stable")
-        for t, h, b, tb in zip(ev_t[order].tolist(), ev_h[order].tolist(), ev_b[order].tolist(),
-                               ev_tb[order].tolist()):
+        return ev_t[order].tolist(), ev_h[order].tolist(), ev_b[order].tolist(), ev_tb[order].tolist()
+
+    def stop_tips(self, ev_t, ev_h, ev_b, ev_tb) -> None:
+        """Process the events in time order: each stops its tip if still valid when its time comes."""
+        p, v, alive, length, L = self.p, self.v, self.alive, self.length, self.L
+        for t, h, b, tb in zip(ev_t, ev_h, ev_b, ev_tb):
             if not alive[h]:
                 continue
             if b >= 0:
                 if not alive[b] and length[b] < tb:
                     continue  # the crack hit had stopped short of this point
                 xy = p[h] + t * v[h]
-                split_crack.append(int(crack[b]))
-                split_param.append(tb if b % 2 == 0 else -tb)
-                split_xy.append(xy)
-                stopped_on[h] = crack[b]
+                self.split_crack.append(int(self.crack[b]))
+                self.split_param.append(tb if b % 2 == 0 else -tb)
+                self.split_xy.append(xy)
+                self.stopped_on[h] = self.crack[b]
             else:
                 xy = p[h] + t * v[h]
-                side = 0.0 if v[h, box_axis[h]] < 0 else L
-                xy[box_axis[h]] = side  # exactly on the box side
+                side = 0.0 if v[h, self.box_axis[h]] < 0 else L
+                xy[self.box_axis[h]] = side  # exactly on the box side
                 xy = np.clip(xy, 0.0, L)
             alive[h] = False
             length[h] = t
-            end[h] = xy
-        t_prev, t_now = t_now, 2.0 * t_now
+            self.end[h] = xy
 
-    # cut every crack at its T-junctions: points along the crack sorted by signed position
-    lengths = length.reshape(M, 2)
-    pt_crack = np.concatenate([np.arange(M), np.arange(M), np.asarray(split_crack, dtype=np.int64)])
-    pt_param = np.concatenate([lengths[:, 0], -lengths[:, 1], np.asarray(split_param, dtype=float)])
-    pt_xy = np.concatenate([end[0::2], end[1::2], np.asarray(split_xy, dtype=float).reshape(-1, 2)])
-    order = np.lexsort((pt_param, pt_crack))
-    pc, pxy = pt_crack[order], pt_xy[order]
-    same = pc[1:] == pc[:-1]
-    segments = np.stack([pxy[:-1][same], pxy[1:][same]], axis=1)
-    return {
-        "seeds": seeds,
-        "directions": u,
-        "ends": end.reshape(M, 2, 2),
-        "lengths": lengths,
-        "stopped_on": stopped_on.reshape(M, 2),
-        "segments": segments,
-    }
+    def segments(self) -> np.ndarray:
+        """(S, 2, 2) the cracks cut at every T-junction: points along each crack sorted by signed position."""
+        M, end = self.M, self.end
+        lengths = self.length.reshape(M, 2)
+        pt_crack = np.concatenate([np.arange(M), np.arange(M), np.asarray(self.split_crack, dtype=np.int64)])
+        pt_param = np.concatenate([lengths[:, 0], -lengths[:, 1], np.asarray(self.split_param, dtype=float)])
+        pt_xy = np.concatenate([end[0::2], end[1::2], np.asarray(self.split_xy, dtype=float).reshape(-1, 2)])
+        order = np.lexsort((pt_param, pt_crack))
+        pc, pxy = pt_crack[order], pt_xy[order]
+        same = pc[1:] == pc[:-1]
+        return np.stack([pxy[:-1][same], pxy[1:][same]], axis=1)
 
 
 def gilbert_tessellation(n_seeds: int = 120, *, size: float = 100.0, rng=None, units: str = "1",
