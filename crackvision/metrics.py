@@ -966,26 +966,53 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
     eps_in = float(eps[inner].sum())
     eps_hat = eps_in / float(g_hex * (mosaic.cell_areas[inner] ** 2).sum())
     counts, edges = junction_angle_histogram(mosaic, bin_width=angle_bin)
+    cols = {"v": vN[inner], "D": DN[inner], "lambda": lamN[inner]}
+    if inner_nodes.any():
+        cols = {"n": nk[inner_nodes], **cols}
+    ci, se, ci_methods = _intervals(cols, n_boot=n_boot, ci_level=ci_level, rng=rng, ci_method=ci_method)
+    params = _params(tau=tau, r_min=r_min, scale=scale, eps_p=eps_p, delta=delta_used, mean_spacing=spacing_used,
+                     window=window, n_boot=n_boot, ci_level=ci_level, ci_methods=ci_methods, rng=rng, gamma=gamma,
+                     eta=eta, rho_name=rho_name, g_hex=g_hex, angle_bin=angle_bin)
+    return MosaicMetrics(
+        n=n, v=v, D=D, lambda_=lam, p=p, d_H=d_H, d_H_rel=d_H_rel, d_H_error=d_err,
+        cells=int(inner.sum()), nodes=int(inner_nodes.sum()), junctions=junctions,
+        crack_length=crack_length(mosaic), E=crack_energy(mosaic, gamma=gamma, eta=eta),
+        epsilon=eps_in, epsilon_hat=eps_hat, angle_counts=counts, angle_bin_edges=edges,
+        ci=ci, se=se, params=params, units=mosaic.units, total_cells=mosaic.n_cells, triangles=n_tri,
+        d_M=d_M, d_M_rel=d_M_rel, d_H_at=d_H_at, d_H_window=window, resolution=resolved,
+    )
+
+
+def _intervals(cols: dict, *, n_boot: int, ci_level: float, rng, ci_method: str) -> tuple[dict, dict, dict]:
+    """Bootstrap intervals, standard errors and methods of each column of per-cell (or per-node) values.
+
+    Each column gets its own stream, seeded from `rng` and the key's first letter, so
+    that adding a column leaves the others' intervals unchanged. No intervals when
+    `n_boot` is 0.
+    """
     ci: dict = {}
     se: dict = {}
     ci_methods: dict = {}
     if n_boot:
-        cols = {"v": vN[inner], "D": DN[inner], "lambda": lamN[inner]}
-        if inner_nodes.any():
-            cols = {"n": nk[inner_nodes], **cols}
         for k, vals in cols.items():
             lo, hi, s, how = bootstrap_ci(vals, n_boot=n_boot, level=ci_level, rng=np.random.default_rng(
                 [_seed_int(rng), ord(k[0])]), method=ci_method)
             ci[k], se[k], ci_methods[k] = (lo[0], hi[0]), s[0], how[0]
-    params = {
+    return ci, se, ci_methods
+
+
+def _params(*, tau, r_min, scale, eps_p, delta, mean_spacing, window, n_boot, ci_level, ci_methods, rng, gamma, eta,
+            rho_name, g_hex, angle_bin) -> dict:
+    """The ``params`` record of :class:`MosaicMetrics`: the options used, with lengths also relative to `scale`."""
+    return {
         "tau_deg": float(tau),
         "r_min": float(r_min),
         "r_min_rel": float(r_min) / scale,
         "eps_p": float(eps_p),
-        "delta": float(delta_used),
-        "delta_rel": float(delta_used / scale),
-        "mean_spacing": float(spacing_used),
-        "mean_spacing_rel": float(spacing_used / scale),
+        "delta": float(delta),
+        "delta_rel": float(delta / scale),
+        "mean_spacing": float(mean_spacing),
+        "mean_spacing_rel": float(mean_spacing / scale),
         "d_H_window": window,
         "n_boot": int(n_boot),
         "ci_level": float(ci_level),
@@ -998,11 +1025,3 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
         "G_hex": g_hex,
         "angle_bin_deg": float(angle_bin),
     }
-    return MosaicMetrics(
-        n=n, v=v, D=D, lambda_=lam, p=p, d_H=d_H, d_H_rel=d_H_rel, d_H_error=d_err,
-        cells=int(inner.sum()), nodes=int(inner_nodes.sum()), junctions=junctions,
-        crack_length=crack_length(mosaic), E=crack_energy(mosaic, gamma=gamma, eta=eta),
-        epsilon=eps_in, epsilon_hat=eps_hat, angle_counts=counts, angle_bin_edges=edges,
-        ci=ci, se=se, params=params, units=mosaic.units, total_cells=mosaic.n_cells, triangles=n_tri,
-        d_M=d_M, d_M_rel=d_M_rel, d_H_at=d_H_at, d_H_window=window, resolution=resolved,
-    )
