@@ -182,6 +182,33 @@ def _group_positions(nodes: np.ndarray, group: np.ndarray, n_groups: int, merged
     return pos
 
 
+def _assemble_rings(mosaic: Mosaic, group: np.ndarray, touched_cells: np.ndarray, sel: np.ndarray, u: np.ndarray,
+                    ring: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The cells' rings in group ids: untouched cells as they were, touched ones reduced, short rings dropped.
+
+    `sel` (corners) marks the corners of the touched cells, whose reduced rings are
+    `u` (group ids) with `ring` (index into `touched_cells`). Returns which cells are
+    kept (F,), the offsets of the kept rings and their flat group ids.
+    """
+    cn, cell = mosaic.cell_nodes, mosaic.corner_cell
+    red_sizes, _, _ = _ring_neighbours(ring, len(touched_cells))
+    sizes = mosaic.cell_sizes.copy()
+    sizes[touched_cells] = red_sizes
+    keep_cell = sizes >= 3
+    out_sizes = np.where(keep_cell, sizes, 0)
+    out_offsets = np.concatenate([[0], np.cumsum(out_sizes)])
+    flat = np.empty(out_offsets[-1], dtype=np.int64)
+    old = np.flatnonzero(~sel)
+    old_cell = cell[old]
+    flat[out_offsets[old_cell] + (old - mosaic.cell_offsets[old_cell])] = group[cn[old]]
+    red_starts = np.cumsum(red_sizes) - red_sizes
+    new_cell = touched_cells[ring]
+    kept = keep_cell[new_cell]
+    pos_in_ring = np.arange(len(ring)) - red_starts[ring]
+    flat[out_offsets[new_cell[kept]] + pos_in_ring[kept]] = u[kept]
+    return keep_cell, out_offsets, flat
+
+
 def at_resolution(mosaic: Mosaic, r_min: float) -> Resolved:
     """The mosaic at resolution `r_min`: the end nodes of every shorter edge merged at their mean.
 
@@ -276,22 +303,7 @@ def at_resolution(mosaic: Mosaic, r_min: float) -> Resolved:
         group = group.ravel()
         n_groups = int(group.max()) + 1
 
-    # assemble the rings: untouched cells as they were, touched ones reduced, short rings dropped
-    red_sizes, _, _ = _ring_neighbours(ring, len(touched_cells))
-    sizes = mosaic.cell_sizes.copy()
-    sizes[touched_cells] = red_sizes
-    keep_cell = sizes >= 3
-    out_sizes = np.where(keep_cell, sizes, 0)
-    out_offsets = np.concatenate([[0], np.cumsum(out_sizes)])
-    flat = np.empty(out_offsets[-1], dtype=np.int64)
-    old = np.flatnonzero(~sel)
-    old_cell = cell[old]
-    flat[out_offsets[old_cell] + (old - mosaic.cell_offsets[old_cell])] = group[cn[old]]
-    red_starts = np.cumsum(red_sizes) - red_sizes
-    new_cell = touched_cells[ring]
-    kept = keep_cell[new_cell]
-    pos_in_ring = np.arange(len(ring)) - red_starts[ring]
-    flat[out_offsets[new_cell[kept]] + pos_in_ring[kept]] = u[kept]
+    keep_cell, out_offsets, flat = _assemble_rings(mosaic, group, touched_cells, sel, u, ring)
 
     # nodes: merged groups at their mean, then drop those left in no cell
     positions = _group_positions(mosaic.nodes, group, n_groups, merged)
