@@ -427,6 +427,56 @@ def _edge_features(mosaic: Mosaic, frame: str, units: str, network) -> list:
     return features
 
 
+def _read_features(feats: list, frame: str):
+    """The cells ``(polygon, properties, feature index)``, the domain and its feature index, and the node positions.
+
+    Polygons and node positions are in the mosaic's frame (y = row again for the image
+    frame); the domain is None when no feature has role ``"domain"``.
+    """
+    cells, domain, domain_k, node_xy = [], None, None, {}
+    for k, feat in enumerate(feats):
+        try:
+            if not isinstance(feat, dict):
+                raise InputFileError(f"GeoJSON feature {k} is not an object")
+            props = feat.get("properties") or {}
+            geom = feat.get("geometry")
+            role = props.get("role", "cell")
+            gtype = geom.get("type") if isinstance(geom, dict) else None
+            if role == "cell" and gtype not in ("Polygon", "MultiPolygon"):
+                raise InputFileError(f"GeoJSON feature {k} is a cell but its geometry is {gtype or 'missing'}; a cell "
+                                     "is a Polygon (give other features a role such as 'node' or 'edge', or remove "
+                                     "them)")
+            if geom is None:
+                continue
+            if role == "domain":
+                if domain is not None:
+                    raise InputFileError(f"GeoJSON features {domain_k} and {k} both have role 'domain'; keep one")
+                domain, domain_k = _unflip(_shape(geom, k), frame), k
+                if domain.geom_type == "MultiPolygon" and len(domain.geoms) == 1:
+                    domain = domain.geoms[0]
+                if domain.geom_type != "Polygon":
+                    raise InputFileError(f"GeoJSON feature {k} (the domain) is a {domain.geom_type}; the domain is "
+                                         "one Polygon")
+            elif role == "node":
+                node_id = props["id"]
+                if isinstance(node_id, bool) or not isinstance(node_id, int) or node_id < 0:
+                    raise InputFileError(f"GeoJSON feature {k} (a node) has id {node_id!r}; node ids are 0..V-1")
+                node_xy[node_id] = _file_xy(geom["coordinates"], frame)
+            elif role == "cell":
+                g = _shape(geom, k)
+                if g.geom_type == "MultiPolygon":
+                    if len(g.geoms) != 1:
+                        raise InputFileError(f"GeoJSON feature {k} is a MultiPolygon of {len(g.geoms)} parts; one cell "
+                                             "per feature")
+                    g = g.geoms[0]
+                cells.append((_unflip(g, frame), props, k))
+        except (InputFileError, MosaicError):
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
+            raise InputFileError(f"GeoJSON feature {k} is malformed: {exc}") from None
+    return cells, domain, domain_k, node_xy
+
+
 def mosaic_from_geojson(fc: dict, *, units: str | None = None, with_frame: bool = False):
     """A mosaic from a GeoJSON FeatureCollection.
 
@@ -478,47 +528,7 @@ def mosaic_from_geojson(fc: dict, *, units: str | None = None, with_frame: bool 
         raise InputFileError("GeoJSON FeatureCollection has no 'features' list")
     if units is None:
         units = _file_units(meta.get("units"))
-    cells, domain, domain_k, node_xy = [], None, None, {}
-    for k, feat in enumerate(feats):
-        try:
-            if not isinstance(feat, dict):
-                raise InputFileError(f"GeoJSON feature {k} is not an object")
-            props = feat.get("properties") or {}
-            geom = feat.get("geometry")
-            role = props.get("role", "cell")
-            gtype = geom.get("type") if isinstance(geom, dict) else None
-            if role == "cell" and gtype not in ("Polygon", "MultiPolygon"):
-                raise InputFileError(f"GeoJSON feature {k} is a cell but its geometry is {gtype or 'missing'}; a cell "
-                                     "is a Polygon (give other features a role such as 'node' or 'edge', or remove "
-                                     "them)")
-            if geom is None:
-                continue
-            if role == "domain":
-                if domain is not None:
-                    raise InputFileError(f"GeoJSON features {domain_k} and {k} both have role 'domain'; keep one")
-                domain, domain_k = _unflip(_shape(geom, k), frame), k
-                if domain.geom_type == "MultiPolygon" and len(domain.geoms) == 1:
-                    domain = domain.geoms[0]
-                if domain.geom_type != "Polygon":
-                    raise InputFileError(f"GeoJSON feature {k} (the domain) is a {domain.geom_type}; the domain is "
-                                         "one Polygon")
-            elif role == "node":
-                node_id = props["id"]
-                if isinstance(node_id, bool) or not isinstance(node_id, int) or node_id < 0:
-                    raise InputFileError(f"GeoJSON feature {k} (a node) has id {node_id!r}; node ids are 0..V-1")
-                node_xy[node_id] = _file_xy(geom["coordinates"], frame)
-            elif role == "cell":
-                g = _shape(geom, k)
-                if g.geom_type == "MultiPolygon":
-                    if len(g.geoms) != 1:
-                        raise InputFileError(f"GeoJSON feature {k} is a MultiPolygon of {len(g.geoms)} parts; one cell "
-                                             "per feature")
-                    g = g.geoms[0]
-                cells.append((_unflip(g, frame), props, k))
-        except (InputFileError, MosaicError):
-            raise
-        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
-            raise InputFileError(f"GeoJSON feature {k} is malformed: {exc}") from None
+    cells, domain, domain_k, node_xy = _read_features(feats, frame)
     if not cells:
         raise InputFileError("the GeoJSON has no cell polygon; a mosaic needs at least one Polygon feature")
     labels = [f"GeoJSON feature {k}" for _, _, k in cells]
