@@ -4,9 +4,12 @@
 interior cells outlined in yellow and border cells shaded; the interior junctions
 coloured by type (T blue, Y orange, X magenta); the cell centroids; the centroid
 triangles with their circumcircles, green when empty and red when another
-centroid lies inside; the centroidal Voronoi diagram (core edges) dashed; and an
-arrow where the Hausdorff distance d_H is attained. :func:`write_overlay` saves it
-as a PNG, atomically.
+centroid lies inside; the Voronoi diagram of the centroids (core edges) in white
+dashes outlined in black; and an arrow where the Hausdorff distance d_H is
+attained. A legend under the axes names each kind of mark drawn, with its count
+(cells of each class, empty and non-empty triangles as p = k/n, junctions of each
+type); marks not drawn are not listed. :func:`write_overlay` saves it as a PNG,
+atomically.
 """
 
 from __future__ import annotations
@@ -59,21 +62,21 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
     1
     """
     from matplotlib.figure import Figure
-    from matplotlib.collections import LineCollection, PatchCollection
-    from matplotlib.patches import Circle, Polygon as MplPolygon
+    from matplotlib.legend_handler import HandlerTuple
 
     from .errors import MosaicError
-    from .metrics import delaunay_emptiness, hausdorff_to_voronoi, junction_types
+    from .metrics import delaunay_emptiness, hausdorff_to_voronoi
 
     x0, y0, x1, y1 = mosaic.domain.bounds
     if ax is None:
         width = 9.0
         height = max(2.0, min(14.0, width * (y1 - y0) / max(x1 - x0, 1e-9)))
         # a Figure of its own, not pyplot's: the caller's backend and figures are left alone
-        fig = Figure(figsize=(width, height))
+        fig = Figure(figsize=(width, height + (0.3 if title else 0.0)))
         ax = fig.add_subplot()
+        own = True
     else:
-        fig = ax.figure
+        fig, own = ax.figure, False
     yflip = image is not None or mosaic.units == "px"
     if image is not None:
         h, w = np.asarray(image).shape[:2]
@@ -81,74 +84,179 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
         ax.imshow(image, cmap="gray", extent=(0, w * k, h * k, 0), interpolation="antialiased")
         x0, y0, x1, y1 = 0.0, 0.0, w * k, h * k
     inner = mosaic.interior
-    P = mosaic.nodes
     lw = max(0.4, 1.6 * 9.0 / max(9.0, np.sqrt(mosaic.n_cells)))
-    polys = [MplPolygon(P[mosaic.cell(f)], closed=True) for f in np.flatnonzero(~inner)]
-    if polys:
-        ax.add_collection(PatchCollection(polys, facecolor=(0.2, 0.6, 1.0, 0.18), edgecolor=(0.3, 0.7, 1.0, 0.9),
-                                          linewidths=0.6 * lw))
-    ec = mosaic.edge_cells
-    e = mosaic.edges
-    touches_inner = ((ec >= 0) & inner[np.maximum(ec, 0)]).any(axis=1)
-    if network is None:
-        segs = np.stack([P[e[:, 0]], P[e[:, 1]]], axis=1)
-        ax.add_collection(LineCollection(segs[touches_inner], colors="yellow", linewidths=lw, label="crack edges"))
-    else:
-        paths = network.paths
-        gen = np.asarray(network.generation)
-        for g in sorted(set(gen[touches_inner].tolist())):
-            sel = np.flatnonzero(touches_inner & (gen == g))
-            label = "frame" if g == 0 else ("traced cracks" if gen[touches_inner].max() <= 1 else f"generation {g}")
-            ax.add_collection(LineCollection([paths[k] for k in sel], colors=GENERATION_COLOURS[min(g, 4)],
-                                             linewidths=lw, label=label))
-    cen = mosaic.cell_centroids
+    legend = _cells(ax, mosaic, lw) + _cracks(ax, mosaic, network, lw)
     if inner.any():
         try:
             emp = delaunay_emptiness(mosaic)
         except MosaicError:
             emp = None
         if emp is not None and emp.n_triangles:
-            tri = cen[emp.triangles]
-            colours = np.where(emp.nonempty, "red", "lime")
-            closed = np.concatenate([tri, tri[:, :1]], axis=1)
-            tri_segs = np.concatenate([closed[:, k:k + 2] for k in range(3)])
-            ax.add_collection(LineCollection(tri_segs, colors=np.tile(colours, 3), linewidths=0.5 * lw, alpha=0.8))
-            if circles or (circles is None and emp.n_triangles <= 300):
-                finite = np.isfinite(emp.radii)
-                cs = [Circle(c, r) for c, r in zip(emp.centers[finite], emp.radii[finite])]
-                ax.add_collection(PatchCollection(cs, facecolor="none", edgecolor=colours[finite],
-                                                  linewidths=0.4 * lw, alpha=0.6))
+            legend += _triangles(ax, mosaic.cell_centroids, emp, lw, circles)
         try:
-            h = hausdorff_to_voronoi(mosaic)
+            hd = hausdorff_to_voronoi(mosaic)
         except MosaicError:
-            h = None
-        if h is not None:
-            ax.add_collection(LineCollection(h.voronoi_segments, colors="white", linewidths=0.7 * lw,
-                                             linestyles=(0, (3, 3)), alpha=0.9))
-            a, b = h.location
-            ax.annotate("", xy=b, xytext=a, arrowprops=dict(arrowstyle="->", color="red", lw=1.5 * lw))
-            ax.annotate(f"d_H = {h.d_H:.3g} {mosaic.units}", xy=a, xytext=(6, 6), textcoords="offset points",
-                        color="red", fontsize=8, fontweight="bold")
-        ax.plot(cen[inner, 0], cen[inner, 1], "o", color="cyan", ms=max(1.0, 1.8 * lw), mec="k", mew=0.3)
-        types = junction_types(mosaic, tau=tau)
-        nodes = mosaic.interior_nodes
-        for t, c in TYPE_COLOURS.items():
-            sel = nodes & (types == t)
-            if sel.any():
-                ax.plot(P[sel, 0], P[sel, 1], "o", color=c, ms=max(1.5, 2.6 * lw), mec="k", mew=0.3,
-                        label=f"{t} ({int(sel.sum())})")
+            hd = None
+        if hd is not None:
+            legend += _hausdorff(ax, hd, mosaic.units, lw)
+        legend += _nodes(ax, mosaic, tau, lw)
     ax.set_xlim(x0, x1)
     ax.set_ylim((y1, y0) if yflip else (y0, y1))
     ax.set_aspect("equal")
     ax.set_xticks([])
     ax.set_yticks([])
     if title:
-        ax.set_title(title, fontsize=9)
-    handles, labels = ax.get_legend_handles_labels()
-    if handles:
-        ax.legend(loc="upper right", fontsize=7, framealpha=0.7)
+        ax.set_title(title, fontsize=9, wrap=True)
+    if legend:
+        handles, labels = zip(*legend)
+        if own:   # taller by the legend's rows under the axes
+            rows = -(-len(legend) // LEGEND_COLUMNS)
+            fig.set_size_inches(fig.get_figwidth(), fig.get_figheight() + LEGEND_ROW * rows + 0.3)
+        # under the axes, so no mark is hidden; dark, so white, yellow and lime marks show
+        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=LEGEND_COLUMNS, fontsize=7,
+                  facecolor="0.3", edgecolor="0.3", framealpha=1.0, labelcolor="white",
+                  handler_map={tuple: HandlerTuple(ndivide=None)})
     fig.tight_layout()
     return fig
+
+
+LEGEND_COLUMNS = 2
+LEGEND_ROW = 0.2   # inches per legend row (fontsize 7)
+
+
+def _cells(ax, mosaic, lw) -> list:
+    """Shade the border cells; the legend entries of both cell classes."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Patch, Polygon as MplPolygon
+
+    inner = mosaic.interior
+    polys = [MplPolygon(mosaic.nodes[mosaic.cell(f)], closed=True) for f in np.flatnonzero(~inner)]
+    out = []
+    if inner.any():
+        out.append((Patch(facecolor="0.85", edgecolor="yellow"), f"interior cell, measured ({int(inner.sum())})"))
+    if polys:
+        ax.add_collection(PatchCollection(polys, facecolor=BORDER_FILL, edgecolor=BORDER_EDGE, linewidths=0.6 * lw))
+        out.append((Patch(facecolor=BORDER_FILL_OPAQUE, edgecolor=BORDER_EDGE),
+                    f"border cell (touches the frame), not measured ({len(polys)})"))
+    return out
+
+
+BORDER_FILL = (0.2, 0.6, 1.0, 0.18)
+BORDER_FILL_OPAQUE = (0.856, 0.928, 1.0)   # BORDER_FILL over white, for the legend's dark frame
+BORDER_EDGE = (0.3, 0.7, 1.0, 0.9)
+
+
+def _cracks(ax, mosaic, network, lw) -> list:
+    """The crack edges of the interior cells (along the traced cracks, by generation, if `network`)."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+
+    inner = mosaic.interior
+    P = mosaic.nodes
+    ec = mosaic.edge_cells
+    e = mosaic.edges
+    touches_inner = ((ec >= 0) & inner[np.maximum(ec, 0)]).any(axis=1)
+    if network is None:
+        if not touches_inner.any():
+            return []
+        segs = np.stack([P[e[:, 0]], P[e[:, 1]]], axis=1)
+        ax.add_collection(LineCollection(segs[touches_inner], colors="yellow", linewidths=lw))
+        return [(Line2D([], [], color="yellow", lw=1.5), "crack edge of an interior cell")]
+    out = []
+    paths = network.paths
+    gen = np.asarray(network.generation)
+    for g in sorted(set(gen[touches_inner].tolist())):
+        sel = np.flatnonzero(touches_inner & (gen == g))
+        label = ("frame of the photo" if g == 0 else
+                 ("traced crack" if gen[touches_inner].max() <= 1 else f"traced crack, generation {g}"))
+        ax.add_collection(LineCollection([paths[k] for k in sel], colors=GENERATION_COLOURS[min(g, 4)],
+                                         linewidths=lw))
+        out.append((Line2D([], [], color=GENERATION_COLOURS[min(g, 4)], lw=1.5), label))
+    return out
+
+
+def _triangles(ax, cen, emp, lw, circles) -> list:
+    """The Delaunay triangles of the centroids and (if `circles`) their circumcircles, by emptiness."""
+    from matplotlib.collections import LineCollection, PatchCollection
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+
+    tri = cen[emp.triangles]
+    colours = np.where(emp.nonempty, "red", "lime")
+    closed = np.concatenate([tri, tri[:, :1]], axis=1)
+    tri_segs = np.concatenate([closed[:, k:k + 2] for k in range(3)])
+    ax.add_collection(LineCollection(tri_segs, colors=np.tile(colours, 3), linewidths=0.5 * lw, alpha=0.8))
+    drawn = bool(circles or (circles is None and emp.n_triangles <= 300))
+    if drawn:
+        finite = np.isfinite(emp.radii)
+        cs = [Circle(c, r) for c, r in zip(emp.centers[finite], emp.radii[finite])]
+        ax.add_collection(PatchCollection(cs, facecolor="none", edgecolor=colours[finite],
+                                          linewidths=0.4 * lw, alpha=0.6))
+    out = []
+    what = "centroid triangle + circumcircle" if drawn else "centroid triangle"
+    nonempty = np.asarray(emp.nonempty, bool)
+    for colour, sel, label in (("lime", ~nonempty, f"{what}: empty ({int((~nonempty).sum())})"),
+                               ("red", nonempty, f"{what}: holds another centroid, p = {int(nonempty.sum())}"
+                                                 f"/{emp.n_triangles}")):
+        if sel.any():
+            line = Line2D([], [], color=colour, lw=1.0)
+            ring = Line2D([], [], color=colour, marker="o", mfc="none", ms=9, ls="none")
+            out.append(((line, ring) if drawn else line, label))
+    return out
+
+
+def _hausdorff(ax, hd, units, lw) -> list:
+    """The Voronoi diagram of the centroids (dashed) and the arrow where d_H is attained."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+
+    from matplotlib import patheffects
+
+    # white dashes outlined in black, visible on light ground and on dark cracks alike
+    outline = [patheffects.withStroke(linewidth=1.4 * lw, foreground="k")]
+    ax.add_collection(LineCollection(hd.voronoi_segments, colors="white", linewidths=0.7 * lw,
+                                     linestyles=(0, (3, 3)), alpha=0.9, path_effects=outline))
+    a, b = hd.location
+    span = float(np.ptp(hd.voronoi_segments.reshape(-1, 2), axis=0).max()) if len(hd.voronoi_segments) else 1.0
+    zero = hd.d_H <= 1e-9 * span   # rounding noise of a mosaic that is its own Voronoi diagram
+    if not zero:
+        ax.annotate("", xy=b, xytext=a, arrowprops=dict(arrowstyle="->", color="red", lw=1.5 * lw))
+    # the label on the side of the arrow towards the middle of the mosaic, so it stays inside the figure
+    left = a[0] > float(np.mean(hd.voronoi_segments[..., 0])) if len(hd.voronoi_segments) else False
+    value = "0" if zero else f"{hd.d_H:.3g}" + ("" if units == "1" else f" {units}")
+    ax.annotate(f"d_H = {value}", xy=a, xytext=(-6 if left else 6, 6), textcoords="offset points",
+                ha="right" if left else "left", color="red", fontsize=8, fontweight="bold")
+    out = [(Line2D([], [], color="white", lw=1.0, ls=(0, (3, 3)), path_effects=outline),
+            "Voronoi diagram of the centroids")]
+    if not zero:
+        out.append((Line2D([0, 1], [0, 0], color="red", lw=1.5, marker=">", markevery=[1]),
+                    "d_H: farthest crack point → nearest Voronoi point"))
+    return out
+
+
+def _nodes(ax, mosaic, tau, lw) -> list:
+    """The centroids of the interior cells and the interior junctions, coloured by type."""
+    from matplotlib.lines import Line2D
+
+    from .metrics import junction_types
+
+    inner = mosaic.interior
+    cen = mosaic.cell_centroids
+    P = mosaic.nodes
+    ax.plot(cen[inner, 0], cen[inner, 1], "o", color="cyan", ms=max(1.0, 1.8 * lw), mec="k", mew=0.3)
+    out = [(Line2D([], [], color="cyan", marker="o", ls="none", mec="k", mew=0.3, ms=5), "centroid of an interior cell")]
+    types = junction_types(mosaic, tau=tau)
+    nodes = mosaic.interior_nodes
+    for t, c in TYPE_COLOURS.items():
+        sel = nodes & (types == t)
+        if sel.any():
+            ax.plot(P[sel, 0], P[sel, 1], "o", color=c, ms=max(1.5, 2.6 * lw), mec="k", mew=0.3)
+            out.append((Line2D([], [], color=c, marker="o", ls="none", mec="k", mew=0.3, ms=6),
+                        f"{t} junction: {JUNCTION_MEANING[t].format(tau=tau)} ({int(sel.sum())})"))
+    return out
+
+
+JUNCTION_MEANING = {"T": "one angle within {tau:g}° of 180°", "Y": "three corners", "X": "four or more cells"}
 
 
 def overlay_png(result, *, dpi: int | None = None, tau: float | None = None) -> bytes:
