@@ -215,7 +215,7 @@ def draw_mosaic(ax, mosaic: Mosaic, *, color: str = "k", linewidth: float = 0.8,
 
 def figure_mosaics(result) -> Figure:
     """The initial and the final mosaic side by side."""
-    fig = new_figure(10, 5.2)
+    fig = new_figure(10, 5.6)   # room above the square panels for their titles
     axes = fig.subplots(1, 2)
     t = result.trajectory
     time, cycle, use_T = _run_time(t)
@@ -226,6 +226,8 @@ def figure_mosaics(result) -> Figure:
         if np.isfinite(lam):
             label += f": n = {t['n'][row]:.2f}, v = {t['v'][row]:.2f}, λ = {lam:.3f}"
         ax.set_title(label, fontsize=10)
+    fig.supxlabel("shaded: interior cells (the cells the metrics average over); white: cells on the box",
+                  fontsize=9)
     return fig
 
 
