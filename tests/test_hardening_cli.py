@@ -292,4 +292,10 @@ def test_several_photos_one_bad_overlays_of_the_good_ones_are_written(tmp_path, 
     assert [d["source"] for d in json.loads(stdout)] == [str(good)]
     assert sorted(p.name for p in out_dir.iterdir()) == ["ov-good.png"]
     drawn = cv2.imread(str(out_dir / "ov-good.png"))
-    assert drawn is not None and drawn.shape[0] * img.shape[1] == drawn.shape[1] * img.shape[0]
+    # the good photo's overlay (the figure is the photo's aspect plus the legend's rows under it)
+    from crackvision.measure import measure
+    from crackvision.overlay import overlay_png
+
+    expected = cv2.imdecode(np.frombuffer(overlay_png(measure(str(good), n_boot=0, keep_image=True)), np.uint8),
+                            cv2.IMREAD_COLOR)
+    assert drawn is not None and np.array_equal(drawn, expected)
