@@ -102,7 +102,12 @@ def main() -> None:
         boot = (w["T_range_by_uncertainty"] or {}).get("bootstrap")
         best = p["nearest_T"] if p["nearest_T"] is not None else w["nearest_T"]
         ratios = []
-        for k, u in p["uncertainty"]["per_metric"].items():  # at the nearest (closest) T
+        per_metric = p["uncertainty"]["per_metric"]  # at the nearest (closest) T
+        for k in ("n", "v", "D", "lambda"):  # a metric the photo lacks (no finite value) is a dash
+            u = per_metric.get(k)
+            if u is None:
+                ratios.append("–")
+                continue
             boot_sigma = np.hypot(u["se_obs"], u["se_run"] or 0.0)
             ratios.append(f"{u['sigma'] / boot_sigma:.1f}")
         print(f"| {photo.name} | {w['position']} / {p['position']} | "
