@@ -158,11 +158,12 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
     Before any cycle the run's time and memory are estimated (all --max-cycles counted);
     a run estimated above --max-minutes or --max-memory is refused (docs/bad-input.md).
     """
+    from sim.ensemble import load_initial
     from sim.output import check_run_directory, write_run
-    from sim.run import estimate_work, load_initial_mosaic, run_simulation
+    from sim.run import estimate_work, run_simulation
     from sim.springs import InstabilityError
 
-    from .errors import NoInteriorCellsError, ParameterError, WorkLimitError
+    from .errors import ParameterError
 
     for option, value in (("--max-minutes", max_minutes), ("--max-memory", max_memory)):
         if not (math.isfinite(value) and value > 0):
@@ -175,7 +176,8 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
                                   rng_seed=rng_seed, max_minutes=max_minutes, max_memory=max_memory,
                                   options=dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size,
                                                directions=directions, stop=stop, tol=tol,
-                                               max_cycles=max_cycles, fixed_topology=fixed_topology, tau=tau, gamma=gamma, eta=eta,
+                                               max_cycles=max_cycles, fixed_topology=fixed_topology, tau=tau,
+                                               gamma=gamma, eta=eta,
                                                hausdorff=hausdorff, metrics_every=metrics_every,
                                                hausdorff_every=hausdorff_every,
                                                snapshot_every=snapshot_every or (1 if animate else 0)))
@@ -183,35 +185,12 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
     if from_file is not None:
         _refuse_outputs_onto_inputs([("--out", out)], [("--from", from_file)])
     check_run_directory(out)
-    initial = source = None
-    frame = "cartesian"
-    if from_file is not None:
-        from .measure import PHOTO_SUFFIXES
-
-        with reading(from_file, memory_hint=_memory_hint(from_file)):
-            if from_file.suffix.lower() in PHOTO_SUFFIXES:
-                from .image import extract_mosaic
-
-                initial, _info = extract_mosaic(str(from_file))
-                source, frame = f"{from_file} (photo, measured with the default preset)", "image"
-            else:
-                initial, frame = load_initial_mosaic(from_file, with_frame=True)
-                source = str(from_file)
-        if not initial.interior.any():
-            raise NoInteriorCellsError(f"{from_file}: no interior cell (all {initial.n_cells} cells touch the "
-                                       "domain boundary), so no metric of the run could be recorded; start from a "
-                                       "mosaic with whole cells inside its domain")
+    initial, source, frame = load_initial(from_file, with_frame=True) if from_file is not None else \
+        (None, None, "cartesian")
     work = estimate_work(initial, n_seeds=seeds, size=size, max_cycles=max_cycles, metrics=True, hausdorff=hausdorff,
                          metrics_every=metrics_every, hausdorff_every=hausdorff_every,
                          snapshot_every=snapshot_every or (1 if animate else 0))
-    over = [f"{option} {limit:g}" for option, limit, need in (("--max-minutes", max_minutes, work.seconds / 60),
-                                                              ("--max-memory", max_memory, work.bytes / 1e9))
-            if need > limit]
-    if over:
-        raise WorkLimitError(f"refused before starting: {work.describe()} (at the rates of docs/performance.md), "
-                             f"above {' and '.join(over)}; lower --max-cycles or --seeds, record fewer metrics "
-                             "(--metrics-every, --hausdorff-every, --no-hausdorff), or raise "
-                             f"{' and '.join(o.split()[0] for o in over)}")
+    _refuse_above_limits(work, max_minutes=max_minutes, max_memory=max_memory)
     show = _show_progress(quiet=quiet)
     if show and work.seconds > 60:
         print(f"crackvision simulate: {work.describe()} (estimated)", file=sys.stderr)
@@ -226,7 +205,8 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
         bar.update(cycle, f"max displacement {disp:.3e}  {what} {residual:.3e} (stop at <= {limit:g})")
 
     opts = dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size, rng=rng_seed, directions=directions,
-                stop=stop, tol=tol, max_cycles=max_cycles, fixed_topology=fixed_topology, tau=tau, gamma=gamma, eta=eta, hausdorff=hausdorff, metrics_every=metrics_every,
+                stop=stop, tol=tol, max_cycles=max_cycles, fixed_topology=fixed_topology, tau=tau, gamma=gamma,
+                eta=eta, hausdorff=hausdorff, metrics_every=metrics_every,
                 hausdorff_every=hausdorff_every,
                 snapshot_every=snapshot_every or (1 if animate else 0), callback=progress if show else None,
                 source=source, frame=frame)
@@ -250,6 +230,20 @@ def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int,
         how += f", {len(result.events)} T2 event(s)"
     print(f"{how}: lambda {t['lambda'][0]:.3f} -> {t['lambda'][-1]:.3f}, n {t['n'][0]:.2f} -> {t['n'][-1]:.2f}, "
           f"v {t['v'][0]:.2f} -> {t['v'][-1]:.2f}; wrote {out}")
+
+
+def _refuse_above_limits(work, *, max_minutes: float, max_memory: float) -> None:
+    """Raise WorkLimitError if the estimated `work` of one run is above --max-minutes or --max-memory."""
+    from .errors import WorkLimitError
+
+    over = [f"{option} {limit:g}" for option, limit, need in (("--max-minutes", max_minutes, work.seconds / 60),
+                                                              ("--max-memory", max_memory, work.bytes / 1e9))
+            if need > limit]
+    if over:
+        raise WorkLimitError(f"refused before starting: {work.describe()} (at the rates of docs/performance.md), "
+                             f"above {' and '.join(over)}; lower --max-cycles or --seeds, record fewer metrics "
+                             "(--metrics-every, --hausdorff-every, --no-hausdorff), or raise "
+                             f"{' and '.join(o.split()[0] for o in over)}")
 
 
 def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out: Path | None,
@@ -581,7 +575,11 @@ def _engine_options(arg) -> None:
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
-    """The command line and its commands' parsers: one per library entry point (argparse: nothing to import)."""
+    """The command line and its commands' parsers: one per library entry point (argparse: nothing to import).
+
+    Length: one declaration per option of every command, in the order ``--help``
+    shows them; split into pieces, the options of one command would be scattered.
+    """
     p = _Parser(prog="crackvision", description="Measure, simulate and compare polygonal crack mosaics.",
                 allow_abbrev=False)
     from . import __version__

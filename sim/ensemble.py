@@ -129,7 +129,7 @@ def ensemble_members(*, ensemble: int = 1, sweep: dict | None = None, rng_seed: 
     return members
 
 
-def load_initial(path):
+def load_initial(path, *, with_frame: bool = False):
     """The starting mosaic of ``simulate --from FILE`` and the description its runs record.
 
     A photo (:data:`crackvision.measure.PHOTO_SUFFIXES`) is read with the default
@@ -141,6 +141,9 @@ def load_initial(path):
     initial : Mosaic
     source : str
         ``FILE``, or ``FILE (photo, measured with the default preset)``.
+    frame : str
+        With `with_frame`: ``"image"`` for a photo or a file in its frame,
+        else ``"cartesian"`` (:func:`crackvision.io.read_mosaic`).
 
     Raises
     ------
@@ -172,14 +175,14 @@ def load_initial(path):
             from crackvision.image import extract_mosaic
 
             initial, _info = extract_mosaic(str(path))
-            source = f"{path} (photo, measured with the default preset)"
+            source, frame = f"{path} (photo, measured with the default preset)", "image"
         else:
-            initial, source = load_initial_mosaic(path), str(path)
+            (initial, frame), source = load_initial_mosaic(path, with_frame=True), str(path)
     if not initial.interior.any():
         raise NoInteriorCellsError(f"{path}: no interior cell (all {initial.n_cells} cells touch the domain "
                                    "boundary), so no metric of the run could be recorded; start from a mosaic with "
                                    "whole cells inside its domain")
-    return initial, source
+    return (initial, source, frame) if with_frame else (initial, source)
 
 
 def run_member(task: dict) -> dict:
@@ -212,8 +215,9 @@ def run_member(task: dict) -> dict:
         except (OSError, ValueError, AttributeError):
             pass  # unreadable: run it again (write_run then refuses the directory, a failed member)
     try:
-        initial, source = load_initial(task["initial"]) if task.get("initial") else (None, None)
-        extra = {"source": source} if source is not None else {}
+        initial, source, frame = (load_initial(task["initial"], with_frame=True) if task.get("initial")
+                                  else (None, None, None))
+        extra = {"source": source, "frame": frame} if source is not None else {}
         result = run_simulation(initial, rng=task["seed"], **task["options"], **extra)
         write_run(result, out, animate=task.get("animate", False), figures=task.get("figures", True))
         status, error = ("converged" if result.converged else result.stop_reason), None
