@@ -220,3 +220,19 @@ def test_a_cycle_rebuilt_from_the_node_history_is_the_saved_snapshot(ens):
         rebuilt = _mosaic_from_history(member, cycle)
         np.testing.assert_array_equal(rebuilt.cell_nodes, saved.cell_nodes)
         np.testing.assert_allclose(rebuilt.nodes, saved.nodes, rtol=0, atol=1e-12)
+
+
+def test_a_run_with_t2_events_is_rebuilt_through_them_and_places_its_own_cycle(tmp_path):
+    from sim.output import write_run
+    from sim.run import run_simulation
+
+    # seed 116 at the paper's setup has T2 events at cycles 8 and 12
+    r = run_simulation(rng=116, hausdorff=False, stop="paper", tol=0.0, max_cycles=20)
+    assert [e.cycle for e in r.events][:2] == [8, 12]
+    run_dir = write_run(r, tmp_path / "run", figures=False)
+    own = write_mosaic(r.mosaic_at(15), tmp_path / "cycle15.geojson")
+    # a resolution above zero makes compare re-measure every recorded cycle, rebuilt through the events
+    p = compare(own, run_dir, measure_kwargs={"n_boot": 200, "r_min": 0.3}).placements[0]
+    assert "re-measured at every recorded cycle" in p["resolution"]["how"]
+    t15 = float(r.trajectory["T"][15])
+    assert p["position"] == "within" and p["T_range"][0] <= t15 <= p["T_range"][1]
