@@ -177,9 +177,8 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
     that cycle, with that cycle's node positions (``nodes.npz``). Returns the trajectory and
     a sentence saying what was done.
     """
-    from .io import read_mosaic, read_run_history
+    from .io import read_mosaic
     from .metrics import compute_metrics
-    from .topology import replay
 
     if traj.members:  # an ensemble group: every member at this resolution, then their mean per cycle
         at = [_trajectory_at(m, r_min_rel) for m in traj.members]
@@ -193,35 +192,14 @@ def _trajectory_at(traj: "Trajectory", r_min_rel: float) -> tuple["Trajectory", 
     if not history.is_file() or traj.cycles[0] not in traj.snapshots:
         return traj, ("NOT matched: the run has no nodes.npz (written by this version of crackvision simulate), "
                       "so the run is compared at r_min = 0; simulate it again to compare at one resolution")
-    cycles, nodes, events = read_run_history(history)
-    initial = read_mosaic(traj.snapshots[int(traj.cycles[0])])
     tau = traj.final.params["tau_deg"]
     table = {k: np.full(len(traj.cycles), np.nan) for k in PLACEMENT_METRICS}
     row_of = {int(c): i for i, c in enumerate(traj.cycles)}
-    for c, x in zip(cycles, nodes):
-        if int(c) not in row_of:
-            continue
-        if not np.isfinite(x).all():
-            raise InputFileError(f"{history}: node positions at cycle {int(c)} are not finite; the run directory "
-                                 "is corrupt")
-        try:   # the topology of cycle c: the initial one after the T2 events up to c
-            topology = replay(initial, [e for e in events if e["cycle"] <= int(c)])
-        except MosaicError as exc:
-            raise InputFileError(f"{history}: its T2 events do not apply to initial.geojson ({exc}); the run "
-                                 "directory is corrupt") from None
-        if x.shape != topology.nodes.shape:
-            raise InputFileError(f"{history}: node positions at cycle {int(c)} do not match initial.geojson and the "
-                                 "run's T2 events; the run directory is corrupt")
-        m = topology.with_nodes(x)
-        try:   # with_nodes checks no geometry: a fold or a crossing is a corrupt history
-            m.validate()
-        except MosaicError as exc:
-            raise InputFileError(f"{history}: the mosaic at cycle {int(c)} is not valid ({exc}); the run "
-                                 "directory is corrupt") from None
+    for c, m in _history_mosaics(history, read_mosaic(traj.snapshots[int(traj.cycles[0])]), set(row_of)):
         scale = math.sqrt(float(m.cell_areas[m.interior].mean()))
         r = compute_metrics(m, tau=tau, r_min=r_min_rel * scale, n_boot=0, hausdorff=False)
         for k, v in zip(PLACEMENT_METRICS, (r.n, r.v, r.D, r.lambda_)):
-            table[k][row_of[int(c)]] = v
+            table[k][row_of[c]] = v
     new_table = {**traj.table, **table}
     final = _remeasure(traj.final, r_min_rel)
     return replace(traj, table=new_table, final=final), \
@@ -822,21 +800,53 @@ def _snapshot_near(band: "Band", T: float) -> dict | None:
     return None if best is None else best[1]
 
 
-def _mosaic_from_history(run_dir: Path, cycle: int) -> Mosaic:
-    """The mosaic of a run after `cycle`, rebuilt from ``initial.geojson`` and ``nodes.npz``."""
-    from .io import read_mosaic, read_run_history
+def _history_mosaics(history: Path, initial: Mosaic, wanted=None):
+    """(cycle, Mosaic) of every cycle a run's ``nodes.npz`` holds (those in `wanted` if given), validated.
+
+    The topology of cycle c is `initial` after the run's T2 events up to c,
+    applied once each, in order; a history that does not fit it is a corrupt
+    run directory (:class:`InputFileError`).
+    """
+    from .io import read_run_history
     from .topology import replay
 
-    cycles, positions, events = read_run_history(run_dir / "nodes.npz")
-    hit = np.flatnonzero(cycles == cycle)
-    if not len(hit):
-        raise InputFileError(f"{run_dir / 'nodes.npz'}: no node positions for cycle {cycle}")
-    try:
-        topology = replay(read_mosaic(run_dir / "initial.geojson"), [e for e in events if e["cycle"] <= cycle])
-        return topology.with_nodes(positions[hit[0]]).validate()
-    except MosaicError as exc:
-        raise InputFileError(f"{run_dir / 'nodes.npz'}: the mosaic at cycle {cycle} cannot be rebuilt ({exc}); "
-                             "the run directory is corrupt") from None
+    cycles, nodes, events = read_run_history(history)
+    topology, applied = initial, 0
+    for c, x in zip(cycles, nodes):
+        c = int(c)
+        due = [e for e in events[applied:] if e["cycle"] <= c]
+        if due:
+            try:   # the topology of cycle c: the one before, after the T2 events up to c
+                topology = replay(topology, due)
+            except MosaicError as exc:
+                raise InputFileError(f"{history}: its T2 events do not apply to initial.geojson ({exc}); the run "
+                                     "directory is corrupt") from None
+            applied += len(due)
+        if wanted is not None and c not in wanted:
+            continue
+        if not np.isfinite(x).all():
+            raise InputFileError(f"{history}: node positions at cycle {c} are not finite; the run directory "
+                                 "is corrupt")
+        if x.shape != topology.nodes.shape:
+            raise InputFileError(f"{history}: node positions at cycle {c} do not match initial.geojson and the "
+                                 "run's T2 events; the run directory is corrupt")
+        m = topology.with_nodes(x)
+        try:   # with_nodes checks no geometry: a fold or a crossing is a corrupt history
+            m.validate()
+        except MosaicError as exc:
+            raise InputFileError(f"{history}: the mosaic at cycle {c} is not valid ({exc}); the run "
+                                 "directory is corrupt") from None
+        yield c, m
+
+
+def _mosaic_from_history(run_dir: Path, cycle: int) -> Mosaic:
+    """The mosaic of a run after `cycle`, rebuilt from ``initial.geojson`` and ``nodes.npz``."""
+    from .io import read_mosaic
+
+    history = run_dir / "nodes.npz"
+    for _, m in _history_mosaics(history, read_mosaic(run_dir / "initial.geojson"), {int(cycle)}):
+        return m
+    raise InputFileError(f"{history}: no node positions for cycle {cycle}")
 
 
 @dataclass
