@@ -610,7 +610,7 @@ class _Run:
                             initial_areas=None if (self.events or events) else self.initial_areas)
                 break
             except InstabilityError as exc:
-                if self.fixed_topology or not self.params.kappa < model.kappa_bound:
+                if self.fixed_topology:  # (a model beyond its bound is refused when it is built)
                     raise
                 inverted, tangled = broken_cells(new)
                 broken = np.union1d(inverted, tangled)
@@ -632,15 +632,14 @@ class _Run:
         """Cell `f` removed by a T2 event, or, where merging its nodes cannot be done, would make a node of more
         than :data:`MAX_MERGED_CELLS` cells or more springs than κ allows, joined to its neighbour; the new
         mosaic, its model and the event."""
-        point = t2_point_or_none(cur, f)
-        if point is not None:
-            try:
-                after, removed = merge_cell(cur, f, point)
-                if after.node_cell_counts[-1] <= MAX_MERGED_CELLS:
-                    return after, SpringModel(after, self.params), TopologyEvent(
-                        cycle=cycle, cell=f, point=(float(point[0]), float(point[1])), removed=removed)
-            except (MosaicError, InstabilityError):
-                pass
+        try:  # t2_point refuses a cell holding two domain vertices, merge_cell one a neighbour would pinch
+            point = t2_point(cur, f)
+            after, removed = merge_cell(cur, f, point)
+            if after.node_cell_counts[-1] <= MAX_MERGED_CELLS:
+                return after, SpringModel(after, self.params), TopologyEvent(
+                    cycle=cycle, cell=f, point=(float(point[0]), float(point[1])), removed=removed)
+        except (MosaicError, InstabilityError):
+            pass
         after, removed = absorb_cell(cur, f)  # a MosaicError here stops the run
         c = cur.cell_centroids[f]
         return after, SpringModel(after, self.params), TopologyEvent(
@@ -733,14 +732,6 @@ class _Run:
             kappa_bound=self.model.kappa_bound,
             monotone_bound=self.model.monotone_bound, events=list(self.events), warnings=list(self.warnings),
         )
-
-
-def t2_point_or_none(mosaic: Mosaic, cell: int):
-    """Where a T2 event merges `cell`, or None if it cannot be removed (it holds two domain vertices)."""
-    try:
-        return t2_point(mosaic, cell)
-    except MosaicError:
-        return None
 
 
 def draw_seed(rng) -> int:
