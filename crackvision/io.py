@@ -818,13 +818,7 @@ def _check_node_history(cycles: np.ndarray, nodes: np.ndarray) -> str | None:
         return f"cycles must be a 1-D integer array, got shape {cycles.shape} of {cycles.dtype}"
     if nodes.ndim != 3 or nodes.shape[2] != 2 or nodes.dtype.kind != "f":
         return f"nodes must be a (T, V, 2) float array, got shape {nodes.shape} of {nodes.dtype}"
-    if len(cycles) != len(nodes):
-        return f"{len(cycles)} cycles for {len(nodes)} sets of node positions"
-    if len(cycles) and (cycles[0] < 0 or (np.diff(cycles) <= 0).any()):
-        return "cycles must be non-negative and strictly increasing"
-    if not np.isfinite(nodes).all():
-        return "node positions must be finite"
-    return None
+    return _check_run_history(cycles, list(nodes), [])
 
 
 def write_node_history(path, cycles, nodes, events=None) -> Path:
