@@ -31,6 +31,8 @@ DASK_MISSING = ("--jobs and --scheduler need dask.distributed, which is not inst
                 "pip install 'crackvision[dask]' (or pip install 'dask[distributed]')")
 #: Seconds to wait for a scheduler given by address before saying it cannot be reached.
 CONNECT_TIMEOUT = 10.0
+#: Seconds to wait for a finished task's (small) result to reach this process before asking for it again.
+FETCH_TIMEOUT = 60.0
 
 
 @dataclass
@@ -240,24 +242,50 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed
         futures = {client.submit(_accounted, func, item, pure=False): i for i, item in enumerate(items)}
         peaks: dict = {}
         try:
-            for fut in as_completed(futures):
-                if fut.status == "error" and _is_killed_worker(exc := fut.exception()):
-                    reason = killed_message(_killed_count(exc))
-                    if on_killed is None:
-                        raise ParameterError(f"task {futures[fut]}: {reason}")
-                    on_killed(futures[fut], reason)
-                else:
-                    result, cpu, (worker, peak) = fut.result()
-                    stats.cpu_seconds += cpu
-                    peaks[worker] = max(peaks.get(worker, 0), peak)
-                    on_result(futures[fut], result)
-                fut.release()
+            _collect(client, as_completed(futures), futures, items, func, on_result, on_killed, stats, peaks)
         finally:
             stats.seconds = time.perf_counter() - t0
             stats.worker_peak_rss = peaks
             for fut in futures:
                 fut.cancel()
     return stats
+
+
+def _collect(client, finished, futures: dict, items: list, func, on_result, on_killed, stats, peaks) -> None:
+    """Hand each finished task's result to `on_result` once, resubmitting a task whose result cannot be fetched.
+
+    A result is fetched within :data:`FETCH_TIMEOUT` seconds of its task finishing (it is small). When the
+    worker holding it dies first, Dask computes the task again and the fetch waits for that; a fetch that
+    times out is put back among the tasks to wait for (it is being computed again) or, when Dask still says it
+    is finished, submitted anew (distributed 2026.11 has been seen to wait for good on such a result).
+    """
+    done: set = set()
+    for fut in finished:
+        i = futures[fut]
+        if i in done:
+            continue
+        if fut.status == "error" and _is_killed_worker(exc := fut.exception()):
+            reason = killed_message(_killed_count(exc))
+            if on_killed is None:
+                raise ParameterError(f"task {i}: {reason}")
+            done.add(i)
+            on_killed(i, reason)
+            continue
+        try:
+            result, cpu, (worker, peak) = fut.result(timeout=FETCH_TIMEOUT)
+        except TimeoutError:
+            if fut.status != "finished":
+                finished.add(fut)  # computed again after its worker died: wait for it
+            else:
+                again = client.submit(_accounted, func, items[i], pure=False)
+                futures[again] = i
+                finished.add(again)
+            continue
+        done.add(i)
+        stats.cpu_seconds += cpu
+        peaks[worker] = max(peaks.get(worker, 0), peak)
+        on_result(i, result)
+        fut.release()
 
 
 def _is_killed_worker(exc) -> bool:

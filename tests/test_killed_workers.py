@@ -111,3 +111,27 @@ def test_local_cluster_workers_are_one_thread_and_count_their_cpu():
     assert burnt >= 0.8 and burnt <= stats.cpu_seconds < burnt + 0.5 * stats.seconds + 0.5
     local = run_tasks(opencv_threads_and_cpu, [0.2], on_result=lambda i, r: out.append(r))  # this process
     assert out[-1][0] == __import__("cv2").getNumThreads() and 0.2 <= local.cpu_seconds < 0.2 + local.seconds
+
+
+def test_a_result_that_does_not_arrive_is_asked_for_again_and_handed_back_once(cluster, monkeypatch):
+    """A finished task whose result cannot be fetched (its worker died holding it, and Dask waits for good) is
+    submitted again after FETCH_TIMEOUT: every item's result is handed back exactly once, with its own value.
+    The fetch of the first two results is made to time out, as a lost result's would."""
+    from crackvision.engine import run_tasks
+
+    real_result = distributed.Future.result
+    timed_out = []
+
+    def result(fut, timeout=None):
+        assert timeout is not None  # a fetch never waits for good
+        if len(timed_out) < 2:
+            timed_out.append(fut.key)
+            raise TimeoutError("the result did not arrive")
+        return real_result(fut, timeout=timeout)
+
+    monkeypatch.setattr(distributed.Future, "result", result)
+    out = []
+    run_tasks(abs, [-1, -2, -3, -4, -5], on_result=lambda i, r: out.append((i, r)),
+              scheduler=cluster.scheduler_address)
+    assert len(timed_out) == 2
+    assert sorted(out) == [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)]
