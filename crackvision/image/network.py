@@ -31,7 +31,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import csgraph
 
-__all__ = ["CrackNetwork", "trace_network", "crack_generations", "merge_cells_across", "width_classes",
+__all__ = ["CrackNetwork", "trace_network", "crack_profile_widths", "crack_generations", "merge_cells_across", "width_classes",
            "network_for", "traced_cells"]
 
 # Edges that turn by less than this at a junction continue one crack through it.
@@ -110,8 +110,8 @@ class CrackNetwork:
 
 
 def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: np.ndarray,
-                  strength: np.ndarray | None = None, ridge_scale: np.ndarray | None = None, scale=1.0,
-                  crack_width: float = 1.0) -> CrackNetwork:
+                  strength: np.ndarray | None = None, ridge_scale: np.ndarray | None = None,
+                  grey: np.ndarray | None = None, scale=1.0, crack_width: float = 1.0) -> CrackNetwork:
     """Trace every edge of a mosaic built from `labels` along its crack.
 
     Parameters
@@ -130,6 +130,11 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
         The σ at which the ridge response peaked (:attr:`RidgeResponse.scale`): the
         widths are then 2 σ (a dark bar of width w responds most at σ = w/2), which
         does not depend on where a threshold cut the crack's sides.
+    grey : (H, W) float, optional
+        The photo with the cracks dark (:attr:`CrackMask.dark`): the widths are then
+        measured across the crack from the image's profile
+        (:func:`crack_profile_widths`), which neither a threshold nor the ridge
+        response's few scales limit. It takes precedence over `ridge_scale`.
     scale : float or (sx, sy)
         Mosaic units per pixel of `labels`.
     crack_width : float
@@ -222,11 +227,106 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     inner_pos = np.repeat(path_start + 1, counts) + (np.arange(len(own)) - starts[own])
     coords[inner_pos] = pts
     coords, offsets = _simplify_paths(coords, np.repeat(np.arange(E), counts + 2), E, 0.25)
+    if grey is not None:
+        width = crack_profile_widths(grey, coords, offsets, crack_width=float(crack_width))
     coords = coords * sxy
     frame = (ecells < 0).any(axis=1)
+    width[frame] = np.nan
     width = width * float(np.sqrt(sxy[0] * sxy[1]))
     generation = np.where(frame, 0, 1).astype(np.int64)
     return CrackNetwork(edges, ecells, coords, offsets, width, ridge, generation)
+
+
+def crack_profile_widths(grey: np.ndarray, coords: np.ndarray, offsets: np.ndarray, *,
+                         crack_width: float) -> np.ndarray:
+    """(E,) the width of each traced crack, from the image's intensity profile across it.
+
+    Every path is sampled each pixel along its length; at each sample the image is
+    read across the path over ±4 w (w = `crack_width`). The crack there is the dip
+    around the darkest point within w of the path, and its width is the dip's full
+    width at half depth: the run of the profile darker than halfway between that
+    darkest point and the ground, the ground being the lower of the profile's
+    90th percentiles on the two sides. An edge's width is the
+    median over its samples farther than w from its ends (a junction's other cracks
+    lie across the profile there). This does not depend on where a threshold cut the
+    crack's sides, and it reads cracks up to 8 w wide.
+
+    Parameters
+    ----------
+    grey : (H, W) float
+        The image with the cracks dark.
+    coords : (P, 2) float
+        The paths' points (x, y), pixels of `grey`.
+    offsets : (E + 1,) int
+        Path e is ``coords[offsets[e]:offsets[e + 1]]``.
+    crack_width : float
+        w, pixels: the scene's typical crack width.
+
+    Returns
+    -------
+    (E,) float64
+        Pixels; NaN for a path no longer than 2 w.
+
+    Examples
+    --------
+    A dark bar 6 px wide, blurred, on light ground; the path runs along its middle:
+
+    >>> g = np.full((60, 80), 0.8, np.float32); g[:, 37:43] = 0.1
+    >>> g = cv2.GaussianBlur(g, (0, 0), 1.0)
+    >>> path = np.array([[40.0, 5.0], [40.0, 55.0]])
+    >>> crack_profile_widths(g, path, np.array([0, 2]), crack_width=3.0).round(1).tolist()
+    [6.0]
+    """
+    g = np.ascontiguousarray(grey, dtype=np.float32)
+    w = max(float(crack_width), 1.0)
+    E = len(offsets) - 1
+    step = max(0.5, w / 8.0)
+    t = np.arange(-4.0 * w, 4.0 * w + 0.5 * step, step)
+    K = len(t)
+    mid = K // 2
+    centre = np.abs(t) <= w
+    pts, normals, owner = [], [], []
+    for e in range(E):
+        p = coords[offsets[e]:offsets[e + 1]]
+        seg = np.diff(p, axis=0)
+        seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+        total = float(cum[-1])
+        if total <= 2.0 * w:
+            continue
+        s = np.arange(w, total - w, 1.0)   # clear of the junctions at both ends
+        k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+        tang = seg[k] / np.maximum(seg_len[k], 1e-12)[:, None]
+        pts.append(np.column_stack([np.interp(s, cum, p[:, 0]), np.interp(s, cum, p[:, 1])]))
+        normals.append(np.column_stack([-tang[:, 1], tang[:, 0]]))
+        owner.append(np.full(len(s), e, np.int64))
+    out = np.full(E, np.nan)
+    if not pts:
+        return out
+    pts, normals, owner = np.vstack(pts), np.vstack(normals), np.concatenate(owner)
+    widths = np.empty(len(pts))
+    idx = np.arange(K)[None, :]
+    for c0 in range(0, len(pts), 16384):
+        q, n = pts[c0:c0 + 16384], normals[c0:c0 + 16384]
+        mx = (q[:, None, 0] + t[None, :] * n[:, None, 0]).astype(np.float32)
+        my = (q[:, None, 1] + t[None, :] * n[:, None, 1]).astype(np.float32)
+        v = cv2.remap(g, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        rows = np.arange(len(v))
+        i0 = np.argmin(np.where(centre[None, :], v, np.inf), axis=1)
+        low = v[rows, i0]
+        ground = np.minimum(np.percentile(v[:, :mid], 90, axis=1), np.percentile(v[:, mid + 1:], 90, axis=1))
+        half = 0.5 * (low + ground)
+        below = v < half[:, None]
+        left = np.where(~below & (idx < i0[:, None]), idx, -1).max(axis=1)
+        right = np.where(~below & (idx > i0[:, None]), idx, K).min(axis=1)
+        # the half-depth crossings, interpolated between samples (at the reach's end when none)
+        lc, rc = np.clip(left, 0, K - 2), np.clip(right, 1, K - 1)
+        fl = (v[rows, lc] - half) / np.maximum(v[rows, lc] - v[rows, lc + 1], 1e-12)
+        fr = (v[rows, rc] - half) / np.maximum(v[rows, rc] - v[rows, rc - 1], 1e-12)
+        x_left = np.where(left < 0, 0.0, lc + np.clip(fl, 0.0, 1.0))
+        x_right = np.where(right >= K, K - 1.0, rc - np.clip(fr, 0.0, 1.0))
+        widths[c0:c0 + len(q)] = (x_right - x_left) * step
+    return _group_median(widths, owner, E)
 
 
 def _point_owners(xy, p_key, e_key, nodes_px, edges) -> np.ndarray:
@@ -427,17 +527,21 @@ def _through_pairs(mosaic, inner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def crack_generations(mosaic, network: CrackNetwork) -> tuple[CrackNetwork, dict]:
-    """Order the cracks into generations (1 oldest) from their T-junctions and widths.
+    """Order the cracks into generations (1 oldest) from their widths and T-junctions.
 
     Cracks are chains of edges continuing each other through junctions (turn < 40°).
-    A crack's width is the length-weighted median of its edges'. A crack is younger
-    than another when it ends on it in a T and is thinner: when the widths split into
-    two classes (:func:`width_classes`), a crack of the thin class that ends in a T on
-    a crack of which it is less than 0.8 times as wide is one generation younger
-    than it; ending on one about as wide, it is of that one's
-    generation. Every other crack (wide, or thin but ending on no crack: a narrow
-    stretch of an old crack) is generation 1, and so is every crack of a network whose
-    widths do not split (one generation).
+    A crack's width is the length-weighted median of its edges'. When the widths
+    split into two classes (:func:`width_classes`), the primary network is peeled
+    out of the whole one: the cracks of the thin class are removed one at a time,
+    the thinnest first, each with the dead ends its removal leaves (a crack that
+    ended on it and now ends nowhere), so that what stays is always a closed network
+    whose cells merge. A removal that would leave a crack of the wide class dead-ended
+    is not made: a wide crack ending in a T on a thin one is younger than it (the
+    through-going crack at a T was there first), so the thin one is primary too.
+    The cracks that stay are generation 1. Among the removed ones, a crack ending in
+    a T on a removed crack of which it is less than 0.8 times as wide is one
+    generation younger than it (2 for one ending on the primary network). A network
+    whose widths do not split is one generation.
 
     Returns
     -------
@@ -445,7 +549,8 @@ def crack_generations(mosaic, network: CrackNetwork) -> tuple[CrackNetwork, dict
         With :attr:`~CrackNetwork.generation` set (0 along the frame).
     report : dict
         ``levels`` (number of generations), ``split_width`` (mosaic units, or None),
-        ``cracks`` (number of chains), ``t_junctions``.
+        ``cracks`` (number of chains), ``t_junctions``, ``kept_thin`` (cracks of the
+        thin class kept in the primary network because a wide one ends on them).
 
     Examples
     --------
@@ -468,25 +573,74 @@ def crack_generations(mosaic, network: CrackNetwork) -> tuple[CrackNetwork, dict
     chain_len = np.bincount(chain[inner], weights=length[inner], minlength=n_chain)
     split = width_classes(cw, chain_len)
     level = np.ones(n_chain, np.int64)
-    if split is not None and len(stems):
+    kept = inner.copy()
+    kept_thin = 0
+    if split is not None:
         thin = np.isfinite(cw) & (cw < split)
-        s_chain, t_chain = chain[stems[:, 0]], chain[stems[:, 1]]
-        ts = (s_chain != t_chain) & thin[s_chain] & np.isfinite(cw[t_chain])
-        s_chain, t_chain = s_chain[ts], t_chain[ts]
-        # a thin crack that ends in a T on a wider one (less than 0.8 of its width) is a
-        # generation younger; ending on one about as wide, it is of that one's generation.
-        # Widths fall strictly along the first rule, so the levels settle.
-        step = (cw[s_chain] < THINNER * cw[t_chain]).astype(np.int64)
-        for _ in range(8):
-            new = level.copy()
-            np.maximum.at(new, s_chain, level[t_chain] + step)
-            if (new == level).all():
-                break
-            level = new
-    gen = np.where(inner, level[chain], 0).astype(np.int64)
+        kept, kept_thin = _peel(edge_cells, inner, chain, cw, thin, np.isfinite(cw) & ~thin)
+        removed = np.zeros(n_chain, bool)
+        removed[chain[inner & ~kept]] = True
+        level[removed] = 2
+        if len(stems):
+            # among the removed cracks, one ending in a T on a removed crack it is less than
+            # 0.8 times as wide as is a generation younger; widths fall strictly along each
+            # step, so the levels settle
+            s_chain, t_chain = chain[stems[:, 0]], chain[stems[:, 1]]
+            ts = (s_chain != t_chain) & removed[s_chain] & removed[t_chain] & np.isfinite(cw[t_chain])
+            s_chain, t_chain = s_chain[ts], t_chain[ts]
+            step = (cw[s_chain] < THINNER * cw[t_chain]).astype(np.int64)
+            for _ in range(8):
+                new = level.copy()
+                np.maximum.at(new, s_chain, level[t_chain] + step)
+                if (new == level).all():
+                    break
+                level = new
+    gen = np.where(inner, np.where(kept, 1, np.maximum(level[chain], 2)), 0).astype(np.int64)
     report = {"levels": int(gen.max()) if gen.any() else 1, "split_width": split, "cracks": int(n_chain),
-              "t_junctions": int(len(stems))}
+              "t_junctions": int(len(stems)), "kept_thin": int(kept_thin)}
     return network.with_generation(gen), report
+
+
+def _peel(edge_cells: np.ndarray, kept: np.ndarray, chain: np.ndarray, cw: np.ndarray, thin: np.ndarray,
+          wide: np.ndarray) -> tuple[np.ndarray, int]:
+    """(E,) the edges of `kept` that stay after removing the thin chains, thinnest first.
+
+    Removing a chain merges the cells on either side of its edges; every edge whose
+    two sides are then one cell goes with it (the dead ends and bridges it leaves).
+    The removal is undone when that takes an edge of a wide chain. `kept` holds inner
+    edges only. Returns the kept mask and the number of thin chains kept.
+    """
+    kept = np.asarray(kept, bool).copy()
+    ec = np.asarray(edge_cells, np.int64)
+    F = int(ec.max()) + 1 if len(ec) else 0
+    comp = np.arange(max(F, 1))
+    # the merged cells of what was removed before
+    for e in np.flatnonzero(~kept & (ec >= 0).all(axis=1)).tolist():
+        a, b = comp[ec[e, 0]], comp[ec[e, 1]]
+        if a != b:
+            comp[comp == b] = a
+    chain_edges = [[] for _ in range(len(cw))]
+    for e in np.flatnonzero(kept).tolist():
+        chain_edges[chain[e]].append(e)
+    wide_edge = wide[chain] & kept
+    n_kept_thin = 0
+    for c in sorted(np.flatnonzero(thin).tolist(), key=lambda k: (cw[k], k)):
+        gone = [e for e in chain_edges[c] if kept[e]]
+        if not gone:
+            continue
+        trial = comp.copy()
+        for e in gone:
+            a, b = trial[ec[e, 0]], trial[ec[e, 1]]
+            if a != b:
+                trial[trial == b] = a
+        left = np.flatnonzero(kept)
+        lost = left[trial[ec[left, 0]] == trial[ec[left, 1]]]
+        if wide_edge[lost].any():   # a wide crack would go with it: it ends on this one, which stays
+            n_kept_thin += 1
+            continue
+        comp = trial
+        kept[lost] = False
+    return kept, n_kept_thin
 
 
 def merge_cells_across(labels: np.ndarray, cell_labels: np.ndarray, edge_cells: np.ndarray,

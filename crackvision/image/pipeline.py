@@ -567,7 +567,7 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
 
     def trace(m, g):
         return trace_network(m, g.labels, g.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
-                             scale=scale, crack_width=cm.crack_width)
+                             grey=cm.dark, scale=scale, crack_width=cm.crack_width)
 
     def without(g, net, remove):
         """The mosaic, GraphInfo and network with the cells across the removed edges merged."""
