@@ -249,3 +249,31 @@ def test_the_mosaic_of_a_real_photo_tiles_its_frame(photo):
     m, info = extract_mosaic(SAMPLES / photo)
     m.validate()   # simple cells, no crossings, every inner edge between two cells, areas sum to the frame
     assert abs(m.cell_areas.sum() - m.domain.area) < 1e-6 * m.domain.area
+
+
+def test_network_primary_removes_a_thin_mud_crack_and_keeps_the_wide_ones():
+    """A crop of mud_nobiax_ground_cracked.jpg (columns 300–812, rows 250–762, halved to 256 px).
+
+    By eye (the crop at 3x with a 16 px grid): wide black cracks, 7–10 px, run from
+    (98, 76) down to (58, 113) at the upper left, down the right middle from (175, 164)
+    to (172, 196), and at the lower left from (78, 213) to (59, 233); inside the polygon
+    left of the centre a thin brown crack, 2–3 px and much lighter, runs from (104, 154)
+    to (57, 174) and ends on other cracks at both ends (each pair of points below lies
+    7–10 px either side of a crack, across it). The thin crack is secondary:
+    the primary network merges the ground on its two sides, and keeps every wide crack.
+    """
+    m_all, info = extract_mosaic(DATA / "ground_cracked_generations.png")
+    m_prim, _ = extract_mosaic(DATA / "ground_cracked_generations.png", network="primary")
+    assert info["generations"]["levels"] >= 2
+    thin = ((75, 178), (69, 164))          # either side of the thin crack, 7 px from it
+    assert cell_at(m_all, *thin[0]) != cell_at(m_all, *thin[1])
+    assert cell_at(m_prim, *thin[0]) == cell_at(m_prim, *thin[1]) >= 0
+    for a, b in [((91, 98), (81, 86)), ((166, 180), (186, 180)), ((62, 215), (74, 229))]:   # the wide cracks
+        assert cell_at(m_prim, *a) != cell_at(m_prim, *b), (a, b)
+        assert cell_at(m_prim, *a) >= 0 and cell_at(m_prim, *b) >= 0
+    # its widths are read from the image: the thin crack under half as wide as the wide ones
+    net = info["crack_network"]
+    mid = np.array([[72.0, 171.0], [173.0, 180.0]])
+    far = [int(np.argmin([np.min(np.hypot(*(net.path(e) - p).T)) if (net.edge_cells[e] >= 0).all() else np.inf
+                          for e in range(len(net.edges))])) for p in mid]
+    assert net.width[far[0]] < 0.5 * net.width[far[1]]
