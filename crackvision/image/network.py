@@ -9,17 +9,20 @@ crack. :func:`trace_network` keeps, for every edge of the mosaic:
   ordered along the chord (by a nearest-neighbour walk where the crack bends back
   along it) and smoothed over one crack width, from node to node (sub-pixel; edges
   along the frame are their chords);
-- **its width**: the median over the path of the crack mask's width across it
-  (the two distances to the ground on either side of the medial axis);
+- **its width**: the median over the path of the crack's full width at half depth
+  across it, read from the image (:func:`crack_profile_widths`; without the image,
+  twice the ridge scale or the crack mask's width across it);
 - **its ridge evidence**: the median ridge strength along it
   (:mod:`crackvision.image.ridge`; NaN without a ridge response).
 
 :func:`crack_generations` orders the cracks: edges that continue each other
-straight through a junction are one crack; a crack that ends in a T on another is
-younger; when the widths split into a wide and a thin class, wide cracks are the
-first generation and a thin crack is one generation younger than the youngest
-crack it ends on. :func:`merge_cells_across` removes chosen edges by merging the
-labels on their two sides, so the mosaic without them can be rebuilt.
+straight through a junction are one crack; when the widths split into a wide and a
+thin class, the thin cracks are peeled off one at a time, thinnest first, each with
+the dead ends and bridges it leaves, unless a wide crack would go with it (a crack
+that ends in a T on another is younger, so the thin one it ends on is primary too);
+what stays is generation 1, a closed network. :func:`merge_cells_across` removes
+chosen edges by merging the labels on their two sides, so the mosaic without them
+can be rebuilt.
 """
 
 from __future__ import annotations
