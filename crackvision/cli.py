@@ -9,12 +9,15 @@ when the command fails and shown as one line each when it succeeds.
 
 from __future__ import annotations
 
-import argparse
+import functools
 import math
 import os
 import sys
 import warnings
 from pathlib import Path
+from typing import Annotated
+
+import typer
 
 from .errors import CrackvisionError, UsageError, reading
 
@@ -128,13 +131,16 @@ def _show_progress(json_out: bool = False, quiet: bool = False) -> bool:
     return not quiet and sys.stderr.isatty() and not (json_out and not sys.stdout.isatty())
 
 
-def simulate(*, out: Path, a: float, b: float, N: int, kappa: float, seeds: int, size: float,
-             rng_seed: int | None, tol: float | None, max_cycles: int, from_file: Path | None, snapshot_every: int,
-             animate: bool, tau: float, gamma: float, eta: float, hausdorff: bool, metrics_every: int,
-             hausdorff_every: int, quiet: bool, max_minutes: float = DEFAULT_MAX_MINUTES,
-             max_memory: float = DEFAULT_MAX_MEMORY_GB, ensemble: int | None = None, jobs: int | None = None,
-             scheduler: str | None = None, stop: str = "residual", fixed_topology: bool = False,
-             directions: str = "uniform") -> int | None:
+def simulate(*, out: _Sim.out, a: _Sim.a = 0.05, b: _Sim.b = 1.2, N: _Sim.N = 25, kappa: _Sim.kappa = 1.0,
+             ensemble: _Sim.ensemble = None, jobs: _Engine.jobs = None, scheduler: _Engine.scheduler = None,
+             seeds: _Sim.seeds = 120, size: _Sim.size = 100.0, rng_seed: _Sim.rng_seed = None,
+             directions: _Sim.directions = "uniform", stop: _Sim.stop = "residual", tol: _Sim.tol = None,
+             fixed_topology: _Sim.fixed_topology = False, max_cycles: _Sim.max_cycles = 1000,
+             from_file: _Sim.from_file = None, snapshot_every: _Sim.snapshot_every = 0, animate: _Sim.animate = False,
+             tau: _Sim.tau = 10.0, gamma: _Sim.gamma = 0.0, eta: _Sim.eta = 1.0, hausdorff: _Sim.hausdorff = True,
+             metrics_every: _Sim.metrics_every = 1, hausdorff_every: _Sim.hausdorff_every = 1,
+             quiet: _Sim.quiet = False, max_minutes: _Sim.max_minutes = DEFAULT_MAX_MINUTES,
+             max_memory: _Sim.max_memory = DEFAULT_MAX_MEMORY_GB) -> int | None:
     """Run the wetting-drying spring model and write a run directory.
 
     Starts from a Gilbert tessellation, or --from a mosaic file or a photo.
@@ -246,13 +252,16 @@ def _refuse_above_limits(work, *, max_minutes: float, max_memory: float) -> None
                              f"{' and '.join(o.split()[0] for o in over)}")
 
 
-def measure(*, photos: list[Path], json_out: bool, geojson: Path | None, csv_out: Path | None,
-            overlay: Path | None, preset: str, cracks: str, scale: str | None, roi: Path | None, tau: float,
-            r_min: float | None, eps_p: float, n_boot: int, max_pixels: int, network: str = "all",
-            scene: str = "auto", traced: bool = False, results: Path | None = None, outputs: Path | None = None,
-            overlays: bool = False, retry_failed: bool = False, jobs: int | None = None,
-            scheduler: str | None = None, geojson_nodes: Path | None = None,
-            geojson_edges: Path | None = None) -> int:
+def measure(photos: _Measure.photos, *, json_out: _Measure.json_out = False, geojson: _Measure.geojson = None,
+            geojson_nodes: _Measure.geojson_nodes = None, geojson_edges: _Measure.geojson_edges = None,
+            csv_out: _Measure.csv_out = None, overlay: _Measure.overlay = None, preset: _Measure.preset = "balanced",
+            cracks: _Measure.cracks = "auto", scale: _Measure.scale = None, roi: _Measure.roi = None,
+            tau: _Measure.tau = 10.0, r_min: _Measure.r_min = None, eps_p: _Measure.eps_p = 0.01,
+            n_boot: _Measure.n_boot = 1000, max_pixels: _Measure.max_pixels = 100_000_000,
+            network: _Measure.network = "all", scene: _Measure.scene = "auto", traced: _Measure.traced = False,
+            results: _Measure.results = None, outputs: _Measure.outputs = None, overlays: _Measure.overlays = False,
+            retry_failed: _Measure.retry_failed = False, jobs: _Engine.jobs = None,
+            scheduler: _Engine.scheduler = None) -> int:
     """Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).
 
     Folders (their photos) and globs ('tiles/*.png', quoted) are expanded.
@@ -503,8 +512,9 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: str, cracks: str,
-            scale: str | None, tau: float, n_boot: int, systematics: bool) -> None:
+def compare(sources: _Compare.sources, *, json_out: _Compare.json_out = False, plot: _Compare.plot = None,
+            preset: _Compare.preset = "balanced", cracks: _Compare.cracks = "auto", scale: _Compare.scale = None,
+            tau: _Compare.tau = 10.0, n_boot: _Compare.n_boot = 1000, systematics: _Compare.systematics = False) -> None:
     """Place photos on simulated trajectories or ensembles (maturity time T), and compare photos or runs with each other."""
     import json as _json
 
@@ -531,182 +541,230 @@ def compare(*, sources: list[Path], json_out: bool, plot: Path | None, preset: s
         print(result.format())
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with usage errors as one line on stderr (exit code 2), never the usage block.
-
-    A command's options may come between its files (``measure a.jpg --n-boot 0 b.jpg``).
-    """
-
-    _intermixing = False
-
-    def parse_known_args(self, args=None, namespace=None):
-        if self._subparsers is None and not self._intermixing:
-            self._intermixing = True
-            try:
-                return self.parse_known_intermixed_args(args, namespace)
-            finally:
-                self._intermixing = False
-        return super().parse_known_args(args, namespace)
-
-    def error(self, message: str):
-        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
-        raise SystemExit(EXIT_USAGE)
+def _option(*decls: str, help: str, metavar: str | None = None, parser=None, choices=None):
+    """A typer option; its help text states its default (typer's ``[default: ...]`` is off)."""
+    return typer.Option(*decls, help=help, metavar=metavar, show_default=False, parser=parser,
+                        autocompletion=(lambda: list(choices)) if choices else None)
 
 
 def _values(kind):
-    """An argparse type: one value, or a comma-separated list of values (a sweep)."""
-    def parse(text: str):
-        parts = [t.strip() for t in str(text).split(",")]
+    """An option parser: one value, or a comma-separated list of values (a sweep)."""
+    def parse(text):
+        if not isinstance(text, str):  # a default, already a value
+            return text
+        parts = [t.strip() for t in text.split(",")]
         try:
             values = [kind(t) for t in parts]
         except ValueError:
-            raise argparse.ArgumentTypeError(f"invalid {kind.__name__} value(s): {text!r}") from None
+            raise typer.BadParameter(f"invalid {kind.__name__} value(s): {text!r}") from None
         return values if len(values) > 1 else values[0]
 
-    parse.__name__ = kind.__name__
     return parse
 
 
-def _engine_options(arg) -> None:
-    arg("--jobs", type=int, default=None, metavar="N", help="Run on a Dask LocalCluster of N worker processes on "
-        "this machine (pip install 'crackvision[dask]').")
-    arg("--scheduler", default=None, metavar="ADDRESS", help="Run on an existing Dask cluster, e.g. "
-        "tcp://10.0.0.5:8786 (docs/scale-out.md).")
+def _choice(*names: str):
+    """An option parser that accepts one of `names` (argparse's ``choices``)."""
+    def parse(text: str) -> str:
+        if text not in names:
+            raise typer.BadParameter(f"invalid choice: {text!r} (choose from {', '.join(map(repr, names))})")
+        return text
+
+    return parse
 
 
-def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
-    """The command line and its commands' parsers: one per library entry point (argparse: nothing to import).
+class _Engine:
+    """The options of the commands that run on a Dask cluster."""
 
-    Length: one declaration per option of every command, in the order ``--help``
-    shows them; split into pieces, the options of one command would be scattered.
+    jobs = Annotated[int | None, _option("--jobs", metavar="N", help="Run on a Dask LocalCluster of N worker "
+                                         "processes on this machine (pip install 'crackvision[dask]').")]
+    scheduler = Annotated[str | None, _option("--scheduler", metavar="ADDRESS", help="Run on an existing Dask "
+                                              "cluster, e.g. tcp://10.0.0.5:8786 (docs/scale-out.md).")]
+
+
+class _Sim:
+    """The options of ``crackvision simulate`` (their defaults are those of :func:`simulate`).
+
+    Length: one declaration per option, in the order ``--help`` shows them.
     """
-    p = _Parser(prog="crackvision", description="Measure, simulate and compare polygonal crack mosaics.",
-                allow_abbrev=False)
-    from . import __version__
 
-    p.add_argument("--version", action="version", version=f"crackvision {__version__}")
-    commands = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    subs: dict[str, argparse.ArgumentParser] = {}
+    out = Annotated[Path, _option("--out", metavar="DIR", help="Run directory to create (must not exist, or be "
+                                  "empty).")]
+    a = Annotated[float, _option("--a", metavar="A", parser=_values(float), help="Shrinkage amplitude a (0 < a < b); "
+                                 "several comma-separated values sweep it. Default 0.05.")]
+    b = Annotated[float, _option("--b", metavar="B", parser=_values(float), help="Decay base b of the drying steps "
+                                 "(b > 1); a list sweeps it. Default 1.2.")]
+    N = Annotated[int, _option("--N", metavar="N", parser=_values(int), help="Drying steps per cycle (N >= 1); a "
+                               "list sweeps it. Default 25.")]
+    kappa = Annotated[float, _option("--kappa", metavar="KAPPA", parser=_values(float), help="Spring constant kappa "
+                                     "(> 0); a list sweeps it. Default 1. It must be below the stable bound (2.569 "
+                                     "at the default a, b, N for T/Y junctions, 1.927 with X junctions) and, from a "
+                                     "Gilbert start, below the no-overshoot bound (1.505 at the defaults); the error "
+                                     "names both for the given a, b, N.")]
+    ensemble = Annotated[int | None, _option("--ensemble", metavar="K", help="Run K seeds (--rng-seed, +1, ...) into "
+                                             "OUT/members, with OUT/summary.csv and OUT/bands.png (mean, sd, "
+                                             "quantile bands per cycle); resumable.")]
+    seeds = Annotated[int, _option("--seeds", metavar="M", help="Gilbert seeds M (>= 2), without --from. Default "
+                                   "120.")]
+    size = Annotated[float, _option("--size", metavar="L", help="Side L of the Gilbert square, without --from. "
+                                    "Default 100.")]
+    rng_seed = Annotated[int | None, _option("--rng-seed", metavar="SEED", help="Seed of the Gilbert tessellation; "
+                                             "drawn and recorded in run.json when not given.")]
+    directions = Annotated[str, _option("--directions", metavar="{uniform,orthogonal}",
+                                        parser=_choice("uniform", "orthogonal"), choices=("uniform", "orthogonal"),
+                                        help="Crack directions of the Gilbert tessellation: uniform, or two "
+                                        "perpendicular families as in drying mud. Default uniform.")]
+    stop = Annotated[str, _option("--stop", metavar="{residual,paper}", parser=_choice("residual", "paper"),
+                                  choices=("residual", "paper"), help="Stopping rule: residual (every node within "
+                                  "tol mean cell sizes of the mean of its cells' centroids, its fixed point) or paper "
+                                  "(max |dx_t - dx_(t-1)| <= tol in mosaic units). Default residual.")]
+    tol = Annotated[float | None, _option("--tol", metavar="TOL", help="Tolerance of the stopping rule. Default "
+                                          "1e-3.")]
+    fixed_topology = Annotated[bool, _option("--fixed-topology", help="Stop on a cell that a cycle would turn inside "
+                                             "out, instead of removing it by a T2 event.")]
+    max_cycles = Annotated[int, _option("--max-cycles", metavar="N", help="Stop after this many cycles at most. "
+                                        "Default 1000.")]
+    from_file = Annotated[Path | None, _option("--from", metavar="FILE", help="Start from a mosaic file (.geojson, "
+                                               ".json, .npz written by crackvision) or a photo (.png, .jpg, .tif, "
+                                               ".bmp).")]
+    snapshot_every = Annotated[int, _option("--snapshot-every", metavar="K", help="Also write the mosaic every k "
+                                            "cycles (0: never). Default 0.")]
+    animate = Annotated[bool, _option("--animate", help="Write evolution.gif (snapshots every cycle unless "
+                                      "--snapshot-every is given).")]
+    tau = Annotated[float, _option("--tau", metavar="DEG", help="Corner tolerance tau of the metrics, degrees. "
+                                   "Default 10.")]
+    gamma = Annotated[float, _option("--gamma", metavar="GAMMA", help="Crack energy E = gamma * (cell areas) + eta * "
+                                     "(crack length): gamma. Default 0 (the areas sum to the constant box area).")]
+    eta = Annotated[float, _option("--eta", metavar="ETA", help="Crack energy coefficient eta of the crack length. "
+                                   "Default 1.")]
+    hausdorff = Annotated[bool, _option("--hausdorff/--no-hausdorff", help="Record d_H and d_M every cycle (the "
+                                        "costliest metrics). Default on.")]
+    metrics_every = Annotated[int, _option("--metrics-every", metavar="K", help="Record the metrics every k cycles. "
+                                           "Default 1.")]
+    hausdorff_every = Annotated[int, _option("--hausdorff-every", metavar="K", help="Compute d_H and d_M only every k "
+                                             "cycles. Default 1.")]
+    quiet = Annotated[bool, _option("--quiet", "-q", help="No progress bar.")]
+    max_minutes = Annotated[float, _option("--max-minutes", metavar="MIN", help="Refuse, before starting, a run "
+                                           "estimated to take longer (every --max-cycles counted). Default "
+                                           f"{DEFAULT_MAX_MINUTES:g}.")]
+    max_memory = Annotated[float, _option("--max-memory", metavar="GB", help="Refuse, before starting, a run "
+                                          f"estimated to need more memory. Default {DEFAULT_MAX_MEMORY_GB:g}.")]
 
-    def command(func, help_text):
-        doc = func.__doc__ or ""
-        sub = commands.add_parser(func.__name__, help=help_text, description=doc.strip().replace("\n    ", "\n"),
-                                  formatter_class=argparse.RawDescriptionHelpFormatter, allow_abbrev=False)
-        sub.set_defaults(func=func)
-        subs[func.__name__] = sub
-        return sub.add_argument
 
-    arg = command(simulate, "Run the wetting-drying spring model and write a run directory.")
-    arg("--out", type=Path, required=True, metavar="DIR", help="Run directory to create (must not exist, or be empty).")
-    arg("--a", type=_values(float), default=0.05, help="Shrinkage amplitude a (0 < a < b); several "
-        "comma-separated values sweep it. Default 0.05.")
-    arg("--b", type=_values(float), default=1.2, help="Decay base b of the drying steps (b > 1); a list sweeps it. "
-        "Default 1.2.")
-    arg("--N", type=_values(int), default=25, help="Drying steps per cycle (N >= 1); a list sweeps it. Default 25.")
-    arg("--kappa", type=_values(float), default=1.0, help="Spring constant kappa (> 0); a list sweeps it. Default 1. "
-        "It must be below the stable bound (2.569 at the default a, b, N for T/Y junctions, 1.927 with X "
-        "junctions) and, from a Gilbert start, below the no-overshoot bound (1.505 at the defaults); the error "
-        "names both for the given a, b, N.")
-    arg("--ensemble", type=int, default=None, metavar="K", help="Run K seeds (--rng-seed, +1, ...) into OUT/members, "
-        "with OUT/summary.csv and OUT/bands.png (mean, sd, quantile bands per cycle); resumable.")
-    _engine_options(arg)
-    arg("--seeds", type=int, default=120, metavar="M", help="Gilbert seeds M (>= 2), without --from. Default 120.")
-    arg("--size", type=float, default=100.0, metavar="L",
-        help="Side L of the Gilbert square, without --from. Default 100.")
-    arg("--rng-seed", type=int, default=None, metavar="SEED",
-        help="Seed of the Gilbert tessellation; drawn and recorded in "
-        "run.json when not given.")
-    arg("--directions", choices=("uniform", "orthogonal"), default="uniform", help="Crack directions of the "
-        "Gilbert tessellation: uniform, or two perpendicular families as in drying mud. Default uniform.")
-    arg("--stop", choices=("residual", "paper"), default="residual", help="Stopping rule: residual (every node "
-        "within tol mean cell sizes of the mean of its cells' centroids, its fixed point) or paper "
-        "(max |dx_t - dx_(t-1)| <= tol in mosaic units). Default residual.")
-    arg("--tol", type=float, default=None, help="Tolerance of the stopping rule. Default 1e-3.")
-    arg("--fixed-topology", action="store_true", help="Stop on a cell that a cycle would turn inside out, instead "
-        "of removing it by a T2 event.")
-    arg("--max-cycles", type=int, default=1000, metavar="N", help="Stop after this many cycles at most. Default 1000.")
-    arg("--from", dest="from_file", type=Path, default=None, metavar="FILE",
-        help="Start from a mosaic file (.geojson, .json, "
-        ".npz written by crackvision) or a photo (.png, .jpg, .tif, .bmp).")
-    arg("--snapshot-every", type=int, default=0, metavar="K", help="Also write the mosaic every k cycles (0: "
-        "never). Default 0.")
-    arg("--animate", action="store_true", help="Write evolution.gif (snapshots every cycle unless "
-        "--snapshot-every is given).")
-    arg("--tau", type=float, default=10.0, metavar="DEG",
-        help="Corner tolerance tau of the metrics, degrees. Default 10.")
-    arg("--gamma", type=float, default=0.0, help="Crack energy E = gamma * (cell areas) + eta * (crack length): "
-        "gamma. Default 0 (the areas sum to the constant box area).")
-    arg("--eta", type=float, default=1.0, help="Crack energy coefficient eta of the crack length. Default 1.")
-    arg("--hausdorff", action=argparse.BooleanOptionalAction, default=True, help="Record d_H and d_M every cycle "
-        "(the costliest metrics). Default on.")
-    arg("--metrics-every", type=int, default=1, metavar="K", help="Record the metrics every k cycles. Default 1.")
-    arg("--hausdorff-every", type=int, default=1, metavar="K", help="Compute d_H and d_M only every k cycles. "
-        "Default 1.")
-    arg("--quiet", "-q", action="store_true", help="No progress bar.")
-    arg("--max-minutes", type=float, default=DEFAULT_MAX_MINUTES, metavar="MIN", help="Refuse, before starting, a "
-        f"run estimated to take longer (every --max-cycles counted). Default {DEFAULT_MAX_MINUTES:g}.")
-    arg("--max-memory", type=float, default=DEFAULT_MAX_MEMORY_GB, metavar="GB", help="Refuse, before starting, a "
-        f"run estimated to need more memory. Default {DEFAULT_MAX_MEMORY_GB:g}.")
+class _Measure:
+    """The file arguments and options of ``crackvision measure`` (their defaults are those of :func:`measure`).
 
-    arg = command(measure, "Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON cells).")
-    arg("photos", type=Path, nargs="+", metavar="PHOTO", help="Photos (PNG, JPEG, TIFF, BMP) or GeoJSON cell "
-        "polygons.")
-    arg("--json", dest="json_out", action="store_true", help="Print one JSON object per photo (a list when "
-        "several).")
-    arg("--geojson", type=Path, default=None, metavar="FILE", help="Write the cells (polygons with their metrics) "
-        "as GeoJSON, y up (the photo's top at the map's top; docs/image.md).")
-    arg("--geojson-nodes", type=Path, default=None, metavar="FILE", help="Write the nodes (points with their "
-        "junction type) as GeoJSON.")
-    arg("--geojson-edges", type=Path, default=None, metavar="FILE", help="Write the edges (the traced cracks, with "
-        "width and generation) as GeoJSON.")
-    arg("--csv", dest="csv_out", type=Path, default=None, metavar="FILE", help="Write one row per cell as CSV "
-        "(interior true/false, units in the column names: area_px2, ...).")
-    arg("--overlay", type=Path, default=None, metavar="FILE", help="Write the photo with the network drawn (PNG).")
-    arg("--preset", default="balanced", metavar="NAME", help="fast | balanced | accurate. Default balanced.")
-    arg("--cracks", default="auto", metavar="POLARITY", help="Crack polarity: auto | dark | light. Default auto.")
-    arg("--scale", default=None, metavar="UNITS", help="Units per pixel, e.g. 0.05mm. Default: pixels.")
-    arg("--roi", type=Path, default=None, metavar="FILE", help="Region of interest: mask image or GeoJSON polygon.")
-    arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance, degrees. Default 10.")
-    arg("--r-min", type=float, default=None, metavar="LENGTH", help="Resolution: merge the ends of shorter edges "
-        "before measuring (mosaic units). Default: a photo's own (about one crack width), 0 for mosaic files.")
-    arg("--eps-p", type=float, default=0.01, metavar="EPS", help="Relative tolerance of p (1e-9: exact "
-        "arithmetic). Default 0.01.")
-    arg("--n-boot", type=int, default=1000, metavar="K",
-        help="Bootstrap resamples for the CIs (0: none). Default 1000.")
-    arg("--max-pixels", type=int, default=100_000_000, metavar="N", help="Refuse larger images. Default 100000000.")
-    arg("--network", default="all", metavar="LEVEL", help="Crack generations that bound the cells: all | primary "
-        "| a generation number (younger cracks removed, their cells merged). Default all.")
-    arg("--scene", default="auto", metavar="KIND", help="Read photos as cracks | packing (walled cells: comb, "
-        "foam) | auto. Default auto.")
-    arg("--traced", action="store_true", help="Also measure the polygons along the traced cracks (lambda, area, "
-        "perimeter); the core metrics use the chord polygons.")
-    arg("--results", type=Path, default=None, metavar="FILE.csv", help="A batch: append one row per photo to this "
-        "table as each finishes; photos already in it (same content and parameters) are skipped (resume).")
-    arg("--outputs", type=Path, default=None, metavar="DIR", help="A batch: write each photo's <stem>.json and "
-        "<stem>.geojson into this folder.")
-    arg("--overlays", action="store_true", help="With --outputs: also write each photo's overlay <stem>.png.")
-    arg("--retry-failed", action="store_true", help="With --results: measure again the photos whose row is a "
-        "failure (same content and parameters), replacing the row; without it they are skipped like the others.")
-    _engine_options(arg)
+    Length: one declaration per option, in the order ``--help`` shows them.
+    """
 
-    arg = command(compare, "Place photos on simulated trajectories, and compare photos or runs.")
-    arg("sources", type=Path, nargs="+", metavar="SOURCE", help="Two or more photos, mosaic files (.geojson, "
-        ".json, .npz) or run directories of 'crackvision simulate'.")
-    arg("--json", dest="json_out", action="store_true", help="Print the comparison as JSON.")
-    arg("--plot", type=Path, default=None, metavar="FILE", help="Write the (n, v, D, lambda) map (PNG, PDF, SVG).")
-    arg("--preset", default="balanced", metavar="NAME", help="Image preset for photos: fast | balanced | "
-        "accurate. Default balanced.")
-    arg("--cracks", default="auto", metavar="POLARITY", help="Crack polarity of photos: auto | dark | "
-        "light. Default auto.")
-    arg("--scale", default=None, metavar="UNITS", help="Units per pixel of photos, e.g. 0.05mm. "
-        "Default: pixels.")
-    arg("--tau", type=float, default=10.0, metavar="DEG", help="Corner tolerance, degrees. Default 10.")
-    arg("--n-boot", type=int, default=1000, metavar="K", help="Bootstrap resamples for the standard errors (>= 2). "
-        "Default 1000.")
-    arg("--systematics", action="store_true", help="Also measure every photo with the presets fast, balanced, "
-        "accurate and tau 5, 10, 15 degrees (a mosaic file: tau only), and widen its maturity range by the spread "
-        "(docs/compare.md).")
-    return p, subs
+    photos = Annotated[list[Path], typer.Argument(metavar="PHOTO", show_default=False, help="Photos (PNG, JPEG, "
+                                                  "TIFF, BMP) or GeoJSON cell polygons.")]
+    json_out = Annotated[bool, _option("--json", help="Print one JSON object per photo (a list when several).")]
+    geojson = Annotated[Path | None, _option("--geojson", metavar="FILE", help="Write the cells (polygons with their "
+                                             "metrics) as GeoJSON, y up (the photo's top at the map's top; "
+                                             "docs/image.md).")]
+    geojson_nodes = Annotated[Path | None, _option("--geojson-nodes", metavar="FILE", help="Write the nodes (points "
+                                                   "with their junction type) as GeoJSON.")]
+    geojson_edges = Annotated[Path | None, _option("--geojson-edges", metavar="FILE", help="Write the edges (the "
+                                                   "traced cracks, with width and generation) as GeoJSON.")]
+    csv_out = Annotated[Path | None, _option("--csv", metavar="FILE", help="Write one row per cell as CSV (interior "
+                                             "true/false, units in the column names: area_px2, ...).")]
+    overlay = Annotated[Path | None, _option("--overlay", metavar="FILE", help="Write the photo with the network "
+                                             "drawn (PNG).")]
+    preset = Annotated[str, _option("--preset", metavar="NAME", choices=("fast", "balanced", "accurate"),
+                                    help="fast | balanced | accurate. Default balanced.")]
+    cracks = Annotated[str, _option("--cracks", metavar="POLARITY", choices=("auto", "dark", "light"),
+                                    help="Crack polarity: auto | dark | light. Default auto.")]
+    scale = Annotated[str | None, _option("--scale", metavar="UNITS", help="Units per pixel, e.g. 0.05mm. Default: "
+                                          "pixels.")]
+    roi = Annotated[Path | None, _option("--roi", metavar="FILE", help="Region of interest: mask image or GeoJSON "
+                                         "polygon.")]
+    tau = Annotated[float, _option("--tau", metavar="DEG", help="Corner tolerance, degrees. Default 10.")]
+    r_min = Annotated[float | None, _option("--r-min", metavar="LENGTH", help="Resolution: merge the ends of shorter "
+                                            "edges before measuring (mosaic units). Default: a photo's own (about "
+                                            "one crack width), 0 for mosaic files.")]
+    eps_p = Annotated[float, _option("--eps-p", metavar="EPS", help="Relative tolerance of p (1e-9: exact "
+                                     "arithmetic). Default 0.01.")]
+    n_boot = Annotated[int, _option("--n-boot", metavar="K", help="Bootstrap resamples for the CIs (0: none). "
+                                    "Default 1000.")]
+    max_pixels = Annotated[int, _option("--max-pixels", metavar="N", help="Refuse larger images. Default "
+                                        "100000000.")]
+    network = Annotated[str, _option("--network", metavar="LEVEL", help="Crack generations that bound the cells: all "
+                                     "| primary | a generation number (younger cracks removed, their cells merged). "
+                                     "Default all.")]
+    scene = Annotated[str, _option("--scene", metavar="KIND", choices=("auto", "cracks", "packing"),
+                                   help="Read photos as cracks | packing (walled cells: comb, foam) | auto. Default "
+                                   "auto.")]
+    traced = Annotated[bool, _option("--traced", help="Also measure the polygons along the traced cracks (lambda, "
+                                     "area, perimeter); the core metrics use the chord polygons.")]
+    results = Annotated[Path | None, _option("--results", metavar="FILE.csv", help="A batch: append one row per photo "
+                                             "to this table as each finishes; photos already in it (same content "
+                                             "and parameters) are skipped (resume).")]
+    outputs = Annotated[Path | None, _option("--outputs", metavar="DIR", help="A batch: write each photo's "
+                                             "<stem>.json and <stem>.geojson into this folder.")]
+    overlays = Annotated[bool, _option("--overlays", help="With --outputs: also write each photo's overlay "
+                                       "<stem>.png.")]
+    retry_failed = Annotated[bool, _option("--retry-failed", help="With --results: measure again the photos whose "
+                                           "row is a failure (same content and parameters), replacing the row; "
+                                           "without it they are skipped like the others.")]
+
+
+class _Compare:
+    """The sources and options of ``crackvision compare`` (their defaults are those of :func:`compare`)."""
+
+    sources = Annotated[list[Path], typer.Argument(metavar="SOURCE", show_default=False, help="Two or more photos, "
+                                                   "mosaic files (.geojson, .json, .npz) or run directories of "
+                                                   "'crackvision simulate'.")]
+    json_out = Annotated[bool, _option("--json", help="Print the comparison as JSON.")]
+    plot = Annotated[Path | None, _option("--plot", metavar="FILE", help="Write the (n, v, D, lambda) map (PNG, PDF, "
+                                          "SVG).")]
+    preset = Annotated[str, _option("--preset", metavar="NAME", choices=("fast", "balanced", "accurate"),
+                                    help="Image preset for photos: fast | balanced | accurate. Default balanced.")]
+    cracks = Annotated[str, _option("--cracks", metavar="POLARITY", choices=("auto", "dark", "light"),
+                                    help="Crack polarity of photos: auto | dark | light. Default auto.")]
+    scale = Annotated[str | None, _option("--scale", metavar="UNITS", help="Units per pixel of photos, e.g. 0.05mm. "
+                                          "Default: pixels.")]
+    tau = _Measure.tau
+    n_boot = Annotated[int, _option("--n-boot", metavar="K", help="Bootstrap resamples for the standard errors "
+                                    "(>= 2). Default 1000.")]
+    systematics = Annotated[bool, _option("--systematics", help="Also measure every photo with the presets fast, "
+                                          "balanced, accurate and tau 5, 10, 15 degrees (a mosaic file: tau only), "
+                                          "and widen its maturity range by the spread (docs/compare.md).")]
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        print(f"crackvision {__version__}")
+        raise typer.Exit()
+
+
+def _crackvision(version: Annotated[bool, typer.Option("--version", callback=_show_version, is_eager=True,
+                                                       help="Show the version and exit.")] = False) -> None:
+    """Measure, simulate and compare polygonal crack mosaics."""
+
+
+# The usage errors of the parser typer runs on (click's UsageError; typer vendors click from 0.2x on): the base
+# class of typer.BadParameter, so that no click module is named.
+_ParserUsageError = typer.BadParameter.__mro__[1]
+_COMMANDS = ("simulate", "measure", "compare")
+_COMPLETE_VAR = "_CRACKVISION_COMPLETE"  # click's shell-completion variable for the program crackvision
+
+
+@functools.lru_cache(maxsize=1)
+def _command():
+    """The command line as a click group, built by typer from the commands' signatures (once per process).
+
+    Plain help (no rich panels, no markup) and no pretty tracebacks: :func:`main` is the one error boundary.
+    """
+    app = typer.Typer(name="crackvision", rich_markup_mode=None, pretty_exceptions_enable=False,
+                      context_settings={"help_option_names": ["-h", "--help"]}, add_completion=True)
+    app.callback()(_crackvision)
+    app.command("simulate", short_help="Run the wetting-drying spring model and write a run directory.")(simulate)
+    app.command("measure", short_help="Measure the polygonal crack mosaic of photos (or hand-traced GeoJSON "
+                "cells).")(measure)
+    app.command("compare", short_help="Place photos on simulated trajectories, and compare photos or runs.")(compare)
+    return typer.main.get_command(app)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -716,32 +774,35 @@ def main(argv: list[str] | None = None) -> int:
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("default")  # recorded, never raised (even under -W error): the one line says it
-        code = _main(argv)
+        code = _main(list(sys.argv[1:] if argv is None else argv))
     if code == 0:  # a library's warnings on success: one line each; on failure the error line says it all
         for text in dict.fromkeys(" ".join(str(w.message).split()) for w in caught):
             print(f"crackvision: warning: {text}", file=sys.stderr)
     return code
 
 
-def _main(argv: list[str] | None) -> int:
-    parser, subs = _parser()
-    command = None
+def _main(argv: list[str]) -> int:
+    cli = _command()
+    if os.environ.get(_COMPLETE_VAR):  # the shell asks for completions (crackvision --install-completion)
+        try:
+            cli.main(args=argv, prog_name="crackvision")
+        except SystemExit as exc:
+            return exc.code if isinstance(exc.code, int) else 0
+    command = next((a for a in argv if a in _COMMANDS), None)
     try:
-        ns, extra = parser.parse_known_args(argv)
-        args = vars(ns)
-        command = args.pop("command")
-        func = args.pop("func", None)
-        if func is None:  # no command: the list of commands
-            parser.print_help()
+        if not argv:  # no command: the list of commands
+            print(cli.get_help(cli.make_context("crackvision", ["--help"], resilient_parsing=True)))
             return EXIT_USAGE
-        if extra:  # named by the command whose options they are not
-            subs[command].error(f"unrecognized arguments: {' '.join(extra)}")
-        code = func(**args) or 0
+        with cli.make_context("crackvision", argv) as ctx:
+            code = cli.invoke(ctx) or 0
         sys.stdout.flush()  # a closed pipe shows here, not at exit
         return code
-    except SystemExit as exc:  # --help (0) or a usage error (2)
-        code = exc.code
-        return code if isinstance(code, int) else (0 if code is None else 1)
+    except typer.Exit as exc:  # --help, --version, --show-completion
+        return exc.exit_code
+    except _ParserUsageError as exc:  # an unknown option, a missing argument, a bad value
+        prog = exc.ctx.command_path if getattr(exc, "ctx", None) is not None else \
+            " ".join(["crackvision"] + ([command] if command else []))
+        return _report(f"{_usage_message(exc)} (see {prog} --help)", prog=prog, code=EXIT_USAGE)
     except UsageError as exc:
         return _report(str(exc), prog=f"crackvision {command}", code=EXIT_USAGE)
     except CrackvisionError as exc:
@@ -761,6 +822,15 @@ def _main(argv: list[str] | None) -> int:
     except Exception as exc:  # anything else: still one line, never a traceback
         return _report(f"{command or 'crackvision'} failed ({type(exc).__name__}: {exc}); an input or parameter "
                        "outside what crackvision checks: please report it with the command line")
+
+
+
+def _usage_message(exc) -> str:
+    """The one-line text of a parser's usage error; an unknown option as argparse names it."""
+    option = getattr(exc, "option_name", None)
+    if type(exc).__name__ == "NoSuchOption" and option:
+        return f"unrecognized arguments: {option}"
+    return " ".join(exc.format_message().split())
 
 
 def _stdout_to_devnull() -> None:

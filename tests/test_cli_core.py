@@ -21,7 +21,7 @@ def test_unknown_command_is_a_usage_error(capsys):
 
 def test_console_script_runs_as_module():
     r = subprocess.run([sys.executable, "-m", "crackvision", "--help"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0 and "usage: crackvision" in r.stdout
+    assert r.returncode == 0 and "usage: crackvision" in r.stdout.lower()
 
 
 def test_version(capsys):
