@@ -39,10 +39,13 @@ Usage::
     python benchmarks/bench_image.py [--sizes 1 4 12] [--repeat 2] [--out DIR]
         [--formats jpg png tif] [--scenes honeycomb voronoi voronoi_thin voronoi_90px voronoi_50px]
 
-Prints a Markdown table (docs/performance.md quotes it), then the ratios to the floor
-with the targets per (scene, MP, format), and the pipeline's own stage times (the
-``seconds`` of the JSON, of the fastest run) per preset. The load average
-(/proc/loadavg) is printed before and after the run.
+Prints the command line's start-up (``import crackvision.cli`` under ``python -X importtime``,
+and the share of it that is the CLI module with typer, whose parser every ``crackvision``
+process builds; the wall time of ``python -m crackvision.cli --version``; best of
+``--repeat``), then a Markdown table (docs/performance.md quotes it), the ratios to the
+floor with the targets per (scene, MP, format), and the pipeline's own stage times (the
+``seconds`` of the JSON, of the fastest run) per preset. ``--cli-only`` prints the
+start-up alone. The load average (/proc/loadavg) is printed before and after the run.
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ import compileall
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -157,6 +161,27 @@ def delta(d: dict, ref: dict, keys) -> dict:
     return {k: (d[k] - ref[k]) if d[k] is not None and ref[k] is not None else float("nan") for k in keys}
 
 
+def cli_startup(repeat: int) -> str:
+    """One line: the import time of crackvision.cli, its CLI-and-typer share, and the wall time of --version.
+
+    Best of `repeat` processes each. ``python -X importtime`` reports a module's cumulative
+    import time; the share is crackvision.cli's minus the crackvision package's (numpy,
+    scipy, shapely, ... are the package's).
+    """
+    totals, shares, walls = [], [], []
+    for _ in range(repeat):
+        err = subprocess.run([sys.executable, "-X", "importtime", "-c", "import crackvision.cli"],
+                             capture_output=True, text=True, check=True).stderr
+        us = {name.strip(): int(cum) for cum, name in re.findall(r"\|\s*(\d+) \|( *\S+)\n", err)}
+        totals.append(us["crackvision.cli"] / 1e6)
+        shares.append((us["crackvision.cli"] - us["crackvision"]) / 1e6)
+        walls.append(timed([sys.executable, "-m", "crackvision.cli", "--version"])[0])
+    version = subprocess.run([sys.executable, "-c", "import typer; print(typer.__version__)"], capture_output=True,
+                             text=True).stdout.strip()
+    return (f"CLI start-up (best of {repeat}): import crackvision.cli {min(totals):.3f} s, of which the CLI module "
+            f"and typer {version} {min(shares):.3f} s; `crackvision --version` process {min(walls):.3f} s")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=float, nargs="+", default=[1, 4, 12], help="megapixels")
@@ -167,9 +192,15 @@ def main(argv=None):
                     help="file formats each scene is written and timed in (default: jpg)")
     ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES),
                     help="scenes to run (default: all)")
+    ap.add_argument("--cli-only", action="store_true", help="print the command line's start-up only")
     args = ap.parse_args(argv)
     # timed as installed: pip compiles the package's bytecode at install time
     compileall.compile_dir(os.path.join(HERE, "..", "crackvision"), quiet=1)
+    if args.cli_only:
+        print(f"load average before: {loadavg()}")
+        print(cli_startup(max(args.repeat, 5)))
+        print(f"load average after: {loadavg()}")
+        return 0
     out = args.out or tempfile.mkdtemp(prefix="bench_image_")
     os.makedirs(out, exist_ok=True)
     cpu = cpu_model()
@@ -178,6 +209,7 @@ def main(argv=None):
     print(f"load average before: {loadavg()}")
     print(f"command: python benchmarks/bench_image.py --sizes {' '.join(f'{s:g}' for s in args.sizes)} "
           f"--repeat {args.repeat} --formats {' '.join(args.formats)} --scenes {' '.join(args.scenes)}")
+    print(cli_startup(args.repeat))
     print()
     rows = []
     fixed = scenes()

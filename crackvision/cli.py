@@ -782,14 +782,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str]) -> int:
-    cli = _command()
-    if os.environ.get(_COMPLETE_VAR):  # the shell asks for completions (crackvision --install-completion)
-        try:
-            cli.main(args=argv, prog_name="crackvision")
-        except SystemExit as exc:
-            return exc.code if isinstance(exc.code, int) else 0
     command = next((a for a in argv if a in _COMMANDS), None)
     try:
+        cli = _command()
+        if os.environ.get(_COMPLETE_VAR):  # the shell asks for completions (crackvision --install-completion)
+            return _complete(cli, argv)
         if not argv:  # no command: the list of commands
             print(cli.get_help(cli.make_context("crackvision", ["--help"], resilient_parsing=True)))
             return EXIT_USAGE
@@ -823,6 +820,15 @@ def _main(argv: list[str]) -> int:
         return _report(f"{command or 'crackvision'} failed ({type(exc).__name__}: {exc}); an input or parameter "
                        "outside what crackvision checks: please report it with the command line")
 
+
+
+def _complete(cli, argv: list[str]) -> int:
+    """Answer the shell's completion request (the shell sets _CRACKVISION_COMPLETE, click prints the candidates)."""
+    try:
+        cli.main(args=argv, prog_name="crackvision")
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 0
+    return 0
 
 
 def _usage_message(exc) -> str:
