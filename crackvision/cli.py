@@ -794,8 +794,10 @@ def _main(argv: list[str]) -> int:
             code = cli.invoke(ctx) or 0
         sys.stdout.flush()  # a closed pipe shows here, not at exit
         return code
-    except typer.Exit as exc:  # --help, --version, --show-completion
+    except typer.Exit as exc:  # --help, --version
         return exc.exit_code
+    except SystemExit as exc:  # --show-completion, --install-completion (typer exits after printing)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_USAGE)
     except _ParserUsageError as exc:  # an unknown option, a missing argument, a bad value
         prog = exc.ctx.command_path if getattr(exc, "ctx", None) is not None else \
             " ".join(["crackvision"] + ([command] if command else []))
