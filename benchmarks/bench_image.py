@@ -40,9 +40,9 @@ Usage::
         [--formats jpg png tif] [--scenes honeycomb voronoi voronoi_thin voronoi_90px voronoi_50px]
 
 Prints the command line's start-up (``import crackvision.cli`` under ``python -X importtime``,
-and the share of it that is the CLI module with typer, whose parser every ``crackvision``
-process builds; the wall time of ``python -m crackvision.cli --version``; best of
-``--repeat``), then a Markdown table (docs/performance.md quotes it), the ratios to the
+and the share of it that is the CLI module with typer; the wall time of the processes
+``python -m crackvision.cli --version`` and ``... measure --help``, which builds the measure
+command's parser as every ``measure`` does; best of ``--repeat``), then a Markdown table (docs/performance.md quotes it), the ratios to the
 floor with the targets per (scene, MP, format), and the pipeline's own stage times (the
 ``seconds`` of the JSON, of the fastest run) per preset. ``--cli-only`` prints the
 start-up alone. The load average (/proc/loadavg) is printed before and after the run.
@@ -168,18 +168,20 @@ def cli_startup(repeat: int) -> str:
     import time; the share is crackvision.cli's minus the crackvision package's (numpy,
     scipy, shapely, ... are the package's).
     """
-    totals, shares, walls = [], [], []
+    totals, shares, version_s, help_s = [], [], [], []
     for _ in range(repeat):
         err = subprocess.run([sys.executable, "-X", "importtime", "-c", "import crackvision.cli"],
                              capture_output=True, text=True, check=True).stderr
         us = {name.strip(): int(cum) for cum, name in re.findall(r"\|\s*(\d+) \|( *\S+)\n", err)}
         totals.append(us["crackvision.cli"] / 1e6)
         shares.append((us["crackvision.cli"] - us["crackvision"]) / 1e6)
-        walls.append(timed([sys.executable, "-m", "crackvision.cli", "--version"])[0])
-    version = subprocess.run([sys.executable, "-c", "import typer; print(typer.__version__)"], capture_output=True,
-                             text=True).stdout.strip()
-    return (f"CLI start-up (best of {repeat}): import crackvision.cli {min(totals):.3f} s, of which the CLI module "
-            f"and typer {version} {min(shares):.3f} s; `crackvision --version` process {min(walls):.3f} s")
+        version_s.append(timed([sys.executable, "-m", "crackvision.cli", "--version"])[0])
+        help_s.append(timed([sys.executable, "-m", "crackvision.cli", "measure", "--help"])[0])
+    typer_version = subprocess.run([sys.executable, "-c", "import typer; print(typer.__version__)"],
+                                   capture_output=True, text=True).stdout.strip()
+    return (f"CLI start-up (typer {typer_version}, best of {repeat}): import crackvision.cli {min(totals):.3f} s, "
+            f"of which the CLI module and typer {min(shares):.3f} s; processes `crackvision --version` "
+            f"{min(version_s):.3f} s, `crackvision measure --help` {min(help_s):.3f} s")
 
 
 def main(argv=None):

@@ -1,7 +1,9 @@
-"""The ``crackvision`` command line: a thin layer over the library.
+"""The ``crackvision`` command line: a thin layer over the library, on typer.
 
-Each command parses its options, calls one library function and writes the
-result. :func:`main` is the one error boundary of every command: errors of the
+Each command is a function whose annotated keyword arguments are its options (their
+help texts in the classes ``_Sim``, ``_Measure``, ``_Compare``); it calls one library
+function and writes the result. Typer builds the parser, its plain help and the shell
+completion (``crackvision --install-completion``); no library module imports typer. :func:`main` is the one error boundary of every command: errors of the
 package's own types, and anything else that escapes, become one line on stderr
 and an exit code, never a traceback; warnings of the libraries used are dropped
 when the command fails and shown as one line each when it succeeds.
@@ -744,7 +746,7 @@ def _crackvision(version: Annotated[bool, typer.Option("--version", callback=_sh
     """Measure, simulate and compare polygonal crack mosaics."""
 
 
-# The usage errors of the parser typer runs on (click's UsageError; typer vendors click from 0.2x on): the base
+# The usage errors of the parser typer runs on: click's UsageError (which newer typer versions vendor), the base
 # class of typer.BadParameter, so that no click module is named.
 _ParserUsageError = typer.BadParameter.__mro__[1]
 _COMMANDS = ("simulate", "measure", "compare")
@@ -774,7 +776,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("default")  # recorded, never raised (even under -W error): the one line says it
-        code = _main(list(sys.argv[1:] if argv is None else argv))
+        code = _main([str(a) for a in (sys.argv[1:] if argv is None else argv)])
     if code == 0:  # a library's warnings on success: one line each; on failure the error line says it all
         for text in dict.fromkeys(" ".join(str(w.message).split()) for w in caught):
             print(f"crackvision: warning: {text}", file=sys.stderr)
