@@ -3,7 +3,9 @@
 Each command is a function whose annotated keyword arguments are its options (their
 help texts in the classes ``_Sim``, ``_Measure``, ``_Compare``); it calls one library
 function and writes the result. Typer builds the parser, its plain help and the shell
-completion (``crackvision --install-completion``); no library module imports typer. :func:`main` is the one error boundary of every command: errors of the
+completion (``crackvision --install-completion``); no library module imports typer.
+
+:func:`main` is the one error boundary of every command: errors of the
 package's own types, and anything else that escapes, become one line on stderr
 and an exit code, never a traceback; warnings of the libraries used are dropped
 when the command fails and shown as one line each when it succeeds.
@@ -183,9 +185,8 @@ def simulate(*, out: _Sim.out, a: _Sim.a = 0.05, b: _Sim.b = 1.2, N: _Sim.N = 25
                                   from_file=from_file, animate=animate, quiet=quiet, jobs=jobs, scheduler=scheduler,
                                   rng_seed=rng_seed, max_minutes=max_minutes, max_memory=max_memory,
                                   options=dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size,
-                                               directions=directions, stop=stop, tol=tol,
-                                               max_cycles=max_cycles, fixed_topology=fixed_topology, tau=tau,
-                                               gamma=gamma, eta=eta,
+                                               directions=directions, stop=stop, tol=tol, max_cycles=max_cycles,
+                                               fixed_topology=fixed_topology, tau=tau, gamma=gamma, eta=eta,
                                                hausdorff=hausdorff, metrics_every=metrics_every,
                                                hausdorff_every=hausdorff_every,
                                                snapshot_every=snapshot_every or (1 if animate else 0)))
@@ -214,8 +215,7 @@ def simulate(*, out: _Sim.out, a: _Sim.a = 0.05, b: _Sim.b = 1.2, N: _Sim.N = 25
 
     opts = dict(a=a, b=b, N=N, kappa=kappa, n_seeds=seeds, size=size, rng=rng_seed, directions=directions,
                 stop=stop, tol=tol, max_cycles=max_cycles, fixed_topology=fixed_topology, tau=tau, gamma=gamma,
-                eta=eta, hausdorff=hausdorff, metrics_every=metrics_every,
-                hausdorff_every=hausdorff_every,
+                eta=eta, hausdorff=hausdorff, metrics_every=metrics_every, hausdorff_every=hausdorff_every,
                 snapshot_every=snapshot_every or (1 if animate else 0), callback=progress if show else None,
                 source=source, frame=frame)
     try:
@@ -288,13 +288,12 @@ def measure(photos: _Measure.photos, *, json_out: _Measure.json_out = False, geo
                      max_pixels=max_pixels, network=network, scene=scene)
     patterns = photos
     photos = [Path(s) for s in expand_sources(patterns)]
-    if (results is not None or outputs is not None or overlays or retry_failed or jobs is not None
-            or scheduler is not None):
+    if overlays or retry_failed or any(x is not None for x in (results, outputs, jobs, scheduler)):  # a batch
         return _measure_batch(patterns, photos, json_out=json_out, csv_out=csv_out,
                               geojson={"--geojson": geojson, "--geojson-nodes": geojson_nodes,
-                                       "--geojson-edges": geojson_edges},
-                              overlay=overlay, results=results, outputs=outputs, overlays=overlays,
-                              retry_failed=retry_failed, jobs=jobs, scheduler=scheduler, roi=roi,
+                                       "--geojson-edges": geojson_edges}, overlay=overlay, results=results,
+                              outputs=outputs, overlays=overlays, retry_failed=retry_failed, jobs=jobs,
+                              scheduler=scheduler, roi=roi,
                               options=dict(preset=preset, cracks=cracks, scale=scale, roi=roi, tau=tau, r_min=r_min,
                                            eps_p=eps_p, n_boot=n_boot, max_pixels=max_pixels, network=network,
                                            scene=scene, traced=traced))
@@ -306,10 +305,8 @@ def measure(photos: _Measure.photos, *, json_out: _Measure.json_out = False, geo
     targets += [("--overlay", _m.output_path(overlay, str(p), several)) for p in photos if overlay is not None]
     targets += [("--csv", csv_out)] if csv_out is not None else []
     inputs = [("", p) for p in photos] + ([("--roi", roi)] if roi is not None else [])
-    geojson_suffixes = (".geojson", ".json")
-    _check_outputs(targets, {"--geojson": geojson_suffixes, "--geojson-nodes": geojson_suffixes,
-                             "--geojson-edges": geojson_suffixes, "--overlay": (".png",), "--csv": (".csv",)},
-                   inputs=inputs)
+    suffixes = dict.fromkeys(("--geojson", "--geojson-nodes", "--geojson-edges"), (".geojson", ".json"))
+    _check_outputs(targets, {**suffixes, "--overlay": (".png",), "--csv": (".csv",)}, inputs=inputs)
     bar = _Progress("crackvision measure", len(photos), enabled=_show_progress(json_out))
     results, failed = [], 0
     for k, photo in enumerate(photos):
@@ -565,7 +562,7 @@ def _values(kind):
 
 
 def _choice(*names: str):
-    """An option parser that accepts one of `names` (argparse's ``choices``)."""
+    """An option parser that accepts one of `names`, and names them when given another."""
     def parse(text: str) -> str:
         if text not in names:
             raise typer.BadParameter(f"invalid choice: {text!r} (choose from {', '.join(map(repr, names))})")
