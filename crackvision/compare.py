@@ -32,7 +32,6 @@ See ``docs/compare.md`` for the statistics and their limits.
 
 from __future__ import annotations
 
-import csv
 import inspect
 import json
 import math
@@ -45,9 +44,11 @@ import numpy as np
 from .errors import InputFileError, MosaicError, ParameterError, reading
 from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES, check_options
 from .mosaic import Mosaic
+from .schema import OBSERVATION_KEYS, metric_record
+from .trajectory import read_trajectory
 
 __all__ = ["compare", "Comparison", "Observation", "Trajectory", "Band", "load_source", "place_on_trajectory",
-           "compare_observations", "read_trajectory_csv", "load_ensemble_group", "PLACEMENT_METRICS"]
+           "compare_observations", "load_ensemble_group", "PLACEMENT_METRICS"]
 
 #: Metrics of the (n, v, D, λ) domain used to place an observation on a trajectory.
 PLACEMENT_METRICS = ("n", "v", "D", "lambda")
@@ -148,8 +149,7 @@ def _observation(name: str, kind: str, mosaic: Mosaic, metrics) -> Observation:
         "D_N": np.asarray(M.cell_regularity(mosaic, tau=d["params"]["tau_deg"])[inner]),
         "junction_angles": np.asarray(M.junction_angles(mosaic)),
     }
-    values = {k: d[k] for k in ("n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel", "epsilon_hat",
-                                "cells")}
+    values = metric_record(metrics, OBSERVATION_KEYS)
     values["mean_cell_area"] = float(mosaic.cell_areas[inner].mean())
     values["r_min"], values["r_min_rel"] = d["params"]["r_min"], d["params"]["r_min_rel"]
     return Observation(name=name, kind=kind, units=mosaic.units, values=values, se=dict(d.get("se", {})),
@@ -276,51 +276,6 @@ def load_ensemble_group(path, group: str, members, *, measure_kwargs: dict | Non
                                                           [r.final for r in runs]), members=runs)
 
 
-def read_trajectory_csv(path) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:
-    """The ``trajectory.csv`` of a run directory `path`: cycles, the table of columns, angle counts, bin edges.
-
-    Raises
-    ------
-    InputFileError
-        No trajectory, missing columns, values that are not numbers, no cycle with metrics.
-    """
-    return _read_trajectory(Path(path))
-
-
-def _read_trajectory(path: Path) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:
-    csv_path = path / "trajectory.csv"
-    if not csv_path.is_file():
-        raise InputFileError(f"{path}: run directory has no trajectory.csv; run 'crackvision simulate' again")
-    try:
-        with open(csv_path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"{csv_path}: cannot be read ({exc.__class__.__name__})") from None
-    if len(rows) < 2:
-        raise InputFileError(f"{csv_path}: the trajectory has no cycle; the run directory is corrupt")
-    header, body = rows[0], rows[1:]
-    missing = [k for k in ("cycle",) + PLACEMENT_METRICS if k not in header]
-    if missing:
-        raise InputFileError(f"{csv_path}: missing column(s) {', '.join(missing)}; the run directory is corrupt")
-    try:
-        data = np.array([[float(x) if x != "" else np.nan for x in r] for r in body], dtype=float)
-    except ValueError:
-        raise InputFileError(f"{csv_path}: a value is not a number; the run directory is corrupt") from None
-    if data.ndim != 2 or data.shape[1] != len(header):
-        raise InputFileError(f"{csv_path}: rows of unequal length; the run directory is corrupt")
-    table = {k: data[:, i] for i, k in enumerate(header) if not k.startswith("angle_")}
-    angle_cols = [i for i, k in enumerate(header) if k.startswith("angle_")]
-    edges = []
-    for i in angle_cols:
-        lo, hi = header[i].split("_")[1:3]
-        edges.append((float(lo), float(hi)))
-    bin_edges = np.array([e[0] for e in edges] + ([edges[-1][1]] if edges else []))
-    counts = data[:, angle_cols].astype(np.int64) if angle_cols else np.zeros((len(data), 0), np.int64)
-    if not np.isfinite(table["lambda"]).any():
-        raise InputFileError(f"{csv_path}: no cycle has metrics; run the simulation with metrics on")
-    return table["cycle"].astype(np.int64), table, counts, bin_edges
-
-
 def load_source(arg, *, measure_kwargs: dict | None = None):
     """An :class:`Observation` or a :class:`Trajectory` from a photo, mosaic file, run directory or Mosaic.
 
@@ -339,7 +294,8 @@ def load_source(arg, *, measure_kwargs: dict | None = None):
     if path.is_dir():
         if not (path / "run.json").is_file() and not (path / "trajectory.csv").is_file():
             raise InputFileError(f"{path}: a directory, but not a simulation run (no run.json or trajectory.csv)")
-        cycles, table, counts, edges = _read_trajectory(path)
+        t = read_trajectory(path)
+        cycles, table, counts, edges = t.cycles, t.table, t.angle_counts, t.angle_bin_edges
         try:
             run = json.loads((path / "run.json").read_text(encoding="utf-8")) if (path / "run.json").is_file() else {}
         except (json.JSONDecodeError, UnicodeDecodeError):

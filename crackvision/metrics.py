@@ -28,6 +28,7 @@ from .hausdorff import (DEFAULT_DELTA_REL, DEFAULT_MEAN_SPACING_REL, HausdorffRe
                         segment_hausdorff)
 from .mosaic import Mosaic, interior_frame
 from .resolution import Resolved, at_resolution
+from .schema import MOSAIC, SCHEMA_VERSION, json_metrics, metric_record, unit_of
 
 __all__ = [
     "DEFAULT_TAU",
@@ -818,42 +819,21 @@ class MosaicMetrics:
     extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """A JSON-ready dict (plain floats, ints, lists)."""
+        """A JSON-ready dict (plain floats, ints, lists): the metrics of :data:`crackvision.schema.MOSAIC` at
+        their JSON paths, then the arrays, intervals, units (``metric_units``: the unit of every metric),
+        ``schema_version``, the resolution and the parameters."""
         f = _json_float
-        out = {
-            "n": f(self.n),
-            "v": f(self.v),
-            "D": f(self.D),
-            "lambda": f(self.lambda_),
-            "p": f(self.p),
-            "d_H": f(self.d_H),
-            "d_H_rel": f(self.d_H_rel),
-            "d_M": f(self.d_M),
-            "d_M_rel": f(self.d_M_rel),
-            "cells": int(self.cells),
-            "d_H_error_bound": f(self.d_H_error),
-            "d_H_at": None if self.d_H_at is None else [[f(v) for v in pt] for pt in self.d_H_at],
-            "interior_nodes": int(self.nodes),
-            "total_cells": int(self.total_cells),
-            "triangles": int(self.triangles),
-            "junctions": {k: int(v) for k, v in self.junctions.items()},
-            "junction_fractions": {
-                k: (f(v / self.nodes) if self.nodes else None) for k, v in self.junctions.items()
-            },
-            "crack_length": f(self.crack_length),
-            "E": f(self.E),
-            "epsilon": f(self.epsilon),
-            "epsilon_hat": f(self.epsilon_hat),
-            "angle_histogram": {
-                "bin_edges_deg": [float(x) for x in self.angle_bin_edges],
-                "counts": [int(x) for x in self.angle_counts],
-            },
-            "ci": {k: [f(a), f(b)] for k, (a, b) in self.ci.items()},
-            "se": {k: f(v) for k, v in self.se.items()},
-            "units": self.units,
-            "resolution": None if self.resolution is None else self.resolution.to_dict(),
-            "params": dict(self.params),
-        }
+        out = json_metrics(metric_record(self))
+        out["d_H_at"] = None if self.d_H_at is None else [[f(v) for v in pt] for pt in self.d_H_at]
+        out["angle_histogram"] = {"bin_edges_deg": [float(x) for x in self.angle_bin_edges],
+                                  "counts": [int(x) for x in self.angle_counts]}
+        out["ci"] = {k: [f(a), f(b)] for k, (a, b) in self.ci.items()}
+        out["se"] = {k: f(v) for k, v in self.se.items()}
+        out["units"] = self.units
+        out["metric_units"] = {k: unit_of(k, self.units) for k in MOSAIC}
+        out["schema_version"] = SCHEMA_VERSION
+        out["resolution"] = None if self.resolution is None else self.resolution.to_dict()
+        out["params"] = dict(self.params)
         out.update(self.extra)
         return out
 

@@ -13,7 +13,8 @@ directory is complete or absent). An ensemble directory holds
   --rng-seed 3`` with the member's parameters writes;
 - ``summary.csv``: per group, cycle and metric of :data:`sim.run.TRAJECTORY_COLUMNS`,
   the number of members, mean, standard deviation and the 5, 25, 50, 75 and 95 %
-  quantiles (:func:`write_summary_csv`, :func:`read_summary_csv`);
+  quantiles, the length ``units`` and the ``schema_version``
+  (:func:`write_summary_csv`, :func:`read_summary_csv`);
 - ``bands.png``: the metrics against cycle with their quantile bands
   (:func:`sim.plots.figure_ensemble_bands`).
 
@@ -46,6 +47,8 @@ from pathlib import Path
 import numpy as np
 
 from crackvision.errors import CrackvisionError, InputFileError, ParameterError
+from crackvision.schema import SCHEMA_VERSION, check_version
+from crackvision.trajectory import read_trajectory
 
 from .run import TRAJECTORY_COLUMNS, draw_seed
 
@@ -59,7 +62,7 @@ ENSEMBLE_VERSION = 1
 SWEEPABLE = ("a", "b", "N", "kappa")
 #: The quantiles of the summary, with their column names.
 QUANTILES = {"q05": 0.05, "q25": 0.25, "q50": 0.5, "q75": 0.75, "q95": 0.95}
-SUMMARY_COLUMNS = ("group", "cycle", "metric", "count", "mean", "sd") + tuple(QUANTILES)
+SUMMARY_COLUMNS = ("group", "cycle", "metric", "count", "mean", "sd") + tuple(QUANTILES) + ("units", "schema_version")
 #: Options shared by every member (those of run_simulation that a run directory records).
 MEMBER_OPTIONS = ("a", "b", "N", "kappa", "n_seeds", "size", "directions", "stop", "tol", "max_cycles",
                   "fixed_topology", "tau", "gamma", "eta", "hausdorff", "metrics_every", "hausdorff_every",
@@ -468,14 +471,15 @@ def ensemble_summary(out, members: list) -> dict:
     dict
         ``{group: {"cycle": (C,) int array, "count" | "mean" | "sd" | "q05" ... : {metric: (C,) array}}}``.
     """
-    from crackvision.compare import read_trajectory_csv
-
     groups: dict[str, list] = {}
+    units: dict[str, str] = {}
     for m in members:
         run_dir = Path(out) / "members" / m["name"]
         if not (run_dir / "run.json").is_file():
             continue
-        cycles, table, _counts, _edges = read_trajectory_csv(run_dir)
+        t = read_trajectory(run_dir)
+        cycles, table = t.cycles, t.table
+        units.setdefault(m["group"], t.units)
         try:
             converged = json.loads((run_dir / "run.json").read_text(encoding="utf-8")).get("converged", False)
         except (OSError, json.JSONDecodeError):
@@ -497,7 +501,8 @@ def ensemble_summary(out, members: list) -> dict:
                 step = (table["T"][-1] - table["T"][-2]) / (c[-1] - c[-2])
                 if np.isfinite(step):
                     stack["T"][j, c[-1] + 1:] = table["T"][-1] + step * (cycle[c[-1] + 1:] - c[-1])
-        entry = {"cycle": cycle, "count": {}, "mean": {}, "sd": {}, **{q: {} for q in QUANTILES}}
+        entry = {"cycle": cycle, "units": units[group], "count": {}, "mean": {}, "sd": {},
+                 **{q: {} for q in QUANTILES}}
         for k in metrics:
             x = stack[k]
             ok = np.isfinite(x)
@@ -519,7 +524,12 @@ def ensemble_summary(out, members: list) -> dict:
 
 
 def write_summary_csv(summary: dict, path) -> Path:
-    """Write :func:`ensemble_summary` as ``summary.csv`` (one row per group, cycle and metric), atomically."""
+    """Write :func:`ensemble_summary` as ``summary.csv`` (one row per group, cycle and metric), atomically.
+
+    The columns are :data:`SUMMARY_COLUMNS`: ``metric`` is a key of
+    :data:`crackvision.schema.TRAJECTORY_KEYS`, ``units`` the members' length unit (the
+    metric's unit is :func:`crackvision.schema.unit_of` of both), ``schema_version`` last.
+    """
     from crackvision.io import atomic_write
 
     def text(x):
@@ -530,10 +540,12 @@ def write_summary_csv(summary: dict, path) -> Path:
         w.writerow(SUMMARY_COLUMNS)
         for group, entry in summary.items():
             metrics = list(entry["mean"])
+            units = entry.get("units", "1")
             for t, c in enumerate(entry["cycle"]):
                 for k in metrics:
                     w.writerow([group, int(c), k, int(entry["count"][k][t]), text(entry["mean"][k][t]),
-                                text(entry["sd"][k][t])] + [text(entry[q][k][t]) for q in QUANTILES])
+                                text(entry["sd"][k][t])] + [text(entry[q][k][t]) for q in QUANTILES]
+                               + [units, SCHEMA_VERSION])
     return Path(path)
 
 
@@ -543,21 +555,28 @@ def read_summary_csv(path) -> dict:
     Raises
     ------
     InputFileError
-        Not a summary of this version (its header differs).
+        Another schema version, or not a summary (its header differs): one line saying what to do.
     """
     try:
         with open(path, newline="", encoding="utf-8") as f:
             rows = list(csv.reader(f))
     except (OSError, UnicodeDecodeError) as exc:
         raise InputFileError(f"{path}: cannot be read ({type(exc).__name__})") from None
-    if not rows or tuple(rows[0]) != SUMMARY_COLUMNS:
+    header = tuple(rows[0]) if rows else ()
+    if "schema_version" in header or header[:len(SUMMARY_COLUMNS) - 2] == SUMMARY_COLUMNS[:-2]:
+        version = rows[1][header.index("schema_version")] if "schema_version" in header and len(rows) > 1 and \
+            len(rows[1]) == len(header) else None
+        check_version(path, version, rewrite="run the same crackvision simulate --ensemble command into a new "
+                                             "directory to write it with this crackvision")
+    if header != SUMMARY_COLUMNS:
         raise InputFileError(f"{path}: not an ensemble summary.csv of this version of crackvision")
     raw: dict = {}
     for r in rows[1:]:
         raw.setdefault(r[0], {}).setdefault(r[2], []).append(r)
     summary = {}
     for group, per_metric in raw.items():
-        entry = {"cycle": None, "count": {}, "mean": {}, "sd": {}, **{q: {} for q in QUANTILES}}
+        entry = {"cycle": None, "units": next(iter(per_metric.values()))[0][-2], "count": {}, "mean": {}, "sd": {},
+                 **{q: {} for q in QUANTILES}}
         for k, rs in per_metric.items():
             entry["cycle"] = np.array([int(r[1]) for r in rs])
             entry["count"][k] = np.array([int(r[3]) for r in rs])

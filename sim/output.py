@@ -4,10 +4,10 @@
 target and renames it into place at the end, so a run directory is either
 complete or absent:
 
-- ``trajectory.csv``: one row per cycle (row 0 is the initial mosaic), the
-  columns of :data:`sim.run.TRAJECTORY_COLUMNS` then the junction-angle
-  histogram counts, one column per bin (``angle_90_95`` counts angles in
-  [90°, 95°));
+- ``trajectory.csv``: one row per cycle (row 0 is the initial mosaic), written
+  and read by :mod:`crackvision.trajectory` (the columns of
+  :data:`sim.run.TRAJECTORY_COLUMNS`, the junction-angle histogram, ``units``
+  and ``schema_version``);
 - ``run.json``: the parameters (with the RNG seed and the package version),
   whether the run converged and why it stopped, the fits Q = α λ^(−β) of
   Q = E, ε and ε̂ (``fits``: α, β, R² and the cycles fitted), the first and last rows;
@@ -23,7 +23,6 @@ complete or absent:
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import shutil
@@ -34,37 +33,21 @@ import numpy as np
 
 from crackvision.errors import InputFileError
 from crackvision.io import usual_permissions, write_mosaic, write_node_history
+from crackvision.trajectory import write_trajectory
 
 from . import plots
-from .run import TRAJECTORY_COLUMNS, SimulationResult
+from .run import SimulationResult
 
 __all__ = ["write_run", "check_run_directory", "write_trajectory_csv", "write_animation"]
 
 MAX_GIF_FRAMES = 100
-INTEGER_COLUMNS = ("cycle", "cells", "t2_events")
-
-
-def _angle_columns(edges: np.ndarray) -> list[str]:
-    return [f"angle_{lo:g}_{hi:g}" for lo, hi in zip(edges[:-1], edges[1:])]
 
 
 def write_trajectory_csv(result: SimulationResult, path) -> Path:
-    """Write the trajectory, one row per cycle, with the angle histogram as trailing columns."""
-    path = Path(path)
-    t = result.trajectory
-    header = list(TRAJECTORY_COLUMNS) + _angle_columns(result.angle_bin_edges)
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        for i in range(len(t["cycle"])):
-            row = []
-            for k in TRAJECTORY_COLUMNS:
-                x = t[k][i]
-                row.append(int(x) if k in INTEGER_COLUMNS else ("" if not np.isfinite(x) else repr(float(x))))
-            if result.angle_counts.shape[1]:
-                row.extend(int(c) for c in result.angle_counts[i])
-            w.writerow(row)
-    return path
+    """Write the trajectory, one row per cycle (:func:`crackvision.trajectory.write_trajectory`)."""
+    initial = getattr(result, "initial", None)
+    return write_trajectory(path, result.trajectory, angle_counts=result.angle_counts,
+                            angle_bin_edges=result.angle_bin_edges, units="1" if initial is None else initial.units)
 
 
 def write_animation(result: SimulationResult, path, *, max_frames: int = MAX_GIF_FRAMES, fps: int = 8) -> Path:

@@ -33,6 +33,7 @@ import numpy as np
 from crackvision.errors import MosaicError, NoInteriorCellsError, ParameterError
 from crackvision.metrics import compute_metrics, fit_energy_power_law
 from crackvision.mosaic import Mosaic
+from crackvision.schema import RUN, SCHEMA_VERSION, TRAJECTORY_KEYS, metric_record
 from crackvision.topology import TopologyEvent, absorb_cell, merge_cell, replay, t2_point
 
 from .gilbert import check_size_and_seeds, gilbert_tessellation
@@ -41,13 +42,11 @@ from .springs import InstabilityError, SpringModel, SpringParameters, broken_cel
 __all__ = ["run_simulation", "rerun", "SimulationResult", "load_initial_mosaic", "estimate_work", "WorkEstimate",
            "TRAJECTORY_COLUMNS", "FITTED_QUANTITIES", "WORK_RATES"]
 
-#: Scalar columns of the trajectory, in order (the angle histogram is kept apart).
-TRAJECTORY_COLUMNS = (
-    "cycle", "T", "max_displacement", "max_change", "residual", "cells", "t2_events",
-    "n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel",
-    "T_fraction", "Y_fraction", "X_fraction", "crack_length", "E", "epsilon", "epsilon_hat",
-    "interior_cells", "interior_nodes",
-)
+#: Scalar columns of the trajectory, in order (the angle histogram is kept apart): the run's own
+#: (:data:`crackvision.schema.RUN`) then the metrics recorded every cycle (:data:`crackvision.schema.MOSAIC`).
+TRAJECTORY_COLUMNS = TRAJECTORY_KEYS
+#: The metrics of a trajectory row, from :func:`crackvision.schema.metric_record`.
+_ROW_METRICS = tuple(k for k in TRAJECTORY_KEYS if k not in RUN)
 
 #: The trajectory columns fitted as Q = α λ^(−β) over a run, with what each is.
 FITTED_QUANTITIES = {
@@ -163,6 +162,7 @@ class SimulationResult:
             "monotone_kappa_bound": _json(self.monotone_bound),
             "t2_events": [e.to_dict() for e in self.events],
             "warnings": list(self.warnings),
+            "schema_version": SCHEMA_VERSION,
             "fits": {k: {"quantity": k, "definition": FITTED_QUANTITIES[k], **_json_dict(f.to_dict())}
                      for k, f in self.fits.items()},
             "error": self.error,
@@ -551,7 +551,7 @@ class _Run:
     def _row(self, cycle, disp, change, residual) -> dict:
         row = dict.fromkeys(TRAJECTORY_COLUMNS, math.nan)
         row.update(cycle=cycle, T=cycle * self.step_T, max_displacement=disp, max_change=change, residual=residual,
-                   cells=self.current.n_cells, t2_events=len(self.events))
+                   total_cells=self.current.n_cells, t2_events=len(self.events))
         return row
 
     def measure(self, cycle: int, disp: float, change: float, residual: float, last: bool = True) -> None:
@@ -567,12 +567,7 @@ class _Run:
             except NoInteriorCellsError:
                 r = None
             if r is not None:
-                row.update(n=r.n, v=r.v, D=r.D, p=r.p, d_H=r.d_H, d_H_rel=r.d_H_rel, d_M=r.d_M, d_M_rel=r.d_M_rel,
-                           crack_length=r.crack_length, E=r.E, epsilon=r.epsilon, epsilon_hat=r.epsilon_hat,
-                           interior_cells=r.cells, interior_nodes=r.nodes)
-                row["lambda"] = r.lambda_
-                for t in ("T", "Y", "X"):
-                    row[f"{t}_fraction"] = r.junctions[t] / r.nodes if r.nodes else math.nan
+                row.update(metric_record(r, _ROW_METRICS))
                 self.hists.append(np.asarray(r.angle_counts))
                 self.bin_edges = np.asarray(r.angle_bin_edges)
             else:
@@ -709,8 +704,9 @@ class _Run:
         if self.snapshots[-1][0] != n_cycles:
             self.snapshots.append((n_cycles, final))
         traj = {k: np.array([r[k] for r in self.rows], dtype=float) for k in TRAJECTORY_COLUMNS}
-        for k in ("cycle", "cells", "t2_events"):
-            traj[k] = traj[k].astype(np.int64)
+        for k in RUN:
+            if RUN[k].integer:
+                traj[k] = traj[k].astype(np.int64)
         B = len(self.bin_edges) - 1 if len(self.bin_edges) else 0
         counts = np.zeros((len(self.rows), max(B, 0)), dtype=np.int64)
         for i, h in enumerate(self.hists):
