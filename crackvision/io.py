@@ -35,10 +35,11 @@ from shapely.geometry import Polygon, shape
 
 from .errors import InputFileError, MosaicError, ParameterError
 from .mosaic import Mosaic, as_domain
+from .schema import CELL, SCHEMA_VERSION, check_version, column_name
 
 __all__ = ["atomic_write", "write_mosaic", "read_mosaic", "mosaic_to_geojson", "mosaic_from_geojson",
            "mosaic_to_dict", "mosaic_from_dict", "write_node_history", "read_node_history", "read_run_history",
-           "unit_column", "FORMAT", "FORMAT_VERSION", "FRAMES", "GEOJSON_LAYERS", "NODE_HISTORY_FORMAT",
+           "unit_column", "read_cell_properties", "FORMAT", "FORMAT_VERSION", "FRAMES", "GEOJSON_LAYERS", "NODE_HISTORY_FORMAT",
            "NODE_HISTORY_VERSION"]
 
 FORMAT = "crackvision.mosaic"
@@ -223,14 +224,11 @@ def _polygon_of(exterior, holes) -> Polygon:
 FRAMES = ("cartesian", "image")
 #: The layers of a mosaic's GeoJSON, one geometry type each.
 GEOJSON_LAYERS = {"cells": "Polygon", "nodes": "Point", "edges": "LineString"}
-#: The power of length of each column that has one (``area`` is a length², ``epsilon`` a length⁴).
-LENGTH_POWERS = {"area": 2, "perimeter": 1, "centroid_x": 1, "centroid_y": 1, "epsilon": 4, "length": 1,
-                 "traced_length": 1, "width": 1}
 _METRES = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6, "μm": 1e-6, "nm": 1e-9, "km": 1e3}
 
 
 def unit_column(key: str, units: str) -> str:
-    """The name of column `key` with its unit, as the CSV and GeoJSON write it.
+    """The name of column `key` with its unit, as the CSV and GeoJSON write it (:func:`crackvision.schema.column_name`).
 
     A column with a length gets the unit and its power (``area`` in mm is ``area_mm2``);
     counts, flags and ratios keep their name, and so does every column of a
@@ -243,11 +241,7 @@ def unit_column(key: str, units: str) -> str:
     >>> unit_column("v_N", "mm"), unit_column("area", "1")
     ('v_N', 'area')
     """
-    power = LENGTH_POWERS.get(key, 0)
-    tag = "".join(c if c.isalnum() else "_" for c in str(units))
-    if not power or units == "1" or not tag.strip("_"):
-        return key
-    return f"{key}_{tag}{power if power > 1 else ''}"
+    return column_name(key, units)
 
 
 def _check_frame(frame) -> str:
@@ -371,7 +365,8 @@ def mosaic_to_geojson(mosaic: Mosaic, *, layer: str = "cells", frame: str = "car
         features = _edge_features(mosaic, frame, units, network)
     meta = {"format": FORMAT, "version": FORMAT_VERSION, "layer": layer, "frame": frame,
             "axes": "x = column, y = -row of the photo, in units" if frame == "image" else "x, y (y up), in units",
-            "units": units, "tau_deg": float(tau), "interior_explicit": bool(mosaic.interior_explicit),
+            "units": units, "schema_version": SCHEMA_VERSION, "tau_deg": float(tau),
+            "interior_explicit": bool(mosaic.interior_explicit),
             "n_cells": mosaic.n_cells, "n_nodes": mosaic.n_nodes, "n_edges": mosaic.n_edges}
     if layer == "cells":
         dom = mosaic.domain
@@ -397,6 +392,57 @@ def _cell_features(mosaic: Mosaic, frame: str, units: str, cells: dict, extra: d
         features.append({"type": "Feature", "id": f, "geometry": {"type": "Polygon", "coordinates": [coords]},
                          "properties": props})
     return features
+
+
+def read_cell_properties(source) -> tuple[dict, str]:
+    """The per-cell properties of a cells layer written by :func:`mosaic_to_geojson`, by key, and its units.
+
+    Parameters
+    ----------
+    source : str, os.PathLike or dict
+        A ``.geojson`` file or its FeatureCollection.
+
+    Returns
+    -------
+    columns : dict of str to (F,) ndarray
+        One entry per key of :data:`crackvision.schema.CELL` (``area``, not ``area_px2``),
+        in the file's frame (``centroid_y`` up), plus any extra properties under their own names.
+    units : str
+        The mosaic's length unit: ``area`` is in ``units`` squared.
+
+    Raises
+    ------
+    InputFileError
+        Not a cells layer of crackvision, another schema version, or a property missing.
+
+    Examples
+    --------
+    >>> from crackvision.synth import square_lattice
+    >>> cols, units = read_cell_properties(mosaic_to_geojson(square_lattice(2, 2, units="mm")))
+    >>> units, cols["area"].tolist(), cols["interior"].tolist()
+    ('mm', [1.0, 1.0, 1.0, 1.0], [False, False, False, False])
+    """
+    name = "<geojson>" if isinstance(source, dict) else os.fspath(source)
+    if isinstance(source, dict):
+        fc = source
+    else:
+        try:
+            fc = json.loads(Path(source).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputFileError(f"{name}: cannot be read as GeoJSON ({type(exc).__name__})") from None
+    meta = fc.get("crackvision") if isinstance(fc, dict) else None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT or meta.get("layer") != "cells":
+        raise InputFileError(f"{name}: not a cells layer written by crackvision (measure --geojson, write_mosaic)")
+    check_version(name, meta.get("schema_version"), rewrite="write it again with crackvision measure --geojson")
+    units = str(meta.get("units", "1"))
+    props = [f.get("properties") or {} for f in fc.get("features", [])]
+    names = {column_name(k, units): k for k in CELL}
+    missing = [c for c in names if props and c not in props[0]]
+    if missing:
+        raise InputFileError(f"{name}: the cells have no property {', '.join(missing)}; write the file again with "
+                             "crackvision measure --geojson")
+    keys = list(props[0]) if props else list(names)
+    return {names.get(c, c): np.array([p.get(c) for p in props]) for c in keys if c != "nodes"}, units
 
 
 def _node_features(mosaic: Mosaic, frame: str, nodes: dict) -> list:

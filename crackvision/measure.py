@@ -19,10 +19,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import InputFileError
 from .mosaic import Mosaic
+from .schema import CELL, SCHEMA_VERSION, check_version, column_name
 
-__all__ = ["MeasureResult", "measure", "check_options", "write_cells_csv", "cells_csv_text", "format_summary",
-           "output_path", "is_mosaic_file", "MAX_N_BOOT"]
+__all__ = ["MeasureResult", "measure", "check_options", "write_cells_csv", "cells_csv_text", "read_cells_csv",
+           "read_measure_json", "format_summary", "output_path", "is_mosaic_file", "MAX_N_BOOT"]
 
 MOSAIC_SUFFIXES = (".geojson", ".json", ".npz")
 TRACED_KEYS = ("lambda", "mean_area", "mean_perimeter", "cells")
@@ -389,18 +391,16 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
     return MeasureResult(name, kind, measured, metrics, info, params, image, net, generations, traced_cells_, frame)
 
 
-#: The columns of the per-cell table (:func:`crackvision.metrics.cell_table`), before their units are added.
-CSV_COLUMNS = ("cell", "interior", "area", "perimeter", "centroid_x", "centroid_y", "n_sides", "neighbours",
-               "v_N", "D_N", "lambda_N", "epsilon")
+#: The columns of the per-cell table (:data:`crackvision.schema.CELL`), before their units are added.
+CSV_COLUMNS = tuple(CELL)
 
 
 def _cell_columns(result: MeasureResult, *, tau: float) -> dict:
-    """The per-cell table of one result, its columns named with their units (:func:`crackvision.io.unit_column`)."""
-    from .io import unit_column
+    """The per-cell table of one result, its columns named with their units (:func:`crackvision.schema.column_name`)."""
     from .metrics import cell_table
 
     t = cell_table(result.mosaic, tau=tau)
-    return {unit_column(c, result.mosaic.units): np.asarray(t[c]) for c in CSV_COLUMNS}
+    return {column_name(c, result.mosaic.units): np.asarray(t[c]) for c in CSV_COLUMNS}
 
 
 def _csv_value(x):
@@ -417,9 +417,10 @@ def cells_csv_text(results: list[MeasureResult], *, tau: float = 10.0) -> str:
     Columns with a length are named with their unit and power (``area_px2``,
     ``perimeter_px``, ``centroid_x_px``, ``epsilon_px4``; ``_mm`` after ``--scale
     0.05mm``; no suffix for a unitless mosaic); ``interior`` is ``true`` or
-    ``false``; ``centroid_y`` is in the mosaic's frame (the row, for a photo). The
+    ``false``; ``centroid_y`` is in the mosaic's frame (the row, for a photo); the
+    last columns are ``units`` (the length unit) and ``schema_version``. The
     lengths and areas of one table are in one unit: results in different units are
-    a ParameterError naming two of them.
+    a ParameterError naming two of them (:func:`read_cells_csv` reads it back).
 
     Examples
     --------
@@ -443,12 +444,109 @@ def cells_csv_text(results: list[MeasureResult], *, tau: float = 10.0) -> str:
     for k, r in enumerate(results):
         cols = _cell_columns(r, tau=tau)
         if k == 0:
-            w.writerow(["source", *cols])
+            w.writerow(["source", *cols, "units", "schema_version"])
         for row in zip(*cols.values()):
-            w.writerow([r.source] + [_csv_value(x) for x in row])
+            w.writerow([r.source] + [_csv_value(x) for x in row] + [r.mosaic.units, SCHEMA_VERSION])
     if not results:
-        w.writerow(("source",) + CSV_COLUMNS)
+        w.writerow(("source",) + CSV_COLUMNS + ("units", "schema_version"))
     return buf.getvalue()
+
+
+def _cell_value(key: str, text: str):
+    f = CELL[key]
+    if f.dimension == "flag":
+        return text == "true"
+    if text == "":
+        return float("nan")
+    return int(text) if f.integer else float(text)
+
+
+def read_cells_csv(path) -> tuple[dict, str]:
+    """Read a per-cell CSV written by :func:`write_cells_csv`: its columns by key, and their length unit.
+
+    Returns
+    -------
+    columns : dict of str to (R,) ndarray
+        ``source`` and one entry per key of :data:`crackvision.schema.CELL` (``area``, not ``area_px2``).
+    units : str
+
+    Raises
+    ------
+    InputFileError
+        Not such a table, another schema version, or a column missing.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from crackvision.synth import square_lattice
+    >>> p = write_cells_csv([measure(square_lattice(3, 3, units="mm"), n_boot=0)],
+    ...                     os.path.join(tempfile.mkdtemp(), "cells.csv"))
+    >>> cols, units = read_cells_csv(p)
+    >>> units, cols["area"][cols["interior"]].tolist(), int(cols["v_N"][4])
+    ('mm', [1.0], 4)
+    """
+    import csv as _csv
+
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(_csv.reader(f))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path}: cannot be read ({type(exc).__name__})") from None
+    header = rows[0] if rows else []
+    if "source" not in header or "cell" not in header:
+        raise InputFileError(f"{path}: not a per-cell table of crackvision measure --csv")
+    body = [r for r in rows[1:] if len(r) == len(header)]
+    if len(body) != len(rows) - 1:
+        raise InputFileError(f"{path}: rows of unequal length; the table was edited or is corrupt")
+    at = {h: i for i, h in enumerate(header)}
+    check_version(path, body[0][at["schema_version"]] if body and "schema_version" in at else None,
+                  rewrite="write it again with crackvision measure --csv")
+    units = body[0][at["units"]] if body else "1"
+    missing = [column_name(k, units) for k in CELL if column_name(k, units) not in at]
+    if missing:
+        raise InputFileError(f"{path}: missing column(s) {', '.join(missing)}; write it again with crackvision "
+                             "measure --csv")
+    out = {"source": np.array([r[at["source"]] for r in body])}
+    try:
+        for k in CELL:
+            out[k] = np.array([_cell_value(k, r[at[column_name(k, units)]]) for r in body])
+    except ValueError:
+        raise InputFileError(f"{path}: a value is not a number; the table was edited or is corrupt") from None
+    return out, units
+
+
+def read_measure_json(path) -> list[dict]:
+    """Read the JSON of ``crackvision measure --json`` (one object, or a list of them), checking its schema version.
+
+    Raises
+    ------
+    InputFileError
+        Not JSON, not measure output, or another schema version.
+
+    Examples
+    --------
+    >>> import json, os, tempfile
+    >>> from crackvision.synth import hexagon_lattice
+    >>> p = os.path.join(tempfile.mkdtemp(), "m.json")
+    >>> from pathlib import Path
+    >>> _ = Path(p).write_text(json.dumps(measure(hexagon_lattice(4, 4), n_boot=0).to_dict()))
+    >>> [d["v"] for d in read_measure_json(p)]
+    [6.0]
+    """
+    import json
+    from pathlib import Path
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputFileError(f"{path}: cannot be read as JSON ({type(exc).__name__})") from None
+    items = data if isinstance(data, list) else [data]
+    if not items or not all(isinstance(d, dict) and "n" in d for d in items):
+        raise InputFileError(f"{path}: not the JSON of crackvision measure --json")
+    for d in items:
+        check_version(path, d.get("schema_version"), rewrite="measure the photo again with crackvision measure "
+                                                             "--json")
+    return items
 
 
 def write_cells_csv(results: list[MeasureResult], path, *, tau: float = 10.0):

@@ -237,9 +237,9 @@ def metric_record(metrics, keys=None) -> dict:
     --------
     >>> from crackvision.metrics import compute_metrics
     >>> from crackvision.synth import square_lattice
-    >>> r = metric_record(compute_metrics(square_lattice(4, 4), n_boot=0))
+    >>> r = metric_record(compute_metrics(square_lattice(4, 4), n_boot=0))   # 2 x 2 interior squares, 1 inner node
     >>> r["n"], r["cells"], r["X_junctions"], r["X_fraction"]
-    (4.0, 4, 9, 1.0)
+    (4.0, 4, 1, 1.0)
     """
     out = {}
     for k in (MOSAIC if keys is None else keys):

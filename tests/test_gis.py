@@ -211,7 +211,10 @@ def test_cells_dataframe_is_the_csv(written, photo):
     pd = pytest.importorskip("pandas")
     r = measure(photo, n_boot=0)
     df = r.cells_dataframe()
-    table = pd.read_csv(written / "cells.csv").drop(columns="source").set_index("cell")
+    table = pd.read_csv(written / "cells.csv").set_index("cell")
+    # the CSV's file columns: which photo, the length unit and the schema version
+    assert (table["units"] == "px").all() and (table["schema_version"] == 2).all()
+    table = table.drop(columns=["source", "units", "schema_version"])
     pd.testing.assert_frame_equal(df, table, check_exact=False, rtol=1e-15, check_dtype=False)
     assert df["interior"].dtype == bool and df.index.name == "cell"
 
