@@ -40,21 +40,21 @@ from pathlib import Path
 
 from .errors import CrackvisionError, InputFileError, ParameterError, reading
 from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES, check_options, is_mosaic_file
+from .schema import MOSAIC, SCHEMA_VERSION, check_version, metric_record
 
 __all__ = ["measure_batch", "BatchResult", "ResultsTable", "expand_sources", "content_hash", "result_row",
-           "measure_task", "PARAM_COLUMNS", "METRIC_COLUMNS", "RESULT_COLUMNS"]
+           "measure_task", "PARAM_COLUMNS", "METRIC_COLUMNS", "SCHEMA_COLUMNS", "REPORT_COLUMNS", "RESULT_COLUMNS"]
 
 #: The parameters of :func:`crackvision.measure.measure` recorded in every row (and part of the resume key).
 PARAM_COLUMNS = ("preset", "cracks", "scale", "roi", "tau", "r_min", "eps_p", "n_boot", "max_pixels", "network",
                  "scene", "traced")
-#: Every metric key of a photo's (or mosaic's) JSON, flattened (:func:`result_row`).
-METRIC_COLUMNS = (
-    "n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel", "cells", "total_cells", "interior_nodes",
-    "triangles", "d_H_error_bound",
-    "ci.n.lo", "ci.n.hi", "ci.v.lo", "ci.v.hi", "ci.D.lo", "ci.D.hi", "ci.lambda.lo", "ci.lambda.hi",
-    "se.n", "se.v", "se.D", "se.lambda",
-    "junctions.T", "junctions.Y", "junctions.X", "junction_fractions.T", "junction_fractions.Y",
-    "junction_fractions.X", "crack_length", "E", "epsilon", "epsilon_hat", "units",
+#: The columns of the metrics of :data:`crackvision.schema.MOSAIC`: every key, then the intervals and standard
+#: errors of those that have them, then ``units`` (the length unit of the row: its metric's unit is
+#: :func:`crackvision.schema.unit_of` of both).
+SCHEMA_COLUMNS = (tuple(MOSAIC) + tuple(f"ci.{k}.{end}" for k, f in MOSAIC.items() if f.interval for end in ("lo", "hi"))
+                  + tuple(f"se.{k}" for k, f in MOSAIC.items() if f.interval) + ("units",))
+#: What the image pipeline reports of a photo, its JSON keys flattened (nested keys joined by dots).
+REPORT_COLUMNS = (
     "resolution.r_min", "resolution.px", "resolution.crack_widths", "resolution.merged_nodes",
     "resolution.dropped_cells", "resolution.unmerged_pinches", "resolution.orphaned_nodes",
     "preset_used", "polarity", "crack_width", "crack_width_units", "cell_size_px", "image_size", "working_scale",
@@ -67,10 +67,15 @@ METRIC_COLUMNS = (
     "generations.primary.p", "generations.primary.d_H_rel",
     "traced.lambda", "traced.mean_area", "traced.mean_perimeter", "traced.cells",
 )
-#: The columns of the results table, in order.
-RESULT_COLUMNS = ("source", "hash", "kind") + PARAM_COLUMNS + METRIC_COLUMNS + ("status", "error")
-#: Keys of the JSON that are not per-photo metrics (timings, the stage report, arrays) or are columns already.
-_NOT_METRICS = ("source", "kind", "params", "stages", "seconds", "angle_histogram", "d_H_at")
+#: Every metric key of a photo's (or mosaic's) JSON, flattened (:func:`result_row`).
+METRIC_COLUMNS = SCHEMA_COLUMNS + REPORT_COLUMNS
+#: The columns of the results table, in order; ``schema_version`` last.
+RESULT_COLUMNS = ("source", "hash", "kind") + PARAM_COLUMNS + METRIC_COLUMNS + ("status", "error", "schema_version")
+#: Keys of the JSON that are not per-photo metrics (timings, the stage report, arrays), are columns already, or
+#: are schema metrics at a nested JSON path (the junction counts and fractions: columns ``T_junctions``,
+#: ``T_fraction``, ...).
+_NOT_METRICS = ("source", "kind", "params", "stages", "seconds", "angle_histogram", "d_H_at", "metric_units",
+                "schema_version") + tuple({MOSAIC[k].path[0] for k in MOSAIC if len(MOSAIC[k].path) > 1})
 #: JSON keys whose column is renamed because a parameter has the same name.
 _RENAMED = {"preset": "preset_used", "scene": "scene_read"}
 _GLOB_CHARS = "*?["
@@ -210,8 +215,9 @@ def result_row(result, *, source: str, digest: str, options: dict) -> dict:
     ('3.0', '6.0', 'ok', '0')
     """
     flat = _flatten({k: v for k, v in result.to_dict().items() if k not in _NOT_METRICS})
+    flat.update(metric_record(result.metrics))
     row = dict.fromkeys(RESULT_COLUMNS, "")
-    row.update(source=source, hash=digest, kind=result.kind, status="ok")
+    row.update(source=source, hash=digest, kind=result.kind, status="ok", schema_version=str(SCHEMA_VERSION))
     row.update(_param_values(options))
     for k in METRIC_COLUMNS:
         if k in flat:
@@ -223,7 +229,7 @@ def _failed_row(source: str, digest: str, options: dict, message: str) -> dict:
     row = dict.fromkeys(RESULT_COLUMNS, "")
     line = " ".join(str(message).split())
     row.update(source=source, hash=digest, kind=_kind_of(source), status="failed",
-               error=line if source in line else f"{source}: {line}")
+               error=line if source in line else f"{source}: {line}", schema_version=str(SCHEMA_VERSION))
     row.update(_param_values(options))
     return row
 
@@ -335,6 +341,7 @@ class ResultsTable:
             raise InputFileError(f"{self.path}: not a results table of crackvision measure (not UTF-8 text); "
                                  "give --results another file") from None
         rows = list(csv.reader(_io.StringIO(text)))
+        self._check_version(rows)
         if not rows or tuple(rows[0]) != RESULT_COLUMNS:
             raise InputFileError(f"{self.path}: not a results table of this version of crackvision measure (its "
                                  "header differs); give --results another file, or move this one away")
@@ -350,6 +357,17 @@ class ResultsTable:
                 f.truncate(len(complete))
                 f.flush()
                 os.fsync(f.fileno())
+
+    def _check_version(self, rows: list) -> None:
+        """Refuse a results table of another schema version (one with this table's first columns)."""
+        header = rows[0] if rows else []
+        if tuple(header) == RESULT_COLUMNS or tuple(header[:3]) != RESULT_COLUMNS[:3]:
+            return
+        at = header.index("schema_version") if "schema_version" in header else None
+        first = rows[1] if len(rows) > 1 else []
+        check_version(self.path, first[at] if at is not None and len(first) > at else None,
+                      rewrite="give --results another file, or move this one away (crackvision measure writes a "
+                              "new one)")
 
     def _write_line(self, line: str, *, mode: str = "a") -> None:
         with open(self.path, mode, encoding="utf-8", newline="") as f:
@@ -524,7 +542,34 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
     >>> again.retried, again.failed, len(pathlib.Path(d, "results.csv").read_text().splitlines())
     (1, 1, 3)
     """
-    from .engine import EngineStats, check_engine, run_tasks
+    from .engine import EngineStats, run_tasks
+
+    _check_batch(options, jobs=jobs, scheduler=scheduler, retry_failed=retry_failed, results=results)
+    names = expand_sources(sources)
+    if outputs is not None:
+        _prepare_outputs(names, outputs)
+    plan = _Plan(names, ResultsTable(results) if results is not None else None, _param_values(options),
+                 retry_failed=retry_failed, progress=progress)
+    tasks = [{"source": names[i], "hash": plan.digests[i], "options": dict(options),
+              "outputs": None if outputs is None else os.fspath(outputs), "overlays": overlays,
+              "summary": summaries} for i in plan.todo]
+
+    def on_killed(k: int, reason: str) -> None:
+        task = tasks[k]
+        plan.on_result(k, {"row": _failed_row(task["source"], task["hash"], options, reason), "summary": None})
+
+    try:
+        stats = run_tasks(measure_task, tasks, on_result=plan.on_result, on_killed=on_killed, jobs=jobs,
+                          scheduler=scheduler, preload=_TASK_MODULES, stats=EngineStats())
+    finally:  # the replaced failures out of the file (also when interrupted: the rows written are kept)
+        if plan.table is not None and plan.table.superseded:
+            plan.table.compact()
+    return plan.finish(stats)
+
+
+def _check_batch(options: dict, *, jobs, scheduler, retry_failed: bool, results) -> None:
+    """The options of :func:`measure_batch`, checked before any work."""
+    from .engine import check_engine
 
     unknown = set(options) - set(PARAM_COLUMNS)
     if unknown:
@@ -535,73 +580,67 @@ def measure_batch(sources, *, results=None, outputs=None, overlays: bool = False
     if retry_failed and results is None:
         raise ParameterError("retry_failed (--retry-failed) measures again the failed rows of a results table: "
                              "give results (--results FILE.csv)")
-    names = expand_sources(sources)
-    if outputs is not None:
-        stems: dict[str, str] = {}
-        for s in names:
-            other = stems.setdefault(_output_stem(s), s)
-            if other != s:
-                raise ParameterError(f"{other} and {s} would write the same outputs ({_output_stem(s)}.*) into "
-                                     f"{outputs}; measure them in separate batches or rename one")
-        try:
-            Path(outputs).mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputFileError(f"cannot write {outputs}: {exc.strerror or exc}") from None
-    table = ResultsTable(results) if results is not None else None
-    digests = [content_hash(s) for s in names]
-    params = _param_values(options)
-    held = {}
-    if table is not None:
-        for r in table.rows:
-            held[_key(r)] = r
-    batch = BatchResult(rows=[None] * len(names))
-    if table is not None:
-        ours = tuple(params[k] for k in PARAM_COLUMNS)
-        batch.other_parameters = sum(1 for r in table.rows if tuple(r[k] for k in PARAM_COLUMNS) != ours)
-    todo = []
-    for i, (s, h) in enumerate(zip(names, digests)):
-        row = held.get((s, h) + tuple(params[k] for k in PARAM_COLUMNS))
-        if row is not None and not (retry_failed and row["status"] != "ok"):
-            batch.rows[i] = row
-            batch.skipped += 1
-            batch.skipped_failed += row["status"] != "ok"
-        else:
-            batch.retried += row is not None
-            todo.append(i)
-    done = batch.skipped
-    if progress is not None and done:
-        progress(done, len(names), "")
-    tasks = [{"source": names[i], "hash": digests[i], "options": dict(options),
-              "outputs": None if outputs is None else os.fspath(outputs), "overlays": overlays,
-              "summary": summaries} for i in todo]
-    kept_summaries: dict[int, str] = {}
 
-    def on_result(k: int, out: dict) -> None:
-        nonlocal done
-        i = todo[k]
-        row = out["row"]
-        if table is not None:
-            table.append(row)
-        batch.rows[i] = row
-        batch.measured += 1
-        if out.get("summary") is not None:
-            kept_summaries[i] = out["summary"]
-        done += 1
-        if progress is not None:
-            progress(done, len(names), names[i])
 
-    def on_killed(k: int, reason: str) -> None:
-        task = tasks[k]
-        on_result(k, {"row": _failed_row(task["source"], task["hash"], options, reason), "summary": None})
-
+def _prepare_outputs(names: list, outputs) -> None:
+    """Refuse two sources that would write the same outputs; create the outputs folder."""
+    stems: dict[str, str] = {}
+    for s in names:
+        other = stems.setdefault(_output_stem(s), s)
+        if other != s:
+            raise ParameterError(f"{other} and {s} would write the same outputs ({_output_stem(s)}.*) into "
+                                 f"{outputs}; measure them in separate batches or rename one")
     try:
-        stats = run_tasks(measure_task, tasks, on_result=on_result, on_killed=on_killed, jobs=jobs,
-                          scheduler=scheduler, preload=_TASK_MODULES, stats=EngineStats())
-    finally:  # the replaced failures out of the file (also when interrupted: the rows written are kept)
-        if table is not None and table.superseded:
-            table.compact()
-    batch.where, batch.seconds, batch.cpu_seconds = stats.where, stats.seconds, stats.cpu_seconds
-    batch.worker_peak = dict(stats.worker_peak_rss)
-    batch.failed = sum(1 for r in batch.rows if r["status"] != "ok")
-    batch.summaries = [kept_summaries[i] for i in sorted(kept_summaries)]
-    return batch
+        Path(outputs).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputFileError(f"cannot write {outputs}: {exc.strerror or exc}") from None
+
+
+class _Plan:
+    """A batch under way: which sources the table holds already, which to measure, and the rows as they come."""
+
+    def __init__(self, names: list, table: ResultsTable | None, params: dict, *, retry_failed: bool, progress):
+        self.names, self.table, self.progress = names, table, progress
+        self.digests = [content_hash(s) for s in names]
+        self.batch = BatchResult(rows=[None] * len(names))
+        self.summaries: dict[int, str] = {}
+        held = {_key(r): r for r in table.rows} if table is not None else {}
+        ours = tuple(params[k] for k in PARAM_COLUMNS)
+        if table is not None:
+            self.batch.other_parameters = sum(1 for r in table.rows if tuple(r[k] for k in PARAM_COLUMNS) != ours)
+        self.todo = []
+        for i, (s, h) in enumerate(zip(names, self.digests)):
+            row = held.get((s, h) + ours)
+            if row is not None and not (retry_failed and row["status"] != "ok"):
+                self.batch.rows[i] = row
+                self.batch.skipped += 1
+                self.batch.skipped_failed += row["status"] != "ok"
+            else:
+                self.batch.retried += row is not None
+                self.todo.append(i)
+        self.done = self.batch.skipped
+        if progress is not None and self.done:
+            progress(self.done, len(names), "")
+
+    def on_result(self, k: int, out: dict) -> None:
+        """Task `k` finished with `out` (its row, its summary): append the row, report progress."""
+        i = self.todo[k]
+        row = out["row"]
+        if self.table is not None:
+            self.table.append(row)
+        self.batch.rows[i] = row
+        self.batch.measured += 1
+        if out.get("summary") is not None:
+            self.summaries[i] = out["summary"]
+        self.done += 1
+        if self.progress is not None:
+            self.progress(self.done, len(self.names), self.names[i])
+
+    def finish(self, stats) -> BatchResult:
+        """The batch's result, with where and how long the tasks ran."""
+        batch = self.batch
+        batch.where, batch.seconds, batch.cpu_seconds = stats.where, stats.seconds, stats.cpu_seconds
+        batch.worker_peak = dict(stats.worker_peak_rss)
+        batch.failed = sum(1 for r in batch.rows if r["status"] != "ok")
+        batch.summaries = [self.summaries[i] for i in sorted(self.summaries)]
+        return batch
