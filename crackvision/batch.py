@@ -359,15 +359,15 @@ class ResultsTable:
                 os.fsync(f.fileno())
 
     def _check_version(self, rows: list) -> None:
-        """Refuse a results table of another schema version (one with this table's first columns)."""
+        """Refuse a results table (this table's first columns) with a row of another schema version."""
         header = rows[0] if rows else []
-        if tuple(header) == RESULT_COLUMNS or tuple(header[:3]) != RESULT_COLUMNS[:3]:
+        if tuple(header[:3]) != RESULT_COLUMNS[:3]:
             return
         at = header.index("schema_version") if "schema_version" in header else None
-        first = rows[1] if len(rows) > 1 else []
-        check_version(self.path, first[at] if at is not None and len(first) > at else None,
-                      rewrite="give --results another file, or move this one away (crackvision measure writes a "
-                              "new one)")
+        versions = {r[at] if at is not None and len(r) > at else None for r in rows[1:]} or {str(SCHEMA_VERSION)}
+        for v in sorted(versions, key=str):
+            check_version(self.path, v, rewrite="give --results another file, or move this one away (crackvision "
+                                                "measure writes a new one)")
 
     def _write_line(self, line: str, *, mode: str = "a") -> None:
         with open(self.path, mode, encoding="utf-8", newline="") as f:

@@ -542,107 +542,145 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
         ``uncertainty`` (the components per metric), ``T_range_by_uncertainty``,
         ``differences``, ``notes``.
     """
-    from scipy import stats
+    return _Placement.of(obs, traj, systematics).result()
 
-    band = _band(traj)
-    keys = [k for k in PLACEMENT_METRICS if _finite(obs.values.get(k))]
-    if not keys:
-        raise ParameterError(f"{obs.name}: no metric of (n, v, D, lambda) to place on the trajectory")
-    se_obs = np.array([obs.se.get(k, np.nan) for k in keys], dtype=float)
-    if not np.isfinite(se_obs).all():
-        k = keys[int(np.flatnonzero(~np.isfinite(se_obs))[0])]
-        raise ParameterError(f"{obs.name}: no standard error for {k}; measure with n_boot > 0 (e.g. --n-boot 1000)")
-    se_run = _run_se(traj, keys)
-    notes = list(band.notes)
-    G = len(band.T)
-    if band.ensemble:
-        seed2 = np.column_stack([band.sd[k] for k in keys]) ** 2
-        seeds_how = f"the spread between the {len(band.members)} runs of the ensemble at the same {band.time}"
-    else:
-        if not np.isfinite(se_run).all():
-            k = keys[int(np.flatnonzero(~np.isfinite(se_run))[0])]
-            raise ParameterError(f"{traj.name}: no standard error for {k} of the run's final mosaic; measure with "
-                                 "n_boot > 0 (e.g. --n-boot 1000)")
-        seed2 = np.broadcast_to(se_run ** 2, (G, len(keys)))
-        seeds_how = "unknown (a single run): the run's own bootstrap standard error stands in for it"
-        notes.append("seed-to-seed spread unknown (a single run): the run's own bootstrap standard error stands in "
-                     "for it, and runs of other seeds differ by more than that; compare against an ensemble "
-                     "(crackvision simulate --ensemble K) for an honest range")
-    sys = np.zeros(len(keys))
-    if systematics is not None:
-        sys = np.array([systematics["sys"].get(k, 0.0) for k in keys], dtype=float)
-        notes.extend(systematics.get("notes", []))
-    seed2 = np.where(np.isfinite(seed2), seed2, 0.0)
-    M = np.column_stack([band.mean[k] for k in keys])
-    x = np.array([obs.values[k] for k in keys], dtype=float)
 
-    def chi2_of(sig2):
-        return (((M - x) ** 2) / np.maximum(sig2, 1e-30)).sum(axis=1)
+@dataclass
+class _Placement:
+    """One observation against one band: the metrics placed, the variances of every grid point, and χ²."""
 
-    boot2 = np.broadcast_to(se_obs ** 2 + np.where(np.isfinite(se_run), se_run, 0.0) ** 2, (G, len(keys)))
-    sig2 = se_obs ** 2 + seed2 + sys ** 2
-    chi2 = chi2_of(sig2)
-    best = int(np.argmin(chi2))
-    dof = max(len(keys) - 1, 1)
-    chi2_95 = float(stats.chi2.ppf(0.95, dof))
-    p_value = float(stats.chi2.sf(chi2[best], dof))
-    position, closest = _position(x, M, sig2, chi2, chi2[best] > chi2_95)
-    placed = position == "within"
-    single = not band.ensemble and band.cycles is not None
-    z = M / np.sqrt(sig2[closest])
-    for a, b in ((closest - 1, closest), (closest, closest + 1)):  # a gap in the band next to the closest point
-        if 0 <= a and b < G:
-            jump = float(np.sqrt(((z[b] - z[a]) ** 2).sum()))
-            if jump > 2.0:
-                notes.append(f"the band jumps by {jump:.1f} sigma between {band.time} {band.T[a]:.4g} and "
-                             f"{band.T[b]:.4g}, next to the closest point: nothing is recorded in between, where the "
-                             "photo may lie; simulate with a smaller kappa (a smaller gain per cycle, more points "
-                             "along the same curve in T) to resolve it")
-    t_range = _t_range(chi2, band.T)
-    by_uncertainty = {"bootstrap": _t_range(chi2_of(boot2), band.T)}
-    if band.ensemble:
-        by_uncertainty["bootstrap+seeds"] = _t_range(chi2_of(se_obs ** 2 + seed2), band.T)
-    if systematics is not None:
-        by_uncertainty["bootstrap+seeds+systematics"] = t_range
-    out = {
-        "observation": obs.name,
-        "run": traj.name,
-        "kind": "ensemble" if traj.members else "run",
-        "runs": len(band.members),
-        "time": band.time,
-        "metrics": keys,
-        "position": position,
-        "nearest_T": float(band.T[best]) if placed else None,
-        "T_range": t_range if placed else None,
-        "band_T": [float(band.T[0]), float(band.T[-1])],
-        "closest_T": float(band.T[closest]),
-        "nearest_cycle": int(band.cycles[best]) if placed and single else None,
-        "cycle_range": [int(band.cycles[i]) for i in _range_rows(chi2)] if placed and single else None,
-        "run_cycles": [int(band.cycles[0]), int(band.cycles[-1])] if single else None,
-        "chi2": float(chi2[best]),
-        "dof": dof,
-        "chi2_95": chi2_95,
-        "p_value": p_value,
-        "consistent": bool(p_value >= 0.05),
-        "systematics": systematics is not None,
-        "T_range_by_uncertainty": by_uncertainty if placed else None,
-        "uncertainty": {
-            "seed_spread": seeds_how,
-            "per_metric": {k: {"se_obs": float(se_obs[i]), "se_run": _num(se_run[i]),
-                               "sd_seed": float(np.sqrt(seed2[best, i])),
-                               "sys": float(sys[i]), "sigma": float(np.sqrt(sig2[best, i]))}
-                           for i, k in enumerate(keys)},
-        },
-        "differences": {
-            k: {"observation": float(x[i]), "run": float(M[best, i]), "difference": float(x[i] - M[best, i]),
-                "sigma": float(np.sqrt(sig2[best, i])), "z": float((x[i] - M[best, i]) / np.sqrt(sig2[best, i]))}
-            for i, k in enumerate(keys)
-        },
-        "notes": notes,
-    }
-    if systematics is not None:
-        out["systematics_variants"] = systematics.get("variants", [])
-    return out
+    obs: Observation
+    traj: Trajectory
+    band: Band
+    keys: list
+    se_obs: np.ndarray
+    se_run: np.ndarray
+    seed2: np.ndarray
+    seeds_how: str
+    sys: np.ndarray
+    systematics: dict | None
+    notes: list
+
+    @classmethod
+    def of(cls, obs: Observation, traj: Trajectory, systematics: dict | None) -> "_Placement":
+        """The metrics of `obs` with a standard error, and the spread of the band (its seeds, else the run's own)."""
+        band = _band(traj)
+        keys = [k for k in PLACEMENT_METRICS if _finite(obs.values.get(k))]
+        if not keys:
+            raise ParameterError(f"{obs.name}: no metric of (n, v, D, lambda) to place on the trajectory")
+        se_obs = np.array([obs.se.get(k, np.nan) for k in keys], dtype=float)
+        if not np.isfinite(se_obs).all():
+            k = keys[int(np.flatnonzero(~np.isfinite(se_obs))[0])]
+            raise ParameterError(f"{obs.name}: no standard error for {k}; measure with n_boot > 0 (e.g. --n-boot "
+                                 "1000)")
+        se_run = _run_se(traj, keys)
+        notes = list(band.notes)
+        if band.ensemble:
+            seed2 = np.column_stack([band.sd[k] for k in keys]) ** 2
+            seeds_how = f"the spread between the {len(band.members)} runs of the ensemble at the same {band.time}"
+        else:
+            if not np.isfinite(se_run).all():
+                k = keys[int(np.flatnonzero(~np.isfinite(se_run))[0])]
+                raise ParameterError(f"{traj.name}: no standard error for {k} of the run's final mosaic; measure "
+                                     "with n_boot > 0 (e.g. --n-boot 1000)")
+            seed2 = np.broadcast_to(se_run ** 2, (len(band.T), len(keys)))
+            seeds_how = "unknown (a single run): the run's own bootstrap standard error stands in for it"
+            notes.append("seed-to-seed spread unknown (a single run): the run's own bootstrap standard error stands "
+                         "in for it, and runs of other seeds differ by more than that; compare against an ensemble "
+                         "(crackvision simulate --ensemble K) for an honest range")
+        sys = np.zeros(len(keys))
+        if systematics is not None:
+            sys = np.array([systematics["sys"].get(k, 0.0) for k in keys], dtype=float)
+            notes.extend(systematics.get("notes", []))
+        seed2 = np.where(np.isfinite(seed2), seed2, 0.0)
+        return cls(obs=obs, traj=traj, band=band, keys=keys, se_obs=se_obs, se_run=se_run, seed2=seed2,
+                   seeds_how=seeds_how, sys=sys, systematics=systematics, notes=notes)
+
+    @property
+    def M(self) -> np.ndarray:
+        """(G, K): the band's mean of every metric placed."""
+        return np.column_stack([self.band.mean[k] for k in self.keys])
+
+    @property
+    def x(self) -> np.ndarray:
+        return np.array([self.obs.values[k] for k in self.keys], dtype=float)
+
+    def chi2_of(self, sig2) -> np.ndarray:
+        return (((self.M - self.x) ** 2) / np.maximum(sig2, 1e-30)).sum(axis=1)
+
+    def gap_notes(self, sig2: np.ndarray, closest: int) -> None:
+        """A note for a jump of the band next to the closest point (nothing is recorded in between)."""
+        band, G = self.band, len(self.band.T)
+        z = self.M / np.sqrt(sig2[closest])
+        for a, b in ((closest - 1, closest), (closest, closest + 1)):
+            if 0 <= a and b < G:
+                jump = float(np.sqrt(((z[b] - z[a]) ** 2).sum()))
+                if jump > 2.0:
+                    self.notes.append(
+                        f"the band jumps by {jump:.1f} sigma between {band.time} {band.T[a]:.4g} and "
+                        f"{band.T[b]:.4g}, next to the closest point: nothing is recorded in between, where the "
+                        "photo may lie; simulate with a smaller kappa (a smaller gain per cycle, more points "
+                        "along the same curve in T) to resolve it")
+
+    def ranges(self, chi2: np.ndarray) -> dict:
+        """The T range of each uncertainty added in turn."""
+        se_obs, se_run, band = self.se_obs, self.se_run, self.band
+        boot2 = np.broadcast_to(se_obs ** 2 + np.where(np.isfinite(se_run), se_run, 0.0) ** 2, self.seed2.shape)
+        out = {"bootstrap": _t_range(self.chi2_of(boot2), band.T)}
+        if band.ensemble:
+            out["bootstrap+seeds"] = _t_range(self.chi2_of(se_obs ** 2 + self.seed2), band.T)
+        if self.systematics is not None:
+            out["bootstrap+seeds+systematics"] = _t_range(chi2, band.T)
+        return out
+
+    def result(self) -> dict:
+        """The JSON-ready placement of :func:`place_on_trajectory`."""
+        from scipy import stats
+
+        band, keys, x, M = self.band, self.keys, self.x, self.M
+        sig2 = self.se_obs ** 2 + self.seed2 + self.sys ** 2
+        chi2 = self.chi2_of(sig2)
+        best = int(np.argmin(chi2))
+        dof = max(len(keys) - 1, 1)
+        chi2_95 = float(stats.chi2.ppf(0.95, dof))
+        p_value = float(stats.chi2.sf(chi2[best], dof))
+        position, closest = _position(x, M, sig2, chi2, chi2[best] > chi2_95)
+        placed = position == "within"
+        single = not band.ensemble and band.cycles is not None
+        self.gap_notes(sig2, closest)
+        t_range = _t_range(chi2, band.T)
+        by_uncertainty = self.ranges(chi2)
+        sigma = np.sqrt(sig2[best])
+        out = {
+            "observation": self.obs.name, "run": self.traj.name, "kind": "ensemble" if self.traj.members else "run",
+            "runs": len(band.members), "time": band.time, "metrics": keys, "position": position,
+            "nearest_T": float(band.T[best]) if placed else None,
+            "T_range": t_range if placed else None,
+            "band_T": [float(band.T[0]), float(band.T[-1])],
+            "closest_T": float(band.T[closest]),
+            "nearest_cycle": int(band.cycles[best]) if placed and single else None,
+            "cycle_range": [int(band.cycles[i]) for i in _range_rows(chi2)] if placed and single else None,
+            "run_cycles": [int(band.cycles[0]), int(band.cycles[-1])] if single else None,
+            "chi2": float(chi2[best]), "dof": dof, "chi2_95": chi2_95, "p_value": p_value,
+            "consistent": bool(p_value >= 0.05), "systematics": self.systematics is not None,
+            "T_range_by_uncertainty": by_uncertainty if placed else None,
+            "uncertainty": {
+                "seed_spread": self.seeds_how,
+                "per_metric": {k: {"se_obs": float(self.se_obs[i]), "se_run": _num(self.se_run[i]),
+                                   "sd_seed": float(np.sqrt(self.seed2[best, i])),
+                                   "sys": float(self.sys[i]), "sigma": float(sigma[i])}
+                               for i, k in enumerate(keys)},
+            },
+            "differences": {
+                k: {"observation": float(x[i]), "run": float(M[best, i]), "difference": float(x[i] - M[best, i]),
+                    "sigma": float(sigma[i]), "z": float((x[i] - M[best, i]) / sigma[i])}
+                for i, k in enumerate(keys)
+            },
+            "notes": self.notes,
+        }
+        if self.systematics is not None:
+            out["systematics_variants"] = self.systematics.get("variants", [])
+        return out
 
 
 def compare_observations(a: Observation, b: Observation, *, level: float = 0.95) -> dict:
