@@ -53,9 +53,10 @@ class Field:
     description : str
     json : tuple of str, optional
         Its path in the measure JSON (default ``(key,)``).
-    attr : str, optional
+    attr : str or callable, optional
         The :class:`~crackvision.metrics.MosaicMetrics` attribute holding it
-        (default `key`); ``"junctions.T"`` reads item T of ``junctions``.
+        (default `key`); ``"junctions.T"`` reads item T of ``junctions``; a callable
+        computes it from the MosaicMetrics (whose ``resolution.mosaic`` is the mosaic measured).
     interval : bool
         Whether the metrics carry a confidence interval and standard error of it.
     trajectory : bool
@@ -67,7 +68,7 @@ class Field:
     dimension: str
     description: str
     json: tuple = ()
-    attr: str = ""
+    attr: object = ""
     interval: bool = False
     trajectory: bool = True
     integer: bool = False
@@ -216,7 +217,9 @@ def column_name(key: str, units: str, table: dict | None = None) -> str:
     return f"{key}_{tag}{power if power > 1 else ''}"
 
 
-def _attr(metrics, name: str):
+def _attr(metrics, name):
+    if callable(name):
+        return name(metrics)
     if name.startswith("junctions."):
         return metrics.junctions[name.split(".")[1]]
     if name.startswith("fraction."):
