@@ -393,8 +393,10 @@ class ResultsTable:
     def append(self, row: dict) -> None:
         """Append one row (a whole line, flushed and fsynced); it replaces a held row with its key.
 
-        The replaced row stays in the file, before it, until :meth:`compact`.
+        The replaced row stays in the file, before it, until :meth:`compact`. The table stamps the row with
+        its ``schema_version``.
         """
+        row = {**row, "schema_version": str(SCHEMA_VERSION)}
         before = len(self.rows)
         self._write_line(_csv_line([row.get(k, "") for k in RESULT_COLUMNS]))
         self._replace_rows([{k: row.get(k, "") for k in RESULT_COLUMNS}])
