@@ -337,7 +337,7 @@ class _client:
         else:
             try:
                 self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
-            except (OSError, TimeoutError, ValueError) as exc:
+            except Exception as exc:  # OSError, TimeoutError, ValueError; under load also distributed's own asserts
                 raise ParameterError(f"scheduler {self.scheduler}: cannot be reached ({type(exc).__name__}: "
                                      f"{' '.join(str(exc).split())[:200]}); start it (dask scheduler) or check the "
                                      "address, e.g. tcp://10.0.0.5:8786") from None

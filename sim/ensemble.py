@@ -388,28 +388,9 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
     _check_member_options(options, members, initial=start)
     spec = _spec({k: options[k] for k in sorted(options)}, sweep,
                  [seed0 + j for j in range(int(ensemble))] if initial is None else [], ensemble, initial)
-    if resuming:
-        mine = {k: held.get(k) for k in spec}
-        if json.loads(json.dumps(spec)) != mine:
-            raise InputFileError(f"{out} holds another ensemble (other options, sweep or seeds in its ensemble.json): "
-                                 "give another --out to run this one, or the same options to resume that one")
-    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise InputFileError(f"{out} already exists and is not an ensemble directory: choose another --out")
-    (out / "members").mkdir(parents=True, exist_ok=True)
-    for stale in (out / "members").glob(".*.tmp"):  # a member interrupted in the middle of writing
-        shutil.rmtree(stale, ignore_errors=True)
-    _write_json(out / "ensemble.json", {**spec, "members": members})
-
+    _open_directory(out, spec, members, held if resuming else None)
     result = EnsembleResult(path=out, members=[dict(m) for m in members])
-    status_file = {m["name"]: m for m in (held.get("members", []) if resuming else [])}
-    todo = []
-    for i, m in enumerate(result.members):
-        if (out / "members" / m["name"] / "run.json").is_file():
-            prev = status_file.get(m["name"], {})
-            m.update(status=prev.get("status", "done"), error=prev.get("error"))
-            result.skipped += 1
-        else:
-            todo.append(i)
+    todo = _members_to_run(result, held.get("members", []) if resuming else [])
     done = result.skipped
     tasks = [{"name": result.members[i]["name"], "out": os.fspath(out / "members" / result.members[i]["name"]),
               "seed": result.members[i]["seed"], "animate": animate, "figures": figures,
@@ -443,6 +424,37 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
 
         figure_ensemble_bands(result.summary).savefig(out / "bands.png")
     return result
+
+
+def _open_directory(out: Path, spec: dict, members: list, held: dict | None) -> None:
+    """Make `out` the directory of this ensemble: refuse another ensemble's (`held`, read from it) or other
+    files, drop members interrupted while being written, and record the members in ``ensemble.json``."""
+    if held is not None:
+        mine = {k: held.get(k) for k in spec}
+        if json.loads(json.dumps(spec)) != mine:
+            raise InputFileError(f"{out} holds another ensemble (other options, sweep or seeds in its ensemble.json): "
+                                 "give another --out to run this one, or the same options to resume that one")
+    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise InputFileError(f"{out} already exists and is not an ensemble directory: choose another --out")
+    (out / "members").mkdir(parents=True, exist_ok=True)
+    for stale in (out / "members").glob(".*.tmp"):  # a member interrupted in the middle of writing
+        shutil.rmtree(stale, ignore_errors=True)
+    _write_json(out / "ensemble.json", {**spec, "members": members})
+
+
+def _members_to_run(result: EnsembleResult, recorded: list) -> list:
+    """The indices of the members of `result` that have no complete run directory yet; the others are marked
+    skipped with the status `recorded` in ensemble.json gives them (``done`` if none)."""
+    status = {m["name"]: m for m in recorded}
+    todo = []
+    for i, m in enumerate(result.members):
+        if (result.path / "members" / m["name"] / "run.json").is_file():
+            prev = status.get(m["name"], {})
+            m.update(status=prev.get("status", "done"), error=prev.get("error"))
+            result.skipped += 1
+        else:
+            todo.append(i)
+    return todo
 
 
 def _check_member_options(options: dict, members: list, *, initial=None) -> None:

@@ -3,9 +3,7 @@
 A function over LIMIT lines (its docstring not counted) says why in a docstring paragraph
 starting with "Length:". A name starting with an underscore is used only in the module
 that defines it. ``python tests/test_code_shape.py`` lists both kinds of finding for all of
-crackvision/ and sim/; the tests hold the modules in HELD_LENGTH (the image pipeline, the Mosaic type and its
-construction, rendering, metrics, resolution, I/O, overlays, Gilbert growth) and
-HELD_PRIVATE (the whole tree); the rest of the tree is listed, not yet held.
+crackvision/ and sim/; the tests hold the whole tree to both rules (HELD_LENGTH, HELD_PRIVATE).
 """
 
 from __future__ import annotations
@@ -16,10 +14,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).parent.parent
 LIMIT = 80
-# the modules each rule holds (the rest of the tree is listed by running this file)
-HELD_LENGTH = ["crackvision/image", "crackvision/mosaic.py", "crackvision/planar.py", "crackvision/render.py",
-               "crackvision/metrics.py", "crackvision/resolution.py", "crackvision/io.py", "crackvision/overlay.py",
-               "sim/gilbert.py"]
+# the modules each rule holds
+HELD_LENGTH = ["crackvision", "sim"]  # the whole tree
 HELD_PRIVATE = ["crackvision", "sim"]  # the whole tree
 
 
