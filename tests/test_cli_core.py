@@ -4,11 +4,14 @@ import inspect
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from cli_helpers import console, one_error_line
 
 from crackvision.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_help_lists_commands(capsys):
@@ -98,8 +101,11 @@ def test_help_lists_every_option_with_its_metavar_and_default(command, capsys):
 
 
 def test_shell_completion_script_and_candidates(capsys, monkeypatch):
-    assert main(["--show-completion", "bash"]) == 0
-    script = capsys.readouterr().out
+    # typer detects the shell from the processes above it: run the command from a bash (the "; true" keeps bash
+    # from replacing itself by the command), as a user's terminal would
+    proc = subprocess.run(["bash", "-c", f"'{sys.executable}' -m crackvision --show-completion; true"],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    script = proc.stdout
     assert "complete " in script and "_CRACKVISION_COMPLETE=complete_bash" in script
     monkeypatch.setenv("_CRACKVISION_COMPLETE", "complete_bash")
     for words, cword, expected in (("crackvision me", 1, ["measure"]), ("crackvision measure --pre", 2, ["--preset"]),
