@@ -26,7 +26,7 @@ from shapely.geometry import Polygon, box
 from ..mosaic import Mosaic
 from ..planar import clean_flat_rings
 from .junctions import Rings, corner_xy, junction_corners, label_graph, label_sides
-from .refine import refine_nodes
+from .refine import EdgeFitCache, refine_nodes
 from .repair import repair_refined
 
 __all__ = ["corner_xy", "junction_corners", "label_sides", "mosaic_from_labels", "GraphInfo"]
@@ -109,7 +109,8 @@ def _pull_back_broken(pos, pos_px, labels, rings: Rings, *, rounds: int = 4, **a
 
 def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool = True, scale=1.0,
                        units: str = "px", roi_used: bool = False, grey: np.ndarray | None = None,
-                       merge_width: float | None = None) -> tuple[Mosaic, GraphInfo]:
+                       merge_width: float | None = None,
+                       fit_cache: EdgeFitCache | None = None) -> tuple[Mosaic, GraphInfo]:
     """Build the chord-polygon Mosaic of a cell label image.
 
     Parameters
@@ -136,6 +137,9 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
         Junctions closer than this (pixels of `labels`) are one; default `crack_width`.
         The pipeline passes the width measured at full resolution when the cracks
         are so thin at the working scale that the mask shows them wider.
+    fit_cache : EdgeFitCache, optional
+        Shared by the builds of one photo's label images: the refinement fits again
+        only the edges that changed since an earlier build (the result is the same).
 
     Returns
     -------
@@ -165,7 +169,7 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     if refine:
         kind = g.node_kind
         pos, info.n_nodes_refined = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=w,
-                                                 movable=kind == 0, grey=grey)
+                                                 movable=kind == 0, grey=grey, cache=fit_cache)
         rings, pos, pos_px, n_merged, info.n_nodes_untangled = repair_refined(pos, g.pos, g.rings, kind, limit=wm)
         info.n_nodes_merged += n_merged
         mosaic, good, _, n_back = _pull_back_broken(pos, pos_px, g.labels, rings, **assembly)

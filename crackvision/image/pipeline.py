@@ -27,6 +27,7 @@ resolution.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import re
 import time
@@ -36,6 +37,7 @@ import numpy as np
 
 from ..errors import InputFileError, NoInteriorCellsError, ParameterError
 from .graph import mosaic_from_labels
+from .refine import EdgeFitCache
 from .load import MAX_PIXELS, LoadedImage, load_image
 from .confidence import contrast_to_noise, photo_confidence
 from .mask import crack_mask
@@ -740,11 +742,9 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     sx, sy = FW / ws, FH / hs
     # junctions closer than the merge width are one node: the resolution of this photo's mosaic
     merge_width = cm.crack_width if fine_crack is None else fine_crack * s
-    def build(labels):
-        return mosaic_from_labels(labels, crack_width=cm.crack_width, refine=cfg["refine"],
-                                  scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None,
-                                  grey=cm.dark, merge_width=merge_width)
-
+    build = functools.partial(mosaic_from_labels, crack_width=cm.crack_width, refine=cfg["refine"],
+                              scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None, grey=cm.dark,
+                              merge_width=merge_width, fit_cache=EdgeFitCache())   # rebuilds refit changed edges only
     mosaic, ginfo = build(part.labels)
     seconds["graph"] = time.perf_counter() - t
     t = time.perf_counter()

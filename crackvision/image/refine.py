@@ -20,7 +20,7 @@ import numpy as np
 
 from .junctions import Rings, label_sides
 
-__all__ = ["refine_nodes", "STRAIGHT_TURN", "WEDGE_ANGLE", "CURVED_PX", "FIT_WIDTHS"]
+__all__ = ["refine_nodes", "EdgeFitCache", "STRAIGHT_TURN", "WEDGE_ANGLE", "CURVED_PX", "FIT_WIDTHS"]
 
 # An edge too short to fit borrows the line of the next edge when the crack turns less than
 # this many degrees between them (twice the default corner tolerance τ).
@@ -48,6 +48,57 @@ class _Edges:
     elen: np.ndarray
     point_edge: np.ndarray
     points: np.ndarray
+
+
+class EdgeFitCache:
+    """The lines fitted at edge ends, kept for the next refinement of a similar label image.
+
+    The pipeline builds a photo's mosaic more than once (after removing texture edges,
+    for the primary network): most edges are the same from one build to the next. An
+    edge whose centre-line points and end positions are exactly those of an edge
+    fitted before (with the same crack width and photo) takes that edge's two end
+    lines instead of fitting them again: the result is the same as fitting them. The
+    photo smoothed for the profiles is kept as well.
+
+    Examples
+    --------
+    >>> from crackvision.image.junctions import label_graph
+    >>> lab = np.ones((40, 40), np.int32); lab[:, 20:] = 2; lab[20:, :] = 3
+    >>> g = label_graph(lab)
+    >>> cache = EdgeFitCache()
+    >>> a, _ = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=g.node_kind == 0,
+    ...                     cache=cache)
+    >>> b, _ = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=g.node_kind == 0,
+    ...                     cache=cache)
+    >>> bool((a == b).all()), cache.hits, cache.misses
+    (True, 3, 3)
+    """
+
+    def __init__(self):
+        self._key = None        # (crack width, id of the photo) the fits hold for
+        self._grey = None       # the photo (kept alive, so that its id stays its own)
+        self._blurred = None
+        self._fits: dict[bytes, np.ndarray] = {}
+        self.hits = 0
+        self.misses = 0
+
+    def _use(self, w: float, grey) -> None:
+        """Forget everything when the crack width or the photo is not the one the fits were made for."""
+        key = (w, None if grey is None else id(grey))
+        if key != self._key:
+            self._key, self._grey, self._blurred, self._fits = key, grey, None, {}
+
+    def blurred(self, grey, w: float):
+        """`grey` smoothed at a quarter crack width (float32), computed once."""
+        self._use(w, grey)
+        if self._blurred is None:
+            self._blurred = _profile_image(grey, w)
+        return self._blurred
+
+
+def _profile_image(grey, w: float) -> np.ndarray:
+    """The photo smoothed at a quarter crack width: the image the crack profiles are read from."""
+    return cv2.GaussianBlur(np.asarray(grey, np.float32), (0, 0), max(0.5, w / 4.0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,7 +162,8 @@ class _NormalEquations:
 
 
 def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *, crack_width: float,
-                 movable: np.ndarray, grey: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+                 movable: np.ndarray, grey: np.ndarray | None = None,
+                 cache: EdgeFitCache | None = None) -> tuple[np.ndarray, int]:
     """Move nodes to the intersection of lines fitted to the crack centre lines near them.
 
     Each edge end gets a line fitted to the medial-axis points of the edge between
@@ -141,6 +193,9 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
         The nodes that may move (not on the frame or the ROI edge).
     grey : (H, W) float, optional
         The photo with cracks dark.
+    cache : EdgeFitCache, optional
+        Lines fitted in an earlier call (same `crack_width` and `grey`) for edges that
+        are unchanged are taken from it, and this call's lines are added to it.
 
     Returns
     -------
@@ -162,12 +217,15 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
     [[20.0, 20.0]]
     """
     w = float(crack_width)
+    if cache is not None:
+        cache._use(w, grey)
     if grey is not None:  # profiles are read from the image smoothed at a quarter crack width
-        grey = cv2.GaussianBlur(np.asarray(grey, np.float32), (0, 0), max(0.5, w / 4.0))
+        grey = _profile_image(grey, w) if cache is None else cache.blurred(grey, w)
     edges = _interior_edges(pos, rings, node_sets, labels)
     if edges is None:
         return pos, 0
-    fits = _Fits(pos, edges, _fit_end_lines(pos, edges, w, grey), _fit_start(w), w)
+    lines = _fit_end_lines(pos, edges, w, grey) if cache is None else _cached_end_lines(pos, edges, w, grey, cache)
+    fits = _Fits(pos, edges, lines, _fit_start(w), w)
     eqs = _NormalEquations(len(pos))
     for u, _, nn, c in fits.lines:
         eqs.add(u, nn, c)
@@ -255,6 +313,44 @@ def _fit_end_lines(pos, edges: _Edges, w: float, grey) -> list:
         e_ok = np.flatnonzero(good)
         nn = np.column_stack([-np.sin(theta[e_ok]), np.cos(theta[e_ok])])
         lines.append((end[e_ok], e_ok, nn, np.column_stack([mx[e_ok], my[e_ok]])))
+    return lines
+
+
+def _cached_end_lines(pos, edges: _Edges, w: float, grey, cache: EdgeFitCache) -> list:
+    """:func:`_fit_end_lines`, taking the lines of edges fitted before from `cache` and adding the others.
+
+    An edge is the same as one fitted before when its end positions and its centre-line
+    points (in order) are: the fit of an edge depends on nothing else, so the lines are
+    those :func:`_fit_end_lines` would give.
+    """
+    m = len(edges.ea)
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(edges.point_edge, minlength=m))]).tolist()
+    ends = np.column_stack([pos[edges.ea], pos[edges.eb]])
+    keys = [ends[k].tobytes() + edges.points[bounds[k]:bounds[k + 1]].tobytes() for k in range(m)]
+    fits = cache._fits
+    miss = np.array([k not in fits for k in keys], bool)
+    cache.hits += int(m - miss.sum())
+    cache.misses += int(miss.sum())
+    if miss.any():
+        sub = np.flatnonzero(miss)
+        new_id = np.full(m, -1, np.int64)
+        new_id[sub] = np.arange(len(sub))
+        pid = new_id[edges.point_edge]
+        keep = pid >= 0
+        part = _Edges(edges.ea[sub], edges.eb[sub], edges.elen[sub], pid[keep], edges.points[keep])
+        # per fitted edge: [ok, normal x, y, centre x, y] at ea, then the same at eb
+        rows = np.zeros((len(sub), 10))
+        for j, (_, e_ok, nn, c) in enumerate(_fit_end_lines(pos, part, w, grey)):
+            rows[e_ok, 5 * j] = 1.0
+            rows[e_ok, 5 * j + 1:5 * j + 3] = nn
+            rows[e_ok, 5 * j + 3:5 * j + 5] = c
+        for i, k in enumerate(sub.tolist()):
+            fits[keys[k]] = rows[i]
+    rows = np.array([fits[k] for k in keys]).reshape(m, 10)
+    lines = []
+    for j, end in enumerate((edges.ea, edges.eb)):
+        e_ok = np.flatnonzero(rows[:, 5 * j] > 0)
+        lines.append((end[e_ok], e_ok, rows[e_ok, 5 * j + 1:5 * j + 3], rows[e_ok, 5 * j + 3:5 * j + 5]))
     return lines
 
 
