@@ -447,14 +447,21 @@ def _centre_points(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, half: fl
     """Move points across the crack to the darkness-weighted centre of the crack profile."""
     k = min(int(np.ceil(half * 2)), 16)   # samples every 0.5 px, at most 33 per profile
     t = np.linspace(-half, half, 2 * k + 1)
-    sx = (q[:, 0:1] + normal[:, 0:1] * t[None, :] - 0.5).astype(np.float32)   # pixel centres sit at +0.5
-    sy = (q[:, 1:2] + normal[:, 1:2] * t[None, :] - 0.5).astype(np.float32)
     if len(q) == 0:
         return q, np.zeros(0)
-    chunk = 30000  # cv2.remap takes maps of fewer than 32767 rows
-    v = np.concatenate([cv2.remap(grey, sx[i:i + chunk], sy[i:i + chunk], cv2.INTER_LINEAR,
-                                  borderMode=cv2.BORDER_REPLICATE) for i in range(0, len(sx), chunk)])
-    v = v.astype(np.float64)
+    # in blocks of profiles that stay in the processor's cache (each profile is on its own)
+    out, tot = np.empty_like(q, dtype=np.float64), np.empty(len(q))
+    block = 4096   # cv2.remap takes maps of fewer than 32767 rows
+    for i in range(0, len(q), block):
+        out[i:i + block], tot[i:i + block] = _centre_block(grey, q[i:i + block], normal[i:i + block], t)
+    return out, tot
+
+
+def _centre_block(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, t: np.ndarray):
+    """:func:`_centre_points` on a block of points, with the profile's sample offsets `t`."""
+    sx = (q[:, 0:1] + normal[:, 0:1] * t[None, :] - 0.5).astype(np.float32)   # pixel centres sit at +0.5
+    sy = (q[:, 1:2] + normal[:, 1:2] * t[None, :] - 0.5).astype(np.float32)
+    v = cv2.remap(grey, sx, sy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
     # ground level: a straight line through the means of the outer quarters of
     # the profile, so that shading across the crack does not pull the centre
     q4 = max(1, len(t) // 4)
