@@ -72,26 +72,33 @@ def ridge_scales(crack_width: float) -> tuple[float, ...]:
     return tuple(float(s) for s in np.geomspace(lo, max(hi, lo), 4))
 
 
-def _hessian_line(g: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """σ²-normalised line measure of `g` (valleys positive) at one scale, and cos 2φ, sin 2φ of its direction."""
-    s = cv2.GaussianBlur(g, (0, 0), sigma)
+def _hessian_line(g: np.ndarray, sigma: float, buf: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """σ²-normalised line measure of `g` (valleys positive) at one scale, and cos 2φ, sin 2φ of its direction.
+
+    `buf`: eleven float32 arrays of `g`'s shape to compute in (the results are three of
+    them), so that the scales of :func:`ridge_response` reuse their memory.
+    """
+    if buf is None:
+        buf = [np.empty(g.shape, np.float32) for _ in range(11)]
+    s, dxx, dyy, dxy, half, diff, root, l1, c2, s2, out = buf
+    cv2.GaussianBlur(g, (0, 0), sigma, dst=s)
     # a 3x3 Sobel second derivative is [1, -2, 1] across times [1, 2, 1] along: 4 times d²/dx²
-    dxx = cv2.Sobel(s, cv2.CV_32F, 2, 0, ksize=3, scale=0.25)
-    dyy = cv2.Sobel(s, cv2.CV_32F, 0, 2, ksize=3, scale=0.25)
-    dxy = cv2.Sobel(s, cv2.CV_32F, 1, 1, ksize=3, scale=0.25)
-    half = cv2.addWeighted(dxx, 0.5, dyy, 0.5, 0.0)
-    diff = cv2.addWeighted(dxx, 0.5, dyy, -0.5, 0.0)
-    root = cv2.magnitude(diff, dxy)
-    l1 = cv2.add(half, root)
-    l2 = cv2.max(cv2.subtract(half, root), 0.0)
+    cv2.Sobel(s, cv2.CV_32F, 2, 0, dst=dxx, ksize=3, scale=0.25)
+    cv2.Sobel(s, cv2.CV_32F, 0, 2, dst=dyy, ksize=3, scale=0.25)
+    cv2.Sobel(s, cv2.CV_32F, 1, 1, dst=dxy, ksize=3, scale=0.25)
+    cv2.addWeighted(dxx, 0.5, dyy, 0.5, 0.0, dst=half)
+    cv2.addWeighted(dxx, 0.5, dyy, -0.5, 0.0, dst=diff)
+    cv2.magnitude(diff, dxy, magnitude=root)
+    cv2.add(half, root, dst=l1)
+    l2 = cv2.max(cv2.subtract(half, root, dst=dxx), 0.0, dst=dxx)
     # doubled angle of the direction across the line (the eigenvector of l1)
-    inv_root = 1.0 / cv2.max(root, 1e-12)
-    c2 = cv2.multiply(diff, inv_root)
-    s2 = cv2.multiply(dxy, inv_root)
-    pos = cv2.max(l1, 0.0)
-    ratio = cv2.multiply(l2, 1.0 / cv2.max(pos, 1e-12))
-    blob = cv2.exp(cv2.multiply(ratio, ratio, scale=-0.5 / (BLOB_BETA * BLOB_BETA)))
-    return cv2.multiply(pos, blob, scale=float(sigma * sigma)), c2, s2
+    inv_root = np.divide(1.0, cv2.max(root, 1e-12, dst=dyy), out=dyy)
+    cv2.multiply(diff, inv_root, dst=c2)
+    cv2.multiply(dxy, inv_root, dst=s2)
+    pos = cv2.max(l1, 0.0, dst=l1)
+    ratio = cv2.multiply(l2, np.divide(1.0, cv2.max(pos, 1e-12, dst=s), out=s), dst=l2)
+    blob = cv2.exp(cv2.multiply(ratio, ratio, dst=ratio, scale=-0.5 / (BLOB_BETA * BLOB_BETA)), dst=ratio)
+    return cv2.multiply(pos, blob, dst=out, scale=float(sigma * sigma)), c2, s2
 
 
 def ridge_response(dark: np.ndarray, crack_width: float, *, contrast: float,
@@ -131,8 +138,9 @@ def ridge_response(dark: np.ndarray, crack_width: float, *, contrast: float,
     at = np.full(g.shape, scales[0], np.float32)
     cos2 = np.zeros(g.shape, np.float32)
     sin2 = np.zeros(g.shape, np.float32)
+    buf = [np.empty(g.shape, np.float32) for _ in range(11)]   # one set of work arrays for every scale
     for s in scales:
-        r, c2, s2 = _hessian_line(g, s)
+        r, c2, s2 = _hessian_line(g, s, buf)
         better = cv2.compare(r, best, cv2.CMP_GT)   # 255 where this scale responds more
         cv2.copyTo(r, better, best)
         at[better > 0] = s
@@ -226,14 +234,16 @@ def line_evidence(ridge: RidgeResponse, length: float) -> np.ndarray:
     # (1 - cos 2(across - th)) / 2; the line runs at 90° to the across direction
     half_r = cv2.multiply(R, 0.5)
     rc, rs = cv2.multiply(half_r, ridge.across_cos2), cv2.multiply(half_r, ridge.across_sin2)
+    along, mean = np.empty(R.shape, np.float32), np.empty(R.shape, np.float32)   # reused by every direction
     for k in range(LINE_ORIENTATIONS):
         th = np.pi * k / LINE_ORIENTATIONS
-        along = cv2.subtract(half_r, cv2.addWeighted(rc, float(np.cos(2 * th)), rs, float(np.sin(2 * th)), 0.0))
+        cv2.addWeighted(rc, float(np.cos(2 * th)), rs, float(np.sin(2 * th)), 0.0, dst=along)
+        cv2.subtract(half_r, along, dst=along)
         kernel = np.zeros((side, side), np.float32)
         cv2.line(kernel, (int(round(half - half * np.cos(th))), int(round(half - half * np.sin(th)))),
                  (int(round(half + half * np.cos(th))), int(round(half + half * np.sin(th)))), 1.0, 1, cv2.LINE_AA)
         kernel /= kernel.sum()
-        best = cv2.max(best, cv2.filter2D(along, -1, kernel, borderType=cv2.BORDER_REFLECT))
+        cv2.max(best, cv2.filter2D(along, -1, kernel, dst=mean, borderType=cv2.BORDER_REFLECT), dst=best)
     return best
 
 
