@@ -104,6 +104,14 @@ def texture_level(strength: np.ndarray, mask: np.ndarray, crack_width: float,
     return max(float(np.percentile(vals[::step], SUPPORT_QUANTILE)), MIN_SUPPORT)
 
 
+def _path_cost(strength: np.ndarray, roi: np.ndarray | None, ys: slice, xs: slice) -> np.ndarray:
+    """The path cost 1 / (R + floor) on a window (R the strength clipped to [0, 1]; infinite outside the ROI)."""
+    c = 1.0 / (np.clip(strength[ys, xs], 0.0, 1.0).astype(np.float64) + COST_FLOOR)
+    if roi is not None:
+        c[~roi[ys, xs]] = np.inf
+    return c
+
+
 def join_dead_ends(mask: np.ndarray, strength: np.ndarray, crack_width: float, *, cell_size: float,
                    roi: np.ndarray | None = None, support: float | None = None) -> GapJoins:
     """Join dead-end cracks to the network along supported minimum-cost paths.
@@ -145,6 +153,7 @@ def join_dead_ends(mask: np.ndarray, strength: np.ndarray, crack_width: float, *
     from skimage.graph import MCP, MCP_Geometric
     from skimage.morphology import skeletonize
 
+    strength = np.asarray(strength)
     w = float(crack_width)
     reach = max(3.5 * w, min(0.5 * float(cell_size), MAX_REACH_WIDTHS * w))
     if support is None:
@@ -155,10 +164,6 @@ def join_dead_ends(mask: np.ndarray, strength: np.ndarray, crack_width: float, *
         return GapJoins(mask.copy(), [], 0, reach, support)
     out = mask.astype(np.uint8)   # the joins are drawn into it
     H, W = mask.shape
-    R = np.clip(strength, 0.0, 1.0).astype(np.float64)
-    cost = 1.0 / (R + COST_FLOOR)
-    if roi is not None:
-        cost[~roi] = np.inf
     cos_cone = np.cos(np.deg2rad(CONE_DEGREES))
     rad = int(np.ceil(reach))
     thick = max(1, int(round(w / 2)))
@@ -195,14 +200,14 @@ def join_dead_ends(mask: np.ndarray, strength: np.ndarray, crack_width: float, *
         cand = np.flatnonzero(ahead & far_along)
         if len(cand) == 0:
             continue
-        mcp = MCP_Geometric(cost[y0:y1, x0:x1], fully_connected=True)
+        mcp = MCP_Geometric(_path_cost(strength, roi, slice(y0, y1), slice(x0, x1)), fully_connected=True)
         cum, _ = mcp.find_costs([(r0 - y0, c0 - x0)])
         cc_cost = cum[rr[cand], cc[cand]]
         if not np.isfinite(cc_cost).any():
             continue
         best = cand[int(np.argmin(cc_cost))]
         path = np.asarray(mcp.traceback((rr[best], cc[best])), np.int64)
-        r_path = R[path[:, 0] + y0, path[:, 1] + x0]
+        r_path = np.clip(strength[path[:, 0] + y0, path[:, 1] + x0], 0.0, 1.0).astype(np.float64)
         steps = np.hypot(*np.diff(path, axis=0).T) if len(path) > 1 else np.zeros(0)
         length = float(steps.sum())
         if length > reach * 1.5:
