@@ -404,7 +404,7 @@ def _straight_t(fits: _Fits, borrowed: np.ndarray) -> list:
     bu, bn, bc, bk = bu[order], bn[order], bc[order], bk[order]
     first = np.flatnonzero(np.r_[True, bu[1:] != bu[:-1]])
     count = np.diff(np.r_[first, len(bu)])
-    own = _lines_by_end(lines)
+    own = _EndLines(e.ea, e.eb, lines)
     cos5 = np.cos(np.deg2rad(5.0))
     changes = []
     for i in first[count == 2]:
@@ -413,7 +413,7 @@ def _straight_t(fits: _Fits, borrowed: np.ndarray) -> list:
         if abs(float(np.dot(n1, n2))) < cos5 or abs(float(np.dot(n1, c2 - c1))) > w / 2:
             continue
         for j in (i, i + 1):
-            fit = own.get((x, int(bk[j])))
+            fit = own.get(x, int(bk[j]))
             if fit is None and borrowed[x]:
                 continue          # an unplaced node already took this line
             changes.append((x, fit, bn[j], bc[j]))
@@ -525,13 +525,34 @@ def _wedge_angles(pos, lines) -> tuple[np.ndarray, np.ndarray]:
     return phi, bis
 
 
-def _lines_by_end(lines) -> dict:
-    """The fitted lines keyed by edge end: (node, edge) -> (unit normal, centre)."""
-    out = {}
-    for u, e, nn, c in lines:
-        for x, k, n1, c1 in zip(u.tolist(), e.tolist(), nn, c):
-            out[(x, k)] = (n1, c1)
-    return out
+class _EndLines:
+    """The fitted lines keyed by edge end: ``get(node, edge)`` -> (unit normal, centre), or None.
+
+    Each of `lines` is (node (L,), edge (L,), normal (L, 2), centre (L, 2)), the node one
+    end of its edge; a later line for the same end replaces an earlier one.
+    """
+
+    def __init__(self, ea: np.ndarray, eb: np.ndarray, lines):
+        self.ea, self.eb = np.asarray(ea), np.asarray(eb)
+        self.row = np.full((len(self.ea), 2), -1, np.int64)   # per edge: the line at ea, at eb (-1: none)
+        off = 0
+        for u, e, _, _ in lines:
+            e = np.asarray(e, np.int64)
+            side = (np.asarray(u) != self.ea[e]).astype(np.int64)
+            self.row[e, side] = off + np.arange(len(e))
+            off += len(e)
+        self.nn = np.concatenate([np.reshape(x[2], (-1, 2)) for x in lines]) if lines else np.zeros((0, 2))
+        self.c = np.concatenate([np.reshape(x[3], (-1, 2)) for x in lines]) if lines else np.zeros((0, 2))
+
+    def index(self, x: int, k: int) -> int:
+        """Row of the line at node `x` of edge `k` in ``nn`` and ``c``; -1 if none."""
+        if self.ea[k] == x:
+            return int(self.row[k, 0])
+        return int(self.row[k, 1]) if self.eb[k] == x else -1
+
+    def get(self, x: int, k: int):
+        r = self.index(x, k)
+        return None if r < 0 else (self.nn[r], self.c[r])
 
 
 def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
@@ -566,38 +587,44 @@ def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
     edges : (L,) int
         The short edge each line is borrowed for.
     """
-    have = _lines_by_end(lines)
-    inc: dict[int, list[int]] = {}
-    for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
-        inc.setdefault(a, []).append(k)
-        inc.setdefault(b, []).append(k)
+    have = _EndLines(ea, eb, lines)
+    # the edges at each node, in edge order
+    ends = np.column_stack([ea, eb]).ravel()
+    o = np.argsort(ends, kind="stable")
+    inc_edge = (o // 2).tolist()
+    inc_ptr = np.searchsorted(ends[o], np.arange(len(pos) + 1)).tolist()
     cos_max = -np.cos(np.deg2rad(max_turn))
     out_u, out_k, out_n, out_c = [], [], [], []
-    for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
-        for x, y in ((a, b), (b, a)):
-            if (x, k) in have or not unplaced[x]:
+    # the ends without a line of their own whose node is unplaced, edge by edge (ea's end first)
+    wants = (have.row < 0) & np.asarray(unplaced, bool)[np.column_stack([ea, eb])]
+    for k, side in np.argwhere(wants).tolist():
+        x, y = (int(ea[k]), int(eb[k])) if side == 0 else (int(eb[k]), int(ea[k]))
+        if have.index(x, k) >= 0:   # the other end is the same node, and has a line
+            continue
+        d = pos[x] - pos[y]
+        dn = np.hypot(*d)
+        if dn == 0:
+            continue
+        best, line = cos_max, None
+        for k2 in inc_edge[inc_ptr[y]:inc_ptr[y + 1]]:
+            if k2 == k:
                 continue
-            d = pos[x] - pos[y]
-            dn = np.hypot(*d)
-            if dn == 0:
+            r2 = have.index(y, k2)
+            if r2 < 0:
                 continue
-            best, line = cos_max, None
-            for k2 in inc.get(y, ()):
-                if k2 == k or (y, k2) not in have:
-                    continue
-                n2, c2 = have[(y, k2)]
-                t = np.array([n2[1], -n2[0]])
-                z = ea[k2] if eb[k2] == y else eb[k2]
-                if np.dot(t, pos[z] - pos[y]) < 0:
-                    t = -t
-                cosang = float(np.dot(t, d)) / dn
-                if cosang < best:
-                    best, line = cosang, (n2, c2)
-            if line is not None and abs(np.dot(line[0], pos[x] - line[1])) <= dn:
-                out_u.append(x)
-                out_k.append(k)
-                out_n.append(line[0])
-                out_c.append(line[1])
+            n2, c2 = have.nn[r2], have.c[r2]
+            t = np.array([n2[1], -n2[0]])
+            z = ea[k2] if eb[k2] == y else eb[k2]
+            if np.dot(t, pos[z] - pos[y]) < 0:
+                t = -t
+            cosang = float(np.dot(t, d)) / dn
+            if cosang < best:
+                best, line = cosang, (n2, c2)
+        if line is not None and abs(np.dot(line[0], pos[x] - line[1])) <= dn:
+            out_u.append(x)
+            out_k.append(k)
+            out_n.append(line[0])
+            out_c.append(line[1])
     if not out_u:
         return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, np.int64)
     return np.asarray(out_u, np.int64), np.asarray(out_n), np.asarray(out_c), np.asarray(out_k, np.int64)
