@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import ndimage as ndi
 
 from ..errors import NoInteriorCellsError, ParameterError
 from .skeleton import CellPartition
@@ -184,13 +183,13 @@ def _spots(P: np.ndarray, smooth: np.ndarray, background: float, fy: np.ndarray,
     """
     ins = np.where(band, smooth, 0.0)
     level = max(REGULARITY_PACKING * background, 0.1 * float(ins.max()))   # and a tenth of the strongest
-    top = (ins == ndi.maximum_filter(ins, size=3, mode="nearest")) & band & (ins >= level)
+    top = (ins == _max3(ins)) & band & (ins >= level)
     ry, rx = np.nonzero(top)
     theta = np.degrees(np.arctan2(fy[ry, 0], fx[0, rx])) % 180.0
     apart = np.abs(theta[:, None] - theta[None, :]) % 180.0
     two_d = bool((np.minimum(apart, 180.0 - apart) >= 30.0).any())
     inb = np.where(band, P, 0.0)
-    peak = (inb == ndi.maximum_filter(inb, size=3, mode="nearest")) & band & (inb >= inb.max() / 3.0)
+    peak = (inb == _max3(inb)) & band & (inb >= inb.max() / 3.0)
     rows, cols = np.nonzero(peak)
     order = np.argsort(inb[rows, cols])[::-1][:6]
     rows, cols = rows[order], cols[order]
@@ -213,6 +212,11 @@ def _spots(P: np.ndarray, smooth: np.ndarray, background: float, fy: np.ndarray,
     if not f:
         return float("nan"), False
     return float(np.average(f, weights=wt)), two_d
+
+
+def _max3(a: np.ndarray) -> np.ndarray:
+    """The maximum over each 3 x 3 neighbourhood, the border repeated (scipy maximum_filter, mode "nearest")."""
+    return cv2.dilate(np.ascontiguousarray(a), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
 
 
 def _first_peak(reg: np.ndarray) -> int:
@@ -549,6 +553,8 @@ def packing_partition(grey, *, roi=None, cell_size: float | None = None) -> Pack
             labels[~r0] = 0
             hole = r0 & (labels == 0)   # ROI pixels the reduced ROI missed: the nearest cell's
             if hole.any():
+                from scipy import ndimage as ndi
+
                 idx = ndi.distance_transform_edt(labels == 0, return_distances=False, return_indices=True)
                 labels[hole] = labels[idx[0][hole], idx[1][hole]]
     labels, areas = _relabel(labels)
@@ -591,6 +597,8 @@ def _split_and_merge(labels: np.ndarray, land: np.ndarray, d: float) -> tuple[np
     big = big[big > 0]
     n_split = 0
     if len(big):
+        from scipy import ndimage as ndi
+
         objs = ndi.find_objects(labels)
         nxt = n + 1
         for f in big:
