@@ -458,19 +458,27 @@ def _centre_points(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, half: fl
 
 
 def _centre_block(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, t: np.ndarray):
-    """:func:`_centre_points` on a block of points, with the profile's sample offsets `t`."""
-    sx = (q[:, 0:1] + normal[:, 0:1] * t[None, :] - 0.5).astype(np.float32)   # pixel centres sit at +0.5
-    sy = (q[:, 1:2] + normal[:, 1:2] * t[None, :] - 0.5).astype(np.float32)
+    """:func:`_centre_points` on a block of points, with the profile's sample offsets `t` (computed in place)."""
+    tmp = np.multiply(normal[:, 0:1], t[None, :])
+    tmp += q[:, 0:1]
+    tmp -= 0.5                                   # pixel centres sit at +0.5
+    sx = tmp.astype(np.float32)
+    np.multiply(normal[:, 1:2], t[None, :], out=tmp)
+    tmp += q[:, 1:2]
+    tmp -= 0.5
+    sy = tmp.astype(np.float32)
     v = cv2.remap(grey, sx, sy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
     # ground level: a straight line through the means of the outer quarters of
     # the profile, so that shading across the crack does not pull the centre
     q4 = max(1, len(t) // 4)
     left, right = v[:, :q4].mean(axis=1), v[:, -q4:].mean(axis=1)
     tl, tr = t[:q4].mean(), t[-q4:].mean()
-    base = left[:, None] + (right - left)[:, None] * ((t[None, :] - tl) / (tr - tl))
-    wt = np.maximum(base - v, 0.0)
+    np.multiply((right - left)[:, None], (t[None, :] - tl) / (tr - tl), out=tmp)
+    tmp += left[:, None]                         # the ground line under the profile
+    np.subtract(tmp, v, out=tmp)
+    wt = np.maximum(tmp, 0.0, out=tmp)           # the darkness below it
     tot = wt.sum(axis=1)
-    off = np.where(tot > 0, (wt * t[None, :]).sum(axis=1) / np.maximum(tot, 1e-12), 0.0)
+    off = np.where(tot > 0, np.multiply(wt, t[None, :], out=v).sum(axis=1) / np.maximum(tot, 1e-12), 0.0)
     return q + normal * off[:, None], tot
 
 
