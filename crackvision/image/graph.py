@@ -45,6 +45,7 @@ class GraphInfo:
     stages: dict = field(default_factory=dict)
     labels: np.ndarray | None = None        # the label image the mosaic was built from (after absorptions)
     cell_labels: np.ndarray | None = None   # (F,) the label of each cell of the mosaic
+    sides: tuple | None = None              # label_sides(labels) when the refinement computed it, for the tracing
 
 
 def _touching_frame(labels: np.ndarray) -> np.ndarray:
@@ -168,8 +169,9 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     assembly = dict(scale=scale, roi_used=roi_used, units=units)
     if refine:
         kind = g.node_kind
+        info.sides = label_sides(g.labels)
         pos, info.n_nodes_refined = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=w,
-                                                 movable=kind == 0, grey=grey, cache=fit_cache)
+                                                 movable=kind == 0, grey=grey, cache=fit_cache, sides=info.sides)
         rings, pos, pos_px, n_merged, info.n_nodes_untangled = repair_refined(pos, g.pos, g.rings, kind, limit=wm)
         info.n_nodes_merged += n_merged
         mosaic, good, _, n_back = _pull_back_broken(pos, pos_px, g.labels, rings, **assembly)

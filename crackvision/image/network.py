@@ -111,7 +111,7 @@ class CrackNetwork:
 
 def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: np.ndarray,
                   strength: np.ndarray | None = None, ridge_scale: np.ndarray | None = None, scale=1.0,
-                  crack_width: float = 1.0) -> CrackNetwork:
+                  crack_width: float = 1.0, sides: tuple | None = None) -> CrackNetwork:
     """Trace every edge of a mosaic built from `labels` along its crack.
 
     Parameters
@@ -134,6 +134,9 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
         Mosaic units per pixel of `labels`.
     crack_width : float
         w, pixels of `labels`: the paths are smoothed over w.
+    sides : tuple, optional
+        ``label_sides(labels)`` (:func:`~crackvision.image.junctions.label_sides`), when the
+        caller has it (:attr:`GraphInfo.sides`).
 
     Returns
     -------
@@ -167,7 +170,7 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     e_lo, e_hi = np.minimum(elab[:, 0], elab[:, 1]), np.maximum(elab[:, 0], elab[:, 1])
     nl = int(max(labels.max(), cell_labels.max() if len(cell_labels) else 0)) + 1
     e_key = e_lo * nl + e_hi
-    xy, pa, pb, lo, hi = label_sides(labels)
+    xy, pa, pb, lo, hi = label_sides(labels) if sides is None else sides
     p_key = lo * nl + hi
     if ridge_scale is not None:
         rs = ridge_scale.ravel()

@@ -522,7 +522,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
                                        scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
     _require_interior(mosaic, im.source)
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
-                        crack_width=wall)
+                        crack_width=wall, sides=ginfo.sides)
     net, report = crack_generations(mosaic, net)
     report["level_mosaics"] = {}
     seconds["graph"] = time.perf_counter() - t
@@ -568,8 +568,10 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     rscale = None if evidence is None else evidence.ridge.scale
 
     def trace(m, g):
-        return trace_network(m, g.labels, g.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
-                             scale=scale, crack_width=cm.crack_width)
+        net = trace_network(m, g.labels, g.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
+                            scale=scale, crack_width=cm.crack_width, sides=g.sides)
+        g.sides = None   # traced: no longer needed
+        return net
 
     def without(g, net, remove):
         """The mosaic, GraphInfo and network with the cells across the removed edges merged."""

@@ -163,7 +163,7 @@ class _NormalEquations:
 
 def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *, crack_width: float,
                  movable: np.ndarray, grey: np.ndarray | None = None,
-                 cache: EdgeFitCache | None = None) -> tuple[np.ndarray, int]:
+                 cache: EdgeFitCache | None = None, sides: tuple | None = None) -> tuple[np.ndarray, int]:
     """Move nodes to the intersection of lines fitted to the crack centre lines near them.
 
     Each edge end gets a line fitted to the medial-axis points of the edge between
@@ -196,6 +196,8 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
     cache : EdgeFitCache, optional
         Lines fitted in an earlier call (same `crack_width` and `grey`) for edges that
         are unchanged are taken from it, and this call's lines are added to it.
+    sides : tuple, optional
+        ``label_sides(labels)`` (:func:`~crackvision.image.junctions.label_sides`), when the caller has it.
 
     Returns
     -------
@@ -221,7 +223,7 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
         cache._use(w, grey)
     if grey is not None:  # profiles are read from the image smoothed at a quarter crack width
         grey = _profile_image(grey, w) if cache is None else cache.blurred(grey, w)
-    edges = _interior_edges(pos, rings, node_sets, labels)
+    edges = _interior_edges(pos, rings, node_sets, labels, sides)
     if edges is None:
         return pos, 0
     lines = _fit_end_lines(pos, edges, w, grey) if cache is None else _cached_end_lines(pos, edges, w, grey, cache)
@@ -259,9 +261,9 @@ def _fit_start(w: float) -> float:
     return 0.75 * w + 1.0
 
 
-def _interior_edges(pos, rings: Rings, node_sets, labels) -> _Edges | None:
+def _interior_edges(pos, rings: Rings, node_sets, labels, sides=None) -> _Edges | None:
     """The edges between two cells (a, b, and the neighbour across) each once, with their centre-line points."""
-    pts, _, _, lo, hi = label_sides(labels)
+    pts, _, _, lo, hi = label_sides(labels) if sides is None else sides
     key = lo * np.int64(2**31) + hi
     o = np.argsort(key, kind="stable")
     key_s, pts_s = key[o], pts[o]
