@@ -110,7 +110,7 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     ground = m == 0
     if roi is not None:
         ground &= roi
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(ground.astype(np.uint8), connectivity=4)
+    _, lab, stats, _ = cv2.connectedComponentsWithStats(ground.astype(np.uint8), connectivity=4)
     areas = stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
     if len(areas) == 0:
         raise NoInteriorCellsError("the cracks enclose no cell: no closed polygon was found in the image")
@@ -130,13 +130,7 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
     tiny = np.flatnonzero(~resolved & (areas >= np.pi * w * w))   # could hold a disk 2 w across
     if len(small) or len(tiny):
         depth = cv2.distanceTransform(ground.astype(np.uint8), cv2.DIST_L2, 5)
-        look = np.zeros(n, bool)
-        look[small + 1] = True
-        look[tiny + 1] = True
-        flat = lab.ravel()
-        pix = np.flatnonzero(look[flat])
-        inscribed = np.zeros(n)
-        np.maximum.at(inscribed, flat[pix], depth.ravel()[pix])
+        inscribed = _deepest(depth, lab, stats, np.concatenate([small, tiny]) + 1)
         resolved[small] = inscribed[small + 1] >= radius
         resolved[tiny] = inscribed[tiny + 1] >= COMPACT_WIDTHS * w / 2
     # regions cut by the frame may be thin slivers of real cells; keep them unless tiny
@@ -164,6 +158,16 @@ def partition_cells(mask: np.ndarray, *, crack_width: float, roi: np.ndarray | N
         raise NoInteriorCellsError("the cracks enclose no cell inside the region of interest")
     ground_areas = areas[keep[1:]]
     return CellPartition(labels, n_cells, float(np.sqrt(np.median(cell_areas))), stages, ground_areas)
+
+
+def _deepest(depth: np.ndarray, lab: np.ndarray, stats: np.ndarray, regions: np.ndarray) -> np.ndarray:
+    """(n,) the largest `depth` inside each of the labelled `regions` (0 elsewhere), each read on its bounding box."""
+    inscribed = np.zeros(len(stats))
+    for k in np.unique(regions).tolist():
+        x, y, wd, ht = stats[k, :4]
+        box = lab[y:y + ht, x:x + wd] == k
+        inscribed[k] = max(0.0, float(depth[y:y + ht, x:x + wd][box].max()))
+    return inscribed
 
 
 def _bridged(mask, w, *, ridge, support, cell_size, roi) -> tuple[np.ndarray, str]:
