@@ -558,32 +558,72 @@ def network_for(mosaic, network: CrackNetwork, input_cells=None) -> CrackNetwork
     edges = np.asarray(mosaic.edges, np.int64)
     ecells = np.asarray(mosaic.edge_cells, np.int64)
     cells = ecells if input_cells is None else np.where(ecells >= 0, np.asarray(input_cells)[np.maximum(ecells, 0)], -1)
-    src = np.asarray(network.edge_cells, np.int64)
-    lookup: dict = {}
-    for k, (a, b) in enumerate(src.tolist()):
-        lookup.setdefault((min(a, b), max(a, b)), []).append(k)
     nodes = np.asarray(mosaic.nodes)
     E = len(edges)
+    k, flip = _counterparts(nodes, edges, cells, network)
     width = np.full(E, np.nan)
     ridge = np.full(E, np.nan)
     gen = np.where((ecells < 0).any(axis=1), 0, 1).astype(np.int64)
-    coords, offsets = [], [0]
-    for e, ((u, v), (a, b)) in enumerate(zip(edges.tolist(), cells.tolist())):
-        pu, pv = nodes[u], nodes[v]
-        cand = lookup.get((min(a, b), max(a, b)), [])
-        path = np.vstack([pu, pv])
-        if cand:
-            mid = 0.5 * (pu + pv)
-            k = cand[0] if len(cand) == 1 else min(cand, key=lambda c: float(np.hypot(*(network.path(c).mean(axis=0) - mid))))
-            q = network.path(k)
-            if np.hypot(*(q[0] - pu)) + np.hypot(*(q[-1] - pv)) > np.hypot(*(q[-1] - pu)) + np.hypot(*(q[0] - pv)):
-                q = q[::-1]
-            path = np.vstack([pu, q[1:-1], pv])
-            width[e], ridge[e], gen[e] = network.width[k], network.ridge[k], network.generation[k]
-        coords.append(path)
-        offsets.append(offsets[-1] + len(path))
-    return CrackNetwork(edges, ecells, np.concatenate(coords) if coords else np.zeros((0, 2)),
-                        np.asarray(offsets, np.int64), width, ridge, gen)
+    has = k >= 0
+    width[has], ridge[has], gen[has] = (np.asarray(a)[k[has]] for a in (network.width, network.ridge,
+                                                                          network.generation))
+    # each path: the edge's first node, the counterpart's inner points (reversed where it runs the
+    # other way), the edge's last node
+    src_off = np.asarray(network.path_offsets, np.int64)
+    n_in = np.where(has, np.maximum(src_off[k + 1] - src_off[k] - 2, 0), 0)
+    offsets = np.concatenate([[0], np.cumsum(n_in + 2)]).astype(np.int64)
+    coords = np.empty((int(offsets[-1]), 2))
+    coords[offsets[:-1]] = nodes[edges[:, 0]]
+    coords[offsets[1:] - 1] = nodes[edges[:, 1]]
+    e_of = np.repeat(np.arange(E), n_in)
+    j = np.arange(int(n_in.sum())) - np.repeat(np.cumsum(n_in) - n_in, n_in)
+    ke = k[e_of]
+    src = np.where(flip[e_of], src_off[ke + 1] - 2 - j, src_off[ke] + 1 + j)
+    coords[offsets[e_of] + 1 + j] = np.asarray(network.path_coords)[src]
+    return CrackNetwork(edges, ecells, coords, offsets, width, ridge, gen)
+
+
+def _counterparts(nodes, edges, cells, network: CrackNetwork) -> tuple[np.ndarray, np.ndarray]:
+    """For each edge (E,): the network's edge between the same two cells (-1: none), and whether its path runs
+    from the edge's last node to its first (nearer that way round).
+
+    Of several edges between the same cells, the first whose path's mean point lies
+    nearest the edge's midpoint.
+    """
+    src = np.asarray(network.edge_cells, np.int64)
+    E = len(edges)
+    k = np.full(E, -1, np.int64)
+    if E == 0 or len(src) == 0:
+        return k, np.zeros(E, bool)
+    big = int(max(src.max(), cells.max(), 0)) + 2
+
+    def key(pairs):
+        return (pairs.min(axis=1) + 1) * big + (pairs.max(axis=1) + 1)
+
+    order = np.argsort(key(src), kind="stable")
+    sorted_keys = key(src)[order]
+    want = key(cells)
+    first = np.searchsorted(sorted_keys, want, "left")
+    count = np.searchsorted(sorted_keys, want, "right") - first
+    one = count == 1
+    k[one] = order[first[one]]
+    for e in np.flatnonzero(count > 1).tolist():
+        cand = order[first[e]:first[e] + count[e]].tolist()
+        mid = 0.5 * (nodes[edges[e, 0]] + nodes[edges[e, 1]])
+        k[e] = min(cand, key=lambda c: float(np.hypot(*(network.path(c).mean(axis=0) - mid))))
+    has = k >= 0
+    off = np.asarray(network.path_offsets, np.int64)
+    pc = np.asarray(network.path_coords)
+    q0, q1 = pc[off[k[has]]], pc[off[k[has] + 1] - 1]
+    pu, pv = nodes[edges[has, 0]], nodes[edges[has, 1]]
+
+    def dist(a, b):
+        d = a - b
+        return np.hypot(d[:, 0], d[:, 1])
+
+    flip = np.zeros(E, bool)
+    flip[has] = dist(q0, pu) + dist(q1, pv) > dist(q1, pu) + dist(q0, pv)
+    return k, flip
 
 
 def traced_cells(mosaic, network: CrackNetwork) -> tuple[np.ndarray, np.ndarray]:
