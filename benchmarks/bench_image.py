@@ -40,7 +40,9 @@ Usage::
         [--formats jpg png tif] [--scenes honeycomb voronoi voronoi_thin voronoi_90px voronoi_50px]
 
 Prints a Markdown table (docs/performance.md quotes it), then the ratios to the floor
-with the targets per (scene, MP, format), and the pipeline's own stage times (the
+with the targets per (scene, MP, format), in wall-clock and in CPU seconds (user + system
+of every thread of the process, which other work on a shared machine disturbs less than
+the wall clock), and the pipeline's own stage times (the
 ``seconds`` of the JSON, of the fastest run) per preset. The load average
 (/proc/loadavg) is printed before and after the run.
 """
@@ -81,17 +83,18 @@ WRAP = ("import resource, subprocess, sys, time\n"
         "t = time.perf_counter()\n"
         "r = subprocess.run(sys.argv[1:], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)\n"
         "dt = time.perf_counter() - t\n"
-        "sys.stderr.write(f'{dt} {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss} {r.returncode}\\n')\n"
+        "u = resource.getrusage(resource.RUSAGE_CHILDREN)\n"
+        "sys.stderr.write(f'{dt} {u.ru_maxrss} {r.returncode} {u.ru_utime + u.ru_stime}\\n')\n"
         "sys.stdout.buffer.write(r.stdout)\n")
 
 
-def timed(cmd: list[str]) -> tuple[float, float, str]:
-    """Wall seconds, peak RSS (MB) and stdout of one child process."""
+def timed(cmd: list[str]) -> tuple[float, float, str, float]:
+    """Wall seconds, peak RSS (MB), stdout and CPU seconds (user + system, all threads) of one child process."""
     p = subprocess.run([sys.executable, "-c", WRAP, *cmd], capture_output=True)
-    dt, rss, code = p.stderr.decode().strip().splitlines()[-1].split()
+    dt, rss, code, cpu = p.stderr.decode().strip().splitlines()[-1].split()
     if int(code) != 0:
         raise RuntimeError(f"{cmd} failed")
-    return float(dt), float(rss) / 1024.0, p.stdout.decode()
+    return float(dt), float(rss) / 1024.0, p.stdout.decode(), float(cpu)
 
 
 #: Target ratio to the floor per preset (issue 3).
@@ -192,24 +195,25 @@ def main(argv=None):
             for fmt in args.formats:
                 path = os.path.join(out, f"{name}_{mp:g}mp.{fmt}")
                 cv2.imwrite(path, img, FORMATS[fmt])
-                floor = min(timed([sys.executable, "-c", FLOOR, path])[0] for _ in range(args.repeat))
+                floor, _, _, floor_cpu = min(timed([sys.executable, "-c", FLOOR, path]) for _ in range(args.repeat))
                 floor_rss = timed([sys.executable, "-c", FLOOR, path])[1]
                 print(f"  {name} {mp:g} MP {fmt} ({os.path.getsize(path) / 1e6:.1f} MB file, {mos.n_cells} cells "
                       f"{cell_px:.1f} px across, cracks {crack:.1f} px): floor {floor:.2f} s", file=sys.stderr)
                 rows.append(dict(scene=name, mp=mp, fmt=fmt, preset="floor", seconds=floor, ratio=1.0, rss=floor_rss,
-                                 err={}, cells=None, true_cells=ref0["cells"]))
+                                 cpu=floor_cpu, cpu_ratio=1.0, err={}, cells=None, true_cells=ref0["cells"]))
                 for preset in args.presets:
                     best = None
                     for _ in range(args.repeat):
-                        dt, rss, text = timed([sys.executable, "-m", "crackvision.cli", "measure", path, "--json",
-                                               "--preset", preset])
-                        if best is None or dt < best[0]:
-                            best = (dt, rss, text)
-                    dt, rss, text = best
+                        run = timed([sys.executable, "-m", "crackvision.cli", "measure", path, "--json",
+                                     "--preset", preset])
+                        if best is None or run[0] < best[0]:
+                            best = run
+                    dt, rss, text, cpu = best
                     d = json.loads(text)
                     res = d["resolution"]
                     ref = reference(truth, res["r_min"], refs)
                     rows.append(dict(scene=name, mp=mp, fmt=fmt, preset=preset, seconds=dt, ratio=dt / floor, rss=rss,
+                                     cpu=cpu, cpu_ratio=cpu / floor_cpu,
                                      err=delta(d, ref, KEYS), err0=delta(d, ref0, KEYS0), cells=d["cells"],
                                      true_cells=ref["cells"], true_cells0=ref0["cells"], crack=crack,
                                      scale=d["working_scale"], r_px=res["px"], r_w=res["crack_widths"],
@@ -239,17 +243,21 @@ def main(argv=None):
 
 
 def print_targets(rows, presets):
-    """Per (scene, MP, format): the floor's seconds and each preset's ratio to it, with its target."""
-    print()
-    print("| scene | MP | format | floor s | " + " | ".join(f"{p} × floor (target)" for p in presets) + " |")
-    print("|---|---|---|---|" + "---|" * len(presets))
+    """Per (scene, MP, format): the floor's seconds and each preset's ratio to it, with its target; then the
+    same with CPU seconds (user + system of all threads), which a machine shared with other work disturbs less."""
     groups = {}
     for r in rows:
         groups.setdefault((r["scene"], r["mp"], r["fmt"]), {})[r["preset"]] = r
-    for (scene, mp, fmt), g in groups.items():
-        cells = [f"{g[p]['ratio']:.2f} ({mark(p, g[p]['ratio'])})".replace(" ()", "") if p in g else ""
-                 for p in presets]
-        print(f"| {scene} | {mp:g} | {fmt} | {g['floor']['seconds']:.2f} | " + " | ".join(cells) + " |")
+    for what, s_key, r_key in (("", "seconds", "ratio"), ("CPU ", "cpu", "cpu_ratio")):
+        print()
+        print(f"| scene | MP | format | floor {what}s | "
+              + " | ".join(f"{p} {what}× floor" + ("" if what else " (target)") for p in presets) + " |")
+        print("|---|---|---|---|" + "---|" * len(presets))
+        for (scene, mp, fmt), g in groups.items():
+            # the targets are for the wall clock: CPU ratios are printed bare
+            cells = [(f"{g[p][r_key]:.2f}" + ("" if what else f" ({mark(p, g[p][r_key])})")).replace(" ()", "")
+                     if p in g else "" for p in presets]
+            print(f"| {scene} | {mp:g} | {fmt} | {g['floor'][s_key]:.2f} | " + " | ".join(cells) + " |")
 
 
 def print_stages(rows):
