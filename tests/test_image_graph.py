@@ -279,3 +279,59 @@ def test_histogram_median_is_numpys_median(n):
     for seed in range(20):
         a = np.random.default_rng(seed).integers(0, 256, n)
         assert _hist_median(np.bincount(a, minlength=256)) == np.median(a)
+
+
+def test_rebuild_with_the_fit_cache_places_the_nodes_of_a_fresh_build():
+    """A rebuild after merging two cells refits only the edges that changed, and its nodes are
+    exactly those of a build from scratch (the cache holds fits, not approximations)."""
+    from crackvision.image.network import merge_cells_across
+    from crackvision.image.refine import EdgeFitCache
+    from crackvision.synth import poisson_voronoi
+
+    img, _ = render_mosaic(poisson_voronoi(40, size=(240.0, 200.0), rng=3), crack_width=4, blur=1.0, rng=1)
+    grey = img.astype(np.float32) / 255.0   # cracks dark
+    part = partition_cells(grey < 0.5, crack_width=4.0)
+    cache = EdgeFitCache()
+    m1, g1 = mosaic_from_labels(part.labels, crack_width=4.0, grey=grey, fit_cache=cache)
+    first = cache.misses
+    inner = np.flatnonzero((m1.edge_cells >= 0).all(axis=1))
+    remove = np.zeros(len(m1.edges), bool)
+    remove[inner[len(inner) // 2]] = True
+    merged = merge_cells_across(g1.labels, g1.cell_labels, m1.edge_cells, remove)
+    m2, _ = mosaic_from_labels(merged, crack_width=4.0, grey=grey, fit_cache=cache)
+    m3, _ = mosaic_from_labels(merged, crack_width=4.0, grey=grey)
+    assert np.array_equal(m2.nodes, m3.nodes) and np.array_equal(m2.cell_nodes, m3.cell_nodes)
+    assert m2.n_cells == m1.n_cells - 1
+    # only the edges that change are fitted again: the removed edge's two junctions go, and the
+    # two pairs of edges that met there become two edges (a handful, not the mosaic's ~100)
+    assert first > 50 and 0 < cache.misses - first <= 12 and cache.hits >= first - 12
+
+
+def test_network_for_turns_a_reversed_path_and_picks_the_nearest_of_two_counterparts():
+    """Each edge takes the traced path of the network's edge between the same cells, turned to run from
+    its first node to its last; of two such edges, the one whose path lies nearest the chord."""
+    from crackvision.image.network import CrackNetwork, network_for
+
+    m = square_lattice(2, 2)
+    e = 3                                    # nodes 1 -> 4, between cells 1 and 0
+    a, b = m.nodes[m.edges[e, 0]], m.nodes[m.edges[e, 1]]
+    bow = 0.5 * (a + b) + [0.1, 0.0]
+    chords = CrackNetwork.of_chords(m)
+    paths = chords.paths
+    # the network's edge e runs the other way (4 -> 1) through the bow; a decoy between the same
+    # two cells, listed first, lies far off the chord
+    paths[e] = np.array([b, bow, a])
+    decoy = np.array([a + [0.9, 0.0], b + [0.9, 0.0]])
+    paths = [decoy] + paths
+    sizes = np.array([len(p) for p in paths])
+    width = np.arange(len(paths), dtype=float)
+    net = CrackNetwork(np.vstack([m.edges[e], m.edges]), np.vstack([m.edge_cells[e], m.edge_cells]),
+                       np.concatenate(paths), np.concatenate([[0], np.cumsum(sizes)]), width, width.copy(),
+                       np.ones(len(paths), np.int64))
+    out = network_for(m, net)
+    assert np.array_equal(out.path(e), np.array([a, bow, b]))
+    assert out.width[e] == width[e + 1]          # the bowed edge's, not the decoy's
+    for k in range(len(m.edges)):                # every other edge keeps its chord
+        if k != e:
+            assert np.array_equal(out.path(k), m.nodes[m.edges[k]])
+            assert out.width[k] == k + 1
