@@ -112,9 +112,29 @@ class CrackNetwork:
                             self.ridge, np.asarray(generation, np.int64))
 
 
+def _side_widths_and_ridge(pa, pb, *, ridge_scale, mask, strength) -> tuple[np.ndarray, np.ndarray]:
+    """The crack width and ridge strength at each pixel side (pixels `pa`, `pb` of its two labels, flat indices).
+
+    The width is twice the larger ridge scale of the two pixels (or the sum of their distances into the mask,
+    or NaN); the strength the larger of the two (or NaN).
+    """
+    if ridge_scale is not None:
+        rs = ridge_scale.ravel()
+        p_width = 2.0 * np.maximum(rs[pa], rs[pb])
+    elif mask is not None:
+        dt = cv2.distanceTransform(np.asarray(mask, np.uint8), cv2.DIST_L2, 3).ravel()
+        p_width = dt[pa] + dt[pb]
+    else:
+        p_width = np.full(len(pa), np.nan)
+    p_ridge = (np.maximum(strength.ravel()[pa], strength.ravel()[pb]) if strength is not None
+               else np.full(len(pa), np.nan))
+    return p_width, p_ridge
+
+
 def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: np.ndarray,
                   strength: np.ndarray | None = None, ridge_scale: np.ndarray | None = None,
-                  grey: np.ndarray | None = None, scale=1.0, crack_width: float = 1.0) -> CrackNetwork:
+                  grey: np.ndarray | None = None, scale=1.0, crack_width: float = 1.0,
+                  sides: tuple | None = None) -> CrackNetwork:
     """Trace every edge of a mosaic built from `labels` along its crack.
 
     Parameters
@@ -142,6 +162,9 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
         Mosaic units per pixel of `labels`.
     crack_width : float
         w, pixels of `labels`: the paths are smoothed over w.
+    sides : tuple, optional
+        ``label_sides(labels)`` (:func:`~crackvision.image.junctions.label_sides`), when the
+        caller has it (:attr:`GraphInfo.sides`).
 
     Returns
     -------
@@ -175,18 +198,9 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     e_lo, e_hi = np.minimum(elab[:, 0], elab[:, 1]), np.maximum(elab[:, 0], elab[:, 1])
     nl = int(max(labels.max(), cell_labels.max() if len(cell_labels) else 0)) + 1
     e_key = e_lo * nl + e_hi
-    xy, pa, pb, lo, hi = label_sides(labels)
+    xy, pa, pb, lo, hi = label_sides(labels) if sides is None else sides
     p_key = lo * nl + hi
-    if ridge_scale is not None:
-        rs = ridge_scale.ravel()
-        p_width = 2.0 * np.maximum(rs[pa], rs[pb])
-    elif mask is not None:
-        dt = cv2.distanceTransform(np.asarray(mask, np.uint8), cv2.DIST_L2, 3).ravel()
-        p_width = dt[pa] + dt[pb]
-    else:
-        p_width = np.full(len(pa), np.nan)
-    p_ridge = (np.maximum(strength.ravel()[pa], strength.ravel()[pb]) if strength is not None
-               else np.full(len(pa), np.nan))
+    p_width, p_ridge = _side_widths_and_ridge(pa, pb, ridge_scale=ridge_scale, mask=mask, strength=strength)
     owner = _point_owners(xy, p_key, e_key, nodes_px, edges)
     sel = np.flatnonzero(owner >= 0)
     own = owner[sel]
@@ -712,32 +726,72 @@ def network_for(mosaic, network: CrackNetwork, input_cells=None) -> CrackNetwork
     edges = np.asarray(mosaic.edges, np.int64)
     ecells = np.asarray(mosaic.edge_cells, np.int64)
     cells = ecells if input_cells is None else np.where(ecells >= 0, np.asarray(input_cells)[np.maximum(ecells, 0)], -1)
-    src = np.asarray(network.edge_cells, np.int64)
-    lookup: dict = {}
-    for k, (a, b) in enumerate(src.tolist()):
-        lookup.setdefault((min(a, b), max(a, b)), []).append(k)
     nodes = np.asarray(mosaic.nodes)
     E = len(edges)
+    k, flip = _counterparts(nodes, edges, cells, network)
     width = np.full(E, np.nan)
     ridge = np.full(E, np.nan)
     gen = np.where((ecells < 0).any(axis=1), 0, 1).astype(np.int64)
-    coords, offsets = [], [0]
-    for e, ((u, v), (a, b)) in enumerate(zip(edges.tolist(), cells.tolist())):
-        pu, pv = nodes[u], nodes[v]
-        cand = lookup.get((min(a, b), max(a, b)), [])
-        path = np.vstack([pu, pv])
-        if cand:
-            mid = 0.5 * (pu + pv)
-            k = cand[0] if len(cand) == 1 else min(cand, key=lambda c: float(np.hypot(*(network.path(c).mean(axis=0) - mid))))
-            q = network.path(k)
-            if np.hypot(*(q[0] - pu)) + np.hypot(*(q[-1] - pv)) > np.hypot(*(q[-1] - pu)) + np.hypot(*(q[0] - pv)):
-                q = q[::-1]
-            path = np.vstack([pu, q[1:-1], pv])
-            width[e], ridge[e], gen[e] = network.width[k], network.ridge[k], network.generation[k]
-        coords.append(path)
-        offsets.append(offsets[-1] + len(path))
-    return CrackNetwork(edges, ecells, np.concatenate(coords) if coords else np.zeros((0, 2)),
-                        np.asarray(offsets, np.int64), width, ridge, gen)
+    has = k >= 0
+    width[has], ridge[has], gen[has] = (np.asarray(a)[k[has]] for a in (network.width, network.ridge,
+                                                                          network.generation))
+    # each path: the edge's first node, the counterpart's inner points (reversed where it runs the
+    # other way), the edge's last node
+    src_off = np.asarray(network.path_offsets, np.int64)
+    n_in = np.where(has, np.maximum(src_off[k + 1] - src_off[k] - 2, 0), 0)
+    offsets = np.concatenate([[0], np.cumsum(n_in + 2)]).astype(np.int64)
+    coords = np.empty((int(offsets[-1]), 2))
+    coords[offsets[:-1]] = nodes[edges[:, 0]]
+    coords[offsets[1:] - 1] = nodes[edges[:, 1]]
+    e_of = np.repeat(np.arange(E), n_in)
+    j = np.arange(int(n_in.sum())) - np.repeat(np.cumsum(n_in) - n_in, n_in)
+    ke = k[e_of]
+    src = np.where(flip[e_of], src_off[ke + 1] - 2 - j, src_off[ke] + 1 + j)
+    coords[offsets[e_of] + 1 + j] = np.asarray(network.path_coords)[src]
+    return CrackNetwork(edges, ecells, coords, offsets, width, ridge, gen)
+
+
+def _counterparts(nodes, edges, cells, network: CrackNetwork) -> tuple[np.ndarray, np.ndarray]:
+    """For each edge (E,): the network's edge between the same two cells (-1: none), and whether its path runs
+    from the edge's last node to its first (nearer that way round).
+
+    Of several edges between the same cells, the first whose path's mean point lies
+    nearest the edge's midpoint.
+    """
+    src = np.asarray(network.edge_cells, np.int64)
+    E = len(edges)
+    k = np.full(E, -1, np.int64)
+    if E == 0 or len(src) == 0:
+        return k, np.zeros(E, bool)
+    big = int(max(src.max(), cells.max(), 0)) + 2
+
+    def key(pairs):
+        return (pairs.min(axis=1) + 1) * big + (pairs.max(axis=1) + 1)
+
+    order = np.argsort(key(src), kind="stable")
+    sorted_keys = key(src)[order]
+    want = key(cells)
+    first = np.searchsorted(sorted_keys, want, "left")
+    count = np.searchsorted(sorted_keys, want, "right") - first
+    one = count == 1
+    k[one] = order[first[one]]
+    for e in np.flatnonzero(count > 1).tolist():
+        cand = order[first[e]:first[e] + count[e]].tolist()
+        mid = 0.5 * (nodes[edges[e, 0]] + nodes[edges[e, 1]])
+        k[e] = min(cand, key=lambda c: float(np.hypot(*(network.path(c).mean(axis=0) - mid))))
+    has = k >= 0
+    off = np.asarray(network.path_offsets, np.int64)
+    pc = np.asarray(network.path_coords)
+    q0, q1 = pc[off[k[has]]], pc[off[k[has] + 1] - 1]
+    pu, pv = nodes[edges[has, 0]], nodes[edges[has, 1]]
+
+    def dist(a, b):
+        d = a - b
+        return np.hypot(d[:, 0], d[:, 1])
+
+    flip = np.zeros(E, bool)
+    flip[has] = dist(q0, pu) + dist(q1, pv) > dist(q1, pu) + dist(q0, pv)
+    return k, flip
 
 
 def traced_cells(mosaic, network: CrackNetwork) -> tuple[np.ndarray, np.ndarray]:

@@ -27,6 +27,7 @@ resolution.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import re
 import time
@@ -36,6 +37,7 @@ import numpy as np
 
 from ..errors import InputFileError, NoInteriorCellsError, ParameterError
 from .graph import mosaic_from_labels
+from .refine import EdgeFitCache
 from .load import MAX_PIXELS, LoadedImage, load_image
 from .confidence import contrast_to_noise, photo_confidence
 from .mask import crack_mask
@@ -520,7 +522,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
                                        scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
     _require_interior(mosaic, im.source)
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
-                        crack_width=wall)
+                        crack_width=wall, sides=ginfo.sides)
     net, report = crack_generations(mosaic, net)
     report["level_mosaics"] = {}
     seconds["graph"] = time.perf_counter() - t
@@ -566,8 +568,10 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     rscale = None if evidence is None else evidence.ridge.scale
 
     def trace(m, g):
-        return trace_network(m, g.labels, g.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
-                             grey=cm.dark, scale=scale, crack_width=cm.crack_width)
+        net = trace_network(m, g.labels, g.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
+                            grey=cm.dark, scale=scale, crack_width=cm.crack_width, sides=g.sides)
+        g.sides = None   # traced: no longer needed
+        return net
 
     def without(g, net, remove):
         """The mosaic, GraphInfo and network with the cells across the removed edges merged."""
@@ -740,11 +744,9 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     sx, sy = FW / ws, FH / hs
     # junctions closer than the merge width are one node: the resolution of this photo's mosaic
     merge_width = cm.crack_width if fine_crack is None else fine_crack * s
-    def build(labels):
-        return mosaic_from_labels(labels, crack_width=cm.crack_width, refine=cfg["refine"],
-                                  scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None,
-                                  grey=cm.dark, merge_width=merge_width)
-
+    build = functools.partial(mosaic_from_labels, crack_width=cm.crack_width, refine=cfg["refine"],
+                              scale=(sx * factor, sy * factor), units=units, roi_used=roi_w is not None, grey=cm.dark,
+                              merge_width=merge_width, fit_cache=EdgeFitCache())   # rebuilds refit changed edges only
     mosaic, ginfo = build(part.labels)
     seconds["graph"] = time.perf_counter() - t
     t = time.perf_counter()

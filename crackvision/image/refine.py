@@ -20,7 +20,7 @@ import numpy as np
 
 from .junctions import Rings, label_sides
 
-__all__ = ["refine_nodes", "STRAIGHT_TURN", "WEDGE_ANGLE", "CURVED_PX", "FIT_WIDTHS"]
+__all__ = ["refine_nodes", "EdgeFitCache", "STRAIGHT_TURN", "WEDGE_ANGLE", "CURVED_PX", "FIT_WIDTHS"]
 
 # An edge too short to fit borrows the line of the next edge when the crack turns less than
 # this many degrees between them (twice the default corner tolerance τ).
@@ -48,6 +48,57 @@ class _Edges:
     elen: np.ndarray
     point_edge: np.ndarray
     points: np.ndarray
+
+
+class EdgeFitCache:
+    """The lines fitted at edge ends, kept for the next refinement of a similar label image.
+
+    The pipeline builds a photo's mosaic more than once (after removing texture edges,
+    for the primary network): most edges are the same from one build to the next. An
+    edge whose centre-line points and end positions are exactly those of an edge
+    fitted before (with the same crack width and photo) takes that edge's two end
+    lines instead of fitting them again: the result is the same as fitting them. The
+    photo smoothed for the profiles is kept as well.
+
+    Examples
+    --------
+    >>> from crackvision.image.junctions import label_graph
+    >>> lab = np.ones((40, 40), np.int32); lab[:, 20:] = 2; lab[20:, :] = 3
+    >>> g = label_graph(lab)
+    >>> cache = EdgeFitCache()
+    >>> a, _ = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=g.node_kind == 0,
+    ...                     cache=cache)
+    >>> b, _ = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=g.node_kind == 0,
+    ...                     cache=cache)
+    >>> bool((a == b).all()), cache.hits, cache.misses
+    (True, 3, 3)
+    """
+
+    def __init__(self):
+        self._key = None        # (crack width, id of the photo) the fits hold for
+        self._grey = None       # the photo (kept alive, so that its id stays its own)
+        self._blurred = None
+        self._fits: dict[bytes, np.ndarray] = {}
+        self.hits = 0
+        self.misses = 0
+
+    def _use(self, w: float, grey) -> None:
+        """Forget everything when the crack width or the photo is not the one the fits were made for."""
+        key = (w, None if grey is None else id(grey))
+        if key != self._key:
+            self._key, self._grey, self._blurred, self._fits = key, grey, None, {}
+
+    def blurred(self, grey, w: float):
+        """`grey` smoothed at a quarter crack width (float32), computed once."""
+        self._use(w, grey)
+        if self._blurred is None:
+            self._blurred = _profile_image(grey, w)
+        return self._blurred
+
+
+def _profile_image(grey, w: float) -> np.ndarray:
+    """The photo smoothed at a quarter crack width: the image the crack profiles are read from."""
+    return cv2.GaussianBlur(np.asarray(grey, np.float32), (0, 0), max(0.5, w / 4.0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,7 +162,8 @@ class _NormalEquations:
 
 
 def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *, crack_width: float,
-                 movable: np.ndarray, grey: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+                 movable: np.ndarray, grey: np.ndarray | None = None,
+                 cache: EdgeFitCache | None = None, sides: tuple | None = None) -> tuple[np.ndarray, int]:
     """Move nodes to the intersection of lines fitted to the crack centre lines near them.
 
     Each edge end gets a line fitted to the medial-axis points of the edge between
@@ -141,6 +193,11 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
         The nodes that may move (not on the frame or the ROI edge).
     grey : (H, W) float, optional
         The photo with cracks dark.
+    cache : EdgeFitCache, optional
+        Lines fitted in an earlier call (same `crack_width` and `grey`) for edges that
+        are unchanged are taken from it, and this call's lines are added to it.
+    sides : tuple, optional
+        ``label_sides(labels)`` (:func:`~crackvision.image.junctions.label_sides`), when the caller has it.
 
     Returns
     -------
@@ -162,12 +219,15 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
     [[20.0, 20.0]]
     """
     w = float(crack_width)
+    if cache is not None:
+        cache._use(w, grey)
     if grey is not None:  # profiles are read from the image smoothed at a quarter crack width
-        grey = cv2.GaussianBlur(np.asarray(grey, np.float32), (0, 0), max(0.5, w / 4.0))
-    edges = _interior_edges(pos, rings, node_sets, labels)
+        grey = _profile_image(grey, w) if cache is None else cache.blurred(grey, w)
+    edges = _interior_edges(pos, rings, node_sets, labels, sides)
     if edges is None:
         return pos, 0
-    fits = _Fits(pos, edges, _fit_end_lines(pos, edges, w, grey), _fit_start(w), w)
+    lines = _fit_end_lines(pos, edges, w, grey) if cache is None else _cached_end_lines(pos, edges, w, grey, cache)
+    fits = _Fits(pos, edges, lines, _fit_start(w), w)
     eqs = _NormalEquations(len(pos))
     for u, _, nn, c in fits.lines:
         eqs.add(u, nn, c)
@@ -201,9 +261,9 @@ def _fit_start(w: float) -> float:
     return 0.75 * w + 1.0
 
 
-def _interior_edges(pos, rings: Rings, node_sets, labels) -> _Edges | None:
+def _interior_edges(pos, rings: Rings, node_sets, labels, sides=None) -> _Edges | None:
     """The edges between two cells (a, b, and the neighbour across) each once, with their centre-line points."""
-    pts, _, _, lo, hi = label_sides(labels)
+    pts, _, _, lo, hi = label_sides(labels) if sides is None else sides
     key = lo * np.int64(2**31) + hi
     o = np.argsort(key, kind="stable")
     key_s, pts_s = key[o], pts[o]
@@ -258,6 +318,44 @@ def _fit_end_lines(pos, edges: _Edges, w: float, grey) -> list:
     return lines
 
 
+def _cached_end_lines(pos, edges: _Edges, w: float, grey, cache: EdgeFitCache) -> list:
+    """:func:`_fit_end_lines`, taking the lines of edges fitted before from `cache` and adding the others.
+
+    An edge is the same as one fitted before when its end positions and its centre-line
+    points (in order) are: the fit of an edge depends on nothing else, so the lines are
+    those :func:`_fit_end_lines` would give.
+    """
+    m = len(edges.ea)
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(edges.point_edge, minlength=m))]).tolist()
+    ends = np.column_stack([pos[edges.ea], pos[edges.eb]])
+    keys = [ends[k].tobytes() + edges.points[bounds[k]:bounds[k + 1]].tobytes() for k in range(m)]
+    fits = cache._fits
+    miss = np.array([k not in fits for k in keys], bool)
+    cache.hits += int(m - miss.sum())
+    cache.misses += int(miss.sum())
+    if miss.any():
+        sub = np.flatnonzero(miss)
+        new_id = np.full(m, -1, np.int64)
+        new_id[sub] = np.arange(len(sub))
+        pid = new_id[edges.point_edge]
+        keep = pid >= 0
+        part = _Edges(edges.ea[sub], edges.eb[sub], edges.elen[sub], pid[keep], edges.points[keep])
+        # per fitted edge: [ok, normal x, y, centre x, y] at ea, then the same at eb
+        rows = np.zeros((len(sub), 10))
+        for j, (_, e_ok, nn, c) in enumerate(_fit_end_lines(pos, part, w, grey)):
+            rows[e_ok, 5 * j] = 1.0
+            rows[e_ok, 5 * j + 1:5 * j + 3] = nn
+            rows[e_ok, 5 * j + 3:5 * j + 5] = c
+        for i, k in enumerate(sub.tolist()):
+            fits[keys[k]] = rows[i]
+    rows = np.array([fits[k] for k in keys]).reshape(m, 10)
+    lines = []
+    for j, end in enumerate((edges.ea, edges.eb)):
+        e_ok = np.flatnonzero(rows[:, 5 * j] > 0)
+        lines.append((end[e_ok], e_ok, rows[e_ok, 5 * j + 1:5 * j + 3], rows[e_ok, 5 * j + 3:5 * j + 5]))
+    return lines
+
+
 def _reach(fits: _Fits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """How far each node may move: anywhere, and back along its wedge's bisector; and that bisector.
 
@@ -308,7 +406,7 @@ def _straight_t(fits: _Fits, borrowed: np.ndarray) -> list:
     bu, bn, bc, bk = bu[order], bn[order], bc[order], bk[order]
     first = np.flatnonzero(np.r_[True, bu[1:] != bu[:-1]])
     count = np.diff(np.r_[first, len(bu)])
-    own = _lines_by_end(lines)
+    own = _EndLines(e.ea, e.eb, lines)
     cos5 = np.cos(np.deg2rad(5.0))
     changes = []
     for i in first[count == 2]:
@@ -317,7 +415,7 @@ def _straight_t(fits: _Fits, borrowed: np.ndarray) -> list:
         if abs(float(np.dot(n1, n2))) < cos5 or abs(float(np.dot(n1, c2 - c1))) > w / 2:
             continue
         for j in (i, i + 1):
-            fit = own.get((x, int(bk[j])))
+            fit = own.get(x, int(bk[j]))
             if fit is None and borrowed[x]:
                 continue          # an unplaced node already took this line
             changes.append((x, fit, bn[j], bc[j]))
@@ -351,23 +449,38 @@ def _centre_points(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, half: fl
     """Move points across the crack to the darkness-weighted centre of the crack profile."""
     k = min(int(np.ceil(half * 2)), 16)   # samples every 0.5 px, at most 33 per profile
     t = np.linspace(-half, half, 2 * k + 1)
-    sx = (q[:, 0:1] + normal[:, 0:1] * t[None, :] - 0.5).astype(np.float32)   # pixel centres sit at +0.5
-    sy = (q[:, 1:2] + normal[:, 1:2] * t[None, :] - 0.5).astype(np.float32)
     if len(q) == 0:
         return q, np.zeros(0)
-    chunk = 30000  # cv2.remap takes maps of fewer than 32767 rows
-    v = np.concatenate([cv2.remap(grey, sx[i:i + chunk], sy[i:i + chunk], cv2.INTER_LINEAR,
-                                  borderMode=cv2.BORDER_REPLICATE) for i in range(0, len(sx), chunk)])
-    v = v.astype(np.float64)
+    # in blocks of profiles that stay in the processor's cache (each profile is on its own)
+    out, tot = np.empty_like(q, dtype=np.float64), np.empty(len(q))
+    block = 4096   # cv2.remap takes maps of fewer than 32767 rows
+    for i in range(0, len(q), block):
+        out[i:i + block], tot[i:i + block] = _centre_block(grey, q[i:i + block], normal[i:i + block], t)
+    return out, tot
+
+
+def _centre_block(grey: np.ndarray, q: np.ndarray, normal: np.ndarray, t: np.ndarray):
+    """:func:`_centre_points` on a block of points, with the profile's sample offsets `t` (computed in place)."""
+    tmp = np.multiply(normal[:, 0:1], t[None, :])
+    tmp += q[:, 0:1]
+    tmp -= 0.5                                   # pixel centres sit at +0.5
+    sx = tmp.astype(np.float32)
+    np.multiply(normal[:, 1:2], t[None, :], out=tmp)
+    tmp += q[:, 1:2]
+    tmp -= 0.5
+    sy = tmp.astype(np.float32)
+    v = cv2.remap(grey, sx, sy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
     # ground level: a straight line through the means of the outer quarters of
     # the profile, so that shading across the crack does not pull the centre
     q4 = max(1, len(t) // 4)
     left, right = v[:, :q4].mean(axis=1), v[:, -q4:].mean(axis=1)
     tl, tr = t[:q4].mean(), t[-q4:].mean()
-    base = left[:, None] + (right - left)[:, None] * ((t[None, :] - tl) / (tr - tl))
-    wt = np.maximum(base - v, 0.0)
+    np.multiply((right - left)[:, None], (t[None, :] - tl) / (tr - tl), out=tmp)
+    tmp += left[:, None]                         # the ground line under the profile
+    np.subtract(tmp, v, out=tmp)
+    wt = np.maximum(tmp, 0.0, out=tmp)           # the darkness below it
     tot = wt.sum(axis=1)
-    off = np.where(tot > 0, (wt * t[None, :]).sum(axis=1) / np.maximum(tot, 1e-12), 0.0)
+    off = np.where(tot > 0, np.multiply(wt, t[None, :], out=v).sum(axis=1) / np.maximum(tot, 1e-12), 0.0)
     return q + normal * off[:, None], tot
 
 
@@ -422,13 +535,34 @@ def _wedge_angles(pos, lines) -> tuple[np.ndarray, np.ndarray]:
     return phi, bis
 
 
-def _lines_by_end(lines) -> dict:
-    """The fitted lines keyed by edge end: (node, edge) -> (unit normal, centre)."""
-    out = {}
-    for u, e, nn, c in lines:
-        for x, k, n1, c1 in zip(u.tolist(), e.tolist(), nn, c):
-            out[(x, k)] = (n1, c1)
-    return out
+class _EndLines:
+    """The fitted lines keyed by edge end: ``get(node, edge)`` -> (unit normal, centre), or None.
+
+    Each of `lines` is (node (L,), edge (L,), normal (L, 2), centre (L, 2)), the node one
+    end of its edge; a later line for the same end replaces an earlier one.
+    """
+
+    def __init__(self, ea: np.ndarray, eb: np.ndarray, lines):
+        self.ea, self.eb = np.asarray(ea), np.asarray(eb)
+        self.row = np.full((len(self.ea), 2), -1, np.int64)   # per edge: the line at ea, at eb (-1: none)
+        off = 0
+        for u, e, _, _ in lines:
+            e = np.asarray(e, np.int64)
+            side = (np.asarray(u) != self.ea[e]).astype(np.int64)
+            self.row[e, side] = off + np.arange(len(e))
+            off += len(e)
+        self.nn = np.concatenate([np.reshape(x[2], (-1, 2)) for x in lines]) if lines else np.zeros((0, 2))
+        self.c = np.concatenate([np.reshape(x[3], (-1, 2)) for x in lines]) if lines else np.zeros((0, 2))
+
+    def index(self, x: int, k: int) -> int:
+        """Row of the line at node `x` of edge `k` in ``nn`` and ``c``; -1 if none."""
+        if self.ea[k] == x:
+            return int(self.row[k, 0])
+        return int(self.row[k, 1]) if self.eb[k] == x else -1
+
+    def get(self, x: int, k: int):
+        r = self.index(x, k)
+        return None if r < 0 else (self.nn[r], self.c[r])
 
 
 def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
@@ -463,38 +597,44 @@ def _continuation_lines(pos, ea, eb, lines, unplaced, max_turn=STRAIGHT_TURN):
     edges : (L,) int
         The short edge each line is borrowed for.
     """
-    have = _lines_by_end(lines)
-    inc: dict[int, list[int]] = {}
-    for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
-        inc.setdefault(a, []).append(k)
-        inc.setdefault(b, []).append(k)
+    have = _EndLines(ea, eb, lines)
+    # the edges at each node, in edge order
+    ends = np.column_stack([ea, eb]).ravel()
+    o = np.argsort(ends, kind="stable")
+    inc_edge = (o // 2).tolist()
+    inc_ptr = np.searchsorted(ends[o], np.arange(len(pos) + 1)).tolist()
     cos_max = -np.cos(np.deg2rad(max_turn))
     out_u, out_k, out_n, out_c = [], [], [], []
-    for k, (a, b) in enumerate(zip(ea.tolist(), eb.tolist())):
-        for x, y in ((a, b), (b, a)):
-            if (x, k) in have or not unplaced[x]:
+    # the ends without a line of their own whose node is unplaced, edge by edge (ea's end first)
+    wants = (have.row < 0) & np.asarray(unplaced, bool)[np.column_stack([ea, eb])]
+    for k, side in np.argwhere(wants).tolist():
+        x, y = (int(ea[k]), int(eb[k])) if side == 0 else (int(eb[k]), int(ea[k]))
+        if have.index(x, k) >= 0:   # the other end is the same node, and has a line
+            continue
+        d = pos[x] - pos[y]
+        dn = np.hypot(*d)
+        if dn == 0:
+            continue
+        best, line = cos_max, None
+        for k2 in inc_edge[inc_ptr[y]:inc_ptr[y + 1]]:
+            if k2 == k:
                 continue
-            d = pos[x] - pos[y]
-            dn = np.hypot(*d)
-            if dn == 0:
+            r2 = have.index(y, k2)
+            if r2 < 0:
                 continue
-            best, line = cos_max, None
-            for k2 in inc.get(y, ()):
-                if k2 == k or (y, k2) not in have:
-                    continue
-                n2, c2 = have[(y, k2)]
-                t = np.array([n2[1], -n2[0]])
-                z = ea[k2] if eb[k2] == y else eb[k2]
-                if np.dot(t, pos[z] - pos[y]) < 0:
-                    t = -t
-                cosang = float(np.dot(t, d)) / dn
-                if cosang < best:
-                    best, line = cosang, (n2, c2)
-            if line is not None and abs(np.dot(line[0], pos[x] - line[1])) <= dn:
-                out_u.append(x)
-                out_k.append(k)
-                out_n.append(line[0])
-                out_c.append(line[1])
+            n2, c2 = have.nn[r2], have.c[r2]
+            t = np.array([n2[1], -n2[0]])
+            z = ea[k2] if eb[k2] == y else eb[k2]
+            if np.dot(t, pos[z] - pos[y]) < 0:
+                t = -t
+            cosang = float(np.dot(t, d)) / dn
+            if cosang < best:
+                best, line = cosang, (n2, c2)
+        if line is not None and abs(np.dot(line[0], pos[x] - line[1])) <= dn:
+            out_u.append(x)
+            out_k.append(k)
+            out_n.append(line[0])
+            out_c.append(line[1])
     if not out_u:
         return np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, np.int64)
     return np.asarray(out_u, np.int64), np.asarray(out_n), np.asarray(out_c), np.asarray(out_k, np.int64)
