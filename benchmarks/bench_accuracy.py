@@ -51,7 +51,7 @@ import numpy as np
 from shapely.geometry import box as shapely_box
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+sys.path[:0] = [os.path.join(HERE, ".."), os.path.join(HERE, "..", "tests")]  # the repo and its tests
 
 from _machine import cpu_model  # noqa: E402  (beside this script)
 from test_image_accuracy import (BOUNDS, VARIANTS, at_photo_resolution, metrics, rotated_clipped,  # noqa: E402
