@@ -19,6 +19,7 @@ with a one-line reason, and the other tasks go on.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable
@@ -307,7 +308,7 @@ class _client:
 
     def __init__(self, *, jobs, scheduler, memory_limit, stats):
         self.jobs, self.scheduler, self.memory_limit, self.stats = jobs, scheduler, memory_limit, stats
-        self.cluster = self.client = None
+        self.cluster = self.client = self.environ = None
 
     def __enter__(self):
         import logging
@@ -320,7 +321,7 @@ class _client:
             # the dashboard on a free port: the fixed 8787 of another cluster would be a warning (an error under -W error)
             # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in its workers, which makes glibc hand
             # every large array back to the system and fault it in again: a 4 MP photo then takes
-            # 1.46 s instead of 1.06 s. The workers keep glibc's default; the one-thread limits of
+            # 0.9 s of CPU instead of 0.66 s. The workers keep glibc's default; the one-thread limits of
             # OpenMP and BLAS stay, and OpenCV's thread pool gets one too (OPENCV_FOR_THREADS_NUM):
             # N one-thread workers on N cores, not N pools of N threads each.
             import dask
@@ -328,6 +329,13 @@ class _client:
             environ = {k: v for k, v in dict(dask.config.get("distributed.nanny.pre-spawn-environ", {})).items()
                        if k != "MALLOC_TRIM_THRESHOLD_"}
             environ.setdefault("OPENCV_FOR_THREADS_NUM", 1)
+            # a nanny writes its pre-spawn variables into this process's own environment (os.environ) and
+            # every later worker inherits them from there: Dask's trim threshold left by an earlier cluster
+            # of this process goes, and what this cluster sets is put back as it was when it closes
+            self.environ = _EnvironRestorer(environ)
+            dask_trim = dask.config.get("distributed.nanny.pre-spawn-environ", {}).get("MALLOC_TRIM_THRESHOLD_")
+            if dask_trim is not None and os.environ.get("MALLOC_TRIM_THRESHOLD_") == str(dask_trim):
+                del os.environ["MALLOC_TRIM_THRESHOLD_"]
             with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
                 self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
                                             dashboard_address=":0", memory_limit=self.memory_limit,
@@ -350,4 +358,20 @@ class _client:
             self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+        if self.environ is not None:
+            self.environ.restore()
         return False
+
+
+class _EnvironRestorer:
+    """The values that the variables `names` have in os.environ now, to put back with :meth:`restore`."""
+
+    def __init__(self, names):
+        self.saved = {k: os.environ.get(k) for k in names}
+
+    def restore(self) -> None:
+        for k, v in self.saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v

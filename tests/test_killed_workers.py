@@ -135,3 +135,22 @@ def test_a_result_that_does_not_arrive_is_asked_for_again_and_handed_back_once(c
               scheduler=cluster.scheduler_address)
     assert len(timed_out) == 2
     assert sorted(out) == [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)]
+
+
+def test_local_cluster_workers_keep_glibc_trim_and_leave_this_environment_alone(monkeypatch):
+    """A Dask nanny writes its pre-spawn variables into this process's os.environ, where later workers inherit
+    them: Dask's MALLOC_TRIM_THRESHOLD_=65536 left by an earlier cluster does not reach the workers of --jobs
+    (glibc's own, dynamic threshold: 0.66 s of CPU per 4 MP photo, not 0.9 s), and the OpenCV thread limit the
+    workers get is not left behind in this process's environment."""
+    import os
+
+    from crackvision.engine import run_tasks
+
+    dask_trim = str(dask.config.get("distributed.nanny.pre-spawn-environ")["MALLOC_TRIM_THRESHOLD_"])
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", dask_trim)  # as an earlier default LocalCluster leaves it
+    monkeypatch.delenv("OPENCV_FOR_THREADS_NUM", raising=False)
+    out = {}
+    run_tasks(os.getenv, ["MALLOC_TRIM_THRESHOLD_", "OPENCV_FOR_THREADS_NUM"],
+              on_result=lambda i, r: out.__setitem__(i, r), jobs=1)
+    assert out == {0: None, 1: "1"}
+    assert "OPENCV_FOR_THREADS_NUM" not in os.environ
