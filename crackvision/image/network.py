@@ -111,6 +111,20 @@ class CrackNetwork:
         return CrackNetwork(self.edges, self.edge_cells, self.path_coords, self.path_offsets, self.width,
                             self.ridge, np.asarray(generation, np.int64))
 
+    def with_profile_widths(self, grey: np.ndarray, *, scale=1.0, crack_width: float = 1.0) -> "CrackNetwork":
+        """The same network with each edge's width read from `grey`'s profile across its path.
+
+        As :func:`trace_network` with `grey` (:func:`crack_profile_widths`), for a network
+        traced without it: the profiles are read only for the network that is kept.
+        `scale` is the mosaic units per pixel of `grey`.
+        """
+        sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
+        width = crack_profile_widths(grey, self.path_coords / sxy, self.path_offsets, crack_width=float(crack_width))
+        width[(self.edge_cells < 0).any(axis=1)] = np.nan
+        width = width * float(np.sqrt(sxy[0] * sxy[1]))
+        return CrackNetwork(self.edges, self.edge_cells, self.path_coords, self.path_offsets, width, self.ridge,
+                            self.generation)
+
 
 def _side_widths_and_ridge(pa, pb, *, ridge_scale, mask, strength) -> tuple[np.ndarray, np.ndarray]:
     """The crack width and ridge strength at each pixel side (pixels `pa`, `pb` of its two labels, flat indices).

@@ -523,7 +523,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
     _require_interior(mosaic, im.source)
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
                         crack_width=wall, sides=ginfo.sides)
-    net, report = crack_generations(mosaic, net)
+    net, report = crack_generations(mosaic, profiled(net))
     report["level_mosaics"] = {}
     seconds["graph"] = time.perf_counter() - t
     stages = {"scene": note, **part.stages,
@@ -568,10 +568,15 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     rscale = None if evidence is None else evidence.ridge.scale
 
     def trace(m, g):
+        """The network of `m`, its widths from the ridge scales (:meth:`CrackNetwork.with_profile_widths` reads
+        them from the image's profiles, for the networks kept)."""
         net = trace_network(m, g.labels, g.cell_labels, mask=cm.mask, strength=strength, ridge_scale=rscale,
-                            grey=cm.dark, scale=scale, crack_width=cm.crack_width, sides=g.sides)
+                            scale=scale, crack_width=cm.crack_width, sides=g.sides)
         g.sides = None   # traced: no longer needed
         return net
+
+    def profiled(net):
+        return net.with_profile_widths(cm.dark, scale=scale, crack_width=cm.crack_width)
 
     def without(g, net, remove):
         """The mosaic, GraphInfo and network with the cells across the removed edges merged."""
@@ -592,7 +597,7 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
                                   f"{level:.2f} of the scene's crack level")
     else:
         stages["texture"] = "skipped: fast preset (no ridge response)"
-    net, report = crack_generations(mosaic, net)
+    net, report = crack_generations(mosaic, profiled(net))
     sw = report["split_width"]
     stages["generations"] = (f"run ({report['levels']} generations; cracks thinner than {sw:.3g} {mosaic.units} "
                              f"are younger; {report['t_junctions']} T-junctions)" if sw is not None
@@ -607,7 +612,7 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
             except NoInteriorCellsError:
                 continue
             gen = _carry_generations(ginfo.labels, ginfo.cell_labels, net.edge_cells, net.generation, g_k, n_k)
-            levels[k] = (m_k, g_k, n_k.with_generation(gen), int(young.sum()))
+            levels[k] = (m_k, g_k, profiled(n_k).with_generation(gen), int(young.sum()))
     report["level_mosaics"] = {k: v[0] for k, v in levels.items()}
     if keep_levels is not None and report["levels"] > keep_levels and keep_levels in levels:
         mosaic, ginfo, net, n_young = levels[keep_levels]
