@@ -523,7 +523,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
     _require_interior(mosaic, im.source)
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
                         crack_width=wall, sides=ginfo.sides)
-    net, report = crack_generations(mosaic, profiled(net))
+    net, report = crack_generations(mosaic, net)
     report["level_mosaics"] = {}
     seconds["graph"] = time.perf_counter() - t
     stages = {"scene": note, **part.stages,
