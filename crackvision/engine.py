@@ -32,11 +32,6 @@ DASK_MISSING = ("--jobs and --scheduler need dask.distributed, which is not inst
                 "pip install 'crackvision[dask]' (or pip install 'dask[distributed]')")
 #: Seconds to wait for a scheduler given by address before saying it cannot be reached.
 CONNECT_TIMEOUT = 10.0
-#: The Dask settings of the workers of a LocalCluster (``jobs``): no statistical profiler (the dashboard's
-#: profile page stays empty), the memory limit checked every second and the system monitor every 2 s, instead
-#: of every 10 ms, 100 ms and 500 ms. Together about 5 % less CPU per 4 MP photo (docs/scale-out.md).
-QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.worker.memory.monitor-interval": "1s",
-                 "distributed.admin.system-monitor.interval": "2s"}
 #: Seconds to wait for a finished task's (small) result to reach this process before asking for it again.
 FETCH_TIMEOUT = 60.0
 
@@ -341,7 +336,7 @@ class _client:
             dask_trim = dask.config.get("distributed.nanny.pre-spawn-environ", {}).get("MALLOC_TRIM_THRESHOLD_")
             if dask_trim is not None and os.environ.get("MALLOC_TRIM_THRESHOLD_") == str(dask_trim):
                 del os.environ["MALLOC_TRIM_THRESHOLD_"]
-            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ, **QUIET_WORKERS}):
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
                 self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
                                             dashboard_address=":0", memory_limit=self.memory_limit,
                                             silence_logs=logging.ERROR)

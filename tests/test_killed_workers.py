@@ -154,16 +154,3 @@ def test_local_cluster_workers_keep_glibc_trim_and_leave_this_environment_alone(
               on_result=lambda i, r: out.__setitem__(i, r), jobs=1)
     assert out == {0: None, 1: "1"}
     assert "OPENCV_FOR_THREADS_NUM" not in os.environ
-
-
-def test_local_cluster_workers_run_without_the_profiler_and_with_slower_monitors():
-    """The workers of --jobs get QUIET_WORKERS (no statistical profiler, memory checked every second, system
-    monitor every 2 s): about 5 % less CPU per photo; this process's own configuration is left as it was."""
-    from crackvision.engine import QUIET_WORKERS, run_tasks
-
-    before = {k: dask.config.get(k) for k in QUIET_WORKERS}
-    out = {}
-    run_tasks(dask.config.get, list(QUIET_WORKERS), on_result=lambda i, r: out.__setitem__(i, r), jobs=1)
-    assert [out[i] for i in range(len(QUIET_WORKERS))] == list(QUIET_WORKERS.values())
-    assert before["distributed.worker.profile.enabled"] is True  # Dask's default, here and after
-    assert {k: dask.config.get(k) for k in QUIET_WORKERS} == before
