@@ -114,9 +114,10 @@ class CrackNetwork:
     def with_profile_widths(self, grey: np.ndarray, *, scale=1.0, crack_width: float = 1.0) -> "CrackNetwork":
         """The same network with each edge's width read from `grey`'s profile across its path.
 
-        As :func:`trace_network` with `grey` (:func:`crack_profile_widths`), for a network
-        traced without it: the profiles are read only for the network that is kept.
-        `scale` is the mosaic units per pixel of `grey`.
+        :func:`crack_profile_widths` along the traced paths, in the mosaic's units (NaN along
+        the frame), in place of the ridge-scale widths of :func:`trace_network`; the pipeline
+        reads them only for the networks it keeps. `scale` is the mosaic units per pixel of
+        `grey`.
         """
         sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
         width = crack_profile_widths(grey, self.path_coords / sxy, self.path_offsets, crack_width=float(crack_width))
@@ -147,8 +148,7 @@ def _side_widths_and_ridge(pa, pb, *, ridge_scale, mask, strength) -> tuple[np.n
 
 def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: np.ndarray,
                   strength: np.ndarray | None = None, ridge_scale: np.ndarray | None = None,
-                  grey: np.ndarray | None = None, scale=1.0, crack_width: float = 1.0,
-                  sides: tuple | None = None) -> CrackNetwork:
+                  scale=1.0, crack_width: float = 1.0, sides: tuple | None = None) -> CrackNetwork:
     """Trace every edge of a mosaic built from `labels` along its crack.
 
     Parameters
@@ -167,11 +167,8 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
         The σ at which the ridge response peaked (:attr:`RidgeResponse.scale`): the
         widths are then 2 σ (a dark bar of width w responds most at σ = w/2), which
         does not depend on where a threshold cut the crack's sides.
-    grey : (H, W) float, optional
-        The photo with the cracks dark (:attr:`CrackMask.dark`): the widths are then
-        measured across the crack from the image's profile
-        (:func:`crack_profile_widths`), which neither a threshold nor the ridge
-        response's few scales limit. It takes precedence over `ridge_scale`.
+        :meth:`CrackNetwork.with_profile_widths` measures them from the image's profile
+        across each crack instead (:func:`crack_profile_widths`).
     scale : float or (sx, sy)
         Mosaic units per pixel of `labels`.
     crack_width : float
@@ -258,8 +255,6 @@ def trace_network(mosaic, labels: np.ndarray, cell_labels: np.ndarray, *, mask: 
     inner_pos = np.repeat(path_start + 1, counts) + (np.arange(len(own)) - starts[own])
     coords[inner_pos] = pts
     coords, offsets = _simplify_paths(coords, np.repeat(np.arange(E), counts + 2), E, 0.25)
-    if grey is not None:
-        width = crack_profile_widths(grey, coords, offsets, crack_width=float(crack_width))
     coords = coords * sxy
     frame = (ecells < 0).any(axis=1)
     width[frame] = np.nan
