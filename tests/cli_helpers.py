@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import subprocess
 import sys
 
@@ -43,3 +44,14 @@ def feature_collection(rings):
 def unit_squares(k):
     """The rings of a k x k grid of unit squares."""
     return [[[i, j], [i + 1, j], [i + 1, j + 1], [i, j + 1]] for i in range(k) for j in range(k)]
+
+
+def results_file_rows(path) -> list[dict]:
+    """Every row of a batch results table as written, duplicates kept (``ResultsTable.rows`` keeps one row per
+    key), after checking its header is :data:`crackvision.batch.RESULT_COLUMNS`."""
+    from crackvision.batch import RESULT_COLUMNS
+
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == RESULT_COLUMNS
+    return [dict(zip(RESULT_COLUMNS, r)) for r in rows[1:]]

@@ -3,7 +3,6 @@ worker's death, an interrupted batch resumed, and bad input in a batch."""
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
@@ -17,9 +16,9 @@ import numpy as np
 import pytest
 
 from crackvision import engine
-from crackvision.batch import RESULT_COLUMNS, METRIC_COLUMNS, ResultsTable, expand_sources, measure_batch, \
+from crackvision.batch import METRIC_COLUMNS, ResultsTable, expand_sources, measure_batch, \
     result_row
-from cli_helpers import run
+from cli_helpers import results_file_rows, run
 from crackvision.errors import CrackvisionError, InputFileError, ParameterError, reading
 from crackvision.measure import measure
 from crackvision.render import render_mosaic
@@ -94,13 +93,6 @@ def _check_rows(rows, one_by_one):
             assert all(r[k] == "" for k in METRIC_COLUMNS)
 
 
-def _file_rows(path):
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
-    assert tuple(rows[0]) == RESULT_COLUMNS
-    return [dict(zip(RESULT_COLUMNS, r)) for r in rows[1:]]
-
-
 def test_cluster_rows_equal_one_by_one(photos, one_by_one, cluster, tmp_path):
     d, names = photos
     seen = []
@@ -109,7 +101,7 @@ def test_cluster_rows_equal_one_by_one(photos, one_by_one, cluster, tmp_path):
     assert b.where == cluster.scheduler_address
     assert (b.measured, b.skipped, b.failed) == (20, 0, sum(s != "ok" for s, _ in one_by_one.values()))
     _check_rows(b.rows, one_by_one)
-    _check_rows(_file_rows(tmp_path / "r.csv"), one_by_one)
+    _check_rows(results_file_rows(tmp_path / "r.csv"), one_by_one)
     assert [r["source"] for r in b.rows] == expand_sources([d, d / "missing.png"])  # in the order of the sources
     assert seen[-1] == (20, 20) and [k for k, _ in seen] == list(range(1, 21))
 
@@ -130,7 +122,7 @@ def test_worker_killed_mid_batch(photos, one_by_one, cluster, tmp_path):
     b = measure_batch(names, results=tmp_path / "r.csv", scheduler=cluster.scheduler_address, progress=progress,
                       **OPTIONS)
     assert killed
-    rows = _file_rows(tmp_path / "r.csv")
+    rows = results_file_rows(tmp_path / "r.csv")
     assert len(rows) == 20 == len({r["source"] for r in rows})  # nothing lost, nothing twice
     _check_rows(rows, one_by_one)
     _check_rows(b.rows, one_by_one)
@@ -146,20 +138,20 @@ def test_interrupted_batch_resumes_with_the_rest(photos, one_by_one, tmp_path):
 
     with pytest.raises(KeyboardInterrupt):
         measure_batch(names, results=results, progress=stop, **OPTIONS)
-    assert len(_file_rows(results)) == 6
+    assert len(results_file_rows(results)) == 6
     with open(results, "a", encoding="utf-8") as f:  # a crash in the middle of writing the 7th row
         f.write(names[6] + ",abc,photo,balanced,au")
     measured = []
     b = measure_batch(names, results=results, progress=lambda k, t, s: measured.append(s), **OPTIONS)
     assert (b.measured, b.skipped) == (14, 6)
-    first = {r["source"] for r in _file_rows(results)[:6]}
+    first = {r["source"] for r in results_file_rows(results)[:6]}
     assert set(measured) - {""} == set(names) - first  # only the rest was measured
-    rows = _file_rows(results)
+    rows = results_file_rows(results)
     assert len(rows) == 20 == len({r["source"] for r in rows})
     _check_rows(rows, one_by_one)
     # the same command once more: nothing to do
     again = measure_batch(names, results=results, **OPTIONS)
-    assert (again.measured, again.skipped) == (0, 20) and len(_file_rows(results)) == 20
+    assert (again.measured, again.skipped) == (0, 20) and len(results_file_rows(results)) == 20
 
 
 def test_a_changed_photo_or_other_parameters_are_measured_again(photos, tmp_path):
@@ -172,7 +164,7 @@ def test_a_changed_photo_or_other_parameters_are_measured_again(photos, tmp_path
     assert (b.measured, b.other_parameters) == (1, 1)
     src.write_bytes(Path(names[1]).read_bytes())  # other content under the same name
     assert measure_batch([src], results=results, n_boot=0).measured == 1
-    assert len(_file_rows(results)) == 3
+    assert len(results_file_rows(results)) == 3
 
 
 def test_every_metric_key_of_the_json_has_a_column(photos):
@@ -253,7 +245,7 @@ def test_cli_unreachable_scheduler(photos, tmp_path, capsys, monkeypatch):
     code = run(["measure", names[0], "--scheduler", "tcp://127.0.0.1:9", "--results", str(tmp_path / "r.csv")])
     out, err = capsys.readouterr()
     assert code == 1 and "cannot be reached" in err and len(err.splitlines()) == 1
-    assert [r for r in _file_rows(tmp_path / "r.csv")] == []  # the table made, nothing lost or half-written
+    assert [r for r in results_file_rows(tmp_path / "r.csv")] == []  # the table made, nothing lost or half-written
 
 
 def test_cli_foreign_results_file(photos, tmp_path, capsys):
@@ -288,13 +280,13 @@ def test_cli_jobs_two_and_killed_command_resumes(photos, one_by_one, tmp_path):
         time.sleep(0.05)
     proc.kill()
     proc.wait()
-    held = len(_file_rows(results))
+    held = len(results_file_rows(results))
     assert 4 <= held < 20
     done = subprocess.run(cmd + ["--jobs", "2"], env=_env(), cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 1, done.stderr[-500:]
     assert f"{20 - held} measured, {held} skipped" in done.stderr.splitlines()[-1]
     assert "LocalCluster of 2 workers" in done.stderr
-    rows = _file_rows(results)
+    rows = results_file_rows(results)
     assert len(rows) == 20 == len({r["source"] for r in rows})
     _check_rows(rows, one_by_one)
 
@@ -349,7 +341,7 @@ def test_cli_huge_image_in_a_batch(photos, tmp_path, capsys):
     errors = [line for line in err.splitlines() if line.startswith("crackvision: error: ")]
     assert len(errors) == 1 and str(huge) in errors[0] and "megapixels" in errors[0]
     assert "1 failed" in err.splitlines()[-1]
-    assert [r["status"] for r in _file_rows(tmp_path / "r.csv")] == ["failed", "ok"]
+    assert [r["status"] for r in results_file_rows(tmp_path / "r.csv")] == ["failed", "ok"]
 
 
 def test_retry_failed_replaces_the_failed_rows(photos, one_by_one, tmp_path):
@@ -365,17 +357,17 @@ def test_retry_failed_replaces_the_failed_rows(photos, one_by_one, tmp_path):
     assert measure_batch(srcs, results=results, **OPTIONS).measured == 2
     again = measure_batch(srcs, results=results, **OPTIONS)
     assert (again.measured, again.skipped, again.skipped_failed, again.retried) == (0, 3, 1, 0)
-    assert _file_rows(results)[0]["status"] == "failed"
+    assert results_file_rows(results)[0]["status"] == "failed"
     b = measure_batch(srcs, results=results, retry_failed=True, **OPTIONS)
     assert (b.measured, b.skipped, b.retried, b.failed) == (1, 2, 1, 0)
-    rows = _file_rows(results)
+    rows = results_file_rows(results)
     assert [r["source"] for r in rows] == srcs  # replaced in its place, nothing twice
     _check_rows(rows, {s: one_by_one[s] for s in srcs})
     # a still failing source is measured again, its new row replaces the old
     missing = str(d / "missing.png")
     measure_batch([missing], results=results, **OPTIONS)
     b = measure_batch([missing], results=results, retry_failed=True, **OPTIONS)
-    assert (b.retried, b.failed) == (1, 1) and len(_file_rows(results)) == 4
+    assert (b.retried, b.failed) == (1, 1) and len(results_file_rows(results)) == 4
 
 
 def test_an_interrupted_retry_keeps_the_later_row(photos, tmp_path):
@@ -390,12 +382,12 @@ def test_an_interrupted_retry_keeps_the_later_row(photos, tmp_path):
     results.write_text(lines[0] + "\n")  # the header: a table whose photo failed
     ResultsTable(results).append(_failed_row(names[0], ok["hash"], OPTIONS, "a disk was full"))
     results.write_text(results.read_text() + lines[1] + "\n")  # the retried row appended, no rewrite yet
-    assert len(_file_rows(results)) == 2
+    assert len(results_file_rows(results)) == 2
     held = ResultsTable(results)
     assert [r["status"] for r in held.rows] == ["ok"] and held.superseded == 1
     b = measure_batch(names[:1], results=results, **OPTIONS)
     assert (b.skipped, b.measured) == (1, 0)
-    assert [r["status"] for r in _file_rows(results)] == ["ok"]
+    assert [r["status"] for r in results_file_rows(results)] == ["ok"]
 
 
 def test_cli_retry_failed(photos, tmp_path, capsys):
@@ -412,4 +404,4 @@ def test_cli_retry_failed(photos, tmp_path, capsys):
     assert run(["measure", d / "missing.png", "--results", results, "--retry-failed"]) == 1
     err = capsys.readouterr().err
     assert "1 measured, 0 skipped, 1 failed" in err and "measured again, their rows replaced" in err
-    assert len(_file_rows(results)) == 1
+    assert len(results_file_rows(results)) == 1

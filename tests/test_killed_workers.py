@@ -4,14 +4,13 @@ A LocalCluster's workers run OpenCV on one thread, and their CPU time is counted
 
 from __future__ import annotations
 
-import csv
 import logging
 
 import cv2
 import pytest
 
-from cli_helpers import run
-from crackvision.batch import RESULT_COLUMNS, measure_batch
+from cli_helpers import results_file_rows, run
+from crackvision.batch import measure_batch
 from crackvision.render import render_mosaic
 from crackvision.synth import hexagon_lattice
 
@@ -51,13 +50,6 @@ def photos(tmp_path_factory):
     return names
 
 
-def _rows(path):
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
-    assert tuple(rows[0]) == RESULT_COLUMNS
-    return [dict(zip(RESULT_COLUMNS, r)) for r in rows[1:]]
-
-
 def test_a_photo_that_kills_its_workers_is_one_line_and_the_batch_goes_on(killing_cluster, photos, tmp_path, capsys):
     results = tmp_path / "r.csv"
     code = run(["measure", *photos, "--results", results, "--n-boot", "0", "--scheduler",
@@ -69,7 +61,7 @@ def test_a_photo_that_kills_its_workers_is_one_line_and_the_batch_goes_on(killin
     assert photos[1] in errors[0] and f"killed {ALLOWED_FAILURES + 1} worker processes" in errors[0]
     assert "3 measured, 0 skipped, 1 failed" not in err  # the killed photo is a row too:
     assert "4 measured, 0 skipped, 1 failed" in err.splitlines()[-1]
-    rows = {r["source"]: r for r in _rows(results)}
+    rows = {r["source"]: r for r in results_file_rows(results)}
     assert sorted(rows) == sorted(photos)
     assert rows[photos[1]]["status"] == "failed" and "killed 3 worker processes" in rows[photos[1]]["error"]
     assert all(rows[p]["status"] == "ok" and float(rows[p]["n"]) == pytest.approx(3.0, abs=0.05)
@@ -79,7 +71,7 @@ def test_a_photo_that_kills_its_workers_is_one_line_and_the_batch_goes_on(killin
     assert measure_batch(photos, results=results, n_boot=0).skipped == 4
     b = measure_batch(photos, results=results, n_boot=0, retry_failed=True)
     assert (b.retried, b.measured, b.skipped, b.failed) == (1, 1, 3, 0)
-    rows = _rows(results)
+    rows = results_file_rows(results)
     assert len(rows) == 4 and all(r["status"] == "ok" for r in rows)
 
 
