@@ -75,16 +75,12 @@ def private_uses(paths) -> list[tuple[str, int, str]]:
     return sorted(out)
 
 
-def test_private_uses_are_found(tmp_path):
+def test_private_uses_are_found(tmp_path, monkeypatch):
     (tmp_path / "a.py").write_text("from .b import _hidden, shown\nimport b\nx = b._inner\n"
                                    "class C:\n    def __init__(self):\n        self._v = 1\n"
                                    "    def same(self, other):\n        return other._v\n")
-    global ROOT
-    root, ROOT = ROOT, tmp_path
-    try:
-        found = private_uses([tmp_path])
-    finally:
-        ROOT = root
+    monkeypatch.setitem(globals(), "ROOT", tmp_path)   # file names relative to the fixture's folder
+    found = private_uses([tmp_path])
     assert found == [("a.py", 1, "from .b import _hidden"), ("a.py", 3, "b._inner")]
 
 
@@ -92,18 +88,14 @@ def test_held_modules_use_no_private_name_of_another_module():
     assert private_uses([ROOT / p for p in HELD_PRIVATE]) == []
 
 
-def test_counts_lines_from_def_to_last_statement(tmp_path):
+def test_counts_lines_from_def_to_last_statement(tmp_path, monkeypatch):
     body = "\n".join(f"    x{i} = {i}" for i in range(LIMIT))   # def + LIMIT lines: one over
     short = "\n".join(f"    x{i} = {i}" for i in range(LIMIT - 1))
     reason = '    """Long.\n\n    Length: one table of constants.\n    """\n' + body
     (tmp_path / "m.py").write_text(f"def long():\n{body}\n\n\ndef ok():\n{short}\n\n\nclass C:\n"
                                    + textwrap.indent(f"def why():\n{reason}\n", "    "))
-    global ROOT
-    root, ROOT = ROOT, tmp_path
-    try:
-        found = long_functions([tmp_path])
-    finally:
-        ROOT = root
+    monkeypatch.setitem(globals(), "ROOT", tmp_path)
+    found = long_functions([tmp_path])
     assert found == [("m.py", "C.why", LIMIT + 1, True), ("m.py", "long", LIMIT + 1, False)]
 
 
