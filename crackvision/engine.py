@@ -34,6 +34,19 @@ DASK_MISSING = ("--jobs and --scheduler need dask.distributed, which is not inst
 CONNECT_TIMEOUT = 10.0
 #: Seconds to wait for a finished task's (small) result to reach this process before asking for it again.
 FETCH_TIMEOUT = 60.0
+#: Dask settings of the LocalCluster that ``jobs`` starts (a cluster given by ``scheduler`` keeps its own).
+#: Dask's defaults wake each worker's event loop every 10 ms for the dashboard's statistical profile and
+#: every 20 ms for the watchdog of a blocked loop: on two cores the event loops then take about 7 % of the
+#: CPU from the tasks (``benchmarks/bench_worker_settings.py``). Here nobody watches the dashboard of a
+#: cluster that lives for one command: no profile, the watchdog every second (a loop blocked for more than
+#: Dask's 3 s is still reported), the system monitor every 2 s and the worker's memory check every second
+#: (pausing at 80 % and the nanny's restart at 95 % of the memory limit react within a second).
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 @dataclass
@@ -336,7 +349,7 @@ class _client:
             dask_trim = dask.config.get("distributed.nanny.pre-spawn-environ", {}).get("MALLOC_TRIM_THRESHOLD_")
             if dask_trim is not None and os.environ.get("MALLOC_TRIM_THRESHOLD_") == str(dask_trim):
                 del os.environ["MALLOC_TRIM_THRESHOLD_"]
-            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+            with dask.config.set({**LOCAL_CLUSTER_CONFIG, "distributed.nanny.pre-spawn-environ": environ}):
                 self.cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
                                             dashboard_address=":0", memory_limit=self.memory_limit,
                                             silence_logs=logging.ERROR)

@@ -146,3 +146,20 @@ def test_local_cluster_workers_keep_glibc_trim_and_leave_this_environment_alone(
               on_result=lambda i, r: out.__setitem__(i, r), jobs=1)
     assert out == {0: None, 1: "1"}
     assert "OPENCV_FOR_THREADS_NUM" not in os.environ
+
+
+def test_local_cluster_workers_run_without_the_dashboard_timers():
+    """The workers of --jobs take the engine's settings, not Dask's defaults: no statistical profile (Dask samples
+    every worker's stack every 10 ms for its dashboard) and the event-loop watchdog every second instead of every
+    20 ms, which on two cores gave the tasks about 7 % of the CPU back (benchmarks/bench_worker_settings.py).
+    Dask's own defaults are the other values, so a cluster started without the settings fails this test."""
+    from crackvision.engine import LOCAL_CLUSTER_CONFIG, run_tasks
+
+    keys = sorted(LOCAL_CLUSTER_CONFIG)
+    assert dask.config.get("distributed.worker.profile.enabled") is True  # Dask's default here, in this process
+    assert dask.config.get("distributed.admin.tick.interval") == "20ms"
+    out = {}
+    run_tasks(dask.config.get, keys, on_result=lambda i, r: out.__setitem__(i, r), jobs=1)
+    assert {keys[i]: v for i, v in out.items()} == {
+        "distributed.admin.system-monitor.interval": "2s", "distributed.admin.tick.interval": "1s",
+        "distributed.worker.memory.monitor-interval": "1s", "distributed.worker.profile.enabled": False}
