@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .ensemble_file import read_ensemble
 from .errors import InputFileError, MosaicError, ParameterError, reading
 from .measure import MOSAIC_SUFFIXES, PHOTO_SUFFIXES, check_options
 from .mosaic import Mosaic
@@ -241,8 +242,6 @@ def _combine_finals(name: str, finals: list) -> Observation:
 
 def _ensemble_groups(path: Path) -> list[tuple[str, list[Path]]]:
     """The groups of an ensemble directory and their complete member run directories."""
-    from sim.ensemble import read_ensemble
-
     spec = read_ensemble(path)
     groups: dict[str, list[Path]] = {}
     for m in spec.get("members", []):
@@ -265,10 +264,7 @@ def load_ensemble_group(path, group: str, members, *, measure_kwargs: dict | Non
     last = max(int(r.cycles[-1]) for r in runs)
     cycles = np.arange(int(min(r.cycles[0] for r in runs)), last + 1)
     name = f"{path} [{group}]" if group != "all" else str(path)
-    try:
-        spec = json.loads((Path(path) / "ensemble.json").read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        spec = {}
+    spec = read_ensemble(path)
     return Trajectory(name=name, cycles=cycles, table=_mean_table(runs, cycles), angle_counts=np.zeros((0, 0)),
                       angle_bin_edges=np.zeros(0), run={"ensemble": spec.get("ensemble"), "group": group,
                                                         "runs": len(runs)},

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from crackvision.ensemble_file import ENSEMBLE_FORMAT, ENSEMBLE_VERSION, read_ensemble, write_ensemble
 from crackvision.errors import CrackvisionError, InputFileError, ParameterError
 from crackvision.schema import SCHEMA_VERSION, check_version
 from crackvision.trajectory import read_trajectory
@@ -56,8 +57,6 @@ __all__ = ["run_ensemble", "EnsembleResult", "ensemble_members", "ensemble_summa
            "write_summary_csv", "read_summary_csv", "run_member", "load_initial", "SWEEPABLE", "QUANTILES",
            "ENSEMBLE_FORMAT"]
 
-ENSEMBLE_FORMAT = "crackvision-ensemble"
-ENSEMBLE_VERSION = 1
 #: The parameters of :func:`sim.run.run_simulation` a sweep may vary.
 SWEEPABLE = ("a", "b", "N", "kappa")
 #: The quantiles of the summary, with their column names.
@@ -244,36 +243,6 @@ def _spec(options: dict, sweep: dict, seeds: list, ensemble: int, initial=None) 
     return spec
 
 
-def read_ensemble(path) -> dict:
-    """The ``ensemble.json`` of an ensemble directory.
-
-    Raises
-    ------
-    InputFileError
-        Missing, not JSON, or not an ensemble of a version this code knows.
-    """
-    p = Path(path) / "ensemble.json"
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputFileError(f"{path}: not an ensemble directory (no ensemble.json)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputFileError(f"{p}: cannot be read as JSON ({type(exc).__name__}); the ensemble is corrupt") from None
-    if not isinstance(data, dict) or data.get("format") != ENSEMBLE_FORMAT:
-        raise InputFileError(f"{p}: not an ensemble.json of crackvision simulate --ensemble")
-    if data.get("version") != ENSEMBLE_VERSION:
-        raise InputFileError(f"{p}: ensemble format version {data.get('version')!r}, this crackvision reads "
-                             f"version {ENSEMBLE_VERSION}; use the crackvision that wrote it")
-    return data
-
-
-def _write_json(path: Path, data: dict) -> None:
-    from crackvision.io import atomic_write
-
-    with atomic_write(path) as f:
-        json.dump(data, f, indent=2, allow_nan=False)
-
-
 @dataclass
 class EnsembleResult:
     """What :func:`run_ensemble` did.
@@ -414,7 +383,7 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
         stats = run_tasks(run_member, tasks, on_result=on_result, on_killed=on_killed, jobs=jobs,
                           scheduler=scheduler, preload=("sim.run", "sim.output", "sim.plots"), stats=EngineStats())
     finally:  # the statuses known so far, also when interrupted
-        _write_json(out / "ensemble.json", {**spec, "members": result.members})
+        write_ensemble(out, {**spec, "members": result.members})
     result.where, result.seconds, result.cpu_seconds = stats.where, stats.seconds, stats.cpu_seconds
     result.worker_peak = dict(stats.worker_peak_rss)
     result.summary = ensemble_summary(out, result.members)
@@ -439,7 +408,7 @@ def _open_directory(out: Path, spec: dict, members: list, held: dict | None) -> 
     (out / "members").mkdir(parents=True, exist_ok=True)
     for stale in (out / "members").glob(".*.tmp"):  # a member interrupted in the middle of writing
         shutil.rmtree(stale, ignore_errors=True)
-    _write_json(out / "ensemble.json", {**spec, "members": members})
+    write_ensemble(out, {**spec, "members": members})
 
 
 def _members_to_run(result: EnsembleResult, recorded: list) -> list:

@@ -60,3 +60,19 @@ def test_networkx_graphs_of_a_square_grid():
     assert dict(g.nodes(data=True)) == dict(cracks.nodes(data=True))
     assert {frozenset((u, v)): d for u, v, d in g.edges(data=True)} == \
         {frozenset((u, v)): d for u, v, d in cracks.edges(data=True)}
+
+
+def test_the_core_never_imports_the_simulator_except_the_command_line():
+    """sim/ imports crackvision; crackvision reads what sim writes (trajectory.csv, ensemble.json) through its own
+    readers and imports sim only in cli.py, lazily, for the simulate command."""
+    import ast
+
+    offenders = []
+    for path in sorted((ROOT / "crackvision").rglob("*.py")):
+        if path.name == "cli.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+            offenders += [f"{path.relative_to(ROOT)}:{node.lineno} {n}" for n in names if n.split(".")[0] == "sim"]
+    assert offenders == []
