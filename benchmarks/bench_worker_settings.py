@@ -73,10 +73,10 @@ class ThreadClock:
     def __init__(self):
         self.original, self.last = engine._collect, {}
 
-    def __call__(self, client, *args, **kwargs):
-        before, here = client.run(thread_cpu), thread_cpu()
-        self.original(client, *args, **kwargs)
-        after, there = client.run(thread_cpu), thread_cpu()
+    def __call__(self, tasks, finished):
+        before, here = tasks.client.run(thread_cpu), thread_cpu()
+        self.original(tasks, finished)
+        after, there = tasks.client.run(thread_cpu), thread_cpu()
         delta = {w: {n: v - before[w].get(n, 0.0) for n, v in after[w].items()} for w in after}
         self.last = {
             "tasks": sum(v for d in delta.values() for n, v in d.items() if "Dask-Default-Threads" in n),

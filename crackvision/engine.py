@@ -253,19 +253,40 @@ def run_tasks(func: Callable, items: Iterable, *, on_result: Callable, on_killed
             for name in ((module,) if module and module != "__main__" else ()) + tuple(preload):
                 client.run(_import_module, name)
         t0 = time.perf_counter()
-        futures = {client.submit(_accounted, func, item, pure=False): i for i, item in enumerate(items)}
-        peaks: dict = {}
+        tasks = _Tasks(client, func, items, on_result, on_killed, stats)
+        for i in range(len(items)):
+            tasks.submit(i)
         try:
-            _collect(client, as_completed(futures), futures, items, func, on_result, on_killed, stats, peaks)
+            _collect(tasks, as_completed(list(tasks.futures)))
         finally:
             stats.seconds = time.perf_counter() - t0
-            stats.worker_peak_rss = peaks
-            for fut in futures:
+            stats.worker_peak_rss = tasks.peaks
+            for fut in tasks.futures:
                 fut.cancel()
     return stats
 
 
-def _collect(client, finished, futures: dict, items: list, func, on_result, on_killed, stats, peaks) -> None:
+@dataclass
+class _Tasks:
+    """The tasks of one :func:`run_tasks` call on a cluster: what each future computes and who gets its result."""
+
+    client: object
+    func: Callable
+    items: list
+    on_result: Callable
+    on_killed: Callable | None
+    stats: EngineStats
+    futures: dict = field(default_factory=dict)  # future -> index of its item
+    peaks: dict = field(default_factory=dict)  # worker address -> its peak resident memory
+
+    def submit(self, i: int):
+        """Submit the task of item `i` (again) and return its future."""
+        fut = self.client.submit(_accounted, self.func, self.items[i], pure=False)
+        self.futures[fut] = i
+        return fut
+
+
+def _collect(tasks: _Tasks, finished) -> None:
     """Hand each finished task's result to `on_result` once, resubmitting a task whose result cannot be fetched.
 
     A result is fetched within :data:`FETCH_TIMEOUT` seconds of its task finishing (it is small). When the
@@ -275,30 +296,26 @@ def _collect(client, finished, futures: dict, items: list, func, on_result, on_k
     """
     done: set = set()
     for fut in finished:
-        i = futures[fut]
+        i = tasks.futures[fut]
         if i in done:
             continue
         if fut.status == "error" and _is_killed_worker(exc := fut.exception()):
             reason = killed_message(_killed_count(exc))
-            if on_killed is None:
+            if tasks.on_killed is None:
                 raise ParameterError(f"task {i}: {reason}")
             done.add(i)
-            on_killed(i, reason)
+            tasks.on_killed(i, reason)
             continue
         try:
             result, cpu, (worker, peak) = fut.result(timeout=FETCH_TIMEOUT)
         except TimeoutError:
-            if fut.status != "finished":
-                finished.add(fut)  # computed again after its worker died: wait for it
-            else:
-                again = client.submit(_accounted, func, items[i], pure=False)
-                futures[again] = i
-                finished.add(again)
+            # computed again after its worker died: wait for it; else submitted anew
+            finished.add(fut if fut.status != "finished" else tasks.submit(i))
             continue
         done.add(i)
-        stats.cpu_seconds += cpu
-        peaks[worker] = max(peaks.get(worker, 0), peak)
-        on_result(i, result)
+        tasks.stats.cpu_seconds += cpu
+        tasks.peaks[worker] = max(tasks.peaks.get(worker, 0), peak)
+        tasks.on_result(i, result)
         fut.release()
 
 
