@@ -277,3 +277,36 @@ def test_network_primary_removes_a_thin_mud_crack_and_keeps_the_wide_ones():
     far = [int(np.argmin([np.min(np.hypot(*(net.path(e) - p).T)) if (net.edge_cells[e] >= 0).all() else np.inf
                           for e in range(len(net.edges))])) for p in mid]
     assert net.width[far[0]] < 0.5 * net.width[far[1]]
+
+
+def _cells_along(mosaic, a, b) -> list:
+    """The cells met walking from `a` to `b` (x, y), one pixel a step, each once per visit; -1 outside every cell."""
+    polys = mosaic.to_polygons()
+    n = int(np.hypot(b[0] - a[0], b[1] - a[1])) + 1
+    seq = []
+    for t in np.linspace(0.0, 1.0, n):
+        k = np.flatnonzero(shapely.contains_xy(polys, a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])))
+        k = int(k[0]) if len(k) else -1
+        if not seq or seq[-1] != k:
+            seq.append(k)
+    return seq
+
+
+def test_a_wide_mud_crack_with_a_crumb_on_its_floor_is_one_crack():
+    """A crop of mud_nobiax_ground_cracked.jpg (columns 250–650, rows 0–400, full resolution).
+
+    By eye (the crop at 5x, window x 140–270, y 100–230): a wide black crack, 12–16 px,
+    runs from (245, 125) down to a junction at (200, 172) and on to (150, 215). Along its
+    upper wall, from (195, 140) to (215, 165), lies a light crumb of mud 8–10 px wide,
+    brighter than the ground beside it and set off from it by a sharp edge: a piece of
+    the crack's lip lying in the crack, narrower than the crack. The two segments below
+    run from the ground on the upper left, over the crumb, across the crack, to the
+    ground on the lower right; the grey profile along each has one dark run, where it
+    crosses the crack. A person counts two cells along each segment, the crack between
+    them; main traced the crumb as a cell of its own between two paths (three cells).
+    """
+    m, info = extract_mosaic(DATA / "ground_cracked_wide_crack.png")
+    assert info["stages"]["crack_interiors"].startswith("run")
+    for a, b in [((190, 140), (225, 175)), ((180, 150), (215, 185))]:
+        seq = _cells_along(m, a, b)
+        assert len(seq) == 2 and min(seq) >= 0, (a, b, seq)

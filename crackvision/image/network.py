@@ -35,7 +35,7 @@ from scipy import sparse
 from scipy.sparse import csgraph
 
 __all__ = ["CrackNetwork", "trace_network", "crack_profile_widths", "crack_generations", "merge_cells_across", "width_classes",
-           "network_for", "traced_cells"]
+           "network_for", "traced_cells", "crack_interior_cells", "share_out_cells"]
 
 # Edges that turn by less than this at a junction continue one crack through it.
 THROUGH_TURN = 40.0
@@ -667,6 +667,103 @@ def _peel(edge_cells: np.ndarray, kept: np.ndarray, chain: np.ndarray, cw: np.nd
         comp = trial
         kept[lost] = False
     return kept, n_kept_thin
+
+
+def crack_interior_cells(mosaic, network: CrackNetwork, labels: np.ndarray, cell_labels: np.ndarray, *,
+                         scale=1.0) -> np.ndarray:
+    """(F,) bool: the cells that are the inside of a wide crack, narrower than the crack around them.
+
+    A wide crack whose floor holds light ground (a crumb of mud, a light streak) is
+    traced along both walls, with a sliver cell between. The crack around a cell is
+    read edge by edge: an edge's crack width is the widest of its own
+    (:attr:`CrackNetwork.width`) and those of the edges it continues straight through
+    a junction at either end (turn < 40°; where the walls of a split crack meet, the
+    crack goes on whole). A cell is the inside of a crack when its width, 2 × area /
+    perimeter (its pixels of `labels`, its traced paths; a strip's width), is below the
+    length-weighted median crack width of its edges: a real cell is wider than the
+    cracks that bound it.
+
+    Parameters
+    ----------
+    mosaic : Mosaic
+        Built from `labels`.
+    network : CrackNetwork
+        Its traced cracks, with widths (:meth:`CrackNetwork.with_profile_widths`).
+    labels : (H, W) int
+        The label image (:attr:`GraphInfo.labels`); `cell_labels` the label of each cell.
+    scale : float or (sx, sy)
+        Mosaic units per pixel of `labels`.
+
+    Returns
+    -------
+    (F,) bool
+        Never true for a cell along the frame or the ROI edge (the frame cuts cells thin).
+
+    Examples
+    --------
+    A strip 6 px wide (label 3) between the cells on either side of a crack: inside the
+    crack when the crack is 10 px wide, a cell when it is 3 px wide.
+
+    >>> import dataclasses
+    >>> from crackvision.image.graph import mosaic_from_labels
+    >>> yy, xx = np.mgrid[:60, :90]
+    >>> lab = np.where(xx < 43, np.where(yy < 30, 1, 4), 2).astype(np.int32); lab[10:50, 40:46] = 3
+    >>> m, gi = mosaic_from_labels(lab, crack_width=2.0, refine=False)
+    >>> net = trace_network(m, gi.labels, gi.cell_labels, mask=np.zeros(lab.shape, bool), crack_width=2.0)
+    >>> [gi.cell_labels[crack_interior_cells(m, dataclasses.replace(net, width=np.full(len(m.edges), w)),
+    ...                                      gi.labels, gi.cell_labels)].tolist() for w in (10.0, 3.0)]
+    [[3], []]
+    """
+    ec = np.asarray(network.edge_cells, np.int64)
+    inner = (ec >= 0).all(axis=1)
+    F = int(mosaic.n_cells)
+    width = np.where(inner, np.asarray(network.width, np.float64), np.nan)
+    pairs, _ = _through_pairs(mosaic, inner)
+    crack = width.copy()
+    if len(pairs):
+        np.fmax.at(crack, pairs[:, 0], width[pairs[:, 1]])
+        np.fmax.at(crack, pairs[:, 1], width[pairs[:, 0]])
+    ok = inner & np.isfinite(crack)
+    length = np.asarray(mosaic.edge_lengths, np.float64)[ok]
+    cell_crack = _group_weighted_median(np.r_[crack[ok], crack[ok]], np.r_[length, length],
+                                        np.r_[ec[ok, 0], ec[ok, 1]], F)
+    sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
+    lab = np.asarray(labels)
+    area = np.bincount(lab.ravel(), minlength=int(lab.max()) + 1)[np.asarray(cell_labels)] * float(sxy[0] * sxy[1])
+    seg = np.hypot(*np.diff(np.asarray(network.path_coords), axis=0).T)
+    owner = np.repeat(np.arange(len(ec)), np.diff(np.asarray(network.path_offsets)))
+    same = owner[1:] == owner[:-1]
+    path_len = np.bincount(owner[1:][same], weights=seg[same], minlength=len(ec))
+    both = ec >= 0
+    perim = np.bincount(ec[both], weights=np.broadcast_to(path_len[:, None], ec.shape)[both], minlength=F)
+    thickness = 2.0 * area / np.maximum(perim, 1e-12)
+    frame = np.zeros(F, bool)
+    frame[ec[~inner].ravel()[ec[~inner].ravel() >= 0]] = True
+    return ~frame & np.isfinite(cell_crack) & (thickness < cell_crack)
+
+
+def share_out_cells(labels: np.ndarray, cell_labels: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """The label image with the chosen cells' pixels given to the nearest other cell (0 outside stays 0).
+
+    The pixels of a cell inside a crack go to the cells on either side, so their
+    boundary runs along the middle of the crack.
+
+    Examples
+    --------
+    >>> lab = np.array([[1, 1, 3, 3, 2, 2]] * 2)
+    >>> share_out_cells(lab, np.array([1, 2, 3]), np.array([False, False, True])).tolist()
+    [[1, 1, 1, 2, 2, 2], [1, 1, 1, 2, 2, 2]]
+    """
+    lab = np.asarray(labels)
+    gone = np.isin(lab, np.asarray(cell_labels)[np.asarray(cells, bool)])
+    src = (gone | (lab == 0)).astype(np.uint8)
+    if not gone.any() or src.all():
+        return lab.astype(np.int32)
+    _, nearest = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    seeds = np.concatenate([[0], lab.ravel()[src.ravel() == 0]]).astype(np.int32)
+    out = lab.astype(np.int32).copy()
+    out[gone] = seeds[nearest[gone]]
+    return out
 
 
 def merge_cells_across(labels: np.ndarray, cell_labels: np.ndarray, edge_cells: np.ndarray,

@@ -597,7 +597,9 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
                                   f"{level:.2f} of the scene's crack level")
     else:
         stages["texture"] = "skipped: fast preset (no ridge response)"
-    net, report = crack_generations(mosaic, profiled(net))
+    mosaic, ginfo, net, stages["crack_interiors"] = _without_crack_interiors(mosaic, ginfo, profiled(net), build,
+                                                                              trace, profiled, scale=scale)
+    net, report = crack_generations(mosaic, net)
     sw = report["split_width"]
     stages["generations"] = (f"run ({report['levels']} generations; cracks thinner than {sw:.3g} {mosaic.units} "
                              f"are younger; {report['t_junctions']} T-junctions)" if sw is not None
@@ -622,6 +624,22 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
         stages["network"] = ("skipped: all generations kept" if keep_levels is None
                              else f"skipped: the network has {report['levels']} generation(s) only")
     return mosaic, ginfo, net, stages, report
+
+
+def _without_crack_interiors(mosaic, ginfo, net, build, trace, profiled, *, scale):
+    """The cells inside wide cracks (:func:`~crackvision.image.network.crack_interior_cells`) shared out to the
+    cells beside them; returns the mosaic, GraphInfo, network (with profile widths) and the stage note."""
+    from .network import crack_interior_cells, share_out_cells
+
+    inside = crack_interior_cells(mosaic, net, ginfo.labels, ginfo.cell_labels, scale=scale)
+    if not inside.any():
+        return mosaic, ginfo, net, "skipped: no cell is narrower than the cracks around it"
+    try:
+        m2, g2 = build(share_out_cells(ginfo.labels, ginfo.cell_labels, inside))
+    except NoInteriorCellsError:
+        return mosaic, ginfo, net, "skipped: every cell is narrower than the cracks around it"
+    return m2, g2, profiled(trace(m2, g2)), (f"run ({int(inside.sum())} cells narrower than the cracks around "
+                                             f"them are the inside of wide cracks: given to the cells beside them)")
 
 
 def _carry_generations(old_labels, old_cells, old_pairs, old_gen, ginfo, net) -> np.ndarray:
