@@ -138,6 +138,18 @@ def test_merge_cells_across_keeps_the_labels_tiling():
     assert np.array_equal(lab, np.array([[1, 1, 2, 2], [1, 1, 2, 2], [3, 3, 4, 4]]))   # input unchanged
 
 
+def test_share_out_cells_splits_a_strip_down_its_middle_and_keeps_the_input():
+    from crackvision.image.network import share_out_cells
+
+    lab = np.zeros((20, 30), np.int32)
+    lab[:, 1:12], lab[:, 18:29], lab[:, 12:18] = 1, 2, 3   # a strip 6 px wide (label 3); 0 at the far columns
+    before = lab.copy()
+    out = share_out_cells(lab, np.array([1, 2, 3]), np.array([False, False, True]))
+    assert np.array_equal(lab, before)                      # input unchanged
+    assert (out[:, 12:15] == 1).all() and (out[:, 15:18] == 2).all()   # 3 px to each side
+    assert (out[:, [0, 29]] == 0).all() and not (out == 3).any()       # outside stays outside
+
+
 def test_traced_cells_of_a_bowed_crack_have_the_area_of_the_curve():
     """Two cells split by a sine-shaped crack: traced areas follow the curve, chords do not."""
     from crackvision.image.graph import mosaic_from_labels
