@@ -335,3 +335,73 @@ def test_network_for_turns_a_reversed_path_and_picks_the_nearest_of_two_counterp
         if k != e:
             assert np.array_equal(out.path(k), m.nodes[m.edges[k]])
             assert out.width[k] == k + 1
+
+
+def _profile_samples_one_path_at_a_time(coords, offsets, w):
+    """The reference for crack_profile_widths' sampling: np.arange and np.interp along each path in turn."""
+    pts, normals, owner = [], [], []
+    for e in range(len(offsets) - 1):
+        p = coords[offsets[e]:offsets[e + 1]]
+        seg = np.diff(p, axis=0)
+        seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+        if cum[-1] <= 2.0 * w:
+            continue
+        s = np.arange(w, float(cum[-1]) - w, 1.0)
+        k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+        tang = seg[k] / np.maximum(seg_len[k], 1e-12)[:, None]
+        pts.append(np.column_stack([np.interp(s, cum, p[:, 0]), np.interp(s, cum, p[:, 1])]))
+        normals.append(np.column_stack([-tang[:, 1], tang[:, 0]]))
+        owner.append(np.full(len(s), e))
+    return np.vstack(pts), np.vstack(normals), np.concatenate(owner)
+
+
+@pytest.mark.parametrize("w", [1.0, 2.2037894899, 3.7])
+def test_profile_samples_of_all_paths_at_once_are_those_of_each_path_in_turn(w):
+    """Bent paths with repeated points (zero-length segments), integer lengths (samples on a point) and
+    paths too short to sample: the same points, normals and paths, to the last bit."""
+    from crackvision.image.network import _profile_samples
+
+    rng = np.random.default_rng(5)
+    sizes = rng.integers(1, 12, 300)
+    coords = np.cumsum(rng.normal(0.0, 3.0, (int(sizes.sum()), 2)), axis=0)
+    coords[5] = coords[4]                                                  # a zero-length segment
+    coords[sizes[0]:sizes[0] + 3] = [[0.0, 0.0], [4.0, 0.0], [4.0, 9.0]]   # lengths 4 and 13: samples on points
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    got = _profile_samples(coords, offsets, w)
+    want = _profile_samples_one_path_at_a_time(coords, offsets, w)
+    assert len(got[2]) > 1000
+    for a, b in zip(got, want):
+        assert a.shape == b.shape and np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("n", [1, 2, 10, 17, 18, 33])
+def test_upper_decile_is_numpys_90th_percentile(n):
+    from crackvision.image.network import _upper_decile
+
+    rng = np.random.default_rng(n)
+    for dtype in (np.float32, np.float64):
+        v = rng.random((500, n)).astype(dtype)
+        v[::5] = np.round(v[::5] * 3) / 3   # ties
+        want = np.percentile(v, 90, axis=1)
+        got = _upper_decile(v)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_through_pairs_at_an_x_a_t_a_y_and_two_bends():
+    """Edges continuing each other straight through a node pair up; at a T the third edge is the stem."""
+    from types import SimpleNamespace
+
+    from crackvision.image.network import _through_pairs
+
+    c30, s30 = np.cos(np.pi / 6), 0.5
+    nodes = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1],                  # X at node 0
+                      [10, 0], [11, 0], [9, 0], [10, 1],                         # T at node 5
+                      [20, 0], [21, 0], [20 - s30, c30], [20 - s30, -c30],       # Y at node 9
+                      [30, 0], [31, 0], [30 - np.cos(0.1), np.sin(0.1)],         # bend of 5.7 degrees at 13
+                      [40, 0], [41, 0], [40, 1]], float)                         # bend of 90 degrees at 16
+    edges = np.array([[0, 1], [0, 2], [0, 3], [0, 4], [5, 6], [5, 7], [5, 8], [9, 10], [9, 11], [9, 12],
+                      [13, 14], [13, 15], [16, 17], [16, 18]])
+    pairs, stems = _through_pairs(SimpleNamespace(nodes=nodes, edges=edges), np.ones(len(edges), bool))
+    assert sorted(map(sorted, pairs.tolist())) == [[0, 1], [2, 3], [4, 5], [10, 11]]
+    assert stems.tolist() == [[6, 4]] or stems.tolist() == [[6, 5]]

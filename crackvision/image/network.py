@@ -311,40 +311,30 @@ def crack_profile_widths(grey: np.ndarray, coords: np.ndarray, offsets: np.ndarr
     K = len(t)
     mid = K // 2
     centre = np.abs(t) <= w
-    pts, normals, owner = [], [], []
-    for e in range(E):
-        p = coords[offsets[e]:offsets[e + 1]]
-        seg = np.diff(p, axis=0)
-        seg_len = np.hypot(seg[:, 0], seg[:, 1])
-        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
-        total = float(cum[-1])
-        if total <= 2.0 * w:
-            continue
-        s = np.arange(w, total - w, 1.0)   # clear of the junctions at both ends
-        k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
-        tang = seg[k] / np.maximum(seg_len[k], 1e-12)[:, None]
-        pts.append(np.column_stack([np.interp(s, cum, p[:, 0]), np.interp(s, cum, p[:, 1])]))
-        normals.append(np.column_stack([-tang[:, 1], tang[:, 0]]))
-        owner.append(np.full(len(s), e, np.int64))
+    pts, normals, owner = _profile_samples(np.asarray(coords, np.float64), np.asarray(offsets, np.int64), w)
     out = np.full(E, np.nan)
-    if not pts:
+    if not len(pts):
         return out
-    pts, normals, owner = np.vstack(pts), np.vstack(normals), np.concatenate(owner)
     widths = np.empty(len(pts))
     idx = np.arange(K)[None, :]
+    buf = np.empty((min(len(pts), 16384), K))
     for c0 in range(0, len(pts), 16384):
         q, n = pts[c0:c0 + 16384], normals[c0:c0 + 16384]
-        mx = (q[:, None, 0] + t[None, :] * n[:, None, 0]).astype(np.float32)
-        my = (q[:, None, 1] + t[None, :] * n[:, None, 1]).astype(np.float32)
+        b = buf[:len(q)]
+        mx = np.add(np.multiply(n[:, 0, None], t, out=b), q[:, 0, None], out=b).astype(np.float32)
+        my = np.add(np.multiply(n[:, 1, None], t, out=b), q[:, 1, None], out=b).astype(np.float32)
         v = cv2.remap(g, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         rows = np.arange(len(v))
         i0 = np.argmin(np.where(centre[None, :], v, np.inf), axis=1)
         low = v[rows, i0]
-        ground = np.minimum(np.percentile(v[:, :mid], 90, axis=1), np.percentile(v[:, mid + 1:], 90, axis=1))
+        ground = np.minimum(_upper_decile(v[:, :mid]), _upper_decile(v[:, mid + 1:]))
         half = 0.5 * (low + ground)
-        below = v < half[:, None]
-        left = np.where(~below & (idx < i0[:, None]), idx, -1).max(axis=1)
-        right = np.where(~below & (idx > i0[:, None]), idx, K).min(axis=1)
+        above = ~(v < half[:, None])
+        # the last sample at or above half before i0 (-1: none), the first after it (K: none)
+        before = above & (idx < i0[:, None])
+        after = above & (idx > i0[:, None])
+        left = np.where(before.any(axis=1), K - 1 - np.argmax(before[:, ::-1], axis=1), -1)
+        right = np.where(after.any(axis=1), np.argmax(after, axis=1), K)
         # the half-depth crossings, interpolated between samples (at the reach's end when none)
         lc, rc = np.clip(left, 0, K - 2), np.clip(right, 1, K - 1)
         fl = (v[rows, lc] - half) / np.maximum(v[rows, lc] - v[rows, lc + 1], 1e-12)
@@ -353,6 +343,89 @@ def crack_profile_widths(grey: np.ndarray, coords: np.ndarray, offsets: np.ndarr
         x_right = np.where(right >= K, K - 1.0, rc - np.clip(fr, 0.0, 1.0))
         widths[c0:c0 + len(q)] = (x_right - x_left) * step
     return _group_median(widths, owner, E)
+
+
+def _upper_decile(v: np.ndarray) -> np.ndarray:
+    """(S,) each row's 90th percentile, exactly ``np.percentile(v, 90, axis=1)`` (linear interpolation).
+
+    One partition of the contiguous rows instead of numpy's along a moved axis.
+    """
+    n = v.shape[1]
+    vi = (n - 1) * np.true_divide(90, 100)
+    p = int(np.floor(vi))
+    if vi >= n - 1:
+        return v.max(axis=1)
+    part = np.partition(v, [p, p + 1], axis=1)
+    prev, nxt = part[:, p], part[:, p + 1]
+    gamma = float(vi - p)
+    diff = nxt - prev
+    return nxt - diff * (1 - gamma) if gamma >= 0.5 else prev + diff * gamma
+
+
+def _path_lengths(seg_len: np.ndarray, seg_start: np.ndarray, n_seg: np.ndarray, n_points: int) -> np.ndarray:
+    """(P,) each point's length along its path from the path's first point.
+
+    Summed segment after segment within each path (all paths at once, one step per
+    segment index), so each path's values are exactly its own ``np.cumsum``.
+    """
+    cum = np.zeros(n_points)
+    order = np.argsort(-n_seg, kind="stable")
+    longest_first = n_seg[order]
+    first = seg_start[order]
+    for j in range(int(longest_first[0]) if len(order) else 0):
+        a = first[:int(np.searchsorted(-longest_first, -j, side="left"))] + j   # the paths with more than j segments
+        cum[a + 1] = cum[a] + seg_len[a]
+    return cum
+
+
+def _profile_samples(coords: np.ndarray, offsets: np.ndarray, w: float):
+    """The points every pixel along each path longer than 2 w, from w to its length - w, their unit normals
+    and their paths: (S, 2), (S, 2), (S,).
+
+    The same values as ``np.arange(w, L - w, 1.0)`` along each path of length L, placed by
+    ``np.interp`` on the path's cumulative length, for all paths at once.
+    """
+    coords, offsets = coords[offsets[0]:offsets[-1]], offsets - offsets[0]
+    E = len(offsets) - 1
+    starts = offsets[:-1]
+    n_seg = np.maximum(np.diff(offsets) - 1, 0)
+    seg = np.diff(coords, axis=0) if len(coords) > 1 else np.zeros((0, 2))
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    cum = _path_lengths(seg_len, starts, n_seg, len(coords))
+    total = np.where(n_seg > 0, cum[np.maximum(offsets[1:] - 1, 0)], 0.0)
+    # np.arange(w, total - w, 1.0): ceil((total - w - w) / 1) samples at w + i ((w + 1) - w)
+    n_s = np.where(total > 2.0 * w, np.ceil((total - w) - w), 0).astype(np.int64)
+    S = int(n_s.sum())
+    zero = np.zeros((0, 2))
+    if S == 0:
+        return zero, zero, np.zeros(0, np.int64)
+    owner = np.repeat(np.arange(E), n_s)
+    i = np.arange(S) - np.repeat(np.cumsum(n_s) - n_s, n_s)
+    s = w + i * ((w + 1.0) - w)
+    # j: the last point of the path at or before s (np.searchsorted(cum, s, "right") - 1), by one sort of
+    # the paths' points and samples, points first where equal
+    path_of_point = np.repeat(np.arange(E), np.diff(offsets))
+    keys_path = np.concatenate([path_of_point, owner])
+    keys_val = np.concatenate([cum, s])
+    is_sample = np.concatenate([np.zeros(len(cum), np.int8), np.ones(S, np.int8)])
+    o = np.lexsort((is_sample, keys_val, keys_path))
+    points_before = np.cumsum(is_sample[o] == 0)
+    pos = np.empty(len(o), np.int64)
+    pos[o] = np.arange(len(o))
+    j = points_before[pos[len(cum):]] - 1 - starts[owner]
+    last = n_seg[owner]
+    g = starts[owner] + np.minimum(j, last)   # the point index in coords
+    x0 = cum[g]
+    at_point = (j >= last) | (x0 == s)
+    gn = np.where(at_point, g, g + 1)
+    xs = np.empty((S, 2))
+    for c in range(2):
+        y0, y1 = coords[g, c], coords[gn, c]
+        slope = (y1 - y0) / np.where(at_point, 1.0, cum[gn] - x0)
+        xs[:, c] = np.where(at_point, y0, slope * (s - x0) + y0)
+    k = starts[owner] + np.clip(j, 0, np.maximum(last - 1, 0))
+    tang = seg[k] / np.maximum(seg_len[k], 1e-12)[:, None]
+    return xs, np.column_stack([-tang[:, 1], tang[:, 0]]), owner
 
 
 def _point_owners(xy, p_key, e_key, nodes_px, edges) -> np.ndarray:
@@ -526,30 +599,59 @@ def _through_pairs(mosaic, inner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     order = np.argsort(ends, kind="stable")
     ends, eid, ang = ends[order], eid[order], ang[order]
     bounds = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1], True])
-    pairs, stems = [], []
+    s0, k = bounds[:-1], np.diff(bounds)
     cos_lim = np.cos(np.deg2rad(180.0 - THROUGH_TURN))
-    for s0, s1 in zip(bounds[:-1], bounds[1:]):
-        k = s1 - s0
-        if k < 3:
-            if k == 2 and np.cos(ang[s0] - ang[s0 + 1]) <= cos_lim:
-                pairs.append((eid[s0], eid[s0 + 1]))
-            continue
-        a = ang[s0:s1]
-        cosm = np.cos(a[:, None] - a[None, :])
-        np.fill_diagonal(cosm, 2.0)
-        used = np.zeros(k, bool)
-        found = []
-        while True:
-            cm = np.where(used[:, None] | used[None, :], 2.0, cosm)
-            i, j = np.unravel_index(int(np.argmin(cm)), cm.shape)
-            if cm[i, j] > cos_lim:
-                break
-            used[i] = used[j] = True
-            found.append((eid[s0 + i], eid[s0 + j]))
-        pairs.extend(found)
-        if len(found) == 1 and k == 3:
-            stems.append((eid[s0 + int(np.flatnonzero(~used)[0])], found[0][0]))
-    return np.asarray(pairs, np.int64).reshape(-1, 2), np.asarray(stems, np.int64).reshape(-1, 2)
+    # nodes of two and three edges (nearly all) at once; the greedy pairing at larger nodes
+    pairs, stems = _pairs_of_two_and_three(eid, ang, s0[k == 2], s0[k == 3], cos_lim)
+    big_pairs = []
+    for a0, a1 in zip(s0[k > 3].tolist(), bounds[1:][k > 3].tolist()):
+        found = _greedy_pairs(ang[a0:a1], cos_lim)
+        big_pairs.append([(eid[a0 + i], eid[a0 + j]) for i, j in found])
+    big = s0[k > 3]
+    # in the order of the nodes, as one pass over them gives
+    p_node = np.concatenate([pairs[0], np.repeat(big, [len(p) for p in big_pairs])]).astype(np.int64)
+    p_all = np.concatenate([pairs[1], np.asarray([q for p in big_pairs for q in p], np.int64).reshape(-1, 2)])
+    p_all = p_all[np.argsort(p_node, kind="stable")]
+    stems_sorted = stems[1][np.argsort(stems[0], kind="stable")]
+    return p_all.reshape(-1, 2), stems_sorted.reshape(-1, 2)
+
+
+def _pairs_of_two_and_three(eid, ang, two, three, cos_lim):
+    """The through pairs at nodes of two edges (first at `two`) and of three (first at `three`), and the T stems.
+
+    Two edges pair when they turn by less than THROUGH_TURN; of three, the most opposite two
+    (the first of (0, 1), (0, 2), (1, 2) on a tie), and the third is then the stem of a T.
+    Returns ((node, (K, 2) pairs), (node, (S, 2) [stem, through edge])).
+    """
+    ok2 = np.cos(ang[two] - ang[two + 1]) <= cos_lim
+    c = np.stack([np.cos(ang[three] - ang[three + 1]), np.cos(ang[three] - ang[three + 2]),
+                  np.cos(ang[three + 1] - ang[three + 2])], axis=1).reshape(-1, 3)
+    best = np.argmin(c, axis=1)
+    ok3 = c[np.arange(len(three)), best] <= cos_lim
+    i, j, r = (np.array(x)[best] for x in ((0, 0, 1), (1, 2, 2), (2, 1, 0)))
+    p2 = np.column_stack([eid[two], eid[two + 1]])[ok2]
+    p3 = np.column_stack([eid[three + i], eid[three + j]])[ok3]
+    st = np.column_stack([eid[three + r], eid[three + i]])[ok3]
+    node = np.concatenate([two[ok2], three[ok3]])
+    return (node, np.vstack([p2, p3]).reshape(-1, 2)), (three[ok3], st.reshape(-1, 2))
+
+
+def _greedy_pairs(a: np.ndarray, cos_lim: float) -> list:
+    """Index pairs of the directions `a` (radians) at one node, most opposite first, while they turn by
+    less than THROUGH_TURN."""
+    k = len(a)
+    cosm = np.cos(a[:, None] - a[None, :])
+    np.fill_diagonal(cosm, 2.0)
+    used = np.zeros(k, bool)
+    found = []
+    while True:
+        cm = np.where(used[:, None] | used[None, :], 2.0, cosm)
+        i, j = np.unravel_index(int(np.argmin(cm)), cm.shape)
+        if cm[i, j] > cos_lim:
+            break
+        used[i] = used[j] = True
+        found.append((int(i), int(j)))
+    return found
 
 
 def crack_generations(mosaic, network: CrackNetwork) -> tuple[CrackNetwork, dict]:
