@@ -65,6 +65,41 @@ def test_jpeg_exif_orientation_is_honoured(tmp_path):
     assert np.abs(got - expected).max() < 0.02
 
 
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+@pytest.mark.parametrize("where", ["before the pixels", "after the pixels", "XMP after the pixels", "none"])
+def test_png_orientation_is_honoured_wherever_its_chunk_is(tmp_path, where):
+    """PNG allows EXIF (eXIf) and XMP (iTXt) before or after the image data: either way the photo is turned."""
+    a = np.zeros((40, 80), np.uint8)
+    a[:10, :20] = 255   # a bright block at the top left
+    exif = Image.Exif()
+    exif[0x0112] = 6    # rotate 90 degrees clockwise to display
+    p = tmp_path / "o.png"
+    if where == "before the pixels":
+        Image.fromarray(a).save(p, exif=exif.tobytes())
+        assert p.read_bytes().index(b"eXIf") < p.read_bytes().index(b"IDAT")
+    else:
+        Image.fromarray(a).save(p)
+        raw = p.read_bytes()
+        end = raw.index(b"IEND") - 4
+        late = {"after the pixels": _png_chunk(b"eXIf", exif.tobytes()[6:] if exif.tobytes().startswith(b"Exif")
+                                               else exif.tobytes()),
+                "XMP after the pixels": _png_chunk(b"iTXt", b"XML:com.adobe.xmp\x00\x00\x00\x00\x00"
+                                                   b'<x:xmpmeta><rdf:Description tiff:Orientation="6"/>'
+                                                   b"</x:xmpmeta>"),
+                "none": b""}[where]
+        p.write_bytes(raw[:end] + late + raw[end:])
+    got = load_image(p).grey
+    if where == "none":
+        assert got.shape == (40, 80) and got[:10, :20].min() == 1.0
+    else:
+        assert got.shape == (80, 40)
+        assert got[:20, -10:].min() == 1.0 and got[20:, :].max() == 0.0   # the block is at the top right
+
+
 def test_alpha_channel_is_the_roi(tmp_path, scene):
     img, _ = scene
     alpha = np.zeros_like(img)

@@ -196,6 +196,43 @@ def _png_with_cv2(path: str, mode: str) -> np.ndarray | None:
     return a
 
 
+def _png_chunks_after_pixels(path: str) -> bool:
+    """Whether a PNG file has chunks other than pixel data (IDAT) and its end (IEND) after its first IDAT.
+
+    Pillow reads the chunks before the pixels when it opens a PNG; EXIF or XMP placed after
+    them (allowed by the PNG specification) is read only by decoding the whole image. The chunk
+    headers are read here, skipping their data: a few milliseconds for a 12 MP photo.
+    """
+    with open(path, "rb") as fh:
+        fh.seek(8)
+        seen_pixels = False
+        while True:
+            head = fh.read(8)
+            if len(head) < 8:
+                return seen_pixels   # truncated: the decoder reports it
+            size, kind = int.from_bytes(head[:4], "big"), head[4:]
+            if kind == b"IEND":
+                return False
+            if kind == b"IDAT":
+                seen_pixels = True
+            elif seen_pixels:
+                return True
+            fh.seek(size + 4, os.SEEK_CUR)
+
+
+def _orientation(im, path: str) -> int:
+    """The EXIF orientation (1..8; 1 when none) of the Pillow image `im` opened from `path`.
+
+    A PNG whose metadata all precede its pixels is not decoded for it (Pillow's PNG
+    ``getexif`` decodes the image to look past the pixels, which OpenCV then decodes again).
+    """
+    from PIL import Image
+
+    if im.format == "PNG" and "exif" not in im.info and not _png_chunks_after_pixels(path):
+        return Image.Image.getexif(im).get(0x0112, 1)   # the chunks Pillow read at opening hold all there is
+    return im.getexif().get(0x0112, 1)
+
+
 def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> LoadedImage:
     """Read a photo from a path (or take an array) and return it as grey + ROI.
 
@@ -253,7 +290,7 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
                 fmt = im.format or "?"
                 if fmt not in ("PNG", "JPEG", "BMP", "MPO", "TIFF"):
                     raise InputFileError(f"{path}: {fmt} images are not supported; use PNG, JPEG, TIFF or BMP")
-                orientation = im.getexif().get(0x0112, 1)
+                orientation = _orientation(im, path)
                 if fmt == "PNG" and im.mode in CV2_PNG_MODES:
                     a = _png_with_cv2(path, im.mode)
                     if a is not None:
