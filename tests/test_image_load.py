@@ -185,3 +185,20 @@ def test_lzw_tiff_is_read_without_imagecodecs(tmp_path):
     assert im.grey.shape == (40, 50)
     back = np.round(im.grey * 255) if im.grey.max() <= 1.0 else im.grey
     assert np.array_equal(back.astype(np.uint8), grey)
+
+
+@pytest.mark.parametrize("ext", ["png", "tif"])
+def test_png_and_tiff_read_at_half_size_are_the_means_of_2x2_blocks(tmp_path, ext):
+    import tifffile
+
+    a = np.random.default_rng(3).integers(0, 256, (40, 62), dtype=np.uint8)
+    p = tmp_path / f"r.{ext}"
+    if ext == "png":
+        cv2.imwrite(str(p), a)
+    else:
+        tifffile.imwrite(p, a)
+    im = load_image(p, reduce=2)
+    blocks = a.reshape(20, 2, 31, 2).mean(axis=(1, 3)) / 255.0
+    assert im.grey.shape == (20, 31) and im.file_size == (62, 40)
+    assert np.abs(im.grey - blocks).max() <= 0.5 / 255 + 1e-6   # the mean rounded to 8 bits
+    assert load_image(p).full_size is None

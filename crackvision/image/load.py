@@ -124,7 +124,7 @@ def as_grey(image, *, source: str = "<array>") -> LoadedImage:
     return LoadedImage(f, roi, source, mode)
 
 
-def _load_tiff(path: str, max_pixels: int) -> LoadedImage:
+def _load_tiff(path: str, max_pixels: int, reduce: int = 1) -> LoadedImage:
     import tifffile
 
     try:
@@ -149,8 +149,19 @@ def _load_tiff(path: str, max_pixels: int) -> LoadedImage:
     if a.ndim == 3 and a.shape[0] <= 4 and a.shape[2] > 4:  # planar configuration
         a = np.moveaxis(a, 0, -1)
     a = _apply_orientation(a, orientation)
+    full = (a.shape[1], a.shape[0])
+    a = _block_mean(a, reduce)
     im = as_grey(a, source=path)
-    return LoadedImage(im.grey, im.roi, path, f"TIFF {a.dtype}")
+    return LoadedImage(im.grey, im.roi, path, f"TIFF {a.dtype}", full if a.shape[1] != full[0] else None)
+
+
+def _block_mean(a: np.ndarray, reduce: int) -> np.ndarray:
+    """`a` (H, W[, C]) averaged over `reduce` × `reduce` blocks (cv2.INTER_AREA), its type kept; itself for 1."""
+    if reduce <= 1 or a.dtype not in (np.uint8, np.uint16, np.float32) or a.ndim == 3 and a.shape[2] > 4:
+        return a
+    h, w = a.shape[:2]
+    return cv2.resize(np.ascontiguousarray(a), ((w + reduce - 1) // reduce, (h + reduce - 1) // reduce),
+                      interpolation=cv2.INTER_AREA)
 
 
 def _apply_orientation(a: np.ndarray, orientation: int) -> np.ndarray:
@@ -243,8 +254,10 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
     max_pixels : int
         Refuse images with more pixels (checked from the header, before decoding).
     reduce : int
-        Decode JPEGs at 1/reduce of their size where the codec can (1, 2, 4, 8);
-        other formats are read at full size. The caller rescales coordinates.
+        Read the photo at 1/reduce of its size: JPEGs decoded so where the codec can
+        (1, 2, 4, 8: libjpeg's DCT scaling), PNGs and TIFFs decoded in full and
+        averaged over reduce × reduce blocks (``cv2.INTER_AREA``) before the
+        conversion to grey; BMPs at full size. The caller rescales coordinates.
 
     Returns
     -------
@@ -275,7 +288,7 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
     with open(path, "rb") as fh:
         head = fh.read(8)
     if head[:4] in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
-        return _load_tiff(path, max_pixels)
+        return _load_tiff(path, max_pixels, reduce)
     from PIL import Image, UnidentifiedImageError
 
     pillow_limit = Image.MAX_IMAGE_PIXELS
@@ -328,6 +341,8 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
         Image.MAX_IMAGE_PIXELS = pillow_limit
     if mode == "I" and a.dtype != np.uint16:
         a = np.clip(a, 0, 65535).astype(np.uint16)
+    if fmt == "PNG":
+        a = _block_mean(a, reduce)
     a = _apply_orientation(a, int(orientation))
     out = as_grey(a, source=path)
     full = None

@@ -10,9 +10,10 @@ evidence are removed, and every edge's crack is traced and ordered into generati
 (:mod:`~crackvision.image.network`); :mod:`~crackvision.image.confidence` says how far
 the result can be trusted. A preset trades speed for accuracy:
 
-- fast: cells ≈ 24 px across (cracks kept ≥ 1.5 px), at most 2 MP; JPEGs above
-  8 MP are decoded at half size; pilot at 0.5 MP; no ridge evidence, gap bridging
-  (the closing only) or node refinement.
+- fast: cells ≈ 24 px across (cracks kept ≥ 1.5 px), at most 2 MP; photos above
+  8 MP are read at half size (JPEGs decoded so, PNGs and TIFFs averaged over 2 × 2
+  blocks); pilot at 0.5 MP; no ridge evidence, gap bridging (the closing only) or
+  node refinement.
 - balanced (default): cells ≈ 48 px across (cracks kept ≥ 1.5 px); ridge
   evidence, gap paths, texture removal; sub-pixel node refinement by line fits.
 - accurate: full resolution; node refinement.
@@ -184,14 +185,16 @@ def _resize(im: LoadedImage, s: float) -> tuple[np.ndarray, np.ndarray | None]:
     return g, roi
 
 
-def _jpeg_pixels(source) -> int:
-    """Pixels of a JPEG file from its header (0 for anything else)."""
+def _header_pixels(source) -> int:
+    """Pixels of a JPEG, PNG or TIFF file from its header (0 for anything else)."""
     if not isinstance(source, (str, os.PathLike)):
         return 0
     try:
         with open(source, "rb") as fh:
-            if fh.read(3) != b"\xff\xd8\xff":
-                return 0
+            head = fh.read(8)
+        if not (head[:3] == b"\xff\xd8\xff" or head == b"\x89PNG\r\n\x1a\n"
+                or head[:4] in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")):
+            return 0
         from PIL import Image
 
         with Image.open(source) as img:
@@ -805,8 +808,8 @@ def _loaded(image, *, preset, roi, max_pixels) -> LoadedImage:
     if isinstance(image, LoadedImage):
         im = image
     else:
-        # the fast preset decodes large JPEGs at half size directly (it works below 2 MP anyway)
-        reduce = 2 if preset == "fast" and roi is None and _jpeg_pixels(image) > 4 * PRESETS[preset]["max_pixels"] else 1
+        # the fast preset reads large photos at half size (it works below 2 MP anyway)
+        reduce = 2 if preset == "fast" and roi is None and _header_pixels(image) > 4 * PRESETS[preset]["max_pixels"] else 1
         im = load_image(image, max_pixels=max_pixels, reduce=reduce)
     user_roi = load_roi(roi, im.grey.shape)
     if user_roi is not None:
