@@ -184,3 +184,23 @@ def test_brood_crop_count():
     assert abs(count - BROOD_EYE_COUNT) <= 0.05 * BROOD_EYE_COUNT, count
     mosaic, _ = mosaic_from_labels(part.labels, crack_width=part.wall_width, refine=True)
     assert abs(mosaic.cell_sizes[mosaic.interior].mean() - 6.0) <= 0.1
+
+
+def test_side_levels_are_the_medians_of_the_slices_below_and_above_each_radius():
+    """All radii at once, as np.median of each side's slice and Python's max of the two (ties, NaN, empty sides)."""
+    from crackvision.image.packing import SIDE_FAR, SIDE_NEAR, _side_level
+
+    rng = np.random.default_rng(1)
+    for trial in range(30):
+        n = int(rng.integers(3, 400))
+        v = np.round(rng.random(n) * 5) / 5 if trial % 2 else rng.random(n)
+        if trial % 5 == 0:
+            v[rng.integers(0, n, 2)] = np.nan
+        k = np.arange(1, n + 5)
+        want = np.full(len(k), np.inf)
+        for i, kk in enumerate(k):
+            lo = v[max(1, int(kk / SIDE_FAR)):int(np.ceil(kk / SIDE_NEAR))]
+            hi = v[int(kk * SIDE_NEAR) + 1:int(kk * SIDE_FAR) + 2]
+            if len(lo) and len(hi):
+                want[i] = max(np.median(lo), np.median(hi))
+        assert np.array_equal(_side_level(v, k), want, equal_nan=True)

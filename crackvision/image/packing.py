@@ -158,14 +158,37 @@ def _ring_stats(P: np.ndarray, ring: np.ndarray, n_rings: int):
 
 
 def _side_level(v: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """The higher of the medians of v just below and just above each radius k."""
-    out = np.full(len(k), np.inf)
-    for i, kk in enumerate(k):
-        lo = v[max(1, int(kk / SIDE_FAR)):int(np.ceil(kk / SIDE_NEAR))]
-        hi = v[int(kk * SIDE_NEAR) + 1:int(kk * SIDE_FAR) + 2]
-        if len(lo) and len(hi):
-            out[i] = max(np.median(lo), np.median(hi))
-    return out
+    """The higher of the medians of v just below and just above each radius k (inf where either side is empty)."""
+    k = np.asarray(k)
+    lo_a = np.array([max(1, int(kk / SIDE_FAR)) for kk in k.tolist()], np.int64)
+    lo_b = np.array([int(np.ceil(kk / SIDE_NEAR)) for kk in k.tolist()], np.int64)
+    hi_a = np.array([int(kk * SIDE_NEAR) + 1 for kk in k.tolist()], np.int64)
+    hi_b = np.array([int(kk * SIDE_FAR) + 2 for kk in k.tolist()], np.int64)
+    lo, n_lo = _window_medians(v, lo_a, lo_b)
+    hi, n_hi = _window_medians(v, hi_a, hi_b)
+    return np.where((n_lo > 0) & (n_hi > 0), np.where(hi > lo, hi, lo), np.inf)   # max(lo, hi), as Python's max
+
+
+def _window_medians(v: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.median of each slice ``v[a[i]:b[i]]`` (NaN for an empty one) and the slices' lengths, all at once.
+
+    The middle one of an odd count, the mean (a + b) / 2 of the two middle ones of an even count,
+    NaN for a slice holding NaN, as np.median gives them.
+    """
+    v = np.asarray(v, np.float64)
+    a, b = np.clip(a, 0, len(v)), np.clip(b, 0, len(v))
+    n = np.maximum(b - a, 0)
+    m = int(n.max()) if len(n) else 0
+    if m == 0:
+        return np.full(len(a), np.nan), n
+    j = np.arange(m)
+    rows = np.sort(np.where(j < n[:, None], v[np.minimum(a[:, None] + j, len(v) - 1)], np.inf), axis=1)
+    i = np.arange(len(a))
+    lo, hi = rows[i, np.maximum((n - 1) // 2, 0)], rows[i, np.minimum(n // 2, m - 1)]
+    med = np.where(n % 2 == 1, lo, (lo + hi) / 2.0)
+    nans = np.concatenate([[0], np.cumsum(np.isnan(v))])
+    med[nans[b] - nans[a] > 0] = np.nan   # np.median of a slice holding NaN
+    return np.where(n > 0, med, np.nan), n
 
 
 def _spots(P: np.ndarray, smooth: np.ndarray, background: float, fy: np.ndarray, fx: np.ndarray,
