@@ -142,7 +142,10 @@ def _ring_stats(P: np.ndarray, ring: np.ndarray, n_rings: int):
     """
     sel = ring < n_rings
     p, r = P[sel], ring[sel]
-    order = np.lexsort((p, r))
+    # np.lexsort((p, r)) as two stable sorts, the rings' a radix sort of 16-bit integers
+    by_value = np.argsort(p, kind="stable")
+    r16 = r[by_value].astype(np.uint16) if n_rings <= 65536 else r[by_value]
+    order = by_value[np.argsort(r16, kind="stable")]
     p, r = p[order], r[order]
     cnt = np.bincount(r, minlength=n_rings)
     end = np.cumsum(cnt)
