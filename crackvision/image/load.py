@@ -124,7 +124,7 @@ def as_grey(image, *, source: str = "<array>") -> LoadedImage:
     return LoadedImage(f, roi, source, mode)
 
 
-def _load_tiff(path: str, max_pixels: int) -> LoadedImage:
+def _load_tiff(path: str, max_pixels: int, reduce: int = 1) -> LoadedImage:
     import tifffile
 
     try:
@@ -149,8 +149,19 @@ def _load_tiff(path: str, max_pixels: int) -> LoadedImage:
     if a.ndim == 3 and a.shape[0] <= 4 and a.shape[2] > 4:  # planar configuration
         a = np.moveaxis(a, 0, -1)
     a = _apply_orientation(a, orientation)
+    full = (a.shape[1], a.shape[0])
+    a = _block_mean(a, reduce)
     im = as_grey(a, source=path)
-    return LoadedImage(im.grey, im.roi, path, f"TIFF {a.dtype}")
+    return LoadedImage(im.grey, im.roi, path, f"TIFF {a.dtype}", full if a.shape[1] != full[0] else None)
+
+
+def _block_mean(a: np.ndarray, reduce: int) -> np.ndarray:
+    """`a` (H, W[, C]) averaged over `reduce` × `reduce` blocks (cv2.INTER_AREA), its type kept; itself for 1."""
+    if reduce <= 1 or a.dtype not in (np.uint8, np.uint16, np.float32) or a.ndim == 3 and a.shape[2] > 4:
+        return a
+    h, w = a.shape[:2]
+    return cv2.resize(np.ascontiguousarray(a), ((w + reduce - 1) // reduce, (h + reduce - 1) // reduce),
+                      interpolation=cv2.INTER_AREA)
 
 
 def _apply_orientation(a: np.ndarray, orientation: int) -> np.ndarray:
@@ -196,6 +207,43 @@ def _png_with_cv2(path: str, mode: str) -> np.ndarray | None:
     return a
 
 
+def _png_chunks_after_pixels(path: str) -> bool:
+    """Whether a PNG file has chunks other than pixel data (IDAT) and its end (IEND) after its first IDAT.
+
+    Pillow reads the chunks before the pixels when it opens a PNG; EXIF or XMP placed after
+    them (allowed by the PNG specification) is read only by decoding the whole image. The chunk
+    headers are read here, skipping their data: a few milliseconds for a 12 MP photo.
+    """
+    with open(path, "rb") as fh:
+        fh.seek(8)
+        seen_pixels = False
+        while True:
+            head = fh.read(8)
+            if len(head) < 8:
+                return seen_pixels   # truncated: the decoder reports it
+            size, kind = int.from_bytes(head[:4], "big"), head[4:]
+            if kind == b"IEND":
+                return False
+            if kind == b"IDAT":
+                seen_pixels = True
+            elif seen_pixels:
+                return True
+            fh.seek(size + 4, os.SEEK_CUR)
+
+
+def _orientation(im, path: str) -> int:
+    """The EXIF orientation (1..8; 1 when none) of the Pillow image `im` opened from `path`.
+
+    A PNG whose metadata all precede its pixels is not decoded for it (Pillow's PNG
+    ``getexif`` decodes the image to look past the pixels, which OpenCV then decodes again).
+    """
+    from PIL import Image
+
+    if im.format == "PNG" and "exif" not in im.info and not _png_chunks_after_pixels(path):
+        return Image.Image.getexif(im).get(0x0112, 1)   # the chunks Pillow read at opening hold all there is
+    return im.getexif().get(0x0112, 1)
+
+
 def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> LoadedImage:
     """Read a photo from a path (or take an array) and return it as grey + ROI.
 
@@ -206,8 +254,10 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
     max_pixels : int
         Refuse images with more pixels (checked from the header, before decoding).
     reduce : int
-        Decode JPEGs at 1/reduce of their size where the codec can (1, 2, 4, 8);
-        other formats are read at full size. The caller rescales coordinates.
+        Read the photo at 1/reduce of its size: JPEGs decoded so where the codec can
+        (1, 2, 4, 8: libjpeg's DCT scaling), PNGs and TIFFs decoded in full and
+        averaged over reduce × reduce blocks (``cv2.INTER_AREA``) before the
+        conversion to grey; BMPs at full size. The caller rescales coordinates.
 
     Returns
     -------
@@ -238,7 +288,7 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
     with open(path, "rb") as fh:
         head = fh.read(8)
     if head[:4] in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
-        return _load_tiff(path, max_pixels)
+        return _load_tiff(path, max_pixels, reduce)
     from PIL import Image, UnidentifiedImageError
 
     pillow_limit = Image.MAX_IMAGE_PIXELS
@@ -253,7 +303,7 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
                 fmt = im.format or "?"
                 if fmt not in ("PNG", "JPEG", "BMP", "MPO", "TIFF"):
                     raise InputFileError(f"{path}: {fmt} images are not supported; use PNG, JPEG, TIFF or BMP")
-                orientation = im.getexif().get(0x0112, 1)
+                orientation = _orientation(im, path)
                 if fmt == "PNG" and im.mode in CV2_PNG_MODES:
                     a = _png_with_cv2(path, im.mode)
                     if a is not None:
@@ -291,6 +341,8 @@ def load_image(source, *, max_pixels: int = MAX_PIXELS, reduce: int = 1) -> Load
         Image.MAX_IMAGE_PIXELS = pillow_limit
     if mode == "I" and a.dtype != np.uint16:
         a = np.clip(a, 0, 65535).astype(np.uint16)
+    if fmt == "PNG":
+        a = _block_mean(a, reduce)
     a = _apply_orientation(a, int(orientation))
     out = as_grey(a, source=path)
     full = None
