@@ -357,6 +357,8 @@ def run_ensemble(out, *, ensemble: int = 1, sweep: dict | None = None, rng_seed:
     _check_member_options(options, members, initial=start)
     spec = _spec({k: options[k] for k in sorted(options)}, sweep,
                  [seed0 + j for j in range(int(ensemble))] if initial is None else [], ensemble, initial)
+    if resuming:
+        _check_resumable(out, members)
     _open_directory(out, spec, members, held if resuming else None)
     result = EnsembleResult(path=out, members=[dict(m) for m in members])
     todo = _members_to_run(result, held.get("members", []) if resuming else [])
@@ -424,6 +426,22 @@ def _members_to_run(result: EnsembleResult, recorded: list) -> list:
         else:
             todo.append(i)
     return todo
+
+
+def _check_resumable(out: Path, members: list) -> None:
+    """Refuse to resume an ensemble with a complete member that this crackvision cannot read (another schema
+    version, a damaged trajectory), before anything is written or run: skipping it would leave a summary that
+    cannot be made."""
+    for m in members:
+        member = out / "members" / m["name"]
+        if not (member / "run.json").is_file():
+            continue
+        try:
+            read_trajectory(member / "trajectory.csv")
+        except InputFileError as exc:
+            raise InputFileError(f"{out}: member {m['name']} cannot be resumed ({str(exc).split('; ')[0]}); simulate "
+                                 f"the ensemble into a new --out, or delete {member} to simulate that member again") \
+                from None
 
 
 def _check_member_options(options: dict, members: list, *, initial=None) -> None:

@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 
-from cli_helpers import run
+from cli_helpers import one_error_line, run
 from crackvision.compare import compare
 from sim.ensemble import ensemble_members, read_summary_csv, run_ensemble
 
@@ -219,3 +219,30 @@ def test_work_limit_with_a_scheduler_without_workers_is_per_member(tmp_path, cap
     err = capsys.readouterr().err
     assert code == 1 and len(err.splitlines()) == 1 and "no worker yet" in err and "--max-minutes" in err
     assert not (tmp_path / "e").exists()
+
+
+def test_resuming_an_ensemble_with_a_member_of_another_schema_is_refused_before_any_run(tmp_path, capsys):
+    """A member written by an older crackvision (its trajectory.csv without schema_version) cannot be summarised:
+    resuming says so in one line naming the member and what to do, before the missing member runs, and changes
+    nothing; deleting that member's directory lets the same command simulate it again."""
+    import shutil
+
+    out = tmp_path / "ens"
+    args = ["simulate", "--out", str(out), "--ensemble", "2", "--rng-seed", "3", "--no-hausdorff", *SMALL]
+    assert run(args) == 0
+    shutil.rmtree(out / "members" / "seed-4")  # a member still to run when the command is repeated
+    traj = out / "members" / "seed-3" / "trajectory.csv"
+    with traj.open(newline="") as f:
+        rows = list(csv.reader(f))
+    k = rows[0].index("schema_version")
+    with traj.open("w", newline="") as f:
+        csv.writer(f).writerows([r[:k] + r[k + 1:] for r in rows])  # as version 1 wrote it
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    capsys.readouterr()
+    assert run(args) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert "member seed-3 cannot be resumed" in line and "schema version 1" in line and "new --out" in line
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before  # seed-4 did not run
+    shutil.rmtree(out / "members" / "seed-3")
+    assert run(args) == 0
+    assert read_summary_csv(out / "summary.csv")["all"]["count"]["lambda"][0] == 2
