@@ -33,11 +33,12 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+sys.path.insert(0, os.path.join(HERE, ".."))
 
 import crackvision.image.pipeline as pipeline  # noqa: E402
 from crackvision.image import extract_mosaic  # noqa: E402
 from crackvision.image.load import load_image  # noqa: E402
-from crackvision.image.mask import bridge_gaps  # noqa: E402
+from crackvision.image.skeleton import _bridged  # noqa: E402
 from crackvision.render import render_mosaic  # noqa: E402
 from test_image_accuracy import VARIANTS, gilbert_scene  # noqa: E402
 
@@ -46,9 +47,9 @@ _seen: list = []
 _partition = pipeline.partition_cells
 
 
-def _keep_input(mask, *, crack_width, roi=None, bridge=True):
-    part = _partition(mask, crack_width=crack_width, roi=roi, bridge=bridge)
-    _seen.append((mask, float(crack_width), roi, bridge, part))
+def _keep_input(mask, *, crack_width, roi=None, bridge=True, **kwargs):
+    part = _partition(mask, crack_width=crack_width, roi=roi, bridge=bridge, **kwargs)
+    _seen.append((mask, float(crack_width), roi, bridge, kwargs, part))
     return part
 
 
@@ -59,9 +60,10 @@ def islands(source):
     """Components of ground that hold no cell: (labels, their ids, ground diameters / w, info)."""
     _seen.clear()
     mosaic, info = extract_mosaic(source)
-    mask, w, roi, bridge, part = _seen[-1]
-    if bridge:
-        mask = bridge_gaps(mask, w)[0]
+    mask, w, roi, bridge, kwargs, part = _seen[-1]
+    if bridge:  # the gaps joined as the cell stage joined them (with the ridge's paths when it had them)
+        mask = _bridged(mask, w, ridge=kwargs.get("ridge"), support=kwargs.get("support"),
+                        cell_size=kwargs.get("cell_size"), roi=roi)[0]
     ground = ~mask if roi is None else ~mask & roi
     n, lab, stats, _ = cv2.connectedComponentsWithStats(ground.astype(np.uint8), connectivity=4)
     depth = cv2.distanceTransform(ground.astype(np.uint8), cv2.DIST_L2, 5)
