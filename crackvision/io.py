@@ -458,13 +458,14 @@ def _edge_features(mosaic: Mosaic, frame: str, units: str, network) -> list:
     ec = mosaic.edge_cells.tolist()
     lengths = mosaic.edge_lengths.tolist()
     length, traced, width = (unit_column(k, units) for k in ("length", "traced_length", "width"))
+    traced_lengths = network.lengths.tolist() if network is not None else None
     features = []
     for e, (a, b) in enumerate(mosaic.edges.tolist()):
         props = {"edge": e, "u": a, "v": b, "cells": ec[e], length: lengths[e]}
         path = mosaic.nodes[[a, b]]
         if network is not None:
             path = network.path(e)
-            props.update({traced: float(np.hypot(*np.diff(path, axis=0).T).sum()),
+            props.update({traced: traced_lengths[e],
                           width: _finite(network.width[e]), "generation": int(network.generation[e]),
                           "evidence": _finite(network.ridge[e])})
         features.append({"type": "Feature", "id": e,

@@ -88,6 +88,15 @@ class CrackNetwork:
         """Every edge's path, as a list of (k, 2) arrays."""
         return np.split(self.path_coords, self.path_offsets[1:-1])
 
+    @property
+    def lengths(self) -> np.ndarray:
+        """(E,) the length of every edge's traced path, in the mosaic's units."""
+        coords = np.asarray(self.path_coords, np.float64).reshape(-1, 2)
+        seg = np.hypot(*np.diff(coords, axis=0).T)
+        owner = np.repeat(np.arange(len(self.edges)), np.diff(np.asarray(self.path_offsets)))
+        same = owner[1:] == owner[:-1]  # the step from one path's last point to the next path's first is none
+        return np.bincount(owner[1:][same], weights=seg[same], minlength=len(self.edges))
+
     @classmethod
     def of_chords(cls, mosaic) -> "CrackNetwork":
         """The network of a mosaic's chords: straight paths, no width or evidence, generation 1 (0 on the frame).
@@ -832,10 +841,7 @@ def crack_interior_cells(mosaic, network: CrackNetwork, labels: np.ndarray, cell
     sxy = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
     lab = np.asarray(labels)
     area = np.bincount(lab.ravel(), minlength=int(lab.max()) + 1)[np.asarray(cell_labels)] * float(sxy[0] * sxy[1])
-    seg = np.hypot(*np.diff(np.asarray(network.path_coords), axis=0).T)
-    owner = np.repeat(np.arange(len(ec)), np.diff(np.asarray(network.path_offsets)))
-    same = owner[1:] == owner[:-1]
-    path_len = np.bincount(owner[1:][same], weights=seg[same], minlength=len(ec))
+    path_len = network.lengths
     both = ec >= 0
     perim = np.bincount(ec[both], weights=np.broadcast_to(path_len[:, None], ec.shape)[both], minlength=F)
     thickness = 2.0 * area / np.maximum(perim, 1e-12)
@@ -1019,7 +1025,7 @@ def traced_cells(mosaic, network: CrackNetwork) -> tuple[np.ndarray, np.ndarray]
     """
     edges = np.asarray(network.edges)
     index = {(int(a), int(b)): k for k, (a, b) in enumerate(edges.tolist())}
-    seg_len = np.array([float(np.hypot(*np.diff(network.path(k), axis=0).T).sum()) for k in range(len(edges))])
+    seg_len = network.lengths
     areas = np.zeros(mosaic.n_cells)
     perims = np.zeros(mosaic.n_cells)
     for f in range(mosaic.n_cells):
