@@ -356,14 +356,14 @@ class _client:
             # N one-thread workers on N cores, not N pools of N threads each.
             import dask
 
-            environ = {k: v for k, v in dict(dask.config.get("distributed.nanny.pre-spawn-environ", {})).items()
-                       if k != "MALLOC_TRIM_THRESHOLD_"}
+            dask_environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+            environ = {k: v for k, v in dask_environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
             environ.setdefault("OPENCV_FOR_THREADS_NUM", 1)
             # a nanny writes its pre-spawn variables into this process's own environment (os.environ) and
             # every later worker inherits them from there: Dask's trim threshold left by an earlier cluster
             # of this process goes, and what this cluster sets is put back as it was when it closes
             self.environ = _EnvironRestorer(environ)
-            dask_trim = dask.config.get("distributed.nanny.pre-spawn-environ", {}).get("MALLOC_TRIM_THRESHOLD_")
+            dask_trim = dask_environ.get("MALLOC_TRIM_THRESHOLD_")
             if dask_trim is not None and os.environ.get("MALLOC_TRIM_THRESHOLD_") == str(dask_trim):
                 del os.environ["MALLOC_TRIM_THRESHOLD_"]
             with dask.config.set({**LOCAL_CLUSTER_CONFIG, "distributed.nanny.pre-spawn-environ": environ}):
