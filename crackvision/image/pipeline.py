@@ -38,6 +38,7 @@ import numpy as np
 
 from ..errors import InputFileError, NoInteriorCellsError, ParameterError
 from .graph import mosaic_from_labels
+from .joints import joint_sets
 from .refine import EdgeFitCache
 from .load import MAX_PIXELS, LoadedImage, load_image
 from .confidence import contrast_to_noise, photo_confidence
@@ -853,7 +854,16 @@ def _segment(g, roi_w, *, cracks, bridge, seconds):
         ridge = ridge_response(cm.dark, cm.crack_width, contrast=crack_contrast(cm.dark, cm.mask, roi_w),
                                roi=roi_w)
         mask, evidence, note = _with_ridge_evidence(cm, ridge, roi_w)
-        cm = dataclasses.replace(cm, mask=mask, stages={**cm.stages, "ridge": note})
+        # straight joint sets: each joint's whole line, across the texture that breaks it
+        joints = joint_sets(ridge, mask, cm.crack_width, roi_w)
+        if joints.is_joints:
+            # a joint's line is evidence of its crack where lichen hides it: its edges are not texture
+            on_line = cv2.dilate(joints.lines.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+            line = dataclasses.replace(evidence.line, strength=np.where(on_line, np.maximum(evidence.line.strength, 1.0),
+                                                                        evidence.line.strength).astype(np.float32))
+            evidence = dataclasses.replace(evidence, line=line)
+        cm = dataclasses.replace(cm, mask=mask | joints.lines,
+                                 stages={**cm.stages, "ridge": note, "joints": joints.note()})
         seconds["ridge"] = time.perf_counter() - t_r
     part = partition_cells(cm.mask, crack_width=cm.crack_width, roi=roi_w, bridge=bridge,
                            ridge=None if evidence is None else evidence.gap_strength,
