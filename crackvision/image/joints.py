@@ -3,39 +3,53 @@
 A rock pavement cut by two joint sets (rhombs, many X junctions) has its cracks along
 two directions, each joint a long straight line through several junctions. Where
 lichen, debris or wear covers a joint, its evidence breaks into pieces that the line
-evidence over 4–8 w (:func:`~crackvision.image.ridge.line_evidence`) and the gap paths
+evidence over 4-8 w (:func:`~crackvision.image.ridge.line_evidence`) and the gap paths
 (:mod:`~crackvision.image.gaps`) do not bridge, and the rhombs merge. A joint is one
 straight line, so its pieces are found together as one line of a Hough transform, and
 what lies between them on that line is the joint under the lichen.
 
 :func:`joint_sets` reads the scene's line evidence on its own (over 8 w, as over
-texture, whichever way the pipeline's threshold went), so the reading does not depend
-on what the frame holds besides the joints. Every length is in crack widths w:
+texture), so which lines it finds does not depend on which way the pipeline's
+threshold went. Every length is in crack widths w:
 
-- **Directions.** The centre lines of the line evidence's mask (its skeleton), each
+- **When.** Only where texture breaks the cracks: the stage skips when at least 70 %
+  of the thresholded crack pixels lie within w of line evidence (the threshold read the
+  cracks as lines; every sample photo but Orkney reads 75-100 %, Orkney 35 % and at
+  half size 68 %).
+- **Centre lines.** The line evidence over 8 w, by hysteresis at 1 and 2 robust σ above
+  its median (lower than the crack mask's 2 and 3: the straight lines are the filter),
+  thinned to centre lines.
+- **Directions.** The centre lines of the line evidence's usual mask (2 and 3 σ), each
   pixel with the Hessian's line direction
   (:attr:`~crackvision.image.ridge.RidgeResponse.across_cos2`), weighted by its ridge
   strength: a 1° histogram smoothed over 9° and its two highest peaks at least 25°
-  apart.
+  apart (:func:`crack_directions`).
 - **Lines.** For each set, the centre-line pixels within 15° of its direction; the
-  strongest line of a Hough transform over directions within 12° of it (0.5° steps) is
-  taken, the frame-long line sampled every pixel, and a sample is supported when a
-  centre-line pixel of the set lies within w of it. Supported samples separated by at
-  most 10 w of unsupported ones are one stretch (a joint's break under lichen); a
-  stretch with at least 8 w of support, on at least half its length, is a joint
-  segment, and the centre-line pixels within 2 w of it are taken away before the next
-  line is sought. Lines are sought until the strongest holds fewer than 4 w of votes.
-- **Joint sets or not.** The scene is read as joint sets when at least 55 % of the
-  centre lines' ridge strength lies within 15° of the two directions and each holds at
-  least a quarter of that (two sets; cracks in every direction give 0.33–0.50 on the
-  mud, craquelure and Mars sample photos), and the joint segments are long: their median
-  length at least 24 w. The rectilinear craquelure_ge230.jpg reads 0.60, but its
-  straight cracks are each one block's side (median 18 w); the Orkney joints run through
-  several rhombs (median 26–42 w on the photo, its crops and at half size).
+  strongest line of a Hough transform (``skimage.transform.hough_line``) over
+  directions within 12° of it (0.5° steps) is taken and sampled every pixel across the
+  frame; a sample is held when a centre-line pixel of the set lies within w of it.
+  Held samples are one segment across a break of at most 24 w whose samples lack the
+  set's directional line evidence (its ridge strength along the line averaged over 8 w,
+  at least 1 robust σ above its median, within w/2 across) over at most 10 w; a segment
+  needs 8 w held, on at least half its length. Each end runs on along the line to the
+  other set's centre lines when it meets them within 24 w lacking evidence over at most
+  10 w. The centre-line pixels within 4 w of a segment are then explained by it and
+  taken away; lines are sought until the strongest holds fewer than 4 w of votes.
+- **Joint sets or not.** At least 55 % of the centre lines' ridge strength within 15°
+  of the two directions and each a quarter of that (two sets; cracks in every
+  direction give 0.35-0.51 on the mud, craquelure and Mars sample photos), and the
+  segments of the two sets cross each other: at least 30 % of their crossings X (both
+  run on more than 2 w past it) rather than T (the whole craquelure_ge230.jpg 23 %, the
+  Orkney photo 71 %, its crops 33-83 %).
+- **Drawing.** Each segment is drawn 1 px wide (8-connected, which separates the
+  4-connected ground of two cells), on its nearest centre-line pixel where it is held
+  (so it follows the joint as it bends within reach) and straight across its breaks;
+  a break along which the crack mask runs beside the line (80 % of it within 2 w) is
+  the joint bending away and is not drawn.
 
-The segments are drawn into the crack mask (1 px, 8-connected, which separates the
-4-connected ground of two cells) before the gap stages
-(:func:`~crackvision.image.skeleton.partition_cells`).
+The lines are added to the crack mask before the gap stages
+(:func:`~crackvision.image.skeleton.partition_cells`); the pipeline counts them as line
+evidence, so the texture stage does not take their edges for texture.
 """
 
 from __future__ import annotations
@@ -63,6 +77,7 @@ MIN_SUPPORT_WIDTHS = 8.0      # least support of a joint segment
 MIN_SUPPORT_SHARE = 0.5
 EXPLAINED_WIDTHS = 4.0        # centre-line pixels this close to a segment are explained by it
 MIN_VOTES_WIDTHS = 4.0
+MAX_THRESHOLD_SUPPORT = 0.7    # the threshold read the cracks as lines: no texture breaks them
 MIN_X_SHARE = 0.3             # joints of two sets cross each other: this share of their crossings X
 CROSS_WIDTHS = 2.0            # a segment ending this close to a crossing makes it a T
 MAX_LINES = 60                # per set
@@ -92,6 +107,8 @@ class JointSets:
         Whether the scene is read as joint sets (the stage ran).
     lines : (H, W) bool
         The pixels added to the crack mask (all False unless `is_joints`).
+    threshold_support : float
+        As given to :func:`joint_sets`.
     """
 
     directions: tuple
@@ -101,9 +118,14 @@ class JointSets:
     crossings: tuple
     is_joints: bool
     lines: np.ndarray
+    threshold_support: float = 0.0
 
     def note(self) -> str:
         """The stage note: run with the directions and lines found, or skipped and why."""
+        if self.threshold_support >= MAX_THRESHOLD_SUPPORT:
+            return (f"skipped: the threshold read the cracks as lines ({100 * self.threshold_support:.0f} % of its "
+                    f"pixels lie near line evidence; joint lines are read where texture breaks the cracks, "
+                    f"below {100 * MAX_THRESHOLD_SUPPORT:.0f} %)")
         a, b = self.directions
         sets = (f"{100 * self.concentration:.0f} % of the line evidence within {SET_TOLERANCE_DEG:g}° "
                 f"of {a:.0f}° and {b:.0f}° ({100 * self.set_shares[0]:.0f} / {100 * self.set_shares[1]:.0f} %), "
@@ -376,7 +398,8 @@ def _px(p) -> tuple:
     return int(round(float(p[0]))), int(round(float(p[1])))
 
 
-def joint_sets(ridge, mask: np.ndarray, crack_width: float, roi: np.ndarray | None = None) -> JointSets:
+def joint_sets(ridge, mask: np.ndarray, crack_width: float, roi: np.ndarray | None = None, *,
+               threshold_support: float = 0.0) -> JointSets:
     """Read a scene as straight joint sets, and if it is one, the joints' whole lines.
 
     Parameters
@@ -389,6 +412,11 @@ def joint_sets(ridge, mask: np.ndarray, crack_width: float, roi: np.ndarray | No
     crack_width : float
         w, pixels.
     roi : (H, W) bool, optional
+    threshold_support : float
+        The share of the thresholded crack pixels within w of the line evidence
+        (:func:`~crackvision.image.ridge.evidence_support`). At 0.7 or more the
+        threshold has read the scene's cracks as lines, with little texture to break
+        them, and the stage skips (the gap stages close what breaks there are).
 
     Returns
     -------
@@ -415,6 +443,9 @@ def joint_sets(ridge, mask: np.ndarray, crack_width: float, roi: np.ndarray | No
 
     w = float(crack_width)
     shape = ridge.strength.shape
+    if threshold_support >= MAX_THRESHOLD_SUPPORT:
+        return JointSets((0.0, 0.0), 0.0, (0.0, 0.0), np.zeros((0, 4)), (0, 0), False, np.zeros(shape, bool),
+                         threshold_support)
     evidence = line_evidence(ridge, EVIDENCE_WIDTHS * w)
     dirs, conc, shares = crack_directions(ridge, skeletonize(evidence_mask(evidence, roi)[0]))
     centre = skeletonize(_faint_mask(evidence, roi))
@@ -441,4 +472,4 @@ def joint_sets(ridge, mask: np.ndarray, crack_width: float, roi: np.ndarray | No
     lines = lines > 0
     if roi is not None:
         lines &= roi
-    return JointSets(dirs, conc, shares, segs, crossings, is_joints, lines)
+    return JointSets(dirs, conc, shares, segs, crossings, is_joints, lines, threshold_support)

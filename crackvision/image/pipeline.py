@@ -409,6 +409,7 @@ class _Evidence:
     gap_strength: np.ndarray
     gap_support: float
     edge_support: float
+    threshold_support: float = 1.0   # share of the thresholded crack pixels within w of the line evidence
 
     @property
     def edge_clear(self) -> float:
@@ -416,7 +417,7 @@ class _Evidence:
         return self.line.levels[0] / self.line.levels[1]
 
 
-def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
+def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple[np.ndarray, _Evidence, str]:
     """The crack mask with the line evidence's faint cracks added, or replaced by them over texture.
 
     The line evidence (:func:`~crackvision.image.ridge.crack_evidence`, over 4 w)
@@ -429,7 +430,10 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
     at least a tenth as many pixels; else the scene has no line evidence to go by), and the
     later stages use the line evidence, whose level is the mask's low hysteresis
     level; over texture the evidence is taken along segments twice as long (8 w), since
-    the ridges of grain and lichen are short and a crack's are not. Returns the mask, the evidence and the stage note.
+    the ridges of grain and lichen are short and a crack's are not. `over_texture` takes
+    the texture's reading whatever the share (the joint stage asks for it: a joint scene's
+    threshold holds its texture even where most of it lies near line evidence). Returns
+    the mask, the evidence and the stage note.
     """
     from skimage.morphology import skeletonize
 
@@ -441,11 +445,11 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
     ev = crack_evidence(ridge, w, roi)
     thr = cm.mask
     share = evidence_support(thr, ev.mask, w)
-    if share < 0.5 and ev.mask.sum() >= 0.1 * max(1, int(thr.sum())):
+    if over_texture or (share < 0.5 and ev.mask.sum() >= 0.1 * max(1, int(thr.sum()))):
         # texture's ridges are short: over it, only longer lines are taken for cracks
         ev = crack_evidence(ridge, w, roi, widths=TEXTURE_LINE_WIDTHS)
         mask = ev.mask
-        evidence = _Evidence(ev, ridge, ev.strength, ev.support, ev.support)
+        evidence = _Evidence(ev, ridge, ev.strength, ev.support, ev.support, share)
         how = (f"the thresholded cracks are texture ({100 * share:.0f} % lie near line evidence over "
                f"{LINE_WIDTHS:g} w): cracks from the line evidence alone")
     else:
@@ -460,7 +464,7 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
         mask = thr | added
         # an edge is texture when its line evidence is below a quarter of a typical crack's
         evidence = _Evidence(ev, ridge, ridge.strength, texture_level(ridge.strength, thr, w, roi),
-                             MIN_EVIDENCE / ev.levels[1])
+                             MIN_EVIDENCE / ev.levels[1], share)
         how = (f"{100 * share:.0f} % of the thresholded pixels lie within w of line evidence; added "
                f"{int(long_enough.sum())} faint cracks from the evidence's centre lines")
     mask, _ = remove_small(mask, (2.0 * w) ** 2)
@@ -855,7 +859,11 @@ def _segment(g, roi_w, *, cracks, bridge, seconds):
                                roi=roi_w)
         mask, evidence, note = _with_ridge_evidence(cm, ridge, roi_w)
         # straight joint sets: each joint's whole line, across the texture that breaks it
-        joints = joint_sets(ridge, mask, cm.crack_width, roi_w)
+        joints = joint_sets(ridge, mask, cm.crack_width, roi_w, threshold_support=evidence.threshold_support)
+        if joints.is_joints and evidence.threshold_support >= 0.5:
+            # joint sets whose threshold read texture too: the line evidence alone, as over texture
+            mask, evidence, note = _with_ridge_evidence(cm, ridge, roi_w, over_texture=True)
+            joints = joint_sets(ridge, mask, cm.crack_width, roi_w, threshold_support=evidence.threshold_support)
         if joints.is_joints:
             # a joint's line is evidence of its crack where lichen hides it: its edges are not texture
             on_line = cv2.dilate(joints.lines.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
