@@ -58,7 +58,7 @@ REPORT_COLUMNS = (
     "resolution.r_min", "resolution.px", "resolution.crack_widths", "resolution.merged_nodes",
     "resolution.dropped_cells", "resolution.unmerged_pinches", "resolution.orphaned_nodes",
     "preset_used", "polarity", "crack_width", "crack_width_units", "cell_size_px", "image_size", "working_scale",
-    "near_limit_fraction", "scene_read",
+    "near_limit_fraction", "scene_read", "off_lattice_cells",
     "confidence.confidence", "confidence.reliable", "confidence.reasons", "confidence.cell_area_drift",
     "confidence.scores.evidence", "confidence.scores.contrast", "confidence.scores.resolution",
     "confidence.scores.cells", "confidence.scores.perspective",

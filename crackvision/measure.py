@@ -161,6 +161,7 @@ class MeasureResult:
             out["working_scale"] = self.info["working_scale"]
             out["near_limit_fraction"] = self.info["near_limit_fraction"]
             out["scene"] = self.info.get("scene", "cracks")
+            out["off_lattice_cells"] = self.info.get("off_lattice_cells")
             out["confidence"] = self.info.get("confidence")
             out["generations"] = self.generations
             if self.traced is not None:
@@ -620,6 +621,9 @@ def format_summary(result: MeasureResult) -> str:
         t = d["traced"]
         rows.append(f"  {'traced':<10} {t['lambda']:>10.4g}   lambda of the polygons along the traced cracks "
                     f"(mean area {t['mean_area']:.4g}, perimeter {t['mean_perimeter']:.4g})")
+    if d.get("off_lattice_cells"):
+        rows.append(f"  {'lattice':<10} {d['off_lattice_cells']:>10}   cells off the packing's lattice, not measured: "
+                    "no walls seen, texture, or objects on it (stages.lattice)")
     near = d.get("near_limit_fraction")
     if near:
         from .image.pipeline import NEAR_LIMIT_WIDTHS

@@ -12,6 +12,14 @@
   about 22 px apart, alternately 11 and 12 cells whose centres fall inside
   (cells about 26 px apart along a row), 7 x 11 + 7 x 12 = 161. The window's
   edges run midway between cell centres, so no cell is on the fence.
+- Cells off the lattice (``lattice_cells``): a hexagonal lattice of Voronoi cells
+  with a patch of random generators (the patch's cells are no lattice), and the
+  same lattice jittered as a whole (an amorphous packing: every cell stays). On the
+  whole brood frame, the band of capped honey along its top (rows 20-100,
+  columns 560-1400: by eye no cell walls can be seen under the flat caps there,
+  but for three open cells near x 1130-1200; farther right the caps are domes whose
+  outlines show) and the comb below it (rows 200-700, columns 200-1500: every
+  cell's walls visible).
 """
 
 from __future__ import annotations
@@ -26,9 +34,10 @@ from scipy import ndimage as ndi
 from crackvision.errors import ParameterError
 from crackvision.image.graph import mosaic_from_labels
 from crackvision.image.load import load_image
-from crackvision.image.packing import PackingPartition, packing_evidence, packing_partition
+from crackvision.image.packing import PackingPartition, lattice_cells, packing_evidence, packing_partition
+from crackvision.measure import measure
 from crackvision.render import render_mosaic
-from crackvision.synth import poisson_voronoi
+from crackvision.synth import poisson_voronoi, voronoi_mosaic
 
 DATA = Path(__file__).resolve().parent / "data"
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_images"
@@ -204,3 +213,53 @@ def test_side_levels_are_the_medians_of_the_slices_below_and_above_each_radius()
             if len(lo) and len(hi):
                 want[i] = max(np.median(lo), np.median(hi))
         assert np.array_equal(_side_level(v, k), want, equal_nan=True)
+
+
+def _hex_generators(d: float, box=(0.0, 0.0, 240.0, 200.0)) -> np.ndarray:
+    """Centres of a hexagonal lattice `d` apart, strictly inside `box` (offset so that none is on its edge)."""
+    i, j = np.mgrid[-2:16, -2:16].reshape(2, -1)
+    pts = np.column_stack([d * i + d / 2 * (j % 2) + 3.3, d * SQ3 / 2 * j + 2.1])
+    x0, y0, x1, y1 = box
+    return pts[(pts[:, 0] > x0) & (pts[:, 0] < x1) & (pts[:, 1] > y0) & (pts[:, 1] < y1)]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_patch_of_random_cells_is_off_the_lattice(seed):
+    d, box = 20.0, (0.0, 0.0, 240.0, 200.0)
+    pts = _hex_generators(d, box)
+    patch = (pts[:, 0] > 60) & (pts[:, 0] < 140) & (pts[:, 1] > 60) & (pts[:, 1] < 130)
+    rnd = np.random.default_rng(seed).uniform([60, 60], [140, 130], size=(int(patch.sum()), 2))
+    m = voronoi_mosaic(np.r_[pts[~patch], rnd], domain=box)
+    on, tol = lattice_cells(m, d)
+    c = m.cell_centroids
+    inside = (c[:, 0] > 65) & (c[:, 0] < 135) & (c[:, 1] > 65) & (c[:, 1] < 125)
+    far = ((c[:, 0] < 40) | (c[:, 0] > 160) | (c[:, 1] < 40) | (c[:, 1] > 150)) & m.interior
+    assert tol == pytest.approx(0.15)                 # the lattice's own distances are exact
+    assert on[far].all() and far.sum() > 50           # the regular hexagons, all of them
+    assert (~on[inside]).sum() >= 0.5 * inside.sum()  # most of the random cells
+
+
+@pytest.mark.parametrize("jitter", [0.05, 0.15])
+def test_an_amorphous_packing_is_its_own_lattice(jitter):
+    """Every generator of the lattice moved at random by `jitter` spacings: a foam of nearly equal cells."""
+    d, box = 20.0, (0.0, 0.0, 240.0, 200.0)
+    pts = _hex_generators(d, box) + np.random.default_rng(1).normal(0.0, jitter * d, (len(_hex_generators(d, box)), 2))
+    pts = pts[(pts[:, 0] > 0) & (pts[:, 0] < 240) & (pts[:, 1] > 0) & (pts[:, 1] < 200)]
+    m = voronoi_mosaic(pts, domain=box)
+    on, tol = lattice_cells(m, d)
+    assert on[m.interior].all()
+    assert tol >= 0.15
+
+
+def test_the_capped_honey_band_of_the_brood_frame_is_not_measured():
+    r = measure(SAMPLES / "honeycomb_brood_frame.jpg", n_boot=0)
+    m = r.mosaic
+    x, y = m.cell_centroids.T
+    honey = (y > 20) & (y < 100) & (x > 560) & (x < 1400)
+    comb = (y > 200) & (y < 700) & (x > 200) & (x < 1500)
+    assert honey.sum() > 60 and comb.sum() > 1000
+    assert m.interior[honey].mean() <= 0.1            # the band: set aside, but for the open cells
+    assert m.interior[comb].mean() >= 0.99            # the comb: measured
+    d = r.to_dict()
+    assert d["off_lattice_cells"] == int(d["stages"]["lattice"].split()[1][1:])
+    assert d["off_lattice_cells"] >= 0.8 * honey.sum()

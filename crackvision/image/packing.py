@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import NoInteriorCellsError, ParameterError
 from .skeleton import CellPartition
 
-__all__ = ["PackingEvidence", "PackingPartition", "packing_evidence", "packing_partition"]
+__all__ = ["PackingEvidence", "PackingPartition", "packing_evidence", "packing_partition", "lattice_cells"]
 
 # --- packing_evidence ---------------------------------------------------------
 # The spectrum is taken on a copy of at most this many pixels (cells still >= 4 px apart).
@@ -60,6 +60,11 @@ WORK_SPACING = 32.0       # pixels: scenes with cells farther apart are segmente
 SPLIT_AREA = 1.6          # a cell of this many median areas, elongated, is two cells whose wall was missed
 SPLIT_ELONGATION = 1.5    # ... elongated: major / minor axis of its inertia ellipse at least this
 MERGE_AREA = 0.3          # a cell below this many median areas is a fragment of its neighbour
+
+# --- lattice_cells -----------------------------------------------------------------
+LATTICE_TOLERANCE = 0.15  # neighbours whose centroids are the typical distance apart within this (relative) ...
+LATTICE_SPREAD = 3.0      # ... or within this many robust standard deviations of the scene's, when wider
+LATTICE_NEIGHBOURS = 3    # a cell on the lattice has at least this many such neighbours on it (the 3-core)
 
 
 @dataclass
@@ -590,6 +595,75 @@ def packing_partition(grey, *, roi=None, cell_size: float | None = None) -> Pack
                          "watershed on the wall ridge response)")
     return PackingPartition(labels.astype(np.int32, copy=False), len(areas), float(np.sqrt(np.median(areas))),
                             stages, areas, spacing=float(d0), wall_width=float(WALL_WIDTH * d0))
+
+
+def lattice_cells(mosaic, spacing: float) -> tuple[np.ndarray, float]:
+    """Which cells of a packing's mosaic sit on its lattice, and the tolerance used.
+
+    Neighbouring cells of a packing have their centres one spacing apart: in a
+    comb, six neighbours each. Where the segmentation found no walls (a band of
+    capped honey whose caps hide them), followed texture, or cut an object lying
+    on the packing (a bee, the wooden frame), the cells are irregular, and their
+    neighbours' centres are not that far apart. Two cells sharing an edge are
+    lattice neighbours when the distance of their centroids is within the
+    tolerance of the typical one (the median over all neighbouring pairs, in log):
+    :data:`LATTICE_TOLERANCE` (15 %), or :data:`LATTICE_SPREAD` (3) robust standard
+    deviations (1.4826 MAD) of the scene's log distances when those spread wider (an
+    amorphous packing such as a foam). The lattice is the 3-core of the graph of
+    lattice neighbours: cells with fewer than three lattice neighbours on the lattice
+    are peeled off, repeatedly. (A perfect hexagonal patch is its own 3-core, down to
+    its corners; a higher core would unravel it from the corners.)
+
+    Parameters
+    ----------
+    mosaic : Mosaic
+        The packing's mosaic.
+    spacing : float
+        The cell spacing (centre to centre), in the mosaic's units: distances are
+        read relative to it (a scale only; the typical distance is measured).
+
+    Returns
+    -------
+    on : (F,) bool
+        True for cells on the lattice.
+    tolerance : float
+        The relative tolerance used (0.15 or more).
+
+    Examples
+    --------
+    >>> from crackvision.synth import hexagon_lattice
+    >>> m = hexagon_lattice(8, 8, side=10.0)
+    >>> on, tol = lattice_cells(m, 10.0 * 3 ** 0.5)
+    >>> bool(on[m.interior].all()), tol
+    (True, 0.15)
+    """
+    F = mosaic.n_cells
+    ec = np.asarray(mosaic.edge_cells, np.int64)
+    ec = ec[(ec >= 0).all(axis=1) & (ec[:, 0] != ec[:, 1])]
+    ec = np.unique(np.sort(ec, axis=1), axis=0)   # one pair per two neighbouring cells
+    if len(ec) == 0:
+        return np.zeros(F, bool), LATTICE_TOLERANCE
+    c = np.asarray(mosaic.cell_centroids, np.float64)
+    r = np.log(np.maximum(np.hypot(*(c[ec[:, 0]] - c[ec[:, 1]]).T), 1e-12) / float(spacing))
+    # the shortest half of the log distances (the shorth): where the lattice's pairs concentrate, however
+    # many of the others follow texture; its half-width is 0.6745 standard deviations of a normal spread
+    r_sorted = np.sort(r)
+    h = (len(r) + 1) // 2
+    widths = r_sorted[h - 1:] - r_sorted[:len(r) - h + 1]
+    k = int(np.argmin(widths))
+    centre = float(0.5 * (r_sorted[k] + r_sorted[k + h - 1]))
+    spread = float(widths[k]) / 2 / 0.6745
+    tol = max(float(np.log1p(LATTICE_TOLERANCE)), LATTICE_SPREAD * spread)
+    a, b = ec[np.abs(r - centre) <= tol].T
+    on = np.ones(F, bool)
+    while True:   # peel: every pass removes at least one cell, or stops
+        both = on[a] & on[b]
+        degree = np.bincount(a[both], minlength=F) + np.bincount(b[both], minlength=F)
+        peeled = on & (degree < LATTICE_NEIGHBOURS)
+        if not peeled.any():
+            break
+        on &= ~peeled
+    return on, float(np.expm1(tol))
 
 
 def _cell_spacing(g0, r0, cell_size) -> tuple[float, str]:

@@ -63,6 +63,8 @@ RESOLVED_CRACK = 3.0   # pilot pixels: thinner cracks are measured on a full-res
 NEAR_LIMIT_WIDTHS = 3.5
 SMALL_PIXELS = 1_500_000
 SCENES = ("auto", "cracks", "packing")
+# A packing's cells off its lattice are set aside unless more than this share of the interior cells are.
+LATTICE_MAX_OFF = 0.5
 # A regular packing is read as one when the crack reading's cells are this many times larger (in area).
 PACKING_AREA_RATIO = 2.0
 # ... and its cells are at least this many pixels apart, and this many of the crack reading's
@@ -524,12 +526,13 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
     mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=wall, refine=cfg["refine"],
                                        scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
     _require_interior(mosaic, im.source)
+    mosaic, lattice_stage, off_lattice = _on_lattice(mosaic, part.spacing * np.sqrt(sx * sy) * factor)
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
                         crack_width=wall, sides=ginfo.sides)
     net, report = crack_generations(mosaic, net)
     report["level_mosaics"] = {}
     seconds["graph"] = time.perf_counter() - t
-    stages = {"scene": note, **part.stages,
+    stages = {"scene": note, **part.stages, "lattice": lattice_stage,
               "merge_junctions": (f"run (merged {ginfo.n_nodes_merged} close junction pairs < the wall width)"
                                   if ginfo.n_nodes_merged else "skipped: no junctions closer than the wall width"),
               "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections)" if cfg["refine"]
@@ -539,10 +542,36 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
         "crack_width_px": wall * sx, "cell_size_px": float(part.cell_size * sx), "resolution_px": wall * sx,
         "image_size": [int(FW), int(FH)], "working_scale": float(1.0 / sx), "scale": factor, "units": units,
         "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
-        "crack_network": net, "generations": report,
+        "crack_network": net, "generations": report, "off_lattice_cells": off_lattice,
     }
     _finish_info(info, mosaic, evidence_share=None, cnr=None)
     return mosaic, info
+
+
+def _on_lattice(mosaic, spacing: float):
+    """The packing's mosaic measured on its lattice alone: (mosaic, stage report, interior cells set aside).
+
+    Interior cells off the lattice (:func:`~crackvision.image.packing.lattice_cells`)
+    are not measured: they are kept in the mosaic, not interior. When fewer than
+    half the interior cells are on a lattice, the scene is not a lattice packing
+    and all are measured.
+    """
+    from .packing import lattice_cells
+
+    on, tol = lattice_cells(mosaic, spacing)
+    inner = np.asarray(mosaic.interior, bool)
+    n_inner = int(inner.sum())
+    off = inner & ~on
+    n_off = int(off.sum())
+    if n_off == 0:
+        return mosaic, "skipped: every interior cell sits on the packing's lattice", 0
+    if n_off > LATTICE_MAX_OFF * n_inner:
+        return (mosaic, f"skipped: {n_off} of {n_inner} interior cells are off a lattice (more than "
+                        f"{LATTICE_MAX_OFF:.0%}): no lattice to keep to, all are measured", 0)
+    return (mosaic.with_interior(inner & on),
+            f"run ({n_off} of {n_inner} interior cells are off the packing's lattice and not measured: fewer than "
+            f"3 neighbours on it whose centres are the typical distance apart within {tol:.0%}; no walls seen, "
+            "texture, or objects on the packing)", n_off)
 
 
 def _network_option(network) -> int | None:
