@@ -125,24 +125,31 @@ LEGEND_ROW = 0.2   # inches per legend row (fontsize 7)
 
 
 def _cells(ax, mosaic, lw) -> list:
-    """Shade the border cells; the legend entries of both cell classes."""
+    """Shade the cells not measured (border cells, and cells set aside away from the frame); their legend entries."""
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Patch, Polygon as MplPolygon
 
     inner = mosaic.interior
-    polys = [MplPolygon(mosaic.nodes[mosaic.cell(f)], closed=True) for f in np.flatnonzero(~inner)]
+    # cells away from the frame that are not measured (a packing's cells off its lattice)
+    aside = ~inner & mosaic.with_domain(mosaic.domain).interior if mosaic.interior_explicit else np.zeros_like(inner)
     out = []
     if inner.any():
         out.append((Patch(facecolor="0.85", edgecolor="yellow"), f"interior cell, measured ({int(inner.sum())})"))
-    if polys:
-        ax.add_collection(PatchCollection(polys, facecolor=BORDER_FILL, edgecolor=BORDER_EDGE, linewidths=0.6 * lw))
-        out.append((Patch(facecolor=BORDER_FILL_OPAQUE, edgecolor=BORDER_EDGE),
-                    f"border cell (touches the frame), not measured ({len(polys)})"))
+    for which, fill, opaque, label in ((~inner & ~aside, BORDER_FILL, BORDER_FILL_OPAQUE,
+                                        "border cell (touches the frame), not measured"),
+                                       (aside, ASIDE_FILL, ASIDE_FILL_OPAQUE, "cell set aside (off the packing's "
+                                                                              "lattice), not measured")):
+        polys = [MplPolygon(mosaic.nodes[mosaic.cell(f)], closed=True) for f in np.flatnonzero(which)]
+        if polys:
+            ax.add_collection(PatchCollection(polys, facecolor=fill, edgecolor=BORDER_EDGE, linewidths=0.6 * lw))
+            out.append((Patch(facecolor=opaque, edgecolor=BORDER_EDGE), f"{label} ({len(polys)})"))
     return out
 
 
 BORDER_FILL = (0.2, 0.6, 1.0, 0.18)
 BORDER_FILL_OPAQUE = (0.856, 0.928, 1.0)   # BORDER_FILL over white, for the legend's dark frame
+ASIDE_FILL = (1.0, 0.45, 0.1, 0.22)
+ASIDE_FILL_OPAQUE = (1.0, 0.879, 0.802)    # ASIDE_FILL over white
 BORDER_EDGE = (0.3, 0.7, 1.0, 0.9)
 
 

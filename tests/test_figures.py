@@ -88,6 +88,18 @@ def test_overlay_legend_names_every_mark_with_counts_from_the_metrics(photo_resu
     assert sum(found.values()) == d["interior_nodes"]
 
 
+def test_overlay_shades_the_cells_set_aside_apart_from_the_border_cells():
+    """Two cells away from the frame taken out of the measurement: their own entry; the border cells keep theirs."""
+    m = hexagon_lattice(6, 5)
+    inner = m.interior.copy()
+    aside = np.flatnonzero(inner)[[0, 3]]
+    inner[aside] = False
+    text = "\n".join(_legend(draw_overlay(m.with_interior(inner))))
+    assert int(re.search(r"interior cell, measured \((\d+)\)", text).group(1)) == inner.sum()
+    assert int(re.search(r"cell set aside .*\((\d+)\)", text).group(1)) == 2
+    assert int(re.search(r"border cell .*\((\d+)\)", text).group(1)) == (~m.interior).sum()
+
+
 def test_overlay_of_a_bare_mosaic_lists_only_what_it_draws():
     """Regular hexagons: every triangle empty (no red entry), only Y junctions, d_H exactly 0."""
     fig = draw_overlay(hexagon_lattice(6, 5))
