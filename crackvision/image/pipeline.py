@@ -400,7 +400,9 @@ class _Evidence:
 
     Gap joins follow `gap_strength` and count pixels above `gap_support` as crack; an
     edge whose median line evidence (`line.strength`) is at most `edge_support` is
-    texture, and one that reaches the line evidence mask's low level is a clear crack.
+    texture, and one that reaches the line evidence mask's low level is a clear crack;
+    `ground_level` is the line evidence that the ground alone reaches (its 99.9th
+    percentile farther than w from the cracks: :func:`_ground_level`).
     """
 
     line: CrackEvidence
@@ -408,6 +410,7 @@ class _Evidence:
     gap_strength: np.ndarray
     gap_support: float
     edge_support: float
+    ground_level: float
 
     @property
     def edge_clear(self) -> float:
@@ -444,7 +447,7 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
         # texture's ridges are short: over it, only longer lines are taken for cracks
         ev = crack_evidence(ridge, w, roi, widths=TEXTURE_LINE_WIDTHS)
         mask = ev.mask
-        evidence = _Evidence(ev, ridge, ev.strength, ev.support, ev.support)
+        gap_strength, gap_support, edge_support = ev.strength, ev.support, ev.support
         how = (f"the thresholded cracks are texture ({100 * share:.0f} % lie near line evidence over "
                f"{LINE_WIDTHS:g} w): cracks from the line evidence alone")
     else:
@@ -458,14 +461,26 @@ def _with_ridge_evidence(cm, ridge, roi) -> tuple[np.ndarray, _Evidence, str]:
         added = long_enough[lab]
         mask = thr | added
         # an edge is texture when its line evidence is below a quarter of a typical crack's
-        evidence = _Evidence(ev, ridge, ridge.strength, texture_level(ridge.strength, thr, w, roi),
-                             MIN_EVIDENCE / ev.levels[1])
+        gap_strength, gap_support = ridge.strength, texture_level(ridge.strength, thr, w, roi)
+        edge_support = MIN_EVIDENCE / ev.levels[1]
         how = (f"{100 * share:.0f} % of the thresholded pixels lie within w of line evidence; added "
                f"{int(long_enough.sum())} faint cracks from the evidence's centre lines")
     mask, _ = remove_small(mask, (2.0 * w) ** 2)
+    evidence = _Evidence(ev, ridge, gap_strength, gap_support, edge_support, _ground_level(ev.strength, mask, w, roi))
     note = (f"run (line evidence over {ev.length / w:g} w, ridge scales σ {ridge.scales[0]:.1f}-{ridge.scales[-1]:.1f} px, "
             f"hysteresis {ev.levels[0]:.2f}/{ev.levels[1]:.2f}: {how})")
     return mask, evidence, note
+
+
+def _ground_level(strength: np.ndarray, mask: np.ndarray, crack_width: float, roi) -> float:
+    """The line evidence the ground alone reaches: its 99.9th percentile farther than `crack_width` from `mask`."""
+    from .texture import GROUND_PERCENTILE
+
+    far = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5) > crack_width
+    if roi is not None:
+        far &= roi
+    vals = strength[far]
+    return float(np.percentile(vals, GROUND_PERCENTILE)) if vals.size else 0.0
 
 
 def _scene_choice(scene: str, pilot, cracks: str, trial) -> str:
@@ -588,14 +603,25 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
 
     net = trace(mosaic, ginfo)
     if evidence is not None:
+        from .texture import texture_class
+
         inner = (net.edge_cells >= 0).all(axis=1)
         level = evidence.edge_support
         weak = inner & (net.ridge <= level)
-        if weak.any():
-            mosaic, ginfo, net = without(ginfo, net, weak)
+        # a low class of evidence far below the cracks', at the ground's level: loops through streaky texture
+        loops, classes = texture_class(net.ridge, net.lengths, fitted=inner & ~weak,
+                                       ground_level=evidence.ground_level)
+        if (weak | loops).any():
+            mosaic, ginfo, net = without(ginfo, net, weak | loops)
+        low_class = ""
+        if loops.any():
+            lo, hi = classes.levels
+            low_class = (f"; {int(loops.sum())} more in a low evidence class (median {lo:.2f} against the cracks' "
+                         f"{hi:.2f}, separation {classes.separation:.1f}), within the ground's "
+                         f"{evidence.ground_level:.2f}")
         stages["texture"] = (f"run (removed {int(weak.sum())} of {int(inner.sum())} edges whose median "
-                             f"line evidence is at most {level:.2f} of the scene's crack level: "
-                             f"their cells merged)" if weak.any()
+                             f"line evidence is at most {level:.2f} of the scene's crack level{low_class}: "
+                             f"their cells merged)" if (weak | loops).any()
                              else f"skipped: every edge's median line evidence is above "
                                   f"{level:.2f} of the scene's crack level")
     else:
