@@ -589,6 +589,22 @@ def _on_lattice(mosaic, spacing: float):
             "texture, or objects on the packing)", n_off)
 
 
+def _classes_note(classes, loops, ground_level: float) -> str:
+    """The texture stage's report of the edges' two evidence classes, and whether the low one was texture."""
+    from .texture import MIN_CLASS_SHARE, MIN_SEPARATION
+
+    lo, hi = classes.levels
+    share = float(classes.shares[0])
+    fit = (f"the edges' low evidence class: median {lo:.2f} against the cracks' {hi:.2f}, separation D "
+           f"{classes.separation:.2f}, {100 * share:.0f} % of the length, the ground reaches {ground_level:.2f}")
+    if loops.any():
+        return f"{fit}: texture"
+    why = ("D below " + f"{MIN_SEPARATION:g}" if classes.separation < MIN_SEPARATION
+           else "the share outside " + f"{100 * MIN_CLASS_SHARE:.0f}-50 %" if not MIN_CLASS_SHARE <= share <= 0.5
+           else "above the ground's level")
+    return f"{fit}: not texture ({why})"
+
+
 def _network_option(network) -> int | None:
     """The deepest crack generation kept: None for all."""
     if network == "all" or network is None:
@@ -642,17 +658,13 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
                                        ground_level=evidence.ground_level)
         if (weak | loops).any():
             mosaic, ginfo, net = without(ginfo, net, weak | loops)
-        low_class = ""
-        if loops.any():
-            lo, hi = classes.levels
-            low_class = (f"; {int(loops.sum())} more in a low evidence class (median {lo:.2f} against the cracks' "
-                         f"{hi:.2f}, separation {classes.separation:.1f}), within the ground's "
-                         f"{evidence.ground_level:.2f}")
+        classes_note = "" if classes is None else "; " + _classes_note(classes, loops, evidence.ground_level)
         stages["texture"] = (f"run (removed {int(weak.sum())} of {int(inner.sum())} edges whose median "
-                             f"line evidence is at most {level:.2f} of the scene's crack level{low_class}: "
-                             f"their cells merged)" if (weak | loops).any()
+                             f"line evidence is at most {level:.2f} of the scene's crack level"
+                             + (f" and {int(loops.sum())} of the low evidence class" if loops.any() else "")
+                             + f": their cells merged{classes_note})" if (weak | loops).any()
                              else f"skipped: every edge's median line evidence is above "
-                                  f"{level:.2f} of the scene's crack level")
+                                  f"{level:.2f} of the scene's crack level{classes_note}")
     else:
         stages["texture"] = "skipped: fast preset (no ridge response)"
     mosaic, ginfo, net, stages["crack_interiors"] = _without_crack_interiors(mosaic, ginfo, profiled(net), build,
