@@ -548,15 +548,24 @@ def _simplify_paths(coords: np.ndarray, index: np.ndarray, n: int, tol: float) -
 def width_classes(width: np.ndarray, length: np.ndarray) -> float | None:
     """The width separating thin from wide cracks, or None when the widths do not split.
 
-    Otsu's threshold on the length-weighted log widths; the split holds when the two
-    classes' length-weighted median widths differ by at least 1.5 times and each
-    holds at least 10 % of the length.
+    Otsu's threshold on the length-weighted log widths proposes two classes; they are two
+    when the length-weighted density of the log widths has a valley between the classes'
+    mean log widths, read with a Gaussian kernel of Silverman's bandwidth for the
+    classes' pooled within-class spread, ``0.9 sigma_W n_eff ** -0.2`` (``n_eff`` the
+    number of chains the length weights amount to, ``(sum L) ** 2 / sum L ** 2``). A
+    skewed single class (most length at a few widths, a tail of wider ones) has no such
+    valley: its density falls from its mode all the way. The split is at the bottom of
+    the valley, and holds when the two classes' length-weighted median widths differ by
+    at least 1.5 times and each holds at least 10 % of the length.
 
     Examples
     --------
     >>> w = np.r_[np.full(50, 8.0), np.full(50, 3.0)]; L = np.ones(100)
     >>> 3.0 < width_classes(w, L) < 8.0, width_classes(np.full(100, 5.0), L)
     (True, None)
+    >>> skewed = np.exp(np.random.default_rng(0).gamma(2.0, 0.3, 400))   # one class, a tail of wide ones
+    >>> width_classes(skewed, np.ones(400)) is None
+    True
     """
     ok = np.isfinite(width) & (width > 0) & (length > 0)
     if ok.sum() < 10:
@@ -575,17 +584,42 @@ def width_classes(width: np.ndarray, length: np.ndarray) -> float | None:
     k = int(np.argmax(between))
     if between[k] <= 0:
         return None
-    thin, wide = slice(0, k + 1), slice(k + 1, None)
-    share = c[k] / total
-
+    split = _density_valley(lw, L, mu0[k], mu1[k], between[k])
+    if split is None:
+        return None
+    thin = lw < split
+    share = L[thin].sum() / total
     if not (CLASS_SHARE <= share <= 1 - CLASS_SHARE):
         return None
     one = np.zeros(len(lw), np.int64)
     median_thin = _group_weighted_median(lw[thin], L[thin], one[thin], 1)[0]
-    median_wide = _group_weighted_median(lw[wide], L[wide], one[wide], 1)[0]
+    median_wide = _group_weighted_median(lw[~thin], L[~thin], one[~thin], 1)[0]
     if np.exp(median_wide) < WIDTH_RATIO * np.exp(median_thin):
         return None
-    return float(np.exp(0.5 * (lw[k] + lw[k + 1])))
+    return float(np.exp(split))
+
+
+def _density_valley(lw: np.ndarray, L: np.ndarray, lo: float, hi: float, between: float) -> float | None:
+    """The log width of the deepest point of the length-weighted density of `lw` between `lo` and `hi`
+    (the two classes' mean log widths), when it is a valley (the density higher on both sides), else None.
+
+    The kernel is Gaussian, of Silverman's bandwidth for the within-class spread (the total
+    variance less `between`, Otsu's between-class variance); on a flat bottom, its middle.
+    """
+    wts = L / L.sum()
+    mean = float(wts @ lw)
+    within = max(float(wts @ (lw - mean) ** 2) - between, 0.0)
+    n_eff = 1.0 / float(wts @ wts)
+    h = max(0.9 * np.sqrt(within) * n_eff ** -0.2, 1e-9)
+    grid = np.linspace(lo, hi, 256)
+    f = np.exp(-0.5 * ((grid[:, None] - lw[None, :]) / h) ** 2) @ wts
+    i = int(np.argmin(f))
+    if not (f[:i + 1].max() > f[i] < f[i:].max()):
+        return None
+    j = i   # argmin gives the bottom's first point
+    while j + 1 < len(f) and f[j + 1] <= f[i]:
+        j += 1
+    return float(0.5 * (grid[i] + grid[j]))
 
 
 def _through_pairs(mosaic, inner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
