@@ -563,7 +563,8 @@ def width_classes(width: np.ndarray, length: np.ndarray) -> float | None:
     >>> w = np.r_[np.full(50, 8.0), np.full(50, 3.0)]; L = np.ones(100)
     >>> 3.0 < width_classes(w, L) < 8.0, width_classes(np.full(100, 5.0), L)
     (True, None)
-    >>> skewed = np.exp(np.random.default_rng(0).gamma(2.0, 0.3, 400))   # one class, a tail of wide ones
+    >>> from scipy.stats import gamma   # one class, a tail of wide ones: no valley
+    >>> skewed = np.exp(gamma(2.0, scale=0.3).ppf((np.arange(400) + 0.5) / 400))
     >>> width_classes(skewed, np.ones(400)) is None
     True
     """
