@@ -322,3 +322,18 @@ def test_a_wide_mud_crack_with_a_crumb_on_its_floor_is_one_crack():
     for a, b in [((190, 140), (225, 175)), ((180, 150), (215, 185))]:
         seq = _cells_along(m, a, b)
         assert len(seq) == 2 and min(seq) >= 0, (a, b, seq)
+
+
+def test_no_cell_where_wide_mud_cracks_meet():
+    """The crop tests/data/ground_cracked_generations.png, whole network.
+
+    By eye (the crop at 4x, 80 px windows): at (177, 157) three wide black cracks meet
+    in one dark junction; at (204, 122) two wide cracks join in a dark blob; at (95, 220)
+    the point lies on a dark crack between two cells. None of the three is ground, so
+    no interior cell may have its centroid within 4 px of them. main traced a sliver cell
+    at each (chord polygons 0.8-2.5 px thick, 28-53 px², between cracks 4.4 px wide).
+    """
+    m, info = extract_mosaic(DATA / "ground_cracked_generations.png")
+    xy = m.cell_centroids[m.interior]
+    for p in [(177, 157), (204, 122), (95, 220)]:
+        assert np.hypot(*(xy - p).T).min() > 4.0, p

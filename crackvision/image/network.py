@@ -825,9 +825,12 @@ def crack_interior_cells(mosaic, network: CrackNetwork, labels: np.ndarray, cell
     (:attr:`CrackNetwork.width`) and those of the edges it continues straight through
     a junction at either end (turn < 40°; where the walls of a split crack meet, the
     crack goes on whole). A cell is the inside of a crack when its width, 2 × area /
-    perimeter (its pixels of `labels`, its traced paths; a strip's width), is below the
-    length-weighted median crack width of its edges: a real cell is wider than the
-    cracks that bound it.
+    perimeter (a strip's width) of its pixels of `labels` with its traced paths, is
+    below the length-weighted median crack width of its edges: a real cell is wider
+    than the cracks that bound it. So is a cell whose chord polygon's 2 × area /
+    perimeter is below half that width: a real cell's polygon, along the cracks'
+    centre lines, holds half a crack width all round; a sliver where wide cracks meet
+    holds their nearest pixels, but its polygon is thin.
 
     Parameters
     ----------
@@ -880,6 +883,10 @@ def crack_interior_cells(mosaic, network: CrackNetwork, labels: np.ndarray, cell
     both = ec >= 0
     perim = np.bincount(ec[both], weights=np.broadcast_to(path_len[:, None], ec.shape)[both], minlength=F)
     thickness = 2.0 * area / np.maximum(perim, 1e-12)
+    # a sliver where wide cracks meet holds their nearest pixels, but its chord polygon is thinner than half
+    # their width: a real cell's polygon, along the cracks' centre lines, holds half a crack width all round
+    chord = 2.0 * np.asarray(mosaic.cell_areas, np.float64) / np.maximum(np.asarray(mosaic.cell_perimeters), 1e-12)
+    thickness = np.minimum(thickness, 2.0 * chord)
     frame = np.zeros(F, bool)
     frame[ec[~inner].ravel()[ec[~inner].ravel() >= 0]] = True
     return ~frame & np.isfinite(cell_crack) & (thickness < cell_crack)
