@@ -64,6 +64,8 @@ RESOLVED_CRACK = 3.0   # pilot pixels: thinner cracks are measured on a full-res
 NEAR_LIMIT_WIDTHS = 3.5
 SMALL_PIXELS = 1_500_000
 SCENES = ("auto", "cracks", "packing")
+# A packing's cells off its lattice are set aside unless more than this share of the interior cells are.
+LATTICE_MAX_OFF = 0.5
 # A regular packing is read as one when the crack reading's cells are this many times larger (in area).
 PACKING_AREA_RATIO = 2.0
 # ... and its cells are at least this many pixels apart, and this many of the crack reading's
@@ -401,7 +403,9 @@ class _Evidence:
 
     Gap joins follow `gap_strength` and count pixels above `gap_support` as crack; an
     edge whose median line evidence (`line.strength`) is at most `edge_support` is
-    texture, and one that reaches the line evidence mask's low level is a clear crack.
+    texture, and one that reaches the line evidence mask's low level is a clear crack;
+    `ground_level` is the line evidence that the ground alone reaches (its 99.9th
+    percentile farther than w from the cracks: :func:`_ground_level`).
     """
 
     line: CrackEvidence
@@ -409,6 +413,7 @@ class _Evidence:
     gap_strength: np.ndarray
     gap_support: float
     edge_support: float
+    ground_level: float
     threshold_support: float = 1.0   # share of the thresholded crack pixels within w of the line evidence
 
     @property
@@ -449,7 +454,7 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
         # texture's ridges are short: over it, only longer lines are taken for cracks
         ev = crack_evidence(ridge, w, roi, widths=TEXTURE_LINE_WIDTHS)
         mask = ev.mask
-        evidence = _Evidence(ev, ridge, ev.strength, ev.support, ev.support, share)
+        gap_strength, gap_support, edge_support = ev.strength, ev.support, ev.support
         how = (f"the thresholded cracks are texture ({100 * share:.0f} % lie near line evidence over "
                f"{LINE_WIDTHS:g} w): cracks from the line evidence alone")
     else:
@@ -463,14 +468,27 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
         added = long_enough[lab]
         mask = thr | added
         # an edge is texture when its line evidence is below a quarter of a typical crack's
-        evidence = _Evidence(ev, ridge, ridge.strength, texture_level(ridge.strength, thr, w, roi),
-                             MIN_EVIDENCE / ev.levels[1], share)
+        gap_strength, gap_support = ridge.strength, texture_level(ridge.strength, thr, w, roi)
+        edge_support = MIN_EVIDENCE / ev.levels[1]
         how = (f"{100 * share:.0f} % of the thresholded pixels lie within w of line evidence; added "
                f"{int(long_enough.sum())} faint cracks from the evidence's centre lines")
     mask, _ = remove_small(mask, (2.0 * w) ** 2)
+    evidence = _Evidence(ev, ridge, gap_strength, gap_support, edge_support, _ground_level(ev.strength, mask, w, roi),
+                         share)
     note = (f"run (line evidence over {ev.length / w:g} w, ridge scales σ {ridge.scales[0]:.1f}-{ridge.scales[-1]:.1f} px, "
             f"hysteresis {ev.levels[0]:.2f}/{ev.levels[1]:.2f}: {how})")
     return mask, evidence, note
+
+
+def _ground_level(strength: np.ndarray, mask: np.ndarray, crack_width: float, roi) -> float:
+    """The line evidence the ground alone reaches: its 99.9th percentile farther than `crack_width` from `mask`."""
+    from .texture import GROUND_PERCENTILE
+
+    far = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5) > crack_width
+    if roi is not None:
+        far &= roi
+    vals = strength[far]
+    return float(np.percentile(vals, GROUND_PERCENTILE)) if vals.size else 0.0
 
 
 def _scene_choice(scene: str, pilot, cracks: str, trial) -> str:
@@ -529,12 +547,13 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
     mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=wall, refine=cfg["refine"],
                                        scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
     _require_interior(mosaic, im.source)
+    mosaic, lattice_stage, off_lattice = _on_lattice(mosaic, part.spacing * np.sqrt(sx * sy) * factor)
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
                         crack_width=wall, sides=ginfo.sides)
     net, report = crack_generations(mosaic, net)
     report["level_mosaics"] = {}
     seconds["graph"] = time.perf_counter() - t
-    stages = {"scene": note, **part.stages,
+    stages = {"scene": note, **part.stages, "lattice": lattice_stage,
               "merge_junctions": (f"run (merged {ginfo.n_nodes_merged} close junction pairs < the wall width)"
                                   if ginfo.n_nodes_merged else "skipped: no junctions closer than the wall width"),
               "refine": (f"run ({ginfo.n_nodes_refined} nodes moved to line-fit intersections)" if cfg["refine"]
@@ -544,10 +563,52 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
         "crack_width_px": wall * sx, "cell_size_px": float(part.cell_size * sx), "resolution_px": wall * sx,
         "image_size": [int(FW), int(FH)], "working_scale": float(1.0 / sx), "scale": factor, "units": units,
         "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
-        "crack_network": net, "generations": report,
+        "crack_network": net, "generations": report, "off_lattice_cells": off_lattice,
     }
     _finish_info(info, mosaic, evidence_share=None, cnr=None)
     return mosaic, info
+
+
+def _on_lattice(mosaic, spacing: float):
+    """The packing's mosaic measured on its lattice alone: (mosaic, stage report, interior cells set aside).
+
+    Interior cells off the lattice (:func:`~crackvision.image.packing.lattice_cells`)
+    are not measured: they are kept in the mosaic, not interior. When fewer than
+    half the interior cells are on a lattice, the scene is not a lattice packing
+    and all are measured.
+    """
+    from .packing import lattice_cells
+
+    on, tol = lattice_cells(mosaic, spacing)
+    inner = np.asarray(mosaic.interior, bool)
+    n_inner = int(inner.sum())
+    off = inner & ~on
+    n_off = int(off.sum())
+    if n_off == 0:
+        return mosaic, "skipped: every interior cell sits on the packing's lattice", 0
+    if n_off > LATTICE_MAX_OFF * n_inner:
+        return (mosaic, f"skipped: {n_off} of {n_inner} interior cells are off a lattice (more than "
+                        f"{LATTICE_MAX_OFF:.0%}): no lattice to keep to, all are measured", 0)
+    return (mosaic.with_interior(inner & on),
+            f"run ({n_off} of {n_inner} interior cells are off the packing's lattice and not measured: fewer than "
+            f"3 neighbours on it whose centres are the typical distance apart within {tol:.0%}; no walls seen, "
+            "texture, or objects on the packing)", n_off)
+
+
+def _classes_note(classes, loops, ground_level: float) -> str:
+    """The texture stage's report of the edges' two evidence classes, and whether the low one was texture."""
+    from .texture import MIN_CLASS_SHARE, MIN_SEPARATION
+
+    lo, hi = classes.levels
+    share = float(classes.shares[0])
+    fit = (f"the edges' low evidence class: median {lo:.2f} against the cracks' {hi:.2f}, separation D "
+           f"{classes.separation:.2f}, {100 * share:.0f} % of the length, the ground reaches {ground_level:.2f}")
+    if loops.any():
+        return f"{fit}: texture"
+    why = ("D below " + f"{MIN_SEPARATION:g}" if classes.separation < MIN_SEPARATION
+           else "the share outside " + f"{100 * MIN_CLASS_SHARE:.0f}-50 %" if not MIN_CLASS_SHARE <= share <= 0.5
+           else "above the ground's level")
+    return f"{fit}: not texture ({why})"
 
 
 def _network_option(network) -> int | None:
@@ -593,16 +654,23 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
 
     net = trace(mosaic, ginfo)
     if evidence is not None:
+        from .texture import texture_class
+
         inner = (net.edge_cells >= 0).all(axis=1)
         level = evidence.edge_support
         weak = inner & (net.ridge <= level)
-        if weak.any():
-            mosaic, ginfo, net = without(ginfo, net, weak)
+        # a low class of evidence far below the cracks', at the ground's level: loops through streaky texture
+        loops, classes = texture_class(net.ridge, net.lengths, fitted=inner & ~weak,
+                                       ground_level=evidence.ground_level)
+        if (weak | loops).any():
+            mosaic, ginfo, net = without(ginfo, net, weak | loops)
+        classes_note = "" if classes is None else "; " + _classes_note(classes, loops, evidence.ground_level)
         stages["texture"] = (f"run (removed {int(weak.sum())} of {int(inner.sum())} edges whose median "
-                             f"line evidence is at most {level:.2f} of the scene's crack level: "
-                             f"their cells merged)" if weak.any()
+                             f"line evidence is at most {level:.2f} of the scene's crack level"
+                             + (f" and {int(loops.sum())} of the low evidence class" if loops.any() else "")
+                             + f": their cells merged{classes_note})" if (weak | loops).any()
                              else f"skipped: every edge's median line evidence is above "
-                                  f"{level:.2f} of the scene's crack level")
+                                  f"{level:.2f} of the scene's crack level{classes_note}")
     else:
         stages["texture"] = "skipped: fast preset (no ridge response)"
     mosaic, ginfo, net, stages["crack_interiors"] = _without_crack_interiors(mosaic, ginfo, profiled(net), build,
