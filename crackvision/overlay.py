@@ -28,7 +28,7 @@ GENERATION_COLOURS = {0: "deepskyblue", 1: "yellow", 2: "orange", 3: "magenta", 
 
 
 def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10.0, ax=None,
-                 circles: bool | None = None, title: str | None = None, network=None):
+                 circles: bool | None = None, title: str | None = None, network=None, set_aside=None):
     """Draw a mosaic (optionally over its photo) on a matplotlib axes.
 
     Parameters
@@ -49,6 +49,9 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
     network : crackvision.image.network.CrackNetwork, optional
         The mosaic's traced cracks: the edges are drawn along them, coloured by
         crack generation (yellow the first, then orange, magenta, ...).
+    set_aside : (F,) bool, optional
+        Cells not measured although away from the frame (a packing's cells off its
+        lattice): shaded apart from the border cells, with their own legend entry.
 
     Returns
     -------
@@ -85,7 +88,7 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
         x0, y0, x1, y1 = 0.0, 0.0, w * k, h * k
     inner = mosaic.interior
     lw = max(0.4, 1.6 * 9.0 / max(9.0, np.sqrt(mosaic.n_cells)))
-    legend = _cells(ax, mosaic, lw) + _cracks(ax, mosaic, network, lw)
+    legend = _cells(ax, mosaic, lw, set_aside) + _cracks(ax, mosaic, network, lw)
     if inner.any():
         try:
             emp = delaunay_emptiness(mosaic)
@@ -124,14 +127,13 @@ LEGEND_COLUMNS = 2
 LEGEND_ROW = 0.2   # inches per legend row (fontsize 7)
 
 
-def _cells(ax, mosaic, lw) -> list:
+def _cells(ax, mosaic, lw, set_aside=None) -> list:
     """Shade the cells not measured (border cells, and cells set aside away from the frame); their legend entries."""
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Patch, Polygon as MplPolygon
 
     inner = mosaic.interior
-    # cells away from the frame that are not measured (a packing's cells off its lattice)
-    aside = ~inner & mosaic.with_domain(mosaic.domain).interior if mosaic.interior_explicit else np.zeros_like(inner)
+    aside = np.zeros_like(inner) if set_aside is None else np.asarray(set_aside, bool) & ~inner
     out = []
     if inner.any():
         out.append((Patch(facecolor="0.85", edgecolor="yellow"), f"interior cell, measured ({int(inner.sum())})"))
@@ -282,7 +284,9 @@ def overlay_png(result, *, dpi: int | None = None, tau: float | None = None) -> 
         title = (f"{name}: n={d['n']:.3f} v={d['v']:.3f} D={d['D']:.3f} λ={d['lambda']:.3f} "
                  f"p={d['p']:.3f} cells={d['cells']}") if d["n"] is not None and d["p"] is not None else name
     network = None if isinstance(result, Mosaic) else getattr(result, "network", None)
-    fig = draw_overlay(mosaic, image=image, pixel_size=pixel_size, tau=tau_, title=title, network=network)
+    set_aside = None if isinstance(result, Mosaic) or not result.info else result.info.get("off_lattice")
+    fig = draw_overlay(mosaic, image=image, pixel_size=pixel_size, tau=tau_, title=title, network=network,
+                       set_aside=set_aside)
     if dpi is None:
         w = image.shape[1] if image is not None else 900
         dpi = int(np.clip(w / 9.0, 100, 200))

@@ -89,12 +89,15 @@ def test_overlay_legend_names_every_mark_with_counts_from_the_metrics(photo_resu
 
 
 def test_overlay_shades_the_cells_set_aside_apart_from_the_border_cells():
-    """Two cells away from the frame taken out of the measurement: their own entry; the border cells keep theirs."""
+    """Two cells away from the frame set aside (given): their own entry; the border cells keep theirs."""
     m = hexagon_lattice(6, 5)
     inner = m.interior.copy()
     aside = np.flatnonzero(inner)[[0, 3]]
     inner[aside] = False
-    text = "\n".join(_legend(draw_overlay(m.with_interior(inner))))
+    assert "set aside" not in "\n".join(_legend(draw_overlay(m.with_interior(inner))))   # not said: not shown
+    set_aside = np.zeros(m.n_cells, bool)
+    set_aside[aside] = True
+    text = "\n".join(_legend(draw_overlay(m.with_interior(inner), set_aside=set_aside)))
     assert int(re.search(r"interior cell, measured \((\d+)\)", text).group(1)) == inner.sum()
     assert int(re.search(r"cell set aside .*\((\d+)\)", text).group(1)) == 2
     assert int(re.search(r"border cell .*\((\d+)\)", text).group(1)) == (~m.interior).sum()

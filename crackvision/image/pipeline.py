@@ -542,6 +542,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
                                        scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
     _require_interior(mosaic, im.source)
     mosaic, lattice_stage, off_lattice = _on_lattice(mosaic, part.spacing * np.sqrt(sx * sy) * factor)
+    n_off = int(off_lattice.sum())
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
                         crack_width=wall, sides=ginfo.sides)
     net, report = crack_generations(mosaic, net)
@@ -557,14 +558,14 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
         "crack_width_px": wall * sx, "cell_size_px": float(part.cell_size * sx), "resolution_px": wall * sx,
         "image_size": [int(FW), int(FH)], "working_scale": float(1.0 / sx), "scale": factor, "units": units,
         "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
-        "crack_network": net, "generations": report, "off_lattice_cells": off_lattice,
+        "crack_network": net, "generations": report, "off_lattice_cells": n_off, "off_lattice": off_lattice,
     }
     _finish_info(info, mosaic, evidence_share=None, cnr=None)
     return mosaic, info
 
 
 def _on_lattice(mosaic, spacing: float):
-    """The packing's mosaic measured on its lattice alone: (mosaic, stage report, interior cells set aside).
+    """The packing's mosaic measured on its lattice alone: (mosaic, stage report, (F,) bool cells set aside).
 
     Interior cells off the lattice (:func:`~crackvision.image.packing.lattice_cells`)
     are not measured: they are kept in the mosaic, not interior. When fewer than
@@ -578,15 +579,16 @@ def _on_lattice(mosaic, spacing: float):
     n_inner = int(inner.sum())
     off = inner & ~on
     n_off = int(off.sum())
+    none = np.zeros(len(inner), bool)
     if n_off == 0:
-        return mosaic, "skipped: every interior cell sits on the packing's lattice", 0
+        return mosaic, "skipped: every interior cell sits on the packing's lattice", none
     if n_off > LATTICE_MAX_OFF * n_inner:
         return (mosaic, f"skipped: {n_off} of {n_inner} interior cells are off a lattice (more than "
-                        f"{LATTICE_MAX_OFF:.0%}): no lattice to keep to, all are measured", 0)
+                        f"{LATTICE_MAX_OFF:.0%}): no lattice to keep to, all are measured", none)
     return (mosaic.with_interior(inner & on),
             f"run ({n_off} of {n_inner} interior cells are off the packing's lattice and not measured: fewer than "
             f"3 neighbours on it whose centres are the typical distance apart within {tol:.0%}; no walls seen, "
-            "texture, or objects on the packing)", n_off)
+            "texture, or objects on the packing)", off)
 
 
 def _classes_note(classes, loops, ground_level: float) -> str:
