@@ -35,6 +35,7 @@ MIN_CLASS_SHARE = 0.05   # the low class holds at least this share of the networ
 GROUND_PERCENTILE = 99.9  # the ground's line evidence level the low class must lie within
 _MIN_SPREAD = 0.05       # log units: a class is never narrower (a few edges of one value)
 _ITERATIONS = 200
+_TOLERANCE = 1e-10       # EM stops when the weighted mean log-likelihood rises less than this
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,7 @@ def _em(x: np.ndarray, w: np.ndarray, split: float) -> tuple[float, np.ndarray, 
     Returns the weighted log-likelihood, the means, spreads, shares and responsibilities (2, N).
     """
     r = np.stack([x <= split, x > split]).astype(np.float64)
+    loglik = -np.inf
     for _ in range(_ITERATIONS):
         rw = r * w
         share = rw.sum(axis=1)
@@ -83,11 +85,14 @@ def _em(x: np.ndarray, w: np.ndarray, split: float) -> tuple[float, np.ndarray, 
         dens = (share[:, None] / (spread[:, None] * np.sqrt(2.0 * np.pi))
                 * np.exp(-0.5 * ((x - mean[:, None]) / spread[:, None]) ** 2))
         total = np.maximum(dens.sum(axis=0), 1e-300)
-        new = dens / total
-        if np.allclose(new, r, atol=1e-9):
+        r = dens / total
+        # EM never lowers the likelihood: stop when it no longer rises
+        new = float(w @ np.log(total))
+        if new - loglik < _TOLERANCE:
+            loglik = new
             break
-        r = new
-    return float(w @ np.log(total)), mean, spread, share, r
+        loglik = new
+    return loglik, mean, spread, share, r
 
 
 def evidence_classes(evidence: np.ndarray, lengths: np.ndarray, fitted: np.ndarray | None = None
