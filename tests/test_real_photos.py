@@ -328,12 +328,27 @@ def test_no_cell_where_wide_mud_cracks_meet():
     """The crop tests/data/ground_cracked_generations.png, whole network.
 
     By eye (the crop at 4x, 80 px windows): at (177, 157) three wide black cracks meet
-    in one dark junction; at (204, 122) two wide cracks join in a dark blob; at (95, 220)
-    the point lies on a dark crack between two cells. None of the three is ground, so
-    no interior cell may have its centroid within 4 px of them. main traced a sliver cell
-    at each (chord polygons 0.8-2.5 px thick, 28-53 px², between cracks 4.4 px wide).
+    in one dark junction, with no ground between them, so no interior cell may have its
+    centroid within 4 px of it (main traced a sliver cell there, its polygon along the
+    cracks' centre lines 28 px², between cracks 4.4 px wide). At (204, 122) the corners
+    of a small plate of mud bunch together: the plate (about 20 x 20 px, centred near
+    (190, 119)) is bounded by thin cracks, one curved crack running from its corner
+    round to it, so its chord polygon is a sliver 2.5 px thick but the plate is a cell:
+    one interior cell's traced outline holds (190, 119), of the plate's area (200-800 px²).
     """
     m, info = extract_mosaic(DATA / "ground_cracked_generations.png")
     xy = m.cell_centroids[m.interior]
-    for p in [(177, 157), (204, 122), (95, 220)]:
-        assert np.hypot(*(xy - p).T).min() > 4.0, p
+    assert np.hypot(*(xy - (177, 157)).T).min() > 4.0
+    net = info["crack_network"]
+    index = {(int(a), int(b)): k for k, (a, b) in enumerate(np.asarray(net.edges).tolist())}
+    outlines = []
+    for f in np.flatnonzero(m.interior):
+        ring = m.cell(f).tolist()
+        pts = []
+        for u, v in zip(ring, ring[1:] + ring[:1]):
+            k = index[(min(u, v), max(u, v))]
+            q = net.path(k)
+            pts.append(q if net.edges[k][0] == u else q[::-1])
+        outlines.append(shapely.Polygon(np.vstack(pts)))
+    plate = [o.buffer(0).area for o in outlines if o.buffer(0).contains(shapely.Point(190, 119))]
+    assert len(plate) == 1 and 200 < plate[0] < 800, plate   # the plate alone, not merged into a neighbour

@@ -827,10 +827,10 @@ def crack_interior_cells(mosaic, network: CrackNetwork, labels: np.ndarray, cell
     crack goes on whole). A cell is the inside of a crack when its width, 2 × area /
     perimeter (a strip's width) of its pixels of `labels` with its traced paths, is
     below the length-weighted median crack width of its edges: a real cell is wider
-    than the cracks that bound it. So is a cell whose chord polygon's 2 × area /
-    perimeter is below half that width: a real cell's polygon, along the cracks'
-    centre lines, holds half a crack width all round; a sliver where wide cracks meet
-    holds their nearest pixels, but its polygon is thin.
+    than the cracks that bound it. So is a cell whose traced polygon's (along its
+    paths) 2 × area / perimeter is below half that width: a real cell's polygon, along
+    the cracks' centre lines, holds half a crack width all round; a sliver where wide
+    cracks meet holds their nearest pixels, but its polygon is thin.
 
     Parameters
     ----------
@@ -883,10 +883,15 @@ def crack_interior_cells(mosaic, network: CrackNetwork, labels: np.ndarray, cell
     both = ec >= 0
     perim = np.bincount(ec[both], weights=np.broadcast_to(path_len[:, None], ec.shape)[both], minlength=F)
     thickness = 2.0 * area / np.maximum(perim, 1e-12)
-    # a sliver where wide cracks meet holds their nearest pixels, but its chord polygon is thinner than half
+    # a sliver where wide cracks meet holds their nearest pixels, but its traced polygon is thinner than half
     # their width: a real cell's polygon, along the cracks' centre lines, holds half a crack width all round
+    # (the chord polygon, smaller, picks the candidates: a cell with few corners and curved sides has a small one)
     chord = 2.0 * np.asarray(mosaic.cell_areas, np.float64) / np.maximum(np.asarray(mosaic.cell_perimeters), 1e-12)
-    thickness = np.minimum(thickness, 2.0 * chord)
+    maybe = np.flatnonzero(np.isfinite(cell_crack) & (2.0 * chord < cell_crack) & (thickness >= cell_crack))
+    if len(maybe):
+        t_area, t_perim = traced_cells(mosaic, network, maybe)
+        traced = 2.0 * t_area[maybe] / np.maximum(t_perim[maybe], 1e-12)
+        thickness[maybe] = np.minimum(thickness[maybe], 2.0 * traced)
     frame = np.zeros(F, bool)
     frame[ec[~inner].ravel()[ec[~inner].ravel() >= 0]] = True
     return ~frame & np.isfinite(cell_crack) & (thickness < cell_crack)
@@ -1050,12 +1055,12 @@ def _counterparts(nodes, edges, cells, network: CrackNetwork) -> tuple[np.ndarra
     return k, flip
 
 
-def traced_cells(mosaic, network: CrackNetwork) -> tuple[np.ndarray, np.ndarray]:
+def traced_cells(mosaic, network: CrackNetwork, cells=None) -> tuple[np.ndarray, np.ndarray]:
     """Areas and perimeters of the cells bounded by the traced cracks instead of the chords.
 
     Each cell's ring is walked edge by edge along :meth:`CrackNetwork.path` (the network
     must be of `mosaic`: :func:`network_for`). Returns (F,) areas and perimeters in the
-    mosaic's units.
+    mosaic's units; with `cells` (indices), only those cells' (NaN for the others).
 
     Examples
     --------
@@ -1068,15 +1073,17 @@ def traced_cells(mosaic, network: CrackNetwork) -> tuple[np.ndarray, np.ndarray]
     edges = np.asarray(network.edges)
     index = {(int(a), int(b)): k for k, (a, b) in enumerate(edges.tolist())}
     seg_len = network.lengths
-    areas = np.zeros(mosaic.n_cells)
-    perims = np.zeros(mosaic.n_cells)
-    for f in range(mosaic.n_cells):
+    nodes = np.asarray(mosaic.nodes)
+    which = range(mosaic.n_cells) if cells is None else np.asarray(cells, np.int64).tolist()
+    areas = np.zeros(mosaic.n_cells) if cells is None else np.full(mosaic.n_cells, np.nan)
+    perims = areas.copy()
+    for f in which:
         ring = mosaic.cell(f).tolist()
         pts = []
         per = 0.0
         for u, v in zip(ring, ring[1:] + ring[:1]):
             k = index.get((min(u, v), max(u, v)))
-            q = network.path(k) if k is not None else np.asarray(mosaic.nodes)[[u, v]]
+            q = network.path(k) if k is not None else nodes[[u, v]]
             if k is not None and edges[k, 0] != u:
                 q = q[::-1]
             pts.append(q[:-1])
