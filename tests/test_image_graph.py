@@ -405,3 +405,30 @@ def test_through_pairs_at_an_x_a_t_a_y_and_two_bends():
     pairs, stems = _through_pairs(SimpleNamespace(nodes=nodes, edges=edges), np.ones(len(edges), bool))
     assert sorted(map(sorted, pairs.tolist())) == [[0, 1], [2, 3], [4, 5], [10, 11]]
     assert stems.tolist() == [[6, 4]] or stems.tolist() == [[6, 5]]
+
+
+def _line_in_band(band_level: float) -> np.ndarray:
+    """A dark line 3 px wide (0.1) down the middle of a band 16 px wide (`band_level`) on light ground (1.0),
+    blurred by 1 px: a thin crack running through a stain."""
+    import cv2
+
+    g = np.full((80, 120), 1.0, np.float32)
+    g[:, 52:68] = band_level
+    g[:, 59:62] = 0.1
+    return cv2.GaussianBlur(g, (0, 0), 1.0)
+
+
+
+@pytest.mark.xfail(strict=True, reason="the ground is read over +-4 w, so a stain narrower than that around a thin "
+                   "crack widens it (docs/image.md, the mud photos' primary networks); a ground read nearer the crack also "
+                   "narrows the wide mud cracks' stepped walls")
+@pytest.mark.parametrize("band_level", [0.7, 0.5])
+def test_the_width_of_a_thin_line_in_a_darker_band_is_the_lines(band_level):
+    """By construction the crack is the 3 px line, the band a stain around it; main reads 4.9 px at
+    band level 0.7 (above the half level 0.55: the blurred line's skirt on the band) and 13.7 px at 0.5
+    (below it: the band's width)."""
+    from crackvision.image.network import crack_profile_widths
+
+    path = np.array([[60.0, 5.0], [60.0, 75.0]])
+    width = crack_profile_widths(_line_in_band(band_level), path, np.array([0, 2]), crack_width=3.0)[0]
+    assert abs(width - 3.0) < 1.0, width
