@@ -418,7 +418,6 @@ def _line_in_band(band_level: float) -> np.ndarray:
     return cv2.GaussianBlur(g, (0, 0), 1.0)
 
 
-
 @pytest.mark.xfail(strict=True, reason="the ground is read over +-4 w, so a stain narrower than that around a thin "
                    "crack widens it (docs/image.md, the mud photos' primary networks); a ground read nearer the crack also "
                    "narrows the wide mud cracks' stepped walls")
