@@ -61,7 +61,7 @@ REPORT_COLUMNS = (
     "near_limit_fraction", "scene_read", "off_lattice_cells",
     "confidence.confidence", "confidence.reliable", "confidence.reasons", "confidence.cell_area_drift",
     "confidence.scores.evidence", "confidence.scores.contrast", "confidence.scores.resolution",
-    "confidence.scores.cells", "confidence.scores.perspective",
+    "confidence.scores.cells", "confidence.scores.lattice", "confidence.scores.perspective",
     "generations.levels", "generations.split_width", "generations.t_junctions", "generations.primary.cells",
     "generations.primary.n", "generations.primary.v", "generations.primary.D", "generations.primary.lambda",
     "generations.primary.p", "generations.primary.d_H_rel",

@@ -263,3 +263,28 @@ def test_the_capped_honey_band_of_the_brood_frame_is_not_measured():
     d = r.to_dict()
     assert d["off_lattice_cells"] == int(d["stages"]["lattice"].split()[1][1:])
     assert d["off_lattice_cells"] >= 0.8 * honey.sum()
+    inner = d["cells"] + d["off_lattice_cells"]
+    assert d["confidence"]["scores"]["lattice"] == pytest.approx(d["cells"] / inner)
+
+
+def test_the_share_of_cells_on_the_lattice_is_scored():
+    """A hexagonal lattice with a patch of random generators: the cells off it are set aside and counted, and the
+    confidence's lattice score is the share of the interior cells left; below a half it would say NOT RELIABLE."""
+    from crackvision.image.confidence import photo_confidence
+    from crackvision.image.pipeline import _on_lattice
+
+    d, box = 20.0, (0.0, 0.0, 240.0, 200.0)
+    pts = _hex_generators(d, box)
+    patch = (pts[:, 0] > 60) & (pts[:, 0] < 140) & (pts[:, 1] > 60) & (pts[:, 1] < 130)
+    rnd = np.random.default_rng(0).uniform([60, 60], [140, 130], size=(int(patch.sum()), 2))
+    m = voronoi_mosaic(np.r_[pts[~patch], rnd], domain=box)
+    out, stage, aside, share = _on_lattice(m, d)
+    assert stage.startswith("run") and aside.sum() >= 7
+    assert (out.interior == (m.interior & ~aside)).all()
+    assert share == pytest.approx(out.interior.sum() / m.interior.sum())
+    conf = photo_confidence(out, evidence_share=None, contrast_to_noise=None, near_limit_fraction=0.0,
+                            lattice_share=share)
+    assert conf["scores"]["lattice"] == pytest.approx(share) and conf["reliable"]
+    low = photo_confidence(out, evidence_share=None, contrast_to_noise=None, near_limit_fraction=0.0,
+                           lattice_share=0.4)
+    assert not low["reliable"] and "40 % of the cells sit on the packing's lattice" in low["reasons"][0]

@@ -18,6 +18,10 @@ takes the weakest as the photo's confidence:
   many cells just above the resolution limit has lost some just below it.
 - **cells**: the interior cells counted, over 30 (fewer cells than that give
   wide confidence intervals and no distribution to speak of).
+- **lattice** (packings only): the share of the interior cells that sit on the
+  packing's lattice (:func:`~crackvision.image.packing.lattice_cells`); the others are
+  not measured. A packing read with few of its cells on a lattice was not segmented
+  cell by cell (or is no packing).
 - **perspective**: how much the cell size drifts across the photo. The log cell
   areas are fitted by a plane over the centroids (of 20 interior cells or more;
   a gradient within 3 standard errors of 0 counts as none); when the fitted area
@@ -49,6 +53,8 @@ REASONS = {
     "resolution": "{:.0f} % of the cells are within 3.5 crack widths of the resolution limit "
                   "(smaller cells are lost)",
     "cells": "only {:d} interior cells",
+    "lattice": "only {:.0f} % of the cells sit on the packing's lattice (it was not segmented cell by cell, "
+               "or is no packing)",
     "perspective": "the cell area changes {:.1f}-fold across the photo (an oblique view, or cells "
                    "that change across the scene)",
 }
@@ -104,7 +110,7 @@ def _drift(mosaic) -> float:
 
 
 def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise: float | None,
-                     near_limit_fraction: float) -> dict:
+                     near_limit_fraction: float, lattice_share: float | None = None) -> dict:
     """The confidence of a photo's mosaic: its scores, the weakest, and the reasons below :data:`RELIABLE`.
 
     Parameters
@@ -117,6 +123,8 @@ def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise:
         :func:`contrast_to_noise` (None: not measured).
     near_limit_fraction : float
         :func:`~crackvision.image.pipeline.near_limit_fraction`.
+    lattice_share : float or None
+        Share of a packing's interior cells on its lattice (None: not a packing).
 
     Returns
     -------
@@ -135,6 +143,10 @@ def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise:
     >>> photo_confidence(hexagon_lattice(3, 3), evidence_share=0.3, contrast_to_noise=20.0,
     ...                  near_limit_fraction=0.0)["reasons"][0][:9]
     '70 % of t'
+    >>> c = photo_confidence(hexagon_lattice(12, 12), evidence_share=None, contrast_to_noise=None,
+    ...                      near_limit_fraction=0.0, lattice_share=0.3)
+    >>> c["confidence"], c["reasons"][0][:38]
+    (0.3, 'only 30 % of the cells sit on the pack')
     """
     n_cells = int(np.sum(mosaic.interior))
     drift = _drift(mosaic)
@@ -144,13 +156,14 @@ def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise:
                      float(np.clip((contrast_to_noise - CNR_LOW) / (CNR_HIGH - CNR_LOW), 0.0, 1.0))),
         "resolution": float(np.clip(1.0 - near_limit_fraction, 0.0, 1.0)),
         "cells": float(min(1.0, n_cells / MIN_CELLS)),
+        "lattice": None if lattice_share is None else float(np.clip(lattice_share, 0.0, 1.0)),
         "perspective": float(np.clip((DRIFT_BAD - drift) / (DRIFT_BAD - DRIFT_OK), 0.0, 1.0)),
     }
     known = {k: v for k, v in scores.items() if v is not None}
     conf = float(min(known.values())) if known else 1.0
     values = {"evidence": None if evidence_share is None else 100 * (1 - evidence_share),
               "contrast": contrast_to_noise, "resolution": 100 * near_limit_fraction, "cells": n_cells,
-              "perspective": drift}
+              "lattice": None if lattice_share is None else 100 * lattice_share, "perspective": drift}
     reasons = [REASONS[k].format(values[k]) for k, v in known.items() if v < RELIABLE]
     return {"confidence": conf, "reliable": conf >= RELIABLE, "scores": scores, "reasons": reasons,
             "cell_area_drift": drift}

@@ -547,7 +547,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
     mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=wall, refine=cfg["refine"],
                                        scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
     _require_interior(mosaic, im.source)
-    mosaic, lattice_stage, off_lattice = _on_lattice(mosaic, part.spacing * np.sqrt(sx * sy) * factor)
+    mosaic, lattice_stage, off_lattice, lattice_share = _on_lattice(mosaic, part.spacing * np.sqrt(sx * sy) * factor)
     n_off = int(off_lattice.sum())
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
                         crack_width=wall, sides=ginfo.sides)
@@ -566,12 +566,13 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
         "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
         "crack_network": net, "generations": report, "off_lattice_cells": n_off, "off_lattice": off_lattice,
     }
-    _finish_info(info, mosaic, evidence_share=None, cnr=None)
+    _finish_info(info, mosaic, evidence_share=None, cnr=None, lattice_share=lattice_share)
     return mosaic, info
 
 
 def _on_lattice(mosaic, spacing: float):
-    """The packing's mosaic measured on its lattice alone: (mosaic, stage report, (F,) bool cells set aside).
+    """The packing's mosaic measured on its lattice alone: (mosaic, stage report, (F,) bool cells set aside,
+    share of the interior cells on the lattice).
 
     Interior cells off the lattice (:func:`~crackvision.image.packing.lattice_cells`)
     are not measured: they are kept in the mosaic, not interior. When fewer than
@@ -586,15 +587,16 @@ def _on_lattice(mosaic, spacing: float):
     off = inner & ~on
     n_off = int(off.sum())
     none = np.zeros(len(inner), bool)
+    share = 1.0 - n_off / max(n_inner, 1)
     if n_off == 0:
-        return mosaic, "skipped: every interior cell sits on the packing's lattice", none
+        return mosaic, "skipped: every interior cell sits on the packing's lattice", none, share
     if n_off > LATTICE_MAX_OFF * n_inner:
         return (mosaic, f"skipped: {n_off} of {n_inner} interior cells are off a lattice (more than "
-                        f"{LATTICE_MAX_OFF:.0%}): no lattice to keep to, all are measured", none)
+                        f"{LATTICE_MAX_OFF:.0%}): no lattice to keep to, all are measured", none, share)
     return (mosaic.with_interior(inner & on),
             f"run ({n_off} of {n_inner} interior cells are off the packing's lattice and not measured: fewer than "
             f"3 neighbours on it whose centres are the typical distance apart within {tol:.0%}; no walls seen, "
-            "texture, or objects on the packing)", off)
+            "texture, or objects on the packing)", off, share)
 
 
 def _classes_note(classes, loops, ground_level: float) -> str:
@@ -971,13 +973,13 @@ def _require_interior(mosaic, source: str) -> None:
             "use a photo that shows several whole cells")
 
 
-def _finish_info(info: dict, mosaic, *, evidence_share, cnr) -> None:
+def _finish_info(info: dict, mosaic, *, evidence_share, cnr, lattice_share=None) -> None:
     """Add the resolution, the near-limit share and the confidence (contrast-to-noise `cnr`) to a photo's report."""
     info["resolution_crack_widths"] = info["resolution_px"] / info["crack_width_px"]
     info["r_min"] = info["resolution_px"] * info["scale"]
     info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * info["scale"])
     info["confidence"] = photo_confidence(mosaic, evidence_share=evidence_share, contrast_to_noise=cnr,
-                                          near_limit_fraction=info["near_limit_fraction"])
+                                          near_limit_fraction=info["near_limit_fraction"], lattice_share=lattice_share)
 
 
 def _evidence_share(mosaic, network, evidence) -> float | None:
