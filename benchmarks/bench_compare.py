@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _machine import machine_line  # noqa: E402
 
-PHOTO_OPTIONS = {"rock_joints_orkney.tiff": {"cracks": "dark"}}  # as in the README's table
+PHOTO_OPTIONS = {"rock_joints_orkney.tiff": {"cracks": "dark"}}  # the automatic polarity chooses dark too
 
 
 def _range(r) -> str:
