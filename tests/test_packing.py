@@ -288,3 +288,17 @@ def test_the_share_of_cells_on_the_lattice_is_scored():
     low = photo_confidence(out, evidence_share=None, contrast_to_noise=None, near_limit_fraction=0.0,
                            lattice_share=0.4)
     assert not low["reliable"] and "40 % of the cells sit on the packing's lattice" in low["reasons"][0]
+
+
+def test_a_crack_network_forced_to_be_read_as_a_packing_is_flagged():
+    """The rendered mud-crack photo is a Poisson-Voronoi crack network, by construction no packing of walled cells:
+    read as one because the user asked, its spectrum's regularity (crack networks stay near 1.5-2.5) scores 0."""
+    from crackvision.image import extract_mosaic
+
+    _, info = extract_mosaic(SAMPLES / "synthetic_mudcrack.jpg", scene="packing")
+    conf = info["confidence"]
+    assert info["scene"] == "packing" and "given" in info["stages"]["scene"]
+    assert conf["scores"]["packing"] == 0.0 and not conf["reliable"]
+    assert any("no regular packing" in r for r in conf["reasons"])
+    _, brood = extract_mosaic(DATA / "brood_crop.png")   # read as a packing unasked: a clear one
+    assert brood["scene"] == "packing" and brood["confidence"]["scores"]["packing"] == 1.0

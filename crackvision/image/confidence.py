@@ -22,6 +22,11 @@ takes the weakest as the photo's confidence:
   packing's lattice (:func:`~crackvision.image.packing.lattice_cells`); the others are
   not measured. A packing read with few of its cells on a lattice was not segmented
   cell by cell (or is no packing).
+- **packing** (packings only): how clearly the spectrum shows a packing, from its
+  regularity (:func:`~crackvision.image.packing.packing_evidence`): 0 at 2.5 (crack
+  networks stay below), 1 from 4 (where a scene is read as a packing unasked). A scene
+  read as a packing because ``scene="packing"`` was given, whose spectrum shows none,
+  is not understood as one.
 - **perspective**: how much the cell size drifts across the photo. The log cell
   areas are fitted by a plane over the centroids (of 20 interior cells or more;
   a gradient within 3 standard errors of 0 counts as none); when the fitted area
@@ -45,6 +50,7 @@ CNR_LOW, CNR_HIGH = 2.0, 6.0
 DRIFT_OK, DRIFT_BAD = 2.0, 8.0
 DRIFT_T = 3.0         # the drift counts when the fitted gradient is this many standard errors from 0
 DRIFT_MIN_CELLS = 20
+REGULARITY_LOW, REGULARITY_HIGH = 2.5, 4.0   # the packing score's 0 and 1
 
 REASONS = {
     "evidence": "{:.0f} % of the cracks found have no clear line evidence "
@@ -55,6 +61,8 @@ REASONS = {
     "cells": "only {:d} interior cells",
     "lattice": "only {:.0f} % of the cells sit on the packing's lattice (it was not segmented cell by cell, "
                "or is no packing)",
+    "packing": "the spectrum shows no regular packing (regularity {:.1f}; a packing reaches 4): the scene may "
+               "be no packing of walled cells",
     "perspective": "the cell area changes {:.1f}-fold across the photo (an oblique view, or cells "
                    "that change across the scene)",
 }
@@ -110,7 +118,8 @@ def _drift(mosaic) -> float:
 
 
 def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise: float | None,
-                     near_limit_fraction: float, lattice_share: float | None = None) -> dict:
+                     near_limit_fraction: float, lattice_share: float | None = None,
+                     packing_regularity: float | None = None) -> dict:
     """The confidence of a photo's mosaic: its scores, the weakest, and the reasons below :data:`RELIABLE`.
 
     Parameters
@@ -125,6 +134,8 @@ def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise:
         :func:`~crackvision.image.pipeline.near_limit_fraction`.
     lattice_share : float or None
         Share of a packing's interior cells on its lattice (None: not a packing).
+    packing_regularity : float or None
+        A packing's spectral regularity (None: not a packing).
 
     Returns
     -------
@@ -157,13 +168,16 @@ def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise:
         "resolution": float(np.clip(1.0 - near_limit_fraction, 0.0, 1.0)),
         "cells": float(min(1.0, n_cells / MIN_CELLS)),
         "lattice": None if lattice_share is None else float(np.clip(lattice_share, 0.0, 1.0)),
+        "packing": (None if packing_regularity is None else
+                    float(np.clip((packing_regularity - REGULARITY_LOW) / (REGULARITY_HIGH - REGULARITY_LOW), 0.0, 1.0))),
         "perspective": float(np.clip((DRIFT_BAD - drift) / (DRIFT_BAD - DRIFT_OK), 0.0, 1.0)),
     }
     known = {k: v for k, v in scores.items() if v is not None}
     conf = float(min(known.values())) if known else 1.0
     values = {"evidence": None if evidence_share is None else 100 * (1 - evidence_share),
               "contrast": contrast_to_noise, "resolution": 100 * near_limit_fraction, "cells": n_cells,
-              "lattice": None if lattice_share is None else 100 * lattice_share, "perspective": drift}
+              "lattice": None if lattice_share is None else 100 * lattice_share, "packing": packing_regularity,
+              "perspective": drift}
     reasons = [REASONS[k].format(values[k]) for k, v in known.items() if v < RELIABLE]
     return {"confidence": conf, "reliable": conf >= RELIABLE, "scores": scores, "reasons": reasons,
             "cell_area_drift": drift}

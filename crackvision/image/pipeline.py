@@ -491,16 +491,21 @@ def _ground_level(strength: np.ndarray, mask: np.ndarray, crack_width: float, ro
     return float(np.percentile(vals, GROUND_PERCENTILE)) if vals.size else 0.0
 
 
-def _scene_choice(scene: str, pilot, cracks: str, trial) -> str:
-    """``"packing (...)"`` or ``"cracks (...)"``: how to read the scene, and why."""
+def _scene_choice(scene: str, pilot, cracks: str, trial) -> tuple[str, float | None]:
+    """``"packing (...)"`` or ``"cracks (...)"``: how to read the scene, and why; and the spectrum's regularity."""
     if scene == "cracks":
-        return "cracks (given)"
+        return "cracks (given)", None
     from .packing import packing_evidence
 
     g, roi, f0 = pilot
     ev = packing_evidence(g, roi=roi)
+    return _scene_note(scene, ev, g, roi, f0, cracks, trial), float(ev.regularity)
+
+
+def _scene_note(scene: str, ev, g, roi, f0: float, cracks: str, trial) -> str:
+    """The scene choice of :func:`_scene_choice` from the packing evidence `ev` of the pilot `g`."""
     if scene == "packing":
-        return f"packing (given; cell spacing {ev.spacing / f0:.1f} px)"
+        return f"packing (given; cell spacing {ev.spacing / f0:.1f} px, regularity {ev.regularity:.1f})"
     if not ev.is_packing:
         return f"cracks (auto: no regular packing in the spectrum, regularity {ev.regularity:.1f})"
     if trial is None:
@@ -527,7 +532,7 @@ def _scene_choice(scene: str, pilot, cracks: str, trial) -> str:
 
 
 def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seconds: dict, note: str,
-                     preset: str):
+                     preset: str, regularity: float):
     """The mosaic of a packing of walled cells (:func:`~crackvision.image.packing.packing_partition`)."""
     from .network import crack_generations, trace_network
     from .packing import packing_partition
@@ -566,7 +571,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
         "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
         "crack_network": net, "generations": report, "off_lattice_cells": n_off, "off_lattice": off_lattice,
     }
-    _finish_info(info, mosaic, evidence_share=None, cnr=None, lattice_share=lattice_share)
+    _finish_info(info, mosaic, evidence_share=None, cnr=None, lattice_share=lattice_share, regularity=regularity)
     return mosaic, info
 
 
@@ -824,10 +829,10 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     if cracks == "auto":
         cracks, polarity_note, trials, pilot_support = _choose_polarity(im, pilot)
         trial = trials.get(cracks)
-    packing_note = _scene_choice(scene, pilot, cracks, trial)
+    packing_note, regularity = _scene_choice(scene, pilot, cracks, trial)
     if packing_note.startswith("packing"):
         seconds["pilot"] = time.perf_counter() - t
-        return _extract_packing(im, cfg, factor, units, seconds, packing_note, preset)
+        return _extract_packing(im, cfg, factor, units, seconds, packing_note, preset, regularity)
     s, why, fine_crack = _working_scale(im, cracks, cfg, pilot, trial)
     if s >= 1.0:
         fine_crack = None   # at full resolution the mask measures the cracks as they are
@@ -973,13 +978,14 @@ def _require_interior(mosaic, source: str) -> None:
             "use a photo that shows several whole cells")
 
 
-def _finish_info(info: dict, mosaic, *, evidence_share, cnr, lattice_share=None) -> None:
+def _finish_info(info: dict, mosaic, *, evidence_share, cnr, lattice_share=None, regularity=None) -> None:
     """Add the resolution, the near-limit share and the confidence (contrast-to-noise `cnr`) to a photo's report."""
     info["resolution_crack_widths"] = info["resolution_px"] / info["crack_width_px"]
     info["r_min"] = info["resolution_px"] * info["scale"]
     info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * info["scale"])
     info["confidence"] = photo_confidence(mosaic, evidence_share=evidence_share, contrast_to_noise=cnr,
-                                          near_limit_fraction=info["near_limit_fraction"], lattice_share=lattice_share)
+                                          near_limit_fraction=info["near_limit_fraction"], lattice_share=lattice_share,
+                                          packing_regularity=regularity)
 
 
 def _evidence_share(mosaic, network, evidence) -> float | None:
