@@ -40,6 +40,7 @@ from ..errors import InputFileError, NoInteriorCellsError, ParameterError
 from .graph import mosaic_from_labels
 from .joints import joint_sets
 from .refine import EdgeFitCache
+from .texture import ground_level
 from .load import MAX_PIXELS, LoadedImage, load_image
 from .confidence import contrast_to_noise, photo_confidence
 from .mask import crack_mask
@@ -405,7 +406,7 @@ class _Evidence:
     edge whose median line evidence (`line.strength`) is at most `edge_support` is
     texture, and one that reaches the line evidence mask's low level is a clear crack;
     `ground_level` is the line evidence that the ground alone reaches (its 99.9th
-    percentile farther than w from the cracks: :func:`_ground_level`).
+    percentile farther than w from the cracks: :func:`~crackvision.image.texture.ground_level`).
     """
 
     line: CrackEvidence
@@ -473,22 +474,11 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
         how = (f"{100 * share:.0f} % of the thresholded pixels lie within w of line evidence; added "
                f"{int(long_enough.sum())} faint cracks from the evidence's centre lines")
     mask, _ = remove_small(mask, (2.0 * w) ** 2)
-    evidence = _Evidence(ev, ridge, gap_strength, gap_support, edge_support, _ground_level(ev.strength, mask, w, roi),
+    evidence = _Evidence(ev, ridge, gap_strength, gap_support, edge_support, ground_level(ev.strength, mask, w, roi),
                          share)
     note = (f"run (line evidence over {ev.length / w:g} w, ridge scales σ {ridge.scales[0]:.1f}-{ridge.scales[-1]:.1f} px, "
             f"hysteresis {ev.levels[0]:.2f}/{ev.levels[1]:.2f}: {how})")
     return mask, evidence, note
-
-
-def _ground_level(strength: np.ndarray, mask: np.ndarray, crack_width: float, roi) -> float:
-    """The line evidence the ground alone reaches: its 99.9th percentile farther than `crack_width` from `mask`."""
-    from .texture import GROUND_PERCENTILE
-
-    far = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5) > crack_width
-    if roi is not None:
-        far &= roi
-    vals = strength[far]
-    return float(np.percentile(vals, GROUND_PERCENTILE)) if vals.size else 0.0
 
 
 def _scene_choice(scene: str, pilot, cracks: str, trial) -> tuple[str, float | None]:
@@ -604,20 +594,16 @@ def _on_lattice(mosaic, spacing: float):
             "texture, or objects on the packing)", off, share)
 
 
-def _classes_note(classes, loops, ground_level: float) -> str:
+def _classes_note(classes, ground: float) -> str:
     """The texture stage's report of the edges' two evidence classes, and whether the low one was texture."""
-    from .texture import MIN_CLASS_SHARE, MIN_SEPARATION
+    from .texture import not_texture
 
     lo, hi = classes.levels
-    share = float(classes.shares[0])
     fit = (f"the edges' low evidence class: median {lo:.2f} against the cracks' {hi:.2f}, separation D "
-           f"{classes.separation:.2f}, {100 * share:.0f} % of the length, the ground reaches {ground_level:.2f}")
-    if loops.any():
-        return f"{fit}: texture"
-    why = ("D below " + f"{MIN_SEPARATION:g}" if classes.separation < MIN_SEPARATION
-           else "the share outside " + f"{100 * MIN_CLASS_SHARE:.0f}-50 %" if not MIN_CLASS_SHARE <= share <= 0.5
-           else "above the ground's level")
-    return f"{fit}: not texture ({why})"
+           f"{classes.separation:.2f}, {100 * float(classes.shares[0]):.0f} % of the length, the ground reaches "
+           f"{ground:.2f}")
+    why = not_texture(classes, ground)
+    return f"{fit}: texture" if why is None else f"{fit}: not texture ({why})"
 
 
 def _network_option(network) -> int | None:
@@ -673,7 +659,7 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
                                        ground_level=evidence.ground_level)
         if (weak | loops).any():
             mosaic, ginfo, net = without(ginfo, net, weak | loops)
-        classes_note = "" if classes is None else "; " + _classes_note(classes, loops, evidence.ground_level)
+        classes_note = "" if classes is None else "; " + _classes_note(classes, evidence.ground_level)
         stages["texture"] = (f"run (removed {int(weak.sum())} of {int(inner.sum())} edges whose median "
                              f"line evidence is at most {level:.2f} of the scene's crack level"
                              + (f" and {int(loops.sum())} of the low evidence class" if loops.any() else "")

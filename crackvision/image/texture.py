@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["EvidenceClasses", "evidence_classes", "texture_class", "MIN_SEPARATION", "MIN_CLASS_SHARE",
-           "GROUND_PERCENTILE"]
+__all__ = ["EvidenceClasses", "evidence_classes", "texture_class", "not_texture", "ground_level",
+           "MIN_SEPARATION", "MIN_CLASS_SHARE", "GROUND_PERCENTILE"]
 
 MIN_SEPARATION = 3.0     # Ashman's D between the two classes (2 is the usual "clearly bimodal")
 MIN_CLASS_SHARE = 0.05   # the low class holds at least this share of the network's length
@@ -178,7 +178,47 @@ def texture_class(evidence: np.ndarray, lengths: np.ndarray, *, fitted: np.ndarr
     none = np.zeros(len(evidence), bool)
     if classes is None:
         return none, None
-    if (classes.separation < MIN_SEPARATION or not MIN_CLASS_SHARE <= classes.shares[0] <= 0.5
-            or classes.levels[0] > ground_level):
+    if not_texture(classes, ground_level) is not None:
         return none, classes
     return classes.low, classes
+
+
+def not_texture(classes: EvidenceClasses, ground_level: float) -> str | None:
+    """Why the low class of `classes` is not texture (:func:`texture_class`), or None when it is.
+
+    Examples
+    --------
+    >>> ev = np.r_[np.full(10, 0.6), np.full(30, 1.8)] * np.exp(np.tile([-0.05, 0.0, 0.05, 0.1], 10))
+    >>> c = evidence_classes(ev, np.ones(40))
+    >>> not_texture(c, 0.9), not_texture(c, 0.5)
+    (None, "above the ground's level")
+    """
+    if classes.separation < MIN_SEPARATION:
+        return f"D below {MIN_SEPARATION:g}"
+    if not MIN_CLASS_SHARE <= classes.shares[0] <= 0.5:
+        return f"the share outside {100 * MIN_CLASS_SHARE:.0f}-50 %"
+    if classes.levels[0] > ground_level:
+        return "above the ground's level"
+    return None
+
+
+def ground_level(strength: np.ndarray, mask: np.ndarray, crack_width: float, roi=None) -> float:
+    """The line evidence the ground alone reaches: its 99.9th percentile farther than `crack_width` from `mask`.
+
+    (:func:`~crackvision.image.gaps.texture_level` reads the 95th percentile of the same
+    ground for the gap paths.) 0 when no ground lies that far.
+
+    Examples
+    --------
+    >>> s = np.full((40, 40), 0.3, np.float32); s[:, 19:22] = 2.0   # a crack on ground of 0.3
+    >>> m = np.zeros((40, 40), bool); m[:, 20] = True
+    >>> round(ground_level(s, m, 2.0), 2)   # the crack's flanks within 2 px are not ground
+    0.3
+    """
+    import cv2
+
+    far = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5) > crack_width
+    if roi is not None:
+        far &= roi
+    vals = strength[far]
+    return float(np.percentile(vals, GROUND_PERCENTILE)) if vals.size else 0.0
