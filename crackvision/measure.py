@@ -161,7 +161,8 @@ class MeasureResult:
             out["working_scale"] = self.info["working_scale"]
             out["near_limit_fraction"] = self.info["near_limit_fraction"]
             out["scene"] = self.info.get("scene", "cracks")
-            out["off_lattice_cells"] = self.info.get("off_lattice_cells")
+            off = self.info.get("off_lattice")   # a packing's cells set aside
+            out["off_lattice_cells"] = None if off is None else int(np.sum(off))
             out["confidence"] = self.info.get("confidence")
             out["generations"] = self.generations
             if self.traced is not None:

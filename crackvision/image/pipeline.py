@@ -543,7 +543,6 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
                                        scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
     _require_interior(mosaic, im.source)
     mosaic, lattice_stage, off_lattice, lattice_share = _on_lattice(mosaic, part.spacing * np.sqrt(sx * sy) * factor)
-    n_off = int(off_lattice.sum())
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),
                         crack_width=wall, sides=ginfo.sides)
     net, report = crack_generations(mosaic, net)
@@ -559,7 +558,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
         "crack_width_px": wall * sx, "cell_size_px": float(part.cell_size * sx), "resolution_px": wall * sx,
         "image_size": [int(FW), int(FH)], "working_scale": float(1.0 / sx), "scale": factor, "units": units,
         "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
-        "crack_network": net, "generations": report, "off_lattice_cells": n_off, "off_lattice": off_lattice,
+        "crack_network": net, "generations": report, "off_lattice": off_lattice,
     }
     _finish_info(info, mosaic, evidence_share=None, cnr=None, lattice_share=lattice_share, regularity=regularity)
     return mosaic, info
