@@ -59,6 +59,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .ridge import line_kernel
+
 __all__ = ["JointSets", "joint_sets", "crack_directions"]
 
 HIST_SMOOTH_DEG = 9
@@ -319,18 +321,13 @@ def _run_on(end: int, step: int, evident: np.ndarray, meets: np.ndarray, held: n
 
 
 def _directional_evidence(ridge, theta_deg: float, length: float) -> np.ndarray:
-    """The ridge strength's share along `theta_deg` (cos²), averaged over a segment of `length` in that direction."""
+    """The ridge strength's share along `theta_deg` (cos²), averaged over a segment of `length` in that direction
+    (one direction of :func:`~crackvision.image.ridge.line_evidence`)."""
     th = np.deg2rad(theta_deg)
     half_r = 0.5 * ridge.strength
     c2, s2 = np.float32(np.cos(2 * th)), np.float32(np.sin(2 * th))
     along = half_r - half_r * (ridge.across_cos2 * c2 + ridge.across_sin2 * s2)
-    half = max(1, int(round(length / 2.0)))
-    side = 2 * half + 1
-    kernel = np.zeros((side, side), np.float32)
-    cv2.line(kernel, (int(round(half - half * np.cos(th))), int(round(half - half * np.sin(th)))),
-             (int(round(half + half * np.cos(th))), int(round(half + half * np.sin(th)))), 1.0, 1, cv2.LINE_AA)
-    kernel /= kernel.sum()
-    return cv2.filter2D(along.astype(np.float32), -1, kernel, borderType=cv2.BORDER_REFLECT)
+    return cv2.filter2D(along.astype(np.float32), -1, line_kernel(length, th), borderType=cv2.BORDER_REFLECT)
 
 
 def _draw_segment(lines: np.ndarray, samples: np.ndarray, held: np.ndarray, nearest, cx, cy,

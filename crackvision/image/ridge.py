@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["RidgeResponse", "ridge_response", "ridge_scales", "crack_contrast", "ridge_mask", "line_evidence", "evidence_mask", "CrackEvidence", "crack_evidence", "LINE_WIDTHS",
+__all__ = ["RidgeResponse", "ridge_response", "ridge_scales", "crack_contrast", "ridge_mask", "line_evidence", "line_kernel", "evidence_mask", "CrackEvidence", "crack_evidence", "LINE_WIDTHS",
            "MIN_EVIDENCE", "TEXTURE_LINE_WIDTHS", "line_mass", "polarity_evidence", "PolarityEvidence",
            "evidence_support"]
 
@@ -227,8 +227,6 @@ def line_evidence(ridge: RidgeResponse, length: float) -> np.ndarray:
     (True, True)
     """
     R = ridge.strength
-    half = max(1, int(round(length / 2.0)))
-    side = 2 * half + 1
     best = np.zeros(R.shape, np.float32)
     # share of each pixel's strength along direction th: cos² of (line direction - th) =
     # (1 - cos 2(across - th)) / 2; the line runs at 90° to the across direction
@@ -239,12 +237,27 @@ def line_evidence(ridge: RidgeResponse, length: float) -> np.ndarray:
         th = np.pi * k / LINE_ORIENTATIONS
         cv2.addWeighted(rc, float(np.cos(2 * th)), rs, float(np.sin(2 * th)), 0.0, dst=along)
         cv2.subtract(half_r, along, dst=along)
-        kernel = np.zeros((side, side), np.float32)
-        cv2.line(kernel, (int(round(half - half * np.cos(th))), int(round(half - half * np.sin(th)))),
-                 (int(round(half + half * np.cos(th))), int(round(half + half * np.sin(th)))), 1.0, 1, cv2.LINE_AA)
-        kernel /= kernel.sum()
-        cv2.max(best, cv2.filter2D(along, -1, kernel, dst=mean, borderType=cv2.BORDER_REFLECT), dst=best)
+        cv2.max(best, cv2.filter2D(along, -1, line_kernel(length, th), dst=mean, borderType=cv2.BORDER_REFLECT),
+                dst=best)
     return best
+
+
+def line_kernel(length: float, theta: float) -> np.ndarray:
+    """The averaging kernel along a straight segment `length` px long at angle `theta` (radians), antialiased.
+
+    Examples
+    --------
+    >>> k = line_kernel(8.0, 0.0)
+    >>> k.shape, float(k.sum()), bool(k[4].sum() > 0.99)   # one row: the segment along x
+    ((9, 9), 1.0, True)
+    """
+    half = max(1, int(round(length / 2.0)))
+    side = 2 * half + 1
+    kernel = np.zeros((side, side), np.float32)
+    cv2.line(kernel, (int(round(half - half * np.cos(theta))), int(round(half - half * np.sin(theta)))),
+             (int(round(half + half * np.cos(theta))), int(round(half + half * np.sin(theta)))), 1.0, 1, cv2.LINE_AA)
+    kernel /= kernel.sum()
+    return kernel
 
 
 def evidence_mask(evidence: np.ndarray, roi: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
