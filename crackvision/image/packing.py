@@ -606,10 +606,12 @@ def lattice_cells(mosaic, spacing: float) -> tuple[np.ndarray, float]:
     on the packing (a bee, the wooden frame), the cells are irregular, and their
     neighbours' centres are not that far apart. Two cells sharing an edge are
     lattice neighbours when the distance of their centroids is within the
-    tolerance of the typical one (the median over all neighbouring pairs, in log):
-    :data:`LATTICE_TOLERANCE` (15 %), or :data:`LATTICE_SPREAD` (3) robust standard
-    deviations (1.4826 MAD) of the scene's log distances when those spread wider (an
-    amorphous packing such as a foam). The lattice is the 3-core of the graph of
+    tolerance of the typical one: the middle of the shortest half of the log
+    distances over all neighbouring pairs (the shorth, where the lattice's pairs
+    concentrate however many others follow texture). The tolerance is
+    :data:`LATTICE_TOLERANCE` (15 %), or :data:`LATTICE_SPREAD` (3) standard
+    deviations read from the shorth's width (0.6745 σ each side for a normal spread)
+    when those spread wider (an amorphous packing such as a foam). The lattice is the 3-core of the graph of
     lattice neighbours: cells with fewer than three lattice neighbours on the lattice
     are peeled off, repeatedly. (A perfect hexagonal patch is its own 3-core, down to
     its corners; a higher core would unravel it from the corners.)
