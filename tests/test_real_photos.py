@@ -188,6 +188,70 @@ def test_a_clean_photo_is_reliable_and_says_so():
     assert d["confidence"]["scores"]["evidence"] > 0.8 and d["confidence"]["scores"]["contrast"] == 1.0
 
 
+def _honeycomb_with_loose_cracks(side=40.0, w=4, loose=True):
+    """A rendered honeycomb (480 x 400 px) and, with `loose`, a straight crack 0.9 side long across the middle of
+    every cell whose centre is more than a side from the frame, at a random angle: both ends in the ground, at
+    least 16 px (4 w) from every wall, so it closes no cell and no gap join reaches it.
+
+    Returns the image, the true mosaic, the true cracks' length in the frame (the cells' sides, not the frame)
+    and the loose cracks' count and length each.
+    """
+    from crackvision.render import render_mosaic
+    from crackvision.synth import hexagon_lattice
+
+    W, H = 480, 400
+    truth_in = hexagon_lattice(domain=(0, 0, W, H), side=side, rotation=7, offset=(3, 5))
+    img, truth = render_mosaic(truth_in, crack_width=w, blur=0.8, noise=0.02, rng=0)
+    inner_edges = (np.asarray(truth.edge_cells) >= 0).all(axis=1)
+    length = float(np.asarray(truth.edge_lengths)[inner_edges].sum())
+    half = 0.45 * side
+    n = 0
+    if loose:
+        rng = np.random.default_rng(1)
+        dark = int(np.percentile(img, 1))
+        for c in np.asarray(truth.cell_centroids):
+            if not (side < c[0] < W - side and side < c[1] < H - side):
+                continue
+            a = rng.uniform(0.0, np.pi)
+            u = half * np.array([np.cos(a), np.sin(a)])
+            ends = [tuple(np.round((q - 0.5) * 16).astype(int)) for q in (c + u, c - u)]
+            cv2.line(img, ends[0], ends[1], dark, w, cv2.LINE_AA, shift=4)
+            n += 1
+    return img, truth, length, n, 2 * half
+
+
+def test_cracks_left_untraced_lower_the_coverage():
+    """The coverage score: the share of the line evidence that the network traces.
+
+    A rendered honeycomb is traced whole: coverage at least 90 %, score 1. The same
+    honeycomb with a loose straight crack across the middle of 30 cells (dead ends both
+    sides, closing nothing; the cells stay the 30 hexagons) holds line evidence the
+    network cannot trace. The expected coverage comes from the drawn lengths: the
+    cells' sides L over L plus the loose cracks' length, each loose crack's evidence
+    counted between its drawn length less a crack width at each end (where the mask
+    tapers) and that plus half the line filter (2 w) at each end (the evidence averages
+    4 w along the line, past its end); the junctions' blobs shorten the sides' centre
+    lines by about a crack width each, which the lower bound allows for.
+    """
+    from crackvision.image.confidence import COVERAGE_HIGH, COVERAGE_LOW
+
+    img, truth, length, _, _ = _honeycomb_with_loose_cracks(loose=False)
+    m, info = extract_mosaic(img)
+    assert info["confidence"]["scores"]["coverage"] == 1.0
+    img, truth, length, n, each = _honeycomb_with_loose_cracks()
+    m, info = extract_mosaic(img)
+    w = 4.0
+    assert n == 30 and int(m.interior.sum()) == int(truth.interior.sum()) == 30
+    assert set(m.cell_sizes[m.interior].tolist()) == {6}
+    n_sides = int((np.asarray(truth.edge_cells) >= 0).all(axis=1).sum())
+    lo = (length - n_sides * w) / (length - n_sides * w + n * (each + 4 * w))
+    hi = length / (length + n * (each - 2 * w))
+    score = info["confidence"]["scores"]["coverage"]
+    coverage = COVERAGE_LOW + score * (COVERAGE_HIGH - COVERAGE_LOW)
+    assert lo <= coverage <= hi, (lo, coverage, hi)
+    assert 0.0 < score < 1.0
+
+
 def test_geojson_edges_follow_the_traced_cracks(tmp_path):
     import json
 

@@ -11,6 +11,14 @@ takes the weakest as the photo's confidence:
   is the share of the pilot's thresholded crack pixels within a crack width of line
   evidence (:func:`~crackvision.image.ridge.polarity_evidence`, measured when the
   polarity is detected on the evidence; not measured otherwise).
+- **coverage**: the share of the scene's line evidence that the network traces
+  (:func:`evidence_coverage`): the centre lines of the line evidence's mask, in
+  pieces at least 3 crack widths long, that lie within 1.5 crack widths of a traced
+  crack. It is 1 from 90 % and 0 at 50 %. The evidence score asks whether the cracks
+  found are cracks; this one asks whether the cracks seen were found: where crack-like
+  lines are left untraced (faint or gapped cracks that close no cell, so their
+  cells merge, or cracks that end in the ground) the mosaic is not the one a person
+  sees. Not measured by the fast preset (no ridge stage) or for packings.
 - **contrast**: the crack contrast over the noise (median ground minus median crack
   intensity, over the robust noise level): 0 at a contrast-to-noise ratio of 2, 1 from 6.
 - **resolution**: 1 − the share of interior cells less than 3.5 crack widths
@@ -42,7 +50,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["photo_confidence", "RELIABLE", "contrast_to_noise"]
+__all__ = ["photo_confidence", "RELIABLE", "contrast_to_noise", "evidence_coverage"]
 
 RELIABLE = 0.5
 MIN_CELLS = 30
@@ -51,10 +59,15 @@ DRIFT_OK, DRIFT_BAD = 2.0, 8.0
 DRIFT_T = 3.0         # the drift counts when the fitted gradient is this many standard errors from 0
 DRIFT_MIN_CELLS = 20
 REGULARITY_LOW, REGULARITY_HIGH = 2.5, 4.0   # the packing score's 0 and 1
+COVERAGE_LOW, COVERAGE_HIGH = 0.5, 0.9        # the coverage score's 0 and 1
+COVERAGE_NEAR = 1.5   # evidence within this many crack widths of a traced crack is on it
+COVERAGE_PIECE = 3.0  # centre-line pieces shorter than this many crack widths are not counted
 
 REASONS = {
     "evidence": "{:.0f} % of the cracks found have no clear line evidence "
                 "(the boundaries may follow texture, shading or noise, or cross gaps)",
+    "coverage": "{:.0f} % of the scene's line evidence is not on the cells' boundaries (cracks a person "
+                "would see are not traced: their cells merge, or they end in the ground)",
     "contrast": "the cracks stand out from the noise by a contrast-to-noise ratio of {:.1f} only",
     "resolution": "{:.0f} % of the cells are within 3.5 crack widths of the resolution limit "
                   "(smaller cells are lost)",
@@ -92,6 +105,50 @@ def contrast_to_noise(dark: np.ndarray, mask: np.ndarray, roi: np.ndarray | None
     return float(c / noise) if noise > 0 else float("inf")
 
 
+def evidence_coverage(centre_lines: np.ndarray, paths, crack_width: float) -> float | None:
+    """The share of the line evidence's centre lines that lie on the traced cracks.
+
+    Parameters
+    ----------
+    centre_lines : (H, W) bool
+        The line evidence's mask thinned to centre lines, in the working image's pixels.
+    paths : list of (k, 2) arrays
+        The traced cracks (x, y) in the same pixels.
+    crack_width : float
+        w, pixels.
+
+    Returns
+    -------
+    float or None
+        The share of the centre-line pixels (pieces at least 3 w long) within 1.5 w
+        of a path; None when there are none.
+
+    Examples
+    --------
+    Two cracks seen, one traced:
+
+    >>> lines = np.zeros((60, 60), bool); lines[10, 5:55] = True; lines[40, 5:55] = True
+    >>> evidence_coverage(lines, [np.array([[0.0, 10.5], [60.0, 10.5]])], 3.0)
+    0.5
+    """
+    import cv2
+
+    w = float(crack_width)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(np.asarray(centre_lines, np.uint8), connectivity=8)
+    long_enough = stats[:, cv2.CC_STAT_AREA] >= COVERAGE_PIECE * w
+    long_enough[0] = False
+    lines = long_enough[lab]
+    total = int(lines.sum())
+    if total == 0:
+        return None
+    near = np.zeros(lines.shape, np.uint8)
+    thick = max(1, int(round(2 * COVERAGE_NEAR * w)) + 1)
+    pts = [np.round((np.asarray(p, np.float64) - 0.5) * 16).astype(np.int32) for p in paths if len(p) >= 2]
+    if pts:   # pixel centres at +0.5; 4 bits of sub-pixel position
+        cv2.polylines(near, pts, False, 1, thick, cv2.LINE_8, shift=4)
+    return float(np.count_nonzero(lines & (near > 0)) / total)
+
+
 def _drift(mosaic) -> float:
     """The factor by which a plane fitted to the log cell areas changes across the cells' extent."""
     inner = np.flatnonzero(mosaic.interior)
@@ -119,7 +176,7 @@ def _drift(mosaic) -> float:
 
 def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise: float | None,
                      near_limit_fraction: float, lattice_share: float | None = None,
-                     packing_regularity: float | None = None) -> dict:
+                     packing_regularity: float | None = None, coverage: float | None = None) -> dict:
     """The confidence of a photo's mosaic: its scores, the weakest, and the reasons below :data:`RELIABLE`.
 
     Parameters
@@ -136,6 +193,8 @@ def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise:
         Share of a packing's interior cells on its lattice (None: not a packing).
     packing_regularity : float or None
         A packing's spectral regularity (None: not a packing).
+    coverage : float or None
+        :func:`evidence_coverage` (None: not measured).
 
     Returns
     -------
@@ -163,6 +222,8 @@ def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise:
     drift = _drift(mosaic)
     scores = {
         "evidence": None if evidence_share is None else float(np.clip(evidence_share, 0.0, 1.0)),
+        "coverage": (None if coverage is None else
+                     float(np.clip((coverage - COVERAGE_LOW) / (COVERAGE_HIGH - COVERAGE_LOW), 0.0, 1.0))),
         "contrast": (None if contrast_to_noise is None else
                      float(np.clip((contrast_to_noise - CNR_LOW) / (CNR_HIGH - CNR_LOW), 0.0, 1.0))),
         "resolution": float(np.clip(1.0 - near_limit_fraction, 0.0, 1.0)),
@@ -175,6 +236,7 @@ def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise:
     known = {k: v for k, v in scores.items() if v is not None}
     conf = float(min(known.values())) if known else 1.0
     values = {"evidence": None if evidence_share is None else 100 * (1 - evidence_share),
+              "coverage": None if coverage is None else 100 * (1 - coverage),
               "contrast": contrast_to_noise, "resolution": 100 * near_limit_fraction, "cells": n_cells,
               "lattice": None if lattice_share is None else 100 * lattice_share, "packing": packing_regularity,
               "perspective": drift}

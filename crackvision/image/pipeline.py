@@ -42,7 +42,7 @@ from .joints import joint_sets
 from .refine import EdgeFitCache
 from .texture import ground_level
 from .load import MAX_PIXELS, LoadedImage, load_image
-from .confidence import contrast_to_noise, photo_confidence
+from .confidence import contrast_to_noise, evidence_coverage, photo_confidence
 from .mask import crack_mask
 from .ridge import CrackEvidence, RidgeResponse, crack_contrast, ridge_response
 from .skeleton import count_closed_cells, partition_cells
@@ -406,7 +406,9 @@ class _Evidence:
     edge whose median line evidence (`line.strength`) is at most `edge_support` is
     texture, and one that reaches the line evidence mask's low level is a clear crack;
     `ground_level` is the line evidence that the ground alone reaches (its 99.9th
-    percentile farther than w from the cracks: :func:`~crackvision.image.texture.ground_level`).
+    percentile farther than w from the cracks: :func:`~crackvision.image.texture.ground_level`);
+    `centre_lines` the line evidence's mask thinned (what the network should trace:
+    :func:`~crackvision.image.confidence.evidence_coverage`).
     """
 
     line: CrackEvidence
@@ -415,6 +417,7 @@ class _Evidence:
     gap_support: float
     edge_support: float
     ground_level: float
+    centre_lines: np.ndarray
     threshold_support: float = 1.0   # share of the thresholded crack pixels within w of the line evidence
 
     @property
@@ -455,6 +458,7 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
         # texture's ridges are short: over it, only longer lines are taken for cracks
         ev = crack_evidence(ridge, w, roi, widths=TEXTURE_LINE_WIDTHS)
         mask = ev.mask
+        centre = skeletonize(ev.mask)
         gap_strength, gap_support, edge_support = ev.strength, ev.support, ev.support
         how = (f"the thresholded cracks are texture ({100 * share:.0f} % lie near line evidence over "
                f"{LINE_WIDTHS:g} w): cracks from the line evidence alone")
@@ -462,7 +466,8 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
         # the evidence's centre lines outside the thresholded cracks, in pieces at least 3 w long
         # (shorter ones are the skeleton's hairs around junctions and wide cracks)
         grown = cv2.dilate(thr.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-        added = skeletonize(ev.mask) & ~grown
+        centre = skeletonize(ev.mask)
+        added = centre & ~grown
         n_add, lab, stats, _ = cv2.connectedComponentsWithStats(added.astype(np.uint8), connectivity=8)
         long_enough = stats[:, cv2.CC_STAT_AREA] >= 3.0 * w
         long_enough[0] = False
@@ -475,7 +480,7 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
                f"{int(long_enough.sum())} faint cracks from the evidence's centre lines")
     mask, _ = remove_small(mask, (2.0 * w) ** 2)
     evidence = _Evidence(ev, ridge, gap_strength, gap_support, edge_support, ground_level(ev.strength, mask, w, roi),
-                         share)
+                         centre, share)
     note = (f"run (line evidence over {ev.length / w:g} w, ridge scales σ {ridge.scales[0]:.1f}-{ridge.scales[-1]:.1f} px, "
             f"hysteresis {ev.levels[0]:.2f}/{ev.levels[1]:.2f}: {how})")
     return mask, evidence, note
@@ -621,7 +626,9 @@ def _network_option(network) -> int | None:
 def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     """Trace the cracks, remove edges without line evidence, order the generations, keep those asked for.
 
-    Returns the mosaic, its GraphInfo, the CrackNetwork, the stages and the generations' report.
+    Returns the mosaic, its GraphInfo, the CrackNetwork, the stages, the generations' report and the
+    share of the line evidence that the whole network (every generation) traces
+    (:func:`~crackvision.image.confidence.evidence_coverage`; None without evidence).
     """
     from .network import crack_generations, merge_cells_across, trace_network
 
@@ -670,6 +677,8 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     mosaic, ginfo, net, stages["crack_interiors"] = _without_crack_interiors(mosaic, ginfo, profiled(net), build,
                                                                               trace, profiled, scale=scale)
     net, report = crack_generations(mosaic, net)
+    coverage = None if evidence is None else evidence_coverage(
+        evidence.centre_lines, [p / scale for p in net.paths], cm.crack_width)
     sw = report["split_width"]
     stages["generations"] = (f"run ({report['levels']} generations; cracks thinner than {sw:.3g} {mosaic.units} "
                              f"are younger; {report['t_junctions']} T-junctions)" if sw is not None
@@ -693,7 +702,7 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     else:
         stages["network"] = ("skipped: all generations kept" if keep_levels is None
                              else f"skipped: the network has {report['levels']} generation(s) only")
-    return mosaic, ginfo, net, stages, report
+    return mosaic, ginfo, net, stages, report, coverage
 
 
 def _without_crack_interiors(mosaic, ginfo, net, build, trace, profiled, *, scale):
@@ -843,7 +852,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     mosaic, ginfo = build(part.labels)
     seconds["graph"] = time.perf_counter() - t
     t = time.perf_counter()
-    mosaic, ginfo, network, net_stages, net_report = _network_stage(
+    mosaic, ginfo, network, net_stages, net_report, coverage = _network_stage(
         mosaic, ginfo, build, cm, evidence, roi_w, scale=(sx * factor, sy * factor), network=network)
     seconds["network"] = time.perf_counter() - t
     _require_interior(mosaic, im.source)
@@ -873,7 +882,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     # without the ridge stage (fast), the evidence is the pilot's: how much of the
     # thresholded crack lies near line evidence
     share = _evidence_share(mosaic, network, evidence) if evidence is not None else pilot_support
-    _finish_info(info, mosaic, evidence_share=share, cnr=contrast_to_noise(cm.dark, cm.mask, roi_w))
+    _finish_info(info, mosaic, evidence_share=share, cnr=contrast_to_noise(cm.dark, cm.mask, roi_w), coverage=coverage)
     return mosaic, info
 
 
@@ -963,14 +972,15 @@ def _require_interior(mosaic, source: str) -> None:
             "use a photo that shows several whole cells")
 
 
-def _finish_info(info: dict, mosaic, *, evidence_share, cnr, lattice_share=None, regularity=None) -> None:
+def _finish_info(info: dict, mosaic, *, evidence_share, cnr, lattice_share=None, regularity=None,
+                 coverage=None) -> None:
     """Add the resolution, the near-limit share and the confidence (contrast-to-noise `cnr`) to a photo's report."""
     info["resolution_crack_widths"] = info["resolution_px"] / info["crack_width_px"]
     info["r_min"] = info["resolution_px"] * info["scale"]
     info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * info["scale"])
     info["confidence"] = photo_confidence(mosaic, evidence_share=evidence_share, contrast_to_noise=cnr,
                                           near_limit_fraction=info["near_limit_fraction"], lattice_share=lattice_share,
-                                          packing_regularity=regularity)
+                                          packing_regularity=regularity, coverage=coverage)
 
 
 def _evidence_share(mosaic, network, evidence) -> float | None:
