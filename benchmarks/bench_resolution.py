@@ -31,6 +31,7 @@ import glob
 import os
 import platform
 import sys
+import tempfile
 
 import cv2
 import numpy as np
@@ -41,6 +42,7 @@ sys.path.insert(0, os.path.join(HERE, ".."))
 
 from _machine import cpu_model  # noqa: E402  (beside this script)
 from test_image_accuracy import BOUNDS, metrics  # noqa: E402
+from crackvision.compare import compare  # noqa: E402
 from crackvision.errors import CrackvisionError  # noqa: E402
 from crackvision.image import extract_mosaic  # noqa: E402
 from crackvision.image.load import load_image  # noqa: E402
@@ -62,12 +64,31 @@ def measured(img_or_path, **kw):
     return metrics(m, info["r_min"]), se, info
 
 
+def compared(path: str, half: np.ndarray) -> dict | None:
+    """``crackvision compare`` of the photo and its half-size copy: (n, v, D, λ) differences half − full, and
+    whether each difference interval (95 %) holds 0; None when it cannot compare them."""
+    with tempfile.TemporaryDirectory() as tmp:
+        hp = os.path.join(tmp, "half.png")
+        cv2.imwrite(hp, np.clip(np.rint(half * 65535.0), 0, 65535).astype(np.uint16))
+        try:
+            pair = compare(hp, path, measure_kwargs={"n_boot": 300}).to_dict()["comparisons"][0]
+        except CrackvisionError:
+            return None
+    d = pair["differences"]
+    if any(k not in d or "ci" not in d[k] for k in KEYS):
+        return None
+    return {"diff": {k: d[k]["difference"] for k in KEYS},
+            "in_ci": all(d[k]["ci"][0] <= 0.0 <= d[k]["ci"][1] for k in KEYS),
+            "r_min_rel": pair["resolution"]["r_min_rel"]}
+
+
 def main() -> None:
     print(f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
           "Balanced preset; half = cv2.resize(..., fx=0.5, fy=0.5, INTER_AREA).\n")
     print("| photo | pixels | Δn | Δv | ΔD | Δλ | interior cells 1x / 0.5x | crack width 1x / 0.5x (px of 1x) "
-          "| within the issue's bounds | within the CIs (\\|Δ\\| ≤ 2 √(se₁² + se₂²)) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| within the issue's bounds | within the CIs (\\|Δ\\| ≤ 2 √(se₁² + se₂²)) "
+          "| at the common resolution: r_min / √(mean cell area) | Δn | Δv | ΔD | Δλ | within the CIs |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     files = sorted(sum((glob.glob(os.path.join(HERE, "..", "sample_images", f"*.{e}")) for e in ("jpg", "png", "tiff")),
                        []))
     for f in files:
@@ -81,15 +102,20 @@ def main() -> None:
         if a is None or b is None or any(v is None for v in (*a.values(), *b.values())):
             why = ia if a is None else ib if b is None else "too few cells for every metric"
             print(f"| {name} | {img.grey.shape[1]}×{img.grey.shape[0]} | not measured at both sizes: {why} "
-                  "| | | | | | | |", flush=True)
+                  "| | | | | | | | | | | | | |", flush=True)
             continue
         d = {k: b[k] - a[k] for k in KEYS}
         ok = all(abs(d[k]) <= BOUNDS[k] for k in KEYS)
         in_ci = all(sa[k] is not None and sb[k] is not None and abs(d[k]) <= 2 * np.hypot(sa[k], sb[k]) for k in KEYS)
+        half = cv2.resize(img.grey, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+        c = compared(f, half)
+        common = ("| – | | | | | not compared |" if c is None else
+                  f"| {c['r_min_rel']:.3f} | " + " | ".join(f"{c['diff'][k]:+.3f}" for k in KEYS)
+                  + f" | {'yes' if c['in_ci'] else 'no'} |")
         print(f"| {name} | {img.grey.shape[1]}×{img.grey.shape[0]} | "
               + " | ".join(f"{d[k]:+.3f}" for k in KEYS)
               + f" | {a['cells']} / {b['cells']} | {ia['crack_width_px']:.1f} / {2 * ib['crack_width_px']:.1f} "
-                f"| {'yes' if ok else 'no'} | {'yes' if in_ci else 'no'} |", flush=True)
+                f"| {'yes' if ok else 'no'} | {'yes' if in_ci else 'no'} " + common, flush=True)
     print("\n| photo | preset | working scale | top-hat | n | v | D | λ | interior cells |")
     print("|---|---|---|---|---|---|---|---|---|")
     for f in files:
