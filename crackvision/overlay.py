@@ -28,7 +28,8 @@ GENERATION_COLOURS = {0: "deepskyblue", 1: "yellow", 2: "orange", 3: "magenta", 
 
 
 def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10.0, ax=None,
-                 circles: bool | None = None, title: str | None = None, network=None, set_aside=None):
+                 circles: bool | None = None, title: str | None = None, network=None, set_aside=None,
+                 untraced=None):
     """Draw a mosaic (optionally over its photo) on a matplotlib axes.
 
     Parameters
@@ -52,6 +53,10 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
     set_aside : (F,) bool, optional
         Cells not measured although away from the frame (a packing's cells off its
         lattice): shaded apart from the border cells, with their own legend entry.
+    untraced : (K, 2) array, optional
+        Line evidence the network does not trace (``info["untraced_evidence"]`` of
+        :func:`~crackvision.image.extract_mosaic`, in the mosaic's units): drawn as
+        red dots, where cracks a person would see are not on the cells' boundaries.
 
     Returns
     -------
@@ -88,7 +93,7 @@ def draw_overlay(mosaic, *, image=None, pixel_size: float = 1.0, tau: float = 10
         x0, y0, x1, y1 = 0.0, 0.0, w * k, h * k
     inner = mosaic.interior
     lw = max(0.4, 1.6 * 9.0 / max(9.0, np.sqrt(mosaic.n_cells)))
-    legend = _cells(ax, mosaic, lw, set_aside) + _cracks(ax, mosaic, network, lw)
+    legend = _cells(ax, mosaic, lw, set_aside) + _cracks(ax, mosaic, network, lw) + _untraced(ax, untraced, lw)
     if inner.any():
         try:
             emp = delaunay_emptiness(mosaic)
@@ -182,6 +187,21 @@ def _cracks(ax, mosaic, network, lw) -> list:
                                          linewidths=lw))
         out.append((Line2D([], [], color=GENERATION_COLOURS[min(g, 4)], lw=1.5), label))
     return out
+
+
+def _untraced(ax, points, lw) -> list:
+    """The line evidence the network leaves untraced, as dots; its legend entry."""
+    from matplotlib.lines import Line2D
+
+    if points is None or len(points) == 0:
+        return []
+    p = np.asarray(points)
+    ax.scatter(p[:, 0], p[:, 1], s=max(1.0, (2.0 * lw) ** 2), color=UNTRACED_COLOUR, marker="s", linewidths=0)
+    return [(Line2D([], [], color=UNTRACED_COLOUR, marker="s", ls="", ms=4),
+             f"line evidence not traced, not on a cell boundary ({len(p)} px)")]
+
+
+UNTRACED_COLOUR = (1.0, 0.1, 0.1)
 
 
 def _triangles(ax, cen, emp, lw, circles) -> list:
@@ -284,9 +304,9 @@ def overlay_png(result, *, dpi: int | None = None, tau: float | None = None) -> 
         title = (f"{name}: n={d['n']:.3f} v={d['v']:.3f} D={d['D']:.3f} λ={d['lambda']:.3f} "
                  f"p={d['p']:.3f} cells={d['cells']}") if d["n"] is not None and d["p"] is not None else name
     network = None if isinstance(result, Mosaic) else getattr(result, "network", None)
-    set_aside = None if isinstance(result, Mosaic) or not result.info else result.info.get("off_lattice")
+    info = {} if isinstance(result, Mosaic) or not result.info else result.info
     fig = draw_overlay(mosaic, image=image, pixel_size=pixel_size, tau=tau_, title=title, network=network,
-                       set_aside=set_aside)
+                       set_aside=info.get("off_lattice"), untraced=info.get("untraced_evidence"))
     if dpi is None:
         w = image.shape[1] if image is not None else 900
         dpi = int(np.clip(w / 9.0, 100, 200))

@@ -103,6 +103,15 @@ def test_overlay_shades_the_cells_set_aside_apart_from_the_border_cells():
     assert int(re.search(r"border cell .*\((\d+)\)", text).group(1)) == (~m.interior).sum()
 
 
+def test_overlay_marks_the_line_evidence_left_untraced():
+    """Given (info["untraced_evidence"]): its own entry with the count of pixels drawn; not given, none."""
+    m = hexagon_lattice(6, 5)
+    assert not any("not traced" in s for s in _legend(draw_overlay(m)))
+    pts = np.array([[1.0, 1.0], [1.5, 1.2], [2.0, 1.4]])
+    text = "\n".join(_legend(draw_overlay(m, untraced=pts)))
+    assert int(re.search(r"line evidence not traced.*\((\d+) px\)", text).group(1)) == 3
+
+
 def test_overlay_of_a_bare_mosaic_lists_only_what_it_draws():
     """Regular hexagons: every triangle empty (no red entry), only Y junctions, d_H exactly 0."""
     fig = draw_overlay(hexagon_lattice(6, 5))

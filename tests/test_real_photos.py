@@ -193,8 +193,8 @@ def _honeycomb_with_loose_cracks(side=40.0, w=4, loose=True):
     every cell whose centre is more than a side from the frame, at a random angle: both ends in the ground, at
     least 16 px (4 w) from every wall, so it closes no cell and no gap join reaches it.
 
-    Returns the image, the true mosaic, the true cracks' length in the frame (the cells' sides, not the frame)
-    and the loose cracks' count and length each.
+    Returns the image, the true mosaic, the true cracks' length in the frame (the cells' sides, not the frame),
+    the loose cracks' length each and their (n, 2, 2) end points.
     """
     from crackvision.render import render_mosaic
     from crackvision.synth import hexagon_lattice
@@ -205,7 +205,7 @@ def _honeycomb_with_loose_cracks(side=40.0, w=4, loose=True):
     inner_edges = (np.asarray(truth.edge_cells) >= 0).all(axis=1)
     length = float(np.asarray(truth.edge_lengths)[inner_edges].sum())
     half = 0.45 * side
-    n = 0
+    segments = []
     if loose:
         rng = np.random.default_rng(1)
         dark = int(np.percentile(img, 1))
@@ -216,8 +216,8 @@ def _honeycomb_with_loose_cracks(side=40.0, w=4, loose=True):
             u = half * np.array([np.cos(a), np.sin(a)])
             ends = [tuple(np.round((q - 0.5) * 16).astype(int)) for q in (c + u, c - u)]
             cv2.line(img, ends[0], ends[1], dark, w, cv2.LINE_AA, shift=4)
-            n += 1
-    return img, truth, length, n, 2 * half
+            segments.append((c + u, c - u))
+    return img, truth, length, 2 * half, np.array(segments).reshape(-1, 2, 2)
 
 
 def test_cracks_left_untraced_lower_the_coverage():
@@ -237,10 +237,10 @@ def test_cracks_left_untraced_lower_the_coverage():
 
     img, truth, length, _, _ = _honeycomb_with_loose_cracks(loose=False)
     m, info = extract_mosaic(img)
-    assert info["confidence"]["scores"]["coverage"] == 1.0
-    img, truth, length, n, each = _honeycomb_with_loose_cracks()
+    assert info["confidence"]["scores"]["coverage"] == 1.0 and len(info["untraced_evidence"]) == 0
+    img, truth, length, each, segments = _honeycomb_with_loose_cracks()
     m, info = extract_mosaic(img)
-    w = 4.0
+    w, n = 4.0, len(segments)
     assert n == 30 and int(m.interior.sum()) == int(truth.interior.sum()) == 30
     assert set(m.cell_sizes[m.interior].tolist()) == {6}
     n_sides = int((np.asarray(truth.edge_cells) >= 0).all(axis=1).sum())
@@ -250,6 +250,13 @@ def test_cracks_left_untraced_lower_the_coverage():
     coverage = COVERAGE_LOW + score * (COVERAGE_HIGH - COVERAGE_LOW)
     assert lo <= coverage <= hi, (lo, coverage, hi)
     assert 0.0 < score < 1.0
+    # what is left untraced is the loose cracks (within a crack width of one), and every one of them
+    pts = info["untraced_evidence"]
+    a, b = segments[:, 0], segments[:, 1]
+    t = np.clip((((pts[:, None] - a) * (b - a)).sum(-1)) / ((b - a) ** 2).sum(-1), 0.0, 1.0)
+    dist = np.hypot(*(pts[:, None] - (a + t[..., None] * (b - a))).transpose(2, 0, 1))
+    assert dist.min(axis=1).max() <= 2 * w   # the evidence averages 4 w along the line, past its ends
+    assert (np.bincount(dist.argmin(axis=1), minlength=n) >= each - 4 * w).all()
 
 
 def test_geojson_edges_follow_the_traced_cracks(tmp_path):

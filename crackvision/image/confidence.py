@@ -105,7 +105,7 @@ def contrast_to_noise(dark: np.ndarray, mask: np.ndarray, roi: np.ndarray | None
     return float(c / noise) if noise > 0 else float("inf")
 
 
-def evidence_coverage(centre_lines: np.ndarray, paths, crack_width: float) -> float | None:
+def evidence_coverage(centre_lines: np.ndarray, paths, crack_width: float, *, untraced: bool = False):
     """The share of the line evidence's centre lines that lie on the traced cracks.
 
     Parameters
@@ -116,12 +116,17 @@ def evidence_coverage(centre_lines: np.ndarray, paths, crack_width: float) -> fl
         The traced cracks (x, y) in the same pixels.
     crack_width : float
         w, pixels.
+    untraced : bool
+        Also return the centre-line pixels that are not on a traced crack.
 
     Returns
     -------
-    float or None
+    coverage : float or None
         The share of the centre-line pixels (pieces at least 3 w long) within 1.5 w
         of a path; None when there are none.
+    untraced : (K, 2) float array
+        With ``untraced=True``: the centres (x, y) of the centre-line pixels farther
+        than 1.5 w from every path, in the same pixels.
 
     Examples
     --------
@@ -140,13 +145,18 @@ def evidence_coverage(centre_lines: np.ndarray, paths, crack_width: float) -> fl
     lines = long_enough[lab]
     total = int(lines.sum())
     if total == 0:
-        return None
+        return (None, np.zeros((0, 2))) if untraced else None
     near = np.zeros(lines.shape, np.uint8)
     thick = max(1, int(round(2 * COVERAGE_NEAR * w)) + 1)
     pts = [np.round((np.asarray(p, np.float64) - 0.5) * 16).astype(np.int32) for p in paths if len(p) >= 2]
     if pts:   # pixel centres at +0.5; 4 bits of sub-pixel position
         cv2.polylines(near, pts, False, 1, thick, cv2.LINE_8, shift=4)
-    return float(np.count_nonzero(lines & (near > 0)) / total)
+    on = lines & (near > 0)
+    coverage = float(np.count_nonzero(on) / total)
+    if not untraced:
+        return coverage
+    rows, cols = np.nonzero(lines & ~on)
+    return coverage, np.column_stack([cols + 0.5, rows + 0.5])
 
 
 def _drift(mosaic) -> float:

@@ -564,6 +564,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
         "image_size": [int(FW), int(FH)], "working_scale": float(1.0 / sx), "scale": factor, "units": units,
         "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
         "crack_network": net, "generations": report, "off_lattice": off_lattice,
+        "untraced_evidence": np.zeros((0, 2), np.float32),
     }
     _finish_info(info, mosaic, evidence_share=None, cnr=None, lattice_share=lattice_share, regularity=regularity)
     return mosaic, info
@@ -626,9 +627,10 @@ def _network_option(network) -> int | None:
 def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     """Trace the cracks, remove edges without line evidence, order the generations, keep those asked for.
 
-    Returns the mosaic, its GraphInfo, the CrackNetwork, the stages, the generations' report and the
+    Returns the mosaic, its GraphInfo, the CrackNetwork, the stages, the generations' report, the
     share of the line evidence that the whole network (every generation) traces
-    (:func:`~crackvision.image.confidence.evidence_coverage`; None without evidence).
+    (:func:`~crackvision.image.confidence.evidence_coverage`; None without evidence) and
+    the line evidence it leaves untraced ((K, 2) points in the mosaic's units).
     """
     from .network import crack_generations, merge_cells_across, trace_network
 
@@ -677,8 +679,9 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     mosaic, ginfo, net, stages["crack_interiors"] = _without_crack_interiors(mosaic, ginfo, profiled(net), build,
                                                                               trace, profiled, scale=scale)
     net, report = crack_generations(mosaic, net)
-    coverage = None if evidence is None else evidence_coverage(
-        evidence.centre_lines, [p / scale for p in net.paths], cm.crack_width)
+    coverage, untraced = (None, np.zeros((0, 2))) if evidence is None else evidence_coverage(
+        evidence.centre_lines, [p / scale for p in net.paths], cm.crack_width, untraced=True)
+    untraced = (untraced * scale).astype(np.float32)
     sw = report["split_width"]
     stages["generations"] = (f"run ({report['levels']} generations; cracks thinner than {sw:.3g} {mosaic.units} "
                              f"are younger; {report['t_junctions']} T-junctions)" if sw is not None
@@ -702,7 +705,7 @@ def _network_stage(mosaic, ginfo, build, cm, evidence, roi, *, scale, network):
     else:
         stages["network"] = ("skipped: all generations kept" if keep_levels is None
                              else f"skipped: the network has {report['levels']} generation(s) only")
-    return mosaic, ginfo, net, stages, report, coverage
+    return mosaic, ginfo, net, stages, report, coverage, untraced
 
 
 def _without_crack_interiors(mosaic, ginfo, net, build, trace, profiled, *, scale):
@@ -793,7 +796,10 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         than 3.5 crack widths across: see :func:`near_limit_fraction`), and the
         resolution: junctions closer than ``resolution_px`` (photo pixels; also in
         crack widths, ``resolution_crack_widths``) are merged into one node, so the
-        mosaic is to be measured at ``r_min`` = that length in the mosaic's units.
+        mosaic is to be measured at ``r_min`` = that length in the mosaic's units;
+        ``confidence`` (:func:`~crackvision.image.confidence.photo_confidence`) and
+        ``untraced_evidence``, (K, 2) points (x, y) in the mosaic's units: the line
+        evidence the network does not trace (none for packings and the fast preset).
 
     Raises
     ------
@@ -852,7 +858,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     mosaic, ginfo = build(part.labels)
     seconds["graph"] = time.perf_counter() - t
     t = time.perf_counter()
-    mosaic, ginfo, network, net_stages, net_report, coverage = _network_stage(
+    mosaic, ginfo, network, net_stages, net_report, coverage, untraced = _network_stage(
         mosaic, ginfo, build, cm, evidence, roi_w, scale=(sx * factor, sy * factor), network=network)
     seconds["network"] = time.perf_counter() - t
     _require_interior(mosaic, im.source)
@@ -879,6 +885,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
     }
     info["crack_network"] = network
     info["generations"] = net_report
+    info["untraced_evidence"] = untraced
     # without the ridge stage (fast), the evidence is the pilot's: how much of the
     # thresholded crack lies near line evidence
     share = _evidence_share(mosaic, network, evidence) if evidence is not None else pilot_support
