@@ -111,7 +111,8 @@ def _pull_back_broken(pos, pos_px, labels, rings: Rings, *, rounds: int = 4, **a
 def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool = True, scale=1.0,
                        units: str = "px", roi_used: bool = False, grey: np.ndarray | None = None,
                        merge_width: float | None = None,
-                       fit_cache: EdgeFitCache | None = None) -> tuple[Mosaic, GraphInfo]:
+                       fit_cache: EdgeFitCache | None = None,
+                       wall_photo: np.ndarray | None = None) -> tuple[Mosaic, GraphInfo]:
     """Build the chord-polygon Mosaic of a cell label image.
 
     Parameters
@@ -141,6 +142,10 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     fit_cache : EdgeFitCache, optional
         Shared by the builds of one photo's label images: the refinement fits again
         only the edges that changed since an earlier build (the result is the same).
+    wall_photo : (H, W) float, optional
+        The photo of a packing of walled cells (walls light or dark; instead of
+        `grey`): the refinement fits one line per straight wall to the wall's centre
+        (:func:`~crackvision.image.refine.refine_nodes`).
 
     Returns
     -------
@@ -171,7 +176,8 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
         kind = g.node_kind
         info.sides = label_sides(g.labels)
         pos, info.n_nodes_refined = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=w,
-                                                 movable=kind == 0, grey=grey, cache=fit_cache, sides=info.sides)
+                                                 movable=kind == 0, grey=grey, cache=fit_cache, sides=info.sides,
+                                                 wall_photo=wall_photo)
         rings, pos, pos_px, n_merged, info.n_nodes_untangled = repair_refined(pos, g.pos, g.rings, kind, limit=wm)
         info.n_nodes_merged += n_merged
         mosaic, good, _, n_back = _pull_back_broken(pos, pos_px, g.labels, rings, **assembly)

@@ -538,9 +538,10 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
     FW, FH = im.file_size
     sx, sy = FW / W, FH / H
     wall = float(part.wall_width)
-    # the refinement reads dark crack centre lines from the photo: walls are light, so not
+    # the refinement fits each straight wall's line to the wall's centre in the photo
     mosaic, ginfo = mosaic_from_labels(part.labels, crack_width=wall, refine=cfg["refine"],
-                                       scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None)
+                                       scale=(sx * factor, sy * factor), units=units, roi_used=im.roi is not None,
+                                       wall_photo=im.grey)
     _require_interior(mosaic, im.source)
     mosaic, lattice_stage, off_lattice, lattice_share = _on_lattice(mosaic, part.spacing * np.sqrt(sx * sy) * factor)
     net = trace_network(mosaic, ginfo.labels, ginfo.cell_labels, mask=None, scale=(sx * factor, sy * factor),

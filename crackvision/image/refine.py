@@ -9,6 +9,11 @@ meeting at a small angle, as at most T-junctions of young mud cracks) the node
 moves instead to the intersection of the wedge's two sides, since the third edge's
 centre line runs between the two cracks there. Nodes move one by one; what that
 breaks is mended by :mod:`crackvision.image.repair`.
+
+The walls of a packing (comb, foam) are straight from junction to junction and
+light or dark against fills of any shade: given the photo as `wall_photo`, each
+straight wall gets one line, fitted over the whole wall to its centre points
+found by fitting a wall profile (:func:`wall_centres`), and both its nodes take it.
 """
 
 from __future__ import annotations
@@ -20,7 +25,8 @@ import numpy as np
 
 from .junctions import Rings, label_sides
 
-__all__ = ["refine_nodes", "EdgeFitCache", "STRAIGHT_TURN", "WEDGE_ANGLE", "CURVED_PX", "FIT_WIDTHS"]
+__all__ = ["refine_nodes", "wall_centres", "EdgeFitCache", "STRAIGHT_TURN", "WEDGE_ANGLE", "CURVED_PX", "FIT_WIDTHS",
+           "WALL_SHIFT", "WALL_AT_SHIFT"]
 
 # An edge too short to fit borrows the line of the next edge when the crack turns less than
 # this many degrees between them (twice the default corner tolerance τ).
@@ -32,6 +38,13 @@ WEDGE_ANGLE = 60.0
 # curves, and the line near that end covers at most FIT_WIDTHS crack widths of it.
 CURVED_PX = 0.5
 FIT_WIDTHS = 4.0
+# A packing wall's centre is looked for at most this many wall widths from the cells' boundary
+# (the boundary lies within the wall: it is a watershed line on the wall's ridge) ...
+WALL_SHIFT = 0.5
+# ... and a wall whose centre points stop at that bound for more than this share of them (the
+# profile shows no wall there), or stray from their line by over CURVED_PX RMS, keeps the lines
+# of its boundary.
+WALL_AT_SHIFT = 0.2
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,7 +176,8 @@ class _NormalEquations:
 
 def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *, crack_width: float,
                  movable: np.ndarray, grey: np.ndarray | None = None,
-                 cache: EdgeFitCache | None = None, sides: tuple | None = None) -> tuple[np.ndarray, int]:
+                 cache: EdgeFitCache | None = None, sides: tuple | None = None,
+                 wall_photo: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Move nodes to the intersection of lines fitted to the crack centre lines near them.
 
     Each edge end gets a line fitted to the medial-axis points of the edge between
@@ -198,6 +212,15 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
         are unchanged are taken from it, and this call's lines are added to it.
     sides : tuple, optional
         ``label_sides(labels)`` (:func:`~crackvision.image.junctions.label_sides`), when the caller has it.
+    wall_photo : (H, W) float, optional
+        The photo of a packing of walled cells (walls light or dark), instead of
+        `grey`: each straight wall (its boundary points within CURVED_PX RMS of a
+        line) gets one line for both its ends, fitted over the whole wall (from
+        0.75 w + 1 of each node) to its centre points (:func:`wall_centres`, at
+        most w/2 from the boundary); a wall where the profile shows none (more
+        than a fifth of its points at that bound) or whose centre points stray
+        from their line by over CURVED_PX RMS, and every curved wall, keeps the
+        lines of its boundary points near each end. `cache` is not used.
 
     Returns
     -------
@@ -226,7 +249,12 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
     edges = _interior_edges(pos, rings, node_sets, labels, sides)
     if edges is None:
         return pos, 0
-    lines = _fit_end_lines(pos, edges, w, grey) if cache is None else _cached_end_lines(pos, edges, w, grey, cache)
+    if wall_photo is not None:
+        lines = _wall_lines(pos, edges, w, _profile_image(wall_photo, w))
+    elif cache is None:
+        lines = _fit_end_lines(pos, edges, w, grey)
+    else:
+        lines = _cached_end_lines(pos, edges, w, grey, cache)
     fits = _Fits(pos, edges, lines, _fit_start(w), w)
     eqs = _NormalEquations(len(pos))
     for u, _, nn, c in fits.lines:
@@ -316,6 +344,126 @@ def _fit_end_lines(pos, edges: _Edges, w: float, grey) -> list:
         nn = np.column_stack([-np.sin(theta[e_ok]), np.cos(theta[e_ok])])
         lines.append((end[e_ok], e_ok, nn, np.column_stack([mx[e_ok], my[e_ok]])))
     return lines
+
+
+def _wall_lines(pos, edges: _Edges, w: float, photo: np.ndarray) -> list:
+    """The lines at the edge ends of a packing: one per straight wall, fitted to its centre points, for both ends.
+
+    Walls that are curved, show no wall profile or whose centre points do not lie
+    on a line keep :func:`_fit_end_lines`' lines of their boundary points.
+    """
+    p, edge_id, m = edges.points, edges.point_edge, len(edges.ea)
+    d0 = _fit_start(w)
+    da = np.hypot(*(p - pos[edges.ea[edge_id]]).T)
+    db = np.hypot(*(p - pos[edges.eb[edge_id]]).T)
+    sel = (da >= d0) & (db >= d0)                  # the whole wall, clear of both junctions
+    gid, q0 = edge_id[sel], p[sel]
+    _, _, theta, good, spread = _fit_lines(gid, q0, m, spread=True)
+    straight = good & (np.sqrt(np.nan_to_num(spread, nan=np.inf)) <= CURVED_PX)
+    at_bound = np.zeros(len(q0), bool)
+    q = q0
+    for _ in range(2):                             # the second time across the first fit's line
+        normal = np.column_stack([-np.sin(theta), np.cos(theta)])[gid]
+        shift = wall_centres(photo, q0, normal, wall_width=w, blur=_profile_blur(w))
+        at_bound = np.abs(shift) >= WALL_SHIFT * w - 1e-6
+        q = q0 + normal * shift[:, None]
+        mx, my, theta, good = _fit_lines(gid, q, m)
+    nn = np.column_stack([-np.sin(theta), np.cos(theta)])
+    off = ((q - np.column_stack([mx, my])[gid]) * nn[gid]).sum(axis=1)
+    count = np.maximum(np.bincount(gid, minlength=m), 1)
+    rms = np.sqrt(np.bincount(gid, off * off, m) / count)
+    bound_share = np.bincount(gid, at_bound.astype(np.float64), m) / count
+    wall = straight & good & (rms <= CURVED_PX) & (bound_share <= WALL_AT_SHIFT)
+    k = np.flatnonzero(wall)
+    lines = []
+    for end, (u, e, n_own, c_own) in zip((edges.ea, edges.eb), _fit_end_lines(pos, edges, w, None)):
+        own = ~wall[e]
+        e_all = np.r_[e[own], k]
+        o = np.argsort(e_all, kind="stable")
+        lines.append((end[e_all][o], e_all[o], np.r_[n_own[own], nn[k]][o],
+                      np.r_[c_own[own], np.column_stack([mx[k], my[k]])][o]))
+    return lines
+
+
+def _profile_blur(w: float) -> float:
+    """The blur (Gaussian σ, pixels) of a wall's edges in the smoothed photo: the smoothing and a pixel's own width."""
+    return float(np.hypot(max(0.5, w / 4.0), 1.0 / np.sqrt(12.0)))
+
+
+def wall_centres(photo: np.ndarray, q: np.ndarray, normal: np.ndarray, *, wall_width: float,
+                 blur: float) -> np.ndarray:
+    """How far along `normal` the centre of the wall through each point lies, from a fit of the wall's profile.
+
+    The profile across the wall (samples every 0.5 px, up to w + 1.5 px each side)
+    is fitted by least squares with three levels (the fill on either side and the
+    wall between them, each free: walls light or dark, fills of any shade), the
+    wall `wall_width` wide and its two edges blurred by `blur`; the centre is where
+    that fit is best, among offsets up to w/2 (WALL_SHIFT w) every 0.1 px,
+    interpolated by a parabola through the best three.
+
+    Parameters
+    ----------
+    photo : (H, W) float
+        The (smoothed) photo.
+    q : (N, 2) float
+        Points (x, y) near a wall's centre, pixels.
+    normal : (N, 2) float
+        Unit normals to the wall at each point.
+    wall_width : float
+        w, pixels.
+    blur : float
+        Gaussian σ of the wall's edges in `photo`, pixels.
+
+    Returns
+    -------
+    (N,) float
+        Offsets along `normal`, pixels, at most WALL_SHIFT w in size.
+
+    Examples
+    --------
+    A light wall 3 px wide, its centre at x = 20.3, between a dark and a mid-grey fill:
+
+    >>> x = (np.arange(160) + 0.5) / 4
+    >>> row = np.where(x < 18.8, 0.15, np.where(x < 21.8, 0.85, 0.6))
+    >>> img = cv2.resize(np.tile(row, (40, 1)).astype(np.float32), (40, 40), interpolation=cv2.INTER_AREA)
+    >>> shift = wall_centres(img, np.array([[20.0, 20.0]]), np.array([[1.0, 0.0]]), wall_width=3.0, blur=0.3)
+    >>> round(20.0 + float(shift[0]), 1)
+    20.3
+    """
+    from scipy.special import erf
+
+    w = float(wall_width)
+    half = w + 1.5
+    k = int(np.ceil(half * 2))
+    t = np.linspace(-half, half, 2 * k + 1)
+    shifts = np.arange(-WALL_SHIFT * w, WALL_SHIFT * w + 1e-9, 0.1)
+    out = np.empty(len(q))
+    root2 = np.sqrt(2.0) * blur
+    # the projection onto each offset's three profile shapes (left fill, right fill, wall) is the same for every point
+    bases = []
+    for c in shifts:
+        left = 0.5 * (1.0 - erf((t - c + w / 2) / root2))
+        right = 0.5 * (1.0 + erf((t - c - w / 2) / root2))
+        bases.append(np.linalg.qr(np.column_stack([left, right, 1.0 - left - right]))[0])
+    basis = np.concatenate(bases, axis=1)          # (T, 3 S)
+    for i in range(0, len(q), 4096):               # cv2.remap takes maps of fewer than 32767 rows
+        qb, nb = q[i:i + 4096], normal[i:i + 4096]
+        sx = (qb[:, 0:1] + nb[:, 0:1] * t - 0.5).astype(np.float32)   # pixel centres sit at +0.5
+        sy = (qb[:, 1:2] + nb[:, 1:2] * t - 0.5).astype(np.float32)
+        v = cv2.remap(np.asarray(photo, np.float32), sx, sy, cv2.INTER_LINEAR,
+                      borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+        # residual of each offset's fit, up to the profile's own sum of squares (the same for all offsets)
+        ssr = -((v @ basis) ** 2).reshape(len(qb), len(shifts), 3).sum(axis=2)
+        j = np.argmin(ssr, axis=1)
+        jj = np.clip(j, 1, len(shifts) - 2)
+        r = np.arange(len(qb))
+        y0, y1, y2 = ssr[r, jj - 1], ssr[r, jj], ssr[r, jj + 1]
+        den = y0 - 2.0 * y1 + y2
+        frac = np.where(den > 0, 0.5 * (y0 - y2) / np.maximum(den, 1e-300), 0.0)
+        c = shifts[jj] + 0.1 * np.clip(frac, -1.0, 1.0)
+        out[i:i + 4096] = np.clip(np.where((j == 0) | (j == len(shifts) - 1), shifts[j], c),
+                                  -WALL_SHIFT * w, WALL_SHIFT * w)
+    return out
 
 
 def _cached_end_lines(pos, edges: _Edges, w: float, grey, cache: EdgeFitCache) -> list:
