@@ -302,3 +302,39 @@ def test_a_crack_network_forced_to_be_read_as_a_packing_is_flagged():
     assert any("no regular packing" in r for r in conf["reasons"])
     _, brood = extract_mosaic(DATA / "brood_crop.png")   # read as a packing unasked: a clear one
     assert brood["scene"] == "packing" and brood["confidence"]["scores"]["packing"] == 1.0
+
+
+@pytest.mark.parametrize("spacing, wall, min_D", [(26.0, 3.3, 0.85), (18.0, 2.2, 0.75)])
+def test_comb_angles_and_shape_follow_the_walls(spacing, wall, min_D):
+    """A comb of regular hexagons (true D = 1, λ = 4πA/P² = π√3/6 = 0.9069, v = 6): the nodes sit on the walls' centres.
+
+    D = 1 / (1 + Σ|θ_i − 2π/3|): D ≥ 0.85 is a mean error of at most 1.7° per corner (Σ over six ≤ 0.18 rad),
+    what about half a pixel of node error does on walls spacing/√3 = 15 px long (the nodes placed on the
+    watershed's boundary were off by 0.9 px RMS: D 0.76 at 26 px, 0.64 at 18 px). λ within 0.0015 of the
+    hexagon's: the cells' area-to-perimeter ratio is not biased by nodes pulled in from the corners.
+    """
+    from crackvision.image import extract_mosaic
+    from crackvision.metrics import compute_metrics
+
+    nx = int(400 / spacing)
+    img, whole = comb(nx, nx, spacing=spacing, wall=wall, seed=1)
+    m, info = extract_mosaic(img, scene="packing")
+    d = compute_metrics(m, r_min=info["r_min"], n_boot=0).to_dict()
+    assert int(m.interior.sum()) == whole and d["v"] == pytest.approx(6.0)
+    assert d["D"] >= min_D
+    assert d["lambda"] == pytest.approx(np.pi * SQ3 / 6, abs=0.0015)
+
+
+def test_wall_centre_of_a_profile_between_two_fills():
+    """A light wall 3 px wide between a dark and a mid fill (drawn at 4x, averaged down): its centre to 0.1 px (the
+    search step; the parabola through the best three refines it)."""
+    from crackvision.image.refine import wall_centres
+
+    x = (np.arange(240) + 0.5) / 4
+    for centre in (30.0, 30.3, 30.5):
+        for left, right in ((0.15, 0.15), (0.15, 0.65), (0.7, 0.3)):
+            row = np.where(x < centre - 1.5, left, np.where(x < centre + 1.5, 0.85, right))
+            img = cv2.resize(np.tile(row, (40, 1)).astype(np.float32), (60, 40), interpolation=cv2.INTER_AREA)
+            q = np.array([[30.0, 20.0], [30.4, 10.0]])
+            shift = wall_centres(img, q, np.array([[1.0, 0.0], [1.0, 0.0]]), wall_width=3.0, blur=0.3)
+            assert np.abs(q[:, 0] + shift - centre).max() <= 0.1, (centre, left, right, q[:, 0] + shift)
