@@ -309,9 +309,11 @@ def test_comb_angles_and_shape_follow_the_walls(spacing, wall, min_D):
     """A comb of regular hexagons (true D = 1, λ = 4πA/P² = π√3/6 = 0.9069, v = 6): the nodes sit on the walls' centres.
 
     D = 1 / (1 + Σ|θ_i − 2π/3|): D ≥ 0.85 is a mean error of at most 1.7° per corner (Σ over six ≤ 0.18 rad),
-    what about half a pixel of node error does on walls spacing/√3 = 15 px long (the nodes placed on the
-    watershed's boundary were off by 0.9 px RMS: D 0.76 at 26 px, 0.64 at 18 px). λ within 0.0015 of the
-    hexagon's: the cells' area-to-perimeter ratio is not biased by nodes pulled in from the corners.
+    what a node error of about half a pixel does on walls spacing/√3 = 15 px long; D ≥ 0.75 (3.2° per
+    corner) on the 10 px walls of cells 18 px apart. Nodes placed on the watershed's boundary instead
+    (0.9 px RMS off at 26 px) read D 0.76 at 26 px and 0.64 at 18 px. λ within 0.0015 of the hexagon's:
+    the cells' area-to-perimeter ratio is not biased by nodes pulled in from the corners (0.0025 and
+    0.0074 low on the boundary's nodes).
     """
     from crackvision.image import extract_mosaic
     from crackvision.metrics import compute_metrics

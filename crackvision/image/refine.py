@@ -45,6 +45,13 @@ WALL_SHIFT = 0.5
 # profile shows no wall there), or stray from their line by over CURVED_PX RMS, keeps the lines
 # of its boundary.
 WALL_AT_SHIFT = 0.2
+# A wall's line is fitted from this many wall widths from each node: where the wall leaves the
+# junction (the junction's own half-width; its profile is a wall's beyond it).
+WALL_START = 0.5
+# The wall profiles' width (in wall widths w) and edge blur (pixels, beyond the smoothing at w/4)
+# are the scene's: the pair of these that fits its profiles best.
+WALL_WIDTHS = (0.6, 0.8, 1.0, 1.25, 1.6)
+WALL_BLURS = (1.0 / np.sqrt(12.0), 0.5, 0.7, 1.0, 1.4)
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,8 +223,9 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
         The photo of a packing of walled cells (walls light or dark), instead of
         `grey`: each straight wall (its boundary points within CURVED_PX RMS of a
         line) gets one line for both its ends, fitted over the whole wall (from
-        0.75 w + 1 of each node) to its centre points (:func:`wall_centres`, at
-        most w/2 from the boundary); a wall where the profile shows none (more
+        w/2 of each node) to its centre points (:func:`wall_centres`, at most w/2
+        from the boundary, the profile's width and blur those that fit the
+        scene's walls best: :func:`_wall_profile_shape`); a wall where the profile shows none (more
         than a fifth of its points at that bound) or whose centre points stray
         from their line by over CURVED_PX RMS, and every curved wall, keeps the
         lines of its boundary points near each end. `cache` is not used.
@@ -353,18 +361,22 @@ def _wall_lines(pos, edges: _Edges, w: float, photo: np.ndarray) -> list:
     on a line keep :func:`_fit_end_lines`' lines of their boundary points.
     """
     p, edge_id, m = edges.points, edges.point_edge, len(edges.ea)
-    d0 = _fit_start(w)
+    d0 = WALL_START * w
     da = np.hypot(*(p - pos[edges.ea[edge_id]]).T)
     db = np.hypot(*(p - pos[edges.eb[edge_id]]).T)
-    sel = (da >= d0) & (db >= d0)                  # the whole wall, clear of both junctions
+    sel = (da >= d0) & (db >= d0)                  # the whole wall, from where it leaves each junction
     gid, q0 = edge_id[sel], p[sel]
     _, _, theta, good, spread = _fit_lines(gid, q0, m, spread=True)
     straight = good & (np.sqrt(np.nan_to_num(spread, nan=np.inf)) <= CURVED_PX)
     at_bound = np.zeros(len(q0), bool)
-    q = q0
+    q, shape = q0, None
+    if len(q0) == 0:
+        return _fit_end_lines(pos, edges, w, None)
     for _ in range(2):                             # the second time across the first fit's line
         normal = np.column_stack([-np.sin(theta), np.cos(theta)])[gid]
-        shift = wall_centres(photo, q0, normal, wall_width=w, blur=_profile_blur(w))
+        if shape is None:
+            shape = _wall_profile_shape(photo, q0, normal, w)
+        shift = wall_centres(photo, q0, normal, wall_width=w, blur=shape[1], profile_width=shape[0])
         at_bound = np.abs(shift) >= WALL_SHIFT * w - 1e-6
         q = q0 + normal * shift[:, None]
         mx, my, theta, good = _fit_lines(gid, q, m)
@@ -391,13 +403,13 @@ def _profile_blur(w: float) -> float:
 
 
 def wall_centres(photo: np.ndarray, q: np.ndarray, normal: np.ndarray, *, wall_width: float,
-                 blur: float) -> np.ndarray:
+                 blur: float, profile_width: float | None = None, residual: bool = False):
     """How far along `normal` the centre of the wall through each point lies, from a fit of the wall's profile.
 
     The profile across the wall (samples every 0.5 px, up to w + 1.5 px each side)
     is fitted by least squares with three levels (the fill on either side and the
     wall between them, each free: walls light or dark, fills of any shade), the
-    wall `wall_width` wide and its two edges blurred by `blur`; the centre is where
+    wall `profile_width` wide and its two edges blurred by `blur`; the centre is where
     that fit is best, among offsets up to w/2 (WALL_SHIFT w) every 0.1 px,
     interpolated by a parabola through the best three.
 
@@ -413,11 +425,17 @@ def wall_centres(photo: np.ndarray, q: np.ndarray, normal: np.ndarray, *, wall_w
         w, pixels.
     blur : float
         Gaussian σ of the wall's edges in `photo`, pixels.
+    profile_width : float, optional
+        The wall's width in the profile fitted, pixels; default `wall_width`.
+    residual : bool
+        Also return each profile's residual sum of squares at its best offset.
 
     Returns
     -------
     (N,) float
         Offsets along `normal`, pixels, at most WALL_SHIFT w in size.
+    (N,) float
+        With `residual`: the residual sums of squares.
 
     Examples
     --------
@@ -433,17 +451,18 @@ def wall_centres(photo: np.ndarray, q: np.ndarray, normal: np.ndarray, *, wall_w
     from scipy.special import erf
 
     w = float(wall_width)
+    wp = w if profile_width is None else float(profile_width)
     half = w + 1.5
     k = int(np.ceil(half * 2))
     t = np.linspace(-half, half, 2 * k + 1)
     shifts = np.arange(-WALL_SHIFT * w, WALL_SHIFT * w + 1e-9, 0.1)
-    out = np.empty(len(q))
+    out, res = np.empty(len(q)), np.empty(len(q))
     root2 = np.sqrt(2.0) * blur
     # the projection onto each offset's three profile shapes (left fill, right fill, wall) is the same for every point
     bases = []
     for c in shifts:
-        left = 0.5 * (1.0 - erf((t - c + w / 2) / root2))
-        right = 0.5 * (1.0 + erf((t - c - w / 2) / root2))
+        left = 0.5 * (1.0 - erf((t - c + wp / 2) / root2))
+        right = 0.5 * (1.0 + erf((t - c - wp / 2) / root2))
         bases.append(np.linalg.qr(np.column_stack([left, right, 1.0 - left - right]))[0])
     basis = np.concatenate(bases, axis=1)          # (T, 3 S)
     for i in range(0, len(q), 4096):               # cv2.remap takes maps of fewer than 32767 rows
@@ -455,6 +474,7 @@ def wall_centres(photo: np.ndarray, q: np.ndarray, normal: np.ndarray, *, wall_w
         # residual of each offset's fit, up to the profile's own sum of squares (the same for all offsets)
         ssr = -((v @ basis) ** 2).reshape(len(qb), len(shifts), 3).sum(axis=2)
         j = np.argmin(ssr, axis=1)
+        res[i:i + 4096] = (v * v).sum(axis=1) + ssr[np.arange(len(qb)), j]
         jj = np.clip(j, 1, len(shifts) - 2)
         r = np.arange(len(qb))
         y0, y1, y2 = ssr[r, jj - 1], ssr[r, jj], ssr[r, jj + 1]
@@ -463,7 +483,28 @@ def wall_centres(photo: np.ndarray, q: np.ndarray, normal: np.ndarray, *, wall_w
         c = shifts[jj] + 0.1 * np.clip(frac, -1.0, 1.0)
         out[i:i + 4096] = np.clip(np.where((j == 0) | (j == len(shifts) - 1), shifts[j], c),
                                   -WALL_SHIFT * w, WALL_SHIFT * w)
-    return out
+    return (out, res) if residual else out
+
+
+def _wall_profile_shape(photo, q, normal, w: float, n_sample: int = 2000) -> tuple[float, float]:
+    """The wall width and edge blur (pixels) of the scene's wall profiles: those that fit them best.
+
+    The profiles of up to `n_sample` of the wall points (evenly spaced along the list)
+    are fitted (:func:`wall_centres`) with widths 0.6-1.6 w and edge blurs from the
+    smoothing with a pixel's own width up to the smoothing with 1.4 px more; the pair
+    with the least residual over them all is the scene's.
+    """
+    take = np.unique(np.linspace(0, len(q) - 1, min(len(q), n_sample)).astype(np.int64))
+    smooth = max(0.5, w / 4.0)
+    best, shape = np.inf, (w, _profile_blur(w))
+    for width in w * np.array(WALL_WIDTHS):
+        for extra in WALL_BLURS:
+            blur = float(np.hypot(smooth, extra))
+            _, res = wall_centres(photo, q[take], normal[take], wall_width=w, blur=blur, profile_width=width,
+                                  residual=True)
+            if res.sum() < best:
+                best, shape = float(res.sum()), (float(width), blur)
+    return shape
 
 
 def _cached_end_lines(pos, edges: _Edges, w: float, grey, cache: EdgeFitCache) -> list:
