@@ -492,3 +492,22 @@ def test_a_t_between_two_close_ts_on_a_straight_crack_stays_a_t():
         k = int(np.argmin(np.hypot(*(m.nodes - p).T)))
         assert np.hypot(*(m.nodes[k] - p)) < 1.0
         assert nk[k] == 2, f"the T at x = {x} reads {nk[k]} corners"
+
+
+def test_blurred_dense_cracks_are_read_as_cracks_not_texture():
+    """Cracks 3 px wide on cells about 36 px across, out of focus (blur σ = 2 px).
+
+    The blurred cracks measure 5-6 px and, with their flanks, cover a third of the scene,
+    so the scene's median line evidence lies on crack flanks and levels read on the
+    whole scene rise above the cracks' own evidence. Judged against the ground's
+    evidence (farther than w from the thresholded cracks), the thresholded cracks lie on
+    line evidence: they are cracks, not texture, and every true interior cell is read
+    but those narrower than the photo resolves (the blur widens the cracks to 1/6 of
+    the cells: a few percent of them are under 3 crack widths across).
+    """
+    truth_in = poisson_voronoi(150, size=(480.0, 400.0), rng=3)
+    img, truth = render_mosaic(truth_in, crack_width=3, blur=2.0, noise=0.02, rng=0)
+    m, info = extract_mosaic(img)
+    assert "texture" not in info["stages"]["ridge"]
+    lo, hi = visible_interior(truth, info["crack_width_px"])
+    assert 0.95 * lo <= int(m.interior.sum()) <= hi

@@ -260,15 +260,21 @@ def line_kernel(length: float, theta: float) -> np.ndarray:
     return kernel
 
 
-def evidence_mask(evidence: np.ndarray, roi: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
-    """Pixels of strong line evidence: hysteresis at 2 and 3 robust σ above the scene's median.
+def evidence_mask(evidence: np.ndarray, roi: np.ndarray | None = None, *,
+                  ground: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
+    """Pixels of strong line evidence: hysteresis at 2 and 3 robust σ above the ground's median.
 
     The levels are at least 0.25 and 0.5 (in units of a typical crack's strength).
 
-    Most of a scene is ground, so the median of the line evidence (:func:`line_evidence`)
-    and the spread of its lower half (σ = (median − first quartile) / 0.6745, as for a
-    normal distribution) describe the texture; cracks stand out above it. Returns the
-    mask and its low and high levels.
+    The ground's line evidence (:func:`line_evidence`) describes the texture; cracks
+    stand out above it. Its median and the spread of its lower half (σ = (median −
+    first quartile) / 0.6745, as for a normal distribution) are read on `ground` (the
+    pixels away from the thresholded cracks) when it holds at least a tenth of the
+    scene, else on the whole scene, most of which is then taken to be ground. Read on
+    the whole scene, they rise with the share the cracks cover: where cracks and their
+    flanks cover a third of it (cracks a sixth of the cell size wide, or blurred as
+    wide) the levels rise above the cracks' own evidence. Returns the mask and its low
+    and high levels.
 
     Examples
     --------
@@ -278,18 +284,30 @@ def evidence_mask(evidence: np.ndarray, roi: np.ndarray | None = None) -> tuple[
     >>> bool(m[:, 30].all()), float(m[:, :25].mean()) < 0.05
     (True, True)
     """
-    vals = evidence[roi] if roi is not None else evidence.ravel()
-    vals = vals[:: max(1, vals.size // 500_000)]
-    q25, med = (float(v) for v in np.percentile(vals, (25, 50)))
-    # the spread of the ground's side of the distribution (cracks lie above the median and
-    # would inflate a two-sided spread where they cover much of the scene)
-    sigma = (med - q25) / 0.6745
+    med, sigma = _ground_level_spread(evidence, roi, ground)
     low = max(med + EVIDENCE_LOW * sigma, MIN_EVIDENCE)
     high = max(med + EVIDENCE_HIGH * sigma, 2.0 * MIN_EVIDENCE)
     m = ridge_mask(evidence, low=low, high=high)
     if roi is not None:
         m &= roi
     return m, low, high
+
+
+#: The ground's statistics are read on the ground alone when it holds at least this share of the scene.
+MIN_GROUND_SHARE = 0.1
+
+
+def _ground_level_spread(evidence: np.ndarray, roi, ground) -> tuple[float, float]:
+    """The median of the ground's line evidence and the robust spread of its lower half (:func:`evidence_mask`)."""
+    scene = np.ones(evidence.shape, bool) if roi is None else roi
+    use = scene if ground is None else (scene & ground)
+    if ground is not None and np.count_nonzero(use) < MIN_GROUND_SHARE * np.count_nonzero(scene):
+        use = scene
+    vals = evidence[use]
+    vals = vals[:: max(1, vals.size // 500_000)]
+    q25, med = (float(v) for v in np.percentile(vals, (25, 50)))
+    # the spread of the ground's side of the distribution (cracks lie above the median)
+    return med, (med - q25) / 0.6745
 
 
 @dataclass(frozen=True)
@@ -319,10 +337,11 @@ class CrackEvidence:
 
 
 def crack_evidence(ridge: RidgeResponse, crack_width: float, roi: np.ndarray | None = None, *,
-                   widths: float = LINE_WIDTHS) -> CrackEvidence:
+                   widths: float = LINE_WIDTHS, ground: np.ndarray | None = None) -> CrackEvidence:
     """The line evidence over `widths` crack widths (default 4), its mask and levels.
 
-    See :func:`line_evidence` and :func:`evidence_mask`.
+    See :func:`line_evidence` and :func:`evidence_mask` (`ground`: the pixels away from
+    the thresholded cracks, whose line evidence the levels are read on).
 
     Examples
     --------
@@ -333,11 +352,10 @@ def crack_evidence(ridge: RidgeResponse, crack_width: float, roi: np.ndarray | N
     """
     length = float(widths) * float(crack_width)
     e = line_evidence(ridge, length)
-    m, low, high = evidence_mask(e, roi)
+    m, low, high = evidence_mask(e, roi, ground=ground)
     scale = np.float32(1.0 / high) if high > 0 else np.float32(1.0)
-    vals = e[roi] if roi is not None else e.ravel()
-    q25, med = (float(v) for v in np.percentile(vals[:: max(1, vals.size // 500_000)], (25, 50)))
-    support = max(med + (med - q25) / 0.6745, MIN_EVIDENCE)
+    med, sigma = _ground_level_spread(e, roi, ground)
+    support = max(med + sigma, MIN_EVIDENCE)
     return CrackEvidence(e * scale, float(support * scale), m, (low, high), length)
 
 
