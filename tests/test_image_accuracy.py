@@ -494,20 +494,29 @@ def test_a_t_between_two_close_ts_on_a_straight_crack_stays_a_t():
         assert nk[k] == 2, f"the T at x = {x} reads {nk[k]} corners"
 
 
-def test_blurred_dense_cracks_are_read_as_cracks_not_texture():
-    """Cracks 3 px wide on cells about 36 px across, out of focus (blur σ = 2 px).
+@pytest.mark.parametrize("width, blur", [(3, 2.0), (7, 0.5)])
+def test_dense_cracks_are_read_as_cracks_not_texture(width, blur):
+    """Cracks on cells about 36 px across: 3 px wide out of focus (blur σ = 2 px), and 7 px wide.
 
-    The blurred cracks measure 5-6 px and, with their flanks, cover a third of the scene,
-    so the scene's median line evidence lies on crack flanks and levels read on the
-    whole scene rise above the cracks' own evidence. Judged against the ground's
-    evidence (farther than w from the thresholded cracks), the thresholded cracks lie on
-    line evidence: they are cracks, not texture, and every true interior cell is read
-    but those narrower than the photo resolves (the blur widens the cracks to 1/6 of
-    the cells: a few percent of them are under 3 crack widths across).
+    The cracks (the blurred ones measure 5-6 px) and their flanks cover a third of the
+    scene, so the scene's median line evidence lies on crack flanks and levels read on
+    the whole scene rise above the cracks' own evidence. Read on the ground alone
+    (farther than w from the thresholded cracks), the levels find the thresholded cracks
+    on line evidence: they are cracks, not texture, and every drawn crack is one with
+    clear evidence (the evidence score is high). Every true interior cell is read but
+    those the photo does not resolve, and the confidence's weakest score is the
+    resolution: the cracks are a sixth to a fifth of the cells' size.
     """
     truth_in = poisson_voronoi(150, size=(480.0, 400.0), rng=3)
-    img, truth = render_mosaic(truth_in, crack_width=3, blur=2.0, noise=0.02, rng=0)
+    img, truth = render_mosaic(truth_in, crack_width=width, blur=blur, noise=0.02, rng=0)
     m, info = extract_mosaic(img)
     assert "texture" not in info["stages"]["ridge"]
+    scores = info["confidence"]["scores"]
+    assert scores["evidence"] >= 0.9 and scores["coverage"] == 1.0
+    assert info["confidence"]["confidence"] == scores["resolution"]
     lo, hi = visible_interior(truth, info["crack_width_px"])
-    assert 0.95 * lo <= int(m.interior.sum()) <= hi
+    # cells whose inscribed circle is narrower than about 2.5 crack widths are not resolved
+    # (docs/image.md, "Resolution limit")
+    inscribed = 2 * np.array([shapely.maximum_inscribed_circle(p).length for p in truth.to_polygons()])
+    narrow = int((truth.interior & (inscribed < 2.5 * info["crack_width_px"])).sum())
+    assert lo - narrow - 0.05 * lo <= int(m.interior.sum()) <= hi

@@ -458,9 +458,13 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
         # the scene's median is the ground's only while cracks cover little of it: where they and
         # their flanks cover a third (cracks a sixth of the cell size wide, or blurred as wide) the
         # levels rise above the cracks' own evidence. Whether the threshold read texture is judged
-        # with the levels of the ground alone, farther than w from the thresholded cracks.
+        # again with the levels of the ground alone, farther than w from the thresholded cracks;
+        # when those find the cracks on line evidence, they are the scene's levels
         ground = cv2.distanceTransform((~thr).astype(np.uint8), cv2.DIST_L2, 3) > w
-        share = max(share, evidence_support(thr, crack_evidence(ridge, w, roi, ground=ground).mask, w))
+        ev_ground = crack_evidence(ridge, w, roi, ground=ground)
+        share_ground = evidence_support(thr, ev_ground.mask, w)
+        if share_ground >= 0.5:
+            ev, share = ev_ground, share_ground
     if over_texture or (share < 0.5 and ev.mask.sum() >= 0.1 * max(1, int(thr.sum()))):
         # texture's ridges are short: over it, only longer lines are taken for cracks
         ev = crack_evidence(ridge, w, roi, widths=TEXTURE_LINE_WIDTHS)
