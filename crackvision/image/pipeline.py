@@ -454,6 +454,7 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
     ev = crack_evidence(ridge, w, roi)
     thr = cm.mask
     share = evidence_support(thr, ev.mask, w)
+    levels_from = ""
     if share < 0.5 and not over_texture:
         # the scene's median is the ground's only while cracks cover little of it: where they and
         # their flanks cover a third (cracks a sixth of the cell size wide, or blurred as wide) the
@@ -464,7 +465,7 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
         ev_ground = crack_evidence(ridge, w, roi, ground=ground)
         share_ground = evidence_support(thr, ev_ground.mask, w)
         if share_ground >= 0.5:
-            ev, share = ev_ground, share_ground
+            ev, share, levels_from = ev_ground, share_ground, "levels read on the ground alone; "
     if over_texture or (share < 0.5 and ev.mask.sum() >= 0.1 * max(1, int(thr.sum()))):
         # texture's ridges are short: over it, only longer lines are taken for cracks
         ev = crack_evidence(ridge, w, roi, widths=TEXTURE_LINE_WIDTHS)
@@ -487,7 +488,7 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
         # an edge is texture when its line evidence is below a quarter of a typical crack's
         gap_strength, gap_support = ridge.strength, texture_level(ridge.strength, thr, w, roi)
         edge_support = MIN_EVIDENCE / ev.levels[1]
-        how = (f"{100 * share:.0f} % of the thresholded pixels lie within w of line evidence; added "
+        how = (f"{levels_from}{100 * share:.0f} % of the thresholded pixels lie within w of line evidence; added "
                f"{int(long_enough.sum())} faint cracks from the evidence's centre lines")
     mask, _ = remove_small(mask, (2.0 * w) ** 2)
     evidence = _Evidence(ev, ridge, gap_strength, gap_support, edge_support, ground_level(ev.strength, mask, w, roi),
