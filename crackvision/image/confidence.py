@@ -138,11 +138,10 @@ def evidence_coverage(centre_lines: np.ndarray, paths, crack_width: float, *, un
     """
     import cv2
 
+    from .mask import remove_small
+
     w = float(crack_width)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(np.asarray(centre_lines, np.uint8), connectivity=8)
-    long_enough = stats[:, cv2.CC_STAT_AREA] >= COVERAGE_PIECE * w
-    long_enough[0] = False
-    lines = long_enough[lab]
+    lines, _ = remove_small(np.asarray(centre_lines, bool), COVERAGE_PIECE * w)
     total = int(lines.sum())
     if total == 0:
         return (None, np.zeros((0, 2))) if untraced else None

@@ -41,7 +41,7 @@ import numpy as np
 
 from .mask import lone_crack_ends
 
-__all__ = ["GapJoins", "join_dead_ends", "texture_level"]
+__all__ = ["GapJoins", "join_dead_ends", "texture_level", "ground_pixels"]
 
 CONE_DEGREES = 70.0
 SUPPORT_QUANTILE = 95.0
@@ -79,6 +79,21 @@ class GapJoins:
     support: float
 
 
+def ground_pixels(mask: np.ndarray, crack_width: float, roi: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) bool: the pixels (of `roi`) farther than `crack_width` from every pixel of `mask`.
+
+    Examples
+    --------
+    >>> m = np.zeros((5, 9), bool); m[:, 4] = True
+    >>> ground_pixels(m, 2.0)[0].astype(int).tolist()
+    [1, 1, 0, 0, 0, 0, 0, 1, 1]
+    """
+    far = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 3) > float(crack_width)
+    if roi is not None:
+        far &= roi
+    return far
+
+
 def texture_level(strength: np.ndarray, mask: np.ndarray, crack_width: float,
                   roi: np.ndarray | None = None) -> float:
     """The ridge strength that texture reaches: its 95th percentile on ground far from cracks.
@@ -94,9 +109,7 @@ def texture_level(strength: np.ndarray, mask: np.ndarray, crack_width: float,
     >>> 0.55 < texture_level(s, m, 2.0) < 0.6, texture_level(s * 0.1, m, 2.0)
     (True, 0.15)
     """
-    far = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 3) > float(crack_width)
-    if roi is not None:
-        far &= roi
+    far = ground_pixels(mask, crack_width, roi)
     vals = strength[far]
     if vals.size < 100:
         vals = strength[~mask] if (~mask).any() else strength.ravel()

@@ -446,7 +446,7 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
     """
     from skimage.morphology import skeletonize
 
-    from .gaps import texture_level
+    from .gaps import ground_pixels, texture_level
     from .mask import remove_small
     from .ridge import LINE_WIDTHS, MIN_EVIDENCE, TEXTURE_LINE_WIDTHS, crack_evidence, evidence_support
 
@@ -461,8 +461,7 @@ def _with_ridge_evidence(cm, ridge, roi, *, over_texture: bool = False) -> tuple
         # levels rise above the cracks' own evidence. Whether the threshold read texture is judged
         # again with the levels of the ground alone, farther than w from the thresholded cracks;
         # when those find the cracks on line evidence, they are the scene's levels
-        ground = cv2.distanceTransform((~thr).astype(np.uint8), cv2.DIST_L2, 3) > w
-        ev_ground = crack_evidence(ridge, w, roi, ground=ground)
+        ev_ground = crack_evidence(ridge, w, roi, ground=ground_pixels(thr, w, roi))
         share_ground = evidence_support(thr, ev_ground.mask, w)
         if share_ground >= 0.5:
             ev, share, levels_from = ev_ground, share_ground, "levels read on the ground alone; "

@@ -284,7 +284,11 @@ def evidence_mask(evidence: np.ndarray, roi: np.ndarray | None = None, *,
     >>> bool(m[:, 30].all()), float(m[:, :25].mean()) < 0.05
     (True, True)
     """
-    med, sigma = _ground_level_spread(evidence, roi, ground)
+    return _evidence_mask(evidence, roi, *_ground_level_spread(evidence, roi, ground))
+
+
+def _evidence_mask(evidence: np.ndarray, roi, med: float, sigma: float) -> tuple[np.ndarray, float, float]:
+    """:func:`evidence_mask` from the ground's median `med` and spread `sigma`."""
     low = max(med + EVIDENCE_LOW * sigma, MIN_EVIDENCE)
     high = max(med + EVIDENCE_HIGH * sigma, 2.0 * MIN_EVIDENCE)
     m = ridge_mask(evidence, low=low, high=high)
@@ -299,11 +303,13 @@ MIN_GROUND_SHARE = 0.1
 
 def _ground_level_spread(evidence: np.ndarray, roi, ground) -> tuple[float, float]:
     """The median of the ground's line evidence and the robust spread of its lower half (:func:`evidence_mask`)."""
-    scene = np.ones(evidence.shape, bool) if roi is None else roi
-    use = scene if ground is None else (scene & ground)
-    if ground is not None and np.count_nonzero(use) < MIN_GROUND_SHARE * np.count_nonzero(scene):
-        use = scene
-    vals = evidence[use]
+    vals = None
+    if ground is not None:
+        use = ground if roi is None else (roi & ground)
+        if np.count_nonzero(use) >= MIN_GROUND_SHARE * (evidence.size if roi is None else np.count_nonzero(roi)):
+            vals = evidence[use]
+    if vals is None:   # the whole scene
+        vals = evidence[roi] if roi is not None else evidence.ravel()
     vals = vals[:: max(1, vals.size // 500_000)]
     q25, med = (float(v) for v in np.percentile(vals, (25, 50)))
     # the spread of the ground's side of the distribution (cracks lie above the median)
@@ -352,9 +358,9 @@ def crack_evidence(ridge: RidgeResponse, crack_width: float, roi: np.ndarray | N
     """
     length = float(widths) * float(crack_width)
     e = line_evidence(ridge, length)
-    m, low, high = evidence_mask(e, roi, ground=ground)
-    scale = np.float32(1.0 / high) if high > 0 else np.float32(1.0)
     med, sigma = _ground_level_spread(e, roi, ground)
+    m, low, high = _evidence_mask(e, roi, med, sigma)
+    scale = np.float32(1.0 / high) if high > 0 else np.float32(1.0)
     support = max(med + sigma, MIN_EVIDENCE)
     return CrackEvidence(e * scale, float(support * scale), m, (low, high), length)
 
