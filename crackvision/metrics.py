@@ -38,6 +38,7 @@ __all__ = [
     "node_corner_degree",
     "cell_corner_degree",
     "cell_regularity",
+    "cell_regularity_bound",
     "cell_roundness",
     "junction_types",
     "junction_angles",
@@ -184,6 +185,71 @@ def cell_regularity(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
     ideal = np.where(v > 0, (v - 2) * np.pi / np.maximum(v, 1), 0.0)
     dev = np.where(corner, np.abs(mosaic.corner_angles - ideal[mosaic.corner_cell]), 0.0)
     return 1.0 / (1.0 + np.add.reduceat(dev, mosaic.cell_offsets[:-1]))
+
+
+#: Standard deviations of a cell's summed angle errors that :func:`cell_regularity_bound` allows beyond their mean.
+BOUND_SDS = 3.0
+
+
+def cell_regularity_bound(mosaic: Mosaic, node_sigma: float, *, tau: float = DEFAULT_TAU) -> np.ndarray:
+    """(F,) the largest D_N that nodes placed with error `node_sigma` allow: D_N's value without that error, at most.
+
+    A node error of σ per axis (independent, in mosaic units) turns the corner angle
+    θ between ring edges of lengths l₁ (to the next node) and l₂ (from the previous
+    one) by an error e of variance s² = σ² (2/l₁² + 2/l₂² − 2 cos θ / (l₁ l₂)) (the
+    three nodes' displacements across the two edges). A measured deviation |δ + e|
+    is at least the error-free |δ| less |e|, so a cell's error-free sum of angle
+    deviations is at least the measured one less Σ|e|. For normal errors Σ|e| has
+    mean Σ s √(2/π) and variance Σ s² (1 − 2/π) (taken as independent); the bound
+    is D_N with the measured sum lowered by that mean and BOUND_SDS = 3 standard
+    deviations (at least 0). A cell's angle errors are correlated through its shared
+    nodes, so the error-free D_N exceeds the bound for 1-3 % of the cells of jittered
+    lattices and Poisson-Voronoi mosaics (the tests), not the 0.1 % of independent errors.
+    The error lowers D_N on average (E|δ + e| ≥ |δ|): the error-free D lies between
+    the measured D and the bound's mean. σ = 0 gives D_N itself.
+
+    Examples
+    --------
+    A square lattice, the nodes of its inner corners displaced by 0.05 of a side:
+    D falls well below 1, and the bound recovers most of it.
+
+    >>> from crackvision.synth import square_lattice
+    >>> m = square_lattice(12, 12)
+    >>> rng = np.random.default_rng(1)
+    >>> inner = m.interior_nodes
+    >>> nodes = m.nodes.copy(); nodes[inner] += rng.normal(0, 0.05, (inner.sum(), 2))
+    >>> noisy = m.with_nodes(nodes)
+    >>> inside = noisy.interior
+    >>> d, bound = cell_regularity(noisy)[inside].mean(), cell_regularity_bound(noisy, 0.05)[inside].mean()
+    >>> bool(d < 0.85 < 0.95 < bound <= 1.0)
+    True
+    """
+    _check_mosaic(mosaic, 'cell_regularity_bound')
+    sigma = float(node_sigma)
+    if not (np.isfinite(sigma) and sigma >= 0):
+        raise ParameterError(f"node_sigma must be a finite length >= 0 (mosaic units), got {node_sigma!r}")
+    if sigma == 0:
+        return cell_regularity(mosaic, tau=tau)
+    corner = corner_mask(mosaic, tau=tau)
+    v = np.add.reduceat(corner.astype(np.int64), mosaic.cell_offsets[:-1])
+    ideal = np.where(v > 0, (v - 2) * np.pi / np.maximum(v, 1), 0.0)
+    theta = mosaic.corner_angles
+    dev = np.where(corner, np.abs(theta - ideal[mosaic.corner_cell]), 0.0)
+    vec = mosaic.edge_vectors
+    prev = np.empty(len(vec), np.int64)
+    prev[mosaic.ring_next] = np.arange(len(vec))
+    tiny = np.finfo(float).tiny
+    l1 = np.maximum(np.hypot(vec[:, 0], vec[:, 1]), tiny)
+    l2 = l1[prev]
+    with np.errstate(over="ignore", invalid="ignore"):
+        s = sigma * np.sqrt(np.maximum(2 / l1**2 + 2 / l2**2 - 2 * np.cos(theta) / (l1 * l2), 0.0))
+    s = np.where(corner, np.nan_to_num(s, nan=np.inf, posinf=np.inf), 0.0)
+    offsets = mosaic.cell_offsets[:-1]
+    mean = np.add.reduceat(s, offsets) * np.sqrt(2.0 / np.pi)
+    with np.errstate(invalid="ignore"):
+        sd = np.sqrt(np.add.reduceat(s * s, offsets) * (1.0 - 2.0 / np.pi))
+    lowered = np.add.reduceat(dev, offsets) - mean - BOUND_SDS * sd
+    return 1.0 / (1.0 + np.maximum(np.nan_to_num(lowered, nan=-np.inf), 0.0))
 
 
 def cell_roundness(mosaic: Mosaic) -> np.ndarray:
@@ -816,6 +882,8 @@ class MosaicMetrics:
     d_H_at: np.ndarray | None = None
     d_H_window: str | None = None
     resolution: Resolved | None = None
+    D_upper: float = float("nan")
+    node_sigma: float = 0.0
     extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -856,7 +924,7 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
                     delta: float | None = None, mean_spacing: float | None = None, n_boot: int = 1000,
                     ci_level: float = 0.95, rng=0, gamma: float = 0.0, eta: float = 1.0, rho="constant",
                     angle_bin: float = DEFAULT_ANGLE_BIN, hausdorff: bool = True,
-                    ci_method: str = "auto") -> MosaicMetrics:
+                    ci_method: str = "auto", node_sigma: float = 0.0) -> MosaicMetrics:
     """Every metric of ``docs/metrics.md`` for one mosaic, measured at resolution `r_min`.
 
     Parameters
@@ -891,6 +959,11 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
         Compute d_H and d_M (the costliest metrics); False reports them as NaN.
     ci_method : {'auto', 'bootstrap', 'normal'}
         How the intervals are computed (:func:`bootstrap_ci`).
+    node_sigma : float
+        The nodes' localisation error per axis, mosaic units (default 0: exact
+        nodes; NaN: not known). It gives ``D_upper``, the mean of
+        :func:`cell_regularity_bound`: node errors only lower D, so the error-free
+        D lies between D and D_upper (NaN when `node_sigma` is NaN).
 
     Raises
     ------
@@ -910,6 +983,8 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
     _check_options(r_min=r_min, delta=delta, mean_spacing=mean_spacing, n_boot=n_boot, ci_level=ci_level, rng=rng,
                    gamma=gamma, eta=eta, angle_bin=angle_bin, hausdorff=hausdorff, ci_method=ci_method)
     _rho_moments(rho)
+    if not (_is_real(node_sigma) and (np.isnan(node_sigma) or (np.isfinite(node_sigma) and node_sigma >= 0))):
+        raise ParameterError(f"node_sigma must be a length >= 0 in mosaic units, or NaN (not known); got {node_sigma!r}")
     resolved = at_resolution(mosaic, r_min)
     mosaic = resolved.mosaic
     _, scale = interior_frame(mosaic)
@@ -921,6 +996,8 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
     lamN = cell_roundness(mosaic)
     n = float(nk[inner_nodes].mean()) if inner_nodes.any() else float("nan")
     v, D, lam = float(vN[inner].mean()), float(DN[inner].mean()), float(lamN[inner].mean())
+    sigma = float(node_sigma)
+    D_upper = float(cell_regularity_bound(mosaic, sigma, tau=tau)[inner].mean()) if np.isfinite(sigma) else float("nan")
     if inner_nodes.any():
         emptiness = delaunay_emptiness(mosaic, eps_p=eps_p)
         p, n_tri = emptiness.p, emptiness.n_triangles
@@ -960,6 +1037,7 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
         epsilon=eps_in, epsilon_hat=eps_hat, angle_counts=counts, angle_bin_edges=edges,
         ci=ci, se=se, params=params, units=mosaic.units, total_cells=mosaic.n_cells, triangles=n_tri,
         d_M=d_M, d_M_rel=d_M_rel, d_H_at=d_H_at, d_H_window=window, resolution=resolved,
+        D_upper=D_upper, node_sigma=sigma,
     )
 
 

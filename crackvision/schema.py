@@ -123,6 +123,10 @@ MOSAIC = _fields(
                          "default gamma = 0, eta = 1"),
     Field("epsilon", "length4", "geometrical energy, summed over the interior cells"),
     Field("epsilon_hat", "dimensionless", "epsilon / sum of G_hex A_i^2 over interior cells (1: a honeycomb)"),
+    Field("node_sigma", "length", "the nodes' localisation error per axis (0: exact nodes; null: not known)",
+          trajectory=False),
+    Field("D_upper", "dimensionless", "the largest D the nodes' localisation error allows: the error-free D lies "
+                                      "between D and D_upper", trajectory=False),
 )
 
 #: What a simulation records at every cycle beside :data:`MOSAIC` (``total_cells`` is in both: recorded
@@ -140,7 +144,8 @@ RUN = _fields(
 #: The columns of a run's trajectory, in order (the angle histogram follows them).
 TRAJECTORY_KEYS = tuple(RUN) + tuple(k for k, f in MOSAIC.items() if f.trajectory and k not in RUN)
 #: The metrics of compare's observations.
-OBSERVATION_KEYS = ("n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel", "epsilon_hat", "cells")
+OBSERVATION_KEYS = ("n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel", "epsilon_hat", "cells",
+                    "node_sigma", "D_upper")
 
 #: One row per cell (:func:`crackvision.metrics.cell_table`): the per-cell CSV and the GeoJSON cell properties.
 CELL = _fields(

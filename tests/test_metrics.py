@@ -369,3 +369,51 @@ def test_histogram_covers_every_angle_for_any_bin_width():
     for width in (7.0, 50.0, 5.0):
         counts, edges = M.junction_angle_histogram(m, bin_width=width)
         assert edges[-1] == 360.0 and counts.sum() == len(M.junction_angles(m))
+
+
+def _jittered(m, sigma, seed):
+    """`m` with each interior node moved by a normal error of `sigma` per axis."""
+    rng = np.random.default_rng(seed)
+    nodes = np.array(m.nodes, float)
+    inner = m.interior_nodes
+    nodes[inner] += rng.normal(0.0, sigma, (int(inner.sum()), 2))
+    return m.with_nodes(nodes)
+
+
+@pytest.mark.parametrize("make", [lambda: synth.hexagon_lattice(16, 16), lambda: synth.square_lattice(16, 16),
+                                  lambda: synth.poisson_voronoi(400, size=20.0, rng=3)],
+                         ids=["hexagons", "squares", "poisson-voronoi"])
+@pytest.mark.parametrize("sigma", [0.02, 0.1])
+def test_node_errors_lower_d_and_d_upper_bounds_the_error_free_d(make, sigma):
+    """Node errors of σ per axis (cells about 1 across): D falls, and the error-free D lies between D and D_upper.
+
+    The bound holds cell by cell but where a cell's sum of angle errors is more than three standard
+    deviations above its mean (correlated through the shared nodes: 1-3 % of the cells here); at most 5 %
+    of the cells exceed it, and the mean is at most 0.01 over
+    D_upper. On the lattices (error-free D = 1) the errors lower D by more than 0.05, and D_upper is within
+    0.05 of 1.
+    """
+    m = make()
+    true = M.compute_metrics(m, n_boot=0).D
+    for seed in range(3):
+        noisy = _jittered(m, sigma, seed)
+        r = M.compute_metrics(noisy, n_boot=0, node_sigma=sigma)
+        inner = noisy.interior
+        over = M.cell_regularity(m)[inner] > M.cell_regularity_bound(noisy, sigma)[inner] + 1e-12
+        assert over.mean() <= 0.05
+        assert r.D <= true + 0.005 and true <= r.D_upper + 0.01
+        assert r.node_sigma == sigma and r.to_dict()["D_upper"] == r.D_upper
+        if true == pytest.approx(1.0):
+            assert r.D < 0.95 and r.D_upper > 0.95
+
+
+def test_d_upper_without_node_errors():
+    """σ = 0 (exact nodes, the default) gives D_upper = D; NaN (not known) gives null; a negative σ is refused."""
+    m = synth.poisson_voronoi(100, rng=1)
+    r = M.compute_metrics(m, n_boot=0)
+    assert r.node_sigma == 0.0 and r.D_upper == r.D
+    assert M.compute_metrics(m, n_boot=0, node_sigma=float("nan")).to_dict()["D_upper"] is None
+    with pytest.raises(ParameterError, match="node_sigma"):
+        M.compute_metrics(m, n_boot=0, node_sigma=-0.1)
+    with pytest.raises(ParameterError, match="node_sigma"):
+        M.cell_regularity_bound(m, float("inf"))
