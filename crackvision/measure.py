@@ -368,7 +368,8 @@ def measure(source, *, preset: str = "balanced", cracks: str = "auto", scale=Non
         kind, frame = "photo", "image"
     if r_min is None:
         r_min = info.get("r_min", 0.0)
-    metrics = compute_metrics(mosaic, tau=tau, r_min=r_min, eps_p=eps_p, delta=delta, n_boot=n_boot, rng=rng)
+    metrics = compute_metrics(mosaic, tau=tau, r_min=r_min, eps_p=eps_p, delta=delta, n_boot=n_boot, rng=rng,
+                              node_sigma=info.get("node_sigma", 0.0))
     measured = metrics.resolution.mosaic
     net, generations, traced_cells_ = None, {}, None
     if kind == "photo":
@@ -602,6 +603,9 @@ def format_summary(result: MeasureResult) -> str:
         sval = "n/a" if val is None else f"{val:.4g}"
         sci = f"[{ci[0]:.4g}, {ci[1]:.4g}]" if ci and ci[0] is not None else ""
         rows.append(f"  {label:<10} {sval:>10}   {sci}".rstrip())
+        if key == "D" and d.get("D_upper") is not None and d.get("node_sigma"):
+            rows.append(f"  {'D_upper':<10} {d['D_upper']:>10.4g}   the error-free D lies between D and this: "
+                        f"the nodes' localisation error is {d['node_sigma']:.3g} {d['units']} per axis")
     j = d.get("junctions", {})
     rows.append(f"  {'cells':<10} {d['cells']:>10}   interior of {d['total_cells']}")
     res = d["resolution"]

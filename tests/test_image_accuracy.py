@@ -520,3 +520,51 @@ def test_dense_cracks_are_read_as_cracks_not_texture(width, blur):
     inscribed = 2 * np.array([shapely.maximum_inscribed_circle(p).length for p in truth.to_polygons()])
     narrow = int((truth.interior & (inscribed < 2.5 * info["crack_width_px"])).sum())
     assert lo - narrow - 0.05 * lo <= int(m.interior.sum()) <= hi
+
+
+def _comb_scene():
+    from test_packing import SQ3, comb
+
+    spacing = 18.0
+    nx = int(400 / spacing)
+    img, _ = comb(nx, nx, spacing=spacing, wall=2.2, seed=1)
+    R = spacing / SQ3
+    ang = np.deg2rad(30.0 + 60.0 * np.arange(6))
+    centres = [((i + 0.5 * (j % 2)) * spacing, j * spacing * SQ3 / 2) for j in range(nx + 1) for i in range(-1, nx + 2)]
+    nodes = np.array([(x + R * np.cos(a), y + R * np.sin(a)) for x, y in centres for a in ang])
+    m, info = extract_mosaic(img, scene="packing")
+    return m, info, nodes, 1.0
+
+
+def _rendered_scene(mosaic, crack_width):
+    img, truth = render_mosaic(mosaic, crack_width=crack_width)
+    m, info = extract_mosaic(img)
+    return m, info, np.asarray(truth.nodes), compute_metrics(truth, r_min=info["r_min"], n_boot=0).D
+
+
+@pytest.mark.parametrize("scene", [
+    lambda: _rendered_scene(hexagon_lattice(domain=(0, 0, 400, 360), side=16.0), 3),
+    lambda: _rendered_scene(poisson_voronoi(150, size=500.0, rng=2), 4),
+    _comb_scene], ids=["honeycomb", "poisson-voronoi", "comb"])
+def test_node_localisation_is_told_and_bounds_d(scene):
+    """The refined nodes' stated localisation error against their true error, and D's range against the true D.
+
+    The stated error (from how far each node's fitted lines miss it) is within a factor 2.5 of the RMS
+    distance per axis of the interior nodes from the true ones (their mean offset removed). The true D (of
+    the drawn mosaic at the photo's r_min) lies within [D − 2 se, D_upper + 2 se + 0.01] (the 0.01: the
+    bound is exceeded by 1-3 % of the cells, test_metrics); on the honeycomb and the comb (true D = 1) the
+    bootstrap interval of D alone misses it.
+    """
+    from scipy.spatial import cKDTree
+
+    m, info, truth_nodes, true_D = scene()
+    nodes = np.asarray(m.nodes)[m.interior_nodes]
+    _, k = cKDTree(truth_nodes).query(nodes)
+    err = nodes - truth_nodes[k]
+    rms = float(np.sqrt(((err - err.mean(axis=0)) ** 2).mean()))
+    assert 0.4 * rms <= info["node_sigma_px"] <= 2.5 * rms
+    r = compute_metrics(m, r_min=info["r_min"], n_boot=300, node_sigma=info["node_sigma"])
+    se = r.se["D"]
+    assert r.D - 2 * se <= true_D <= r.D_upper + 2 * se + 0.01
+    if true_D == pytest.approx(1.0):
+        assert r.D + 2 * se < true_D

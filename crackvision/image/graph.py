@@ -42,6 +42,7 @@ class GraphInfo:
     n_rings_traced: int = 0
     n_nodes_refined: int = 0
     n_nodes_untangled: int = 0
+    node_sigma: float = float("nan")        # the refined nodes' localisation error per axis, pixels (NaN: untold)
     stages: dict = field(default_factory=dict)
     labels: np.ndarray | None = None        # the label image the mosaic was built from (after absorptions)
     cell_labels: np.ndarray | None = None   # (F,) the label of each cell of the mosaic
@@ -175,9 +176,9 @@ def mosaic_from_labels(labels: np.ndarray, *, crack_width: float, refine: bool =
     if refine:
         kind = g.node_kind
         info.sides = label_sides(g.labels)
-        pos, info.n_nodes_refined = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=w,
-                                                 movable=kind == 0, grey=grey, cache=fit_cache, sides=info.sides,
-                                                 wall_photo=wall_photo)
+        pos, info.n_nodes_refined, info.node_sigma = refine_nodes(
+            g.pos, g.rings, g.node_sets, g.labels, crack_width=w, movable=kind == 0, grey=grey, cache=fit_cache,
+            sides=info.sides, wall_photo=wall_photo)
         rings, pos, pos_px, n_merged, info.n_nodes_untangled = repair_refined(pos, g.pos, g.rings, kind, limit=wm)
         info.n_nodes_merged += n_merged
         mosaic, good, _, n_back = _pull_back_broken(pos, pos_px, g.labels, rings, **assembly)

@@ -573,6 +573,7 @@ def _extract_packing(im: LoadedImage, cfg: dict, factor: float, units: str, seco
     info = {
         "source": im.source, "preset": preset, "scene": "packing", "polarity": "walls",
         "crack_width_px": wall * sx, "cell_size_px": float(part.cell_size * sx), "resolution_px": wall * sx,
+        "node_sigma_px": float(ginfo.node_sigma * sx),
         "image_size": [int(FW), int(FH)], "working_scale": float(1.0 / sx), "scale": factor, "units": units,
         "roi": im.roi is not None, "stages": stages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
         "crack_network": net, "generations": report, "off_lattice": off_lattice,
@@ -809,6 +810,9 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         resolution: junctions closer than ``resolution_px`` (photo pixels; also in
         crack widths, ``resolution_crack_widths``) are merged into one node, so the
         mosaic is to be measured at ``r_min`` = that length in the mosaic's units;
+        ``node_sigma_px`` and ``node_sigma`` (in the mosaic's units): the refined
+        nodes' localisation error per axis, told by how far each node's fitted crack
+        lines miss it (NaN for the fast preset, which does not refine);
         ``confidence`` (:func:`~crackvision.image.confidence.photo_confidence`) and
         ``untraced_evidence``, (K, 2) points (x, y) in the mosaic's units: the line
         evidence the network does not trace (none for packings and the fast preset).
@@ -887,6 +891,7 @@ def extract_mosaic(image, *, preset: str = "balanced", cracks: str = "auto", sca
         "crack_width_px": float(cm.crack_width * sx if fine_crack is None else fine_crack * FW / W),
         "cell_size_px": float(part.cell_size * sx),
         "resolution_px": float(merge_width * sx),
+        "node_sigma_px": float(ginfo.node_sigma * sx),
         "image_size": [int(FW), int(FH)],
         "working_scale": float(1.0 / sx),
         "scale": factor,
@@ -996,6 +1001,7 @@ def _finish_info(info: dict, mosaic, *, evidence_share, cnr, lattice_share=None,
     """Add the resolution, the near-limit share and the confidence (contrast-to-noise `cnr`) to a photo's report."""
     info["resolution_crack_widths"] = info["resolution_px"] / info["crack_width_px"]
     info["r_min"] = info["resolution_px"] * info["scale"]
+    info["node_sigma"] = info["node_sigma_px"] * info["scale"]
     info["near_limit_fraction"] = near_limit_fraction(mosaic, info["crack_width_px"] * info["scale"])
     info["confidence"] = photo_confidence(mosaic, evidence_share=evidence_share, contrast_to_noise=cnr,
                                           near_limit_fraction=info["near_limit_fraction"], lattice_share=lattice_share,

@@ -52,6 +52,8 @@ WALL_START = 0.5
 # are the scene's: the pair of these that fits its profiles best.
 WALL_WIDTHS = (0.6, 0.8, 1.0, 1.25, 1.6)
 WALL_BLURS = (1.0 / np.sqrt(12.0), 0.5, 0.7, 1.0, 1.4)
+# The nodes' localisation error is told only from at least this many nodes placed by three lines or more.
+MIN_OVERDETERMINED = 10
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,10 +88,10 @@ class EdgeFitCache:
     >>> lab = np.ones((40, 40), np.int32); lab[:, 20:] = 2; lab[20:, :] = 3
     >>> g = label_graph(lab)
     >>> cache = EdgeFitCache()
-    >>> a, _ = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=g.node_kind == 0,
-    ...                     cache=cache)
-    >>> b, _ = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=g.node_kind == 0,
-    ...                     cache=cache)
+    >>> a, _, _ = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=g.node_kind == 0,
+    ...                        cache=cache)
+    >>> b, _, _ = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=g.node_kind == 0,
+    ...                        cache=cache)
     >>> bool((a == b).all()), cache.hits, cache.misses
     (True, 3, 3)
     """
@@ -141,30 +143,38 @@ class _NormalEquations:
     """The least-squares intersection of each node's lines: Σ n nᵀ x = Σ n (n · c).
 
     ``A`` (V, 2, 2) and ``b`` (V, 2) sum over each node's lines (unit normal n through
-    the point c); ``count`` (V,) is how many lines a node has.
+    the point c); ``cc`` (V,) sums (n · c)², so that the squared distances of a point
+    from a node's lines sum to xᵀAx − 2bᵀx + cc; ``count`` (V,) is how many lines a node has.
     """
 
     def __init__(self, n_nodes: int):
         self.A = np.zeros((n_nodes, 2, 2))
         self.b = np.zeros((n_nodes, 2))
+        self.cc = np.zeros(n_nodes)
         self.count = np.zeros(n_nodes, np.int64)
 
     def add(self, u, nn, c) -> None:
         """Add the lines (unit normals `nn`, points `c`) to nodes `u`."""
+        nc = (nn * c).sum(axis=1)
         np.add.at(self.A, u, nn[:, :, None] * nn[:, None, :])
-        np.add.at(self.b, u, nn * (nn * c).sum(axis=1)[:, None])
+        np.add.at(self.b, u, nn * nc[:, None])
+        np.add.at(self.cc, u, nc * nc)
         np.add.at(self.count, u, 1)
 
     def swap(self, changes) -> None:
         """Apply (node, old line or None, normal, centre) changes: the old line out (or one line more), the new in."""
         for x, old, n, c in changes:
             if old is not None:
+                nc = float(np.dot(old[0], old[1]))
                 self.A[x] -= np.outer(old[0], old[0])
-                self.b[x] -= old[0] * float(np.dot(old[0], old[1]))
+                self.b[x] -= old[0] * nc
+                self.cc[x] -= nc * nc
             else:
                 self.count[x] += 1
+            nc = float(np.dot(n, c))
             self.A[x] += np.outer(n, n)
-            self.b[x] += n * float(np.dot(n, c))
+            self.b[x] += n * nc
+            self.cc[x] += nc * nc
 
     def unplaced(self) -> np.ndarray:
         """(V,) nodes their lines cannot place: fewer than two, or (nearly) parallel ones only."""
@@ -180,11 +190,32 @@ class _NormalEquations:
                              M[:, 0, 0] * b[:, 1] - M[:, 1, 0] * b[:, 0]]) / det[:, None]
         return cand, q
 
+    def localisation(self, nodes: np.ndarray, q: np.ndarray) -> float:
+        """The nodes' localisation error per axis (pixels) from how far their lines miss them; NaN if untold.
+
+        A node placed by k ≥ 3 lines has k − 2 degrees of freedom left: the squared
+        distances of its lines from it, pooled over all such `nodes` (placed at `q`),
+        give the variance s² of a line's offset, and a node's covariance is
+        s² (Σ n nᵀ)⁻¹. The error per axis is √(s² tr((Σ n nᵀ)⁻¹) / 2) at the median
+        node. NaN when fewer than MIN_OVERDETERMINED nodes have three lines or more.
+        """
+        k = self.count[nodes]
+        over = k >= 3
+        if over.sum() < MIN_OVERDETERMINED:
+            return float("nan")
+        A, b, cc = self.A[nodes[over]], self.b[nodes[over]], self.cc[nodes[over]]
+        x = q[over]
+        miss = np.einsum("ni,nij,nj->n", x, A, x) - 2.0 * (b * x).sum(axis=1) + cc
+        s2 = float(np.maximum(miss, 0.0).sum() / (k[over] - 2).sum())
+        det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+        tr_inv = (A[:, 0, 0] + A[:, 1, 1]) / det
+        return float(np.sqrt(s2 * np.median(tr_inv) / 2.0))
+
 
 def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *, crack_width: float,
                  movable: np.ndarray, grey: np.ndarray | None = None,
                  cache: EdgeFitCache | None = None, sides: tuple | None = None,
-                 wall_photo: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+                 wall_photo: np.ndarray | None = None) -> tuple[np.ndarray, int, float]:
     """Move nodes to the intersection of lines fitted to the crack centre lines near them.
 
     Each edge end gets a line fitted to the medial-axis points of the edge between
@@ -235,6 +266,10 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
     pos : (V, 2) float
         The refined positions (a new array).
     n_moved : int
+    sigma : float
+        The moved nodes' localisation error per axis, pixels
+        (:meth:`_NormalEquations.localisation`: from how far each node's lines miss
+        it); NaN when too few nodes have three lines or more.
 
     Examples
     --------
@@ -245,7 +280,7 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
     >>> lab = np.ones((40, 40), np.int32); lab[:, 20:] = 2; lab[20:, :] = 3
     >>> g = label_graph(lab)
     >>> movable = g.node_kind == 0
-    >>> new, n = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=movable)
+    >>> new, n, sigma = refine_nodes(g.pos, g.rings, g.node_sets, g.labels, crack_width=2.0, movable=movable)
     >>> new[movable].tolist()
     [[20.0, 20.0]]
     """
@@ -256,7 +291,7 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
         grey = _profile_image(grey, w) if cache is None else cache.blurred(grey, w)
     edges = _interior_edges(pos, rings, node_sets, labels, sides)
     if edges is None:
-        return pos, 0
+        return pos, 0, float("nan")
     if wall_photo is not None:
         lines = _wall_lines(pos, edges, w, _profile_image(wall_photo, w))
     elif cache is None:
@@ -289,7 +324,7 @@ def refine_nodes(pos: np.ndarray, rings: Rings, node_sets, labels: np.ndarray, *
     # two cracks there; the tip is where the two wedge sides meet
     tip, tq = _wedge_tips(fits, movable)
     new[tip] = tq
-    return new, int(len(np.union1d(cand[near], tip)))
+    return new, int(len(np.union1d(cand[near], tip))), eqs.localisation(cand[near], q[near])
 
 
 def _fit_start(w: float) -> float:
