@@ -167,7 +167,8 @@ def _remeasure(obs: Observation, r_min_rel: float) -> Observation:
     p = obs.params
     scale = math.sqrt(obs.values["mean_cell_area"])
     m = compute_metrics(obs.mosaic, tau=p["tau_deg"], r_min=r_min_rel * scale, eps_p=p["eps_p"],
-                        n_boot=max(int(p["n_boot"]), 2), rng=p["rng"] if isinstance(p["rng"], int) else 0)
+                        n_boot=max(int(p["n_boot"]), 2), rng=p["rng"] if isinstance(p["rng"], int) else 0,
+                        node_sigma=obs.values.get("node_sigma", 0.0))
     return _observation(obs.name, obs.kind, m.resolution.mosaic, m)
 
 
@@ -340,6 +341,14 @@ def _num(x):
     return float(x) if _finite(x) else None
 
 
+def _localisation(obs: Observation) -> float | None:
+    """D_upper − D of an observation: how far its nodes' localisation error may have lowered D; None if not told."""
+    d, up = obs.values.get("D"), obs.values.get("D_upper")
+    if not (_finite(d) and _finite(up)):
+        return None
+    return max(float(up - d), 0.0)
+
+
 @dataclass
 class Band:
     """A trajectory over maturity time T: the mean of (n, v, D, λ) and the spread between seeds at every T.
@@ -508,7 +517,10 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
     m_k(T) and sd_seed,k(T) the mean and the spread between the members of an
     ensemble at the same T (the members interpolated onto one T grid), sys_k the
     half-range of the observation's metrics over presets and τ (`systematics`,
-    else 0). For a single run the spread between seeds is unknown: the run's
+    else 0). A photo's D, which its nodes' localisation error lowers, is matched by
+    its range D..D_upper: its term is the band's distance from that range
+    (``uncertainty.per_metric.D.localisation`` is D_upper − D, and
+    ``differences.D.difference`` that distance). For a single run the spread between seeds is unknown: the run's
     own bootstrap standard error (of its final mosaic) stands in for it, and the
     result says so. The nearest T minimises χ²; the range is where
     χ²(T) ≤ χ²_min + 3.84. The position is ``before`` (the observation is at
@@ -556,6 +568,7 @@ class _Placement:
     sys: np.ndarray
     systematics: dict | None
     notes: list
+    loc: np.ndarray
 
     @classmethod
     def of(cls, obs: Observation, traj: Trajectory, systematics: dict | None) -> "_Placement":
@@ -589,8 +602,17 @@ class _Placement:
             sys = np.array([systematics["sys"].get(k, 0.0) for k in keys], dtype=float)
             notes.extend(systematics.get("notes", []))
         seed2 = np.where(np.isfinite(seed2), seed2, 0.0)
+        # node errors only lower D: any band value within D..D_upper fits it as well as D itself
+        loc = np.array([(_localisation(obs) or 0.0) if k == "D" else 0.0 for k in keys])
+        if "D" in keys and _localisation(obs) is None:
+            notes.append("D's node localisation error is not told (the fast preset, or too few nodes placed by "
+                         "three crack lines): node errors lower D, by an amount not included in its uncertainty")
+        if loc.any():
+            notes.append(f"D is matched by the range {obs.values['D']:.4g}..{obs.values['D_upper']:.4g}: the nodes' "
+                         f"localisation error of {obs.values['node_sigma']:.3g} {obs.units} lowers D by up to the "
+                         "range, so a band value within it counts as no difference")
         return cls(obs=obs, traj=traj, band=band, keys=keys, se_obs=se_obs, se_run=se_run, seed2=seed2,
-                   seeds_how=seeds_how, sys=sys, systematics=systematics, notes=notes)
+                   seeds_how=seeds_how, sys=sys, systematics=systematics, notes=notes, loc=loc)
 
     @property
     def M(self) -> np.ndarray:
@@ -599,10 +621,15 @@ class _Placement:
 
     @property
     def x(self) -> np.ndarray:
-        return np.array([self.obs.values[k] for k in self.keys], dtype=float)
+        return np.array([self.obs.values[k] for k in self.keys], dtype=float) + self.loc / 2
+
+    def residuals(self) -> np.ndarray:
+        """(G, K): the observation less the band; for D, the distance from the band to its range D..D_upper."""
+        r = self.x - self.M
+        return np.where(r < 0, np.minimum(r + self.loc, 0.0), r)
 
     def chi2_of(self, sig2) -> np.ndarray:
-        return (((self.M - self.x) ** 2) / np.maximum(sig2, 1e-30)).sum(axis=1)
+        return ((self.residuals() ** 2) / np.maximum(sig2, 1e-30)).sum(axis=1)
 
     def gap_notes(self, sig2: np.ndarray, closest: int) -> None:
         """A note for a jump of the band next to the closest point (nothing is recorded in between)."""
@@ -647,6 +674,7 @@ class _Placement:
         t_range = _t_range(chi2, band.T)
         by_uncertainty = self.ranges(chi2)
         sigma = np.sqrt(sig2[best])
+        resid = self.residuals()[best]
         out = {
             "observation": self.obs.name, "run": self.traj.name, "kind": "ensemble" if self.traj.members else "run",
             "runs": len(band.members), "time": band.time, "metrics": keys, "position": position,
@@ -664,12 +692,13 @@ class _Placement:
                 "seed_spread": self.seeds_how,
                 "per_metric": {k: {"se_obs": float(self.se_obs[i]), "se_run": _num(self.se_run[i]),
                                    "sd_seed": float(np.sqrt(self.seed2[best, i])),
-                                   "sys": float(self.sys[i]), "sigma": float(sigma[i])}
+                                   "sys": float(self.sys[i]), "localisation": float(self.loc[i]),
+                                   "sigma": float(sigma[i])}
                                for i, k in enumerate(keys)},
             },
             "differences": {
-                k: {"observation": float(x[i]), "run": float(M[best, i]), "difference": float(x[i] - M[best, i]),
-                    "sigma": float(sigma[i]), "z": float((x[i] - M[best, i]) / sigma[i])}
+                k: {"observation": float(x[i]), "run": float(M[best, i]), "difference": float(resid[i]),
+                    "sigma": float(sigma[i]), "z": float(resid[i] / sigma[i])}
                 for i, k in enumerate(keys)
             },
             "notes": self.notes,
@@ -682,7 +711,10 @@ class _Placement:
 def compare_observations(a: Observation, b: Observation, *, level: float = 0.95) -> dict:
     """Differences a − b with confidence intervals, and KS tests of the per-cell distributions.
 
-    The interval of a difference is ±z·sqrt(se_a² + se_b²) (n, v, D, λ).
+    The interval of a difference is ±z·sqrt(se_a² + se_b²) (n, v, D, λ); D's is
+    widened by each side's range D..D_upper (its nodes' localisation error only
+    lowers D: docs/metrics.md), down by b's and up by a's (``localisation``: the two
+    ranges, None where a photo's is not told).
     Distributions are compared with the two-sample Kolmogorov–Smirnov test
     (exact or asymptotic as scipy chooses; for the integer v_N it is
     conservative). ``consistent`` holds when no test rejects at 5 % after a
@@ -707,8 +739,12 @@ def compare_observations(a: Observation, b: Observation, *, level: float = 0.95)
         sa, sb = a.se.get(k), b.se.get(k)
         if _finite(sa) and _finite(sb):
             s = math.hypot(sa, sb)
-            entry["ci"] = [float(va - vb - z * s), float(va - vb + z * s)]
+            # node errors only lower D: the error-free difference lies within −(b's range) .. +(a's range) of it
+            la, lb = (_localisation(a), _localisation(b)) if k == "D" else (0.0, 0.0)
+            entry["ci"] = [float(va - vb - z * s - (lb or 0.0)), float(va - vb + z * s + (la or 0.0))]
             entry["z"] = float((va - vb) / s) if s > 0 else (0.0 if va == vb else math.inf)
+            if k == "D":
+                entry["localisation"] = [la, lb]   # None: not told, not in the interval
         diffs[k] = entry
     tests = {}
     for k in DISTRIBUTIONS:

@@ -195,3 +195,49 @@ def test_a_node_history_with_a_folded_cell_is_a_corrupt_run(run_dir, tmp_path):
 def test_compare_refuses_sources_that_are_not_paths_or_mosaics():
     with pytest.raises(ParameterError, match="source 1"):
         compare(1, 2)
+
+
+def test_a_honeycomb_at_full_and_half_size_agrees_on_d_within_its_localisation(tmp_path):
+    """One rendered honeycomb (true D = 1; sides 24 px, 12 px at half size) at full and half size: the half
+    size's nodes are placed less well, so its D is lower by more than the bootstrap interval of the
+    difference allows; the difference's interval widened by each side's range D..D_upper (node errors only
+    lower D) holds 0."""
+    import cv2
+
+    from crackvision.render import render_mosaic
+
+    img, _ = render_mosaic(hexagon_lattice(domain=(0, 0, 480, 420), side=24.0), crack_width=4, blur=0.7,
+                           noise=0.02, rng=1)
+    img = np.clip(img * 255 if img.max() <= 1 else img, 0, 255).astype(np.uint8)
+    full, half = tmp_path / "full.png", tmp_path / "half.png"
+    cv2.imwrite(str(full), img)
+    cv2.imwrite(str(half), cv2.resize(img, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA))
+    d = compare(half, full, measure_kwargs=KW).pairs[0]["differences"]["D"]
+    la, lb = d["localisation"]
+    assert la > 0 and lb > 0                                # both sizes tell their nodes' error
+    s = (d["ci"][1] - la - d["ci"][0] - lb) / 2            # z · sqrt(se_a² + se_b²)
+    assert abs(d["difference"]) > s                        # the bootstrap interval alone misses 0
+    assert d["ci"][0] <= 0 <= d["ci"][1]
+
+
+def test_d_lowered_by_node_errors_is_matched_by_its_range(run_dir):
+    """A run's own snapshot with its D lowered by 0.05 (as node errors would) no longer matches its cycle
+    on D; given the range up to D_upper = its true D + 0.01, D counts as no difference and the cycle is
+    found again with χ² = 0."""
+    import dataclasses
+
+    from crackvision.compare import load_source, place_on_trajectory
+
+    k = 9
+    obs = load_source(run_dir / "snapshots" / f"cycle_{k:05d}.geojson", measure_kwargs=KW)
+    traj = load_source(run_dir, measure_kwargs=KW)
+    D = obs.values["D"]
+    lowered = dataclasses.replace(obs, values={**obs.values, "D": D - 0.05, "D_upper": D - 0.05})
+    p = place_on_trajectory(lowered, traj)
+    assert p["differences"]["D"]["difference"] < -0.01 and p["chi2"] > 1.0
+    ranged = dataclasses.replace(obs, values={**obs.values, "D": D - 0.05, "D_upper": D + 0.01, "node_sigma": 0.1})
+    p = place_on_trajectory(ranged, traj)
+    assert p["nearest_cycle"] == k and p["chi2"] == pytest.approx(0.0, abs=1e-18)
+    assert p["differences"]["D"]["difference"] == 0.0
+    assert p["uncertainty"]["per_metric"]["D"]["localisation"] == pytest.approx(0.06)
+    assert any("D is matched by the range" in n for n in p["notes"])
