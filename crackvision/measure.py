@@ -606,6 +606,10 @@ def format_summary(result: MeasureResult) -> str:
         if key == "D" and d.get("D_upper") is not None and d.get("node_sigma"):
             rows.append(f"  {'D_upper':<10} {d['D_upper']:>10.4g}   the error-free D lies between D and this: "
                         f"the nodes' localisation error is {d['node_sigma']:.3g} {d['units']} per axis")
+        elif key == "D" and result.kind == "photo" and d.get("D_upper") is None:
+            rows.append(f"  {'D_upper':<10} {'n/a':>10}   the nodes' localisation error is not told "
+                        + ("(the fast preset does not refine them)" if d.get("preset") == "fast" else
+                           "(too few nodes placed by three crack lines)") + ": node errors lower D by an unknown amount")
     j = d.get("junctions", {})
     rows.append(f"  {'cells':<10} {d['cells']:>10}   interior of {d['total_cells']}")
     res = d["resolution"]
