@@ -341,12 +341,20 @@ def _num(x):
     return float(x) if _finite(x) else None
 
 
-def _localisation(obs: Observation) -> float | None:
-    """D_upper − D of an observation: how far its nodes' localisation error may have lowered D; None if not told."""
-    d, up = obs.values.get("D"), obs.values.get("D_upper")
-    if not (_finite(d) and _finite(up)):
+#: The metrics that a photo's node localisation error shifts one way only (down), with the key of their
+#: error-free end: D (a bound) and λ (its second-order expectation); docs/metrics.md, "D_upper".
+LOCALISED = {"D": "D_upper", "lambda": "lambda_upper"}
+
+
+def _localisation(obs: Observation, key: str) -> float | None:
+    """How far the nodes' localisation error may have lowered metric `key` of an observation (its range's width,
+    0 for a metric it does not shift); None if not told."""
+    if key not in LOCALISED:
+        return 0.0
+    x, up = obs.values.get(key), obs.values.get(LOCALISED[key])
+    if not (_finite(x) and _finite(up)):
         return None
-    return max(float(up - d), 0.0)
+    return max(float(up - x), 0.0)
 
 
 @dataclass
@@ -517,10 +525,10 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
     m_k(T) and sd_seed,k(T) the mean and the spread between the members of an
     ensemble at the same T (the members interpolated onto one T grid), sys_k the
     half-range of the observation's metrics over presets and τ (`systematics`,
-    else 0). A photo's D, which its nodes' localisation error lowers, is matched by
-    its range D..D_upper: its term is the band's distance from that range
-    (``uncertainty.per_metric.D.localisation`` is D_upper − D, and
-    ``differences.D.difference`` that distance). For a single run the spread between seeds is unknown: the run's
+    else 0). A photo's D and λ, which its nodes' localisation error lowers, are
+    matched by their ranges D..D_upper and λ..lambda_upper: their terms are the
+    band's distance from the range (``uncertainty.per_metric[k].localisation`` is
+    the range's width, and ``differences[k].difference`` that distance). For a single run the spread between seeds is unknown: the run's
     own bootstrap standard error (of its final mosaic) stands in for it, and the
     result says so. The nearest T minimises χ²; the range is where
     χ²(T) ≤ χ²_min + 3.84. The position is ``before`` (the observation is at
@@ -602,15 +610,18 @@ class _Placement:
             sys = np.array([systematics["sys"].get(k, 0.0) for k in keys], dtype=float)
             notes.extend(systematics.get("notes", []))
         seed2 = np.where(np.isfinite(seed2), seed2, 0.0)
-        # node errors only lower D: any band value within D..D_upper fits it as well as D itself
-        loc = np.array([(_localisation(obs) or 0.0) if k == "D" else 0.0 for k in keys])
-        if "D" in keys and _localisation(obs) is None:
-            notes.append("D's node localisation error is not told (the fast preset, or too few nodes placed by "
-                         "three crack lines): node errors lower D, by an amount not included in its uncertainty")
-        if loc.any():
-            notes.append(f"D is matched by the range {obs.values['D']:.4g}..{obs.values['D_upper']:.4g}: the nodes' "
-                         f"localisation error of {obs.values['node_sigma']:.3g} {obs.units} lowers D by up to the "
-                         "range, so a band value within it counts as no difference")
+        # node errors only lower D and λ: any band value within their ranges fits as well as the values themselves
+        loc = np.array([_localisation(obs, k) or 0.0 for k in keys])
+        untold = [k for k in keys if _localisation(obs, k) is None]
+        if untold:
+            notes.append(f"the node localisation error is not told (the fast preset, or too few nodes placed by "
+                         f"three crack lines): node errors lower {' and '.join(untold)} by an amount not included in "
+                         "the uncertainty")
+        for k, width in zip(keys, loc):
+            if width > 0:
+                notes.append(f"{k} is matched by the range {obs.values[k]:.4g}..{obs.values[LOCALISED[k]]:.4g} "
+                             f"({LOCALISED[k]}): the nodes' localisation error of {obs.values['node_sigma']:.3g} "
+                             f"{obs.units} lowers {k}, so a band value within the range counts as no difference")
         return cls(obs=obs, traj=traj, band=band, keys=keys, se_obs=se_obs, se_run=se_run, seed2=seed2,
                    seeds_how=seeds_how, sys=sys, systematics=systematics, notes=notes, loc=loc)
 
@@ -711,10 +722,10 @@ class _Placement:
 def compare_observations(a: Observation, b: Observation, *, level: float = 0.95) -> dict:
     """Differences a − b with confidence intervals, and KS tests of the per-cell distributions.
 
-    The interval of a difference is ±z·sqrt(se_a² + se_b²) (n, v, D, λ); D's is
-    widened by each side's range D..D_upper (its nodes' localisation error only
-    lowers D: docs/metrics.md), down by b's and up by a's (``localisation``: the two
-    ranges, None where a photo's is not told).
+    The interval of a difference is ±z·sqrt(se_a² + se_b²) (n, v, D, λ); D's and
+    λ's are widened by each side's range D..D_upper and λ..lambda_upper (a photo's
+    node localisation error only lowers them: docs/metrics.md), down by b's and up
+    by a's (``localisation``: the two ranges, None where a photo's is not told).
     Distributions are compared with the two-sample Kolmogorov–Smirnov test
     (exact or asymptotic as scipy chooses; for the integer v_N it is
     conservative). ``consistent`` holds when no test rejects at 5 % after a
@@ -739,11 +750,11 @@ def compare_observations(a: Observation, b: Observation, *, level: float = 0.95)
         sa, sb = a.se.get(k), b.se.get(k)
         if _finite(sa) and _finite(sb):
             s = math.hypot(sa, sb)
-            # node errors only lower D: the error-free difference lies within −(b's range) .. +(a's range) of it
-            la, lb = (_localisation(a), _localisation(b)) if k == "D" else (0.0, 0.0)
+            # node errors only lower D and λ: the error-free difference lies within −(b's range) .. +(a's range)
+            la, lb = _localisation(a, k), _localisation(b, k)
             entry["ci"] = [float(va - vb - z * s - (lb or 0.0)), float(va - vb + z * s + (la or 0.0))]
             entry["z"] = float((va - vb) / s) if s > 0 else (0.0 if va == vb else math.inf)
-            if k == "D":
+            if k in LOCALISED:
                 entry["localisation"] = [la, lb]   # None: not told, not in the interval
         diffs[k] = entry
     tests = {}

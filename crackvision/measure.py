@@ -606,6 +606,9 @@ def format_summary(result: MeasureResult) -> str:
         if key == "D" and d.get("D_upper") is not None and d.get("node_sigma"):
             rows.append(f"  {'D_upper':<10} {d['D_upper']:>10.4g}   the error-free D lies between D and this: "
                         f"the nodes' localisation error is {d['node_sigma']:.3g} {d['units']} per axis")
+        if key == "lambda" and d.get("lambda_upper") is not None and d.get("node_sigma"):
+            rows.append(f"  {'lambda_up':<10} {d['lambda_upper']:>10.4g}   lambda less the expected shift from the "
+                        "nodes' error: where the error-free lambda is expected")
         elif key == "D" and result.kind == "photo" and d.get("D_upper") is None:
             rows.append(f"  {'D_upper':<10} {'n/a':>10}   the nodes' localisation error is not told "
                         + ("(the fast preset does not refine them)" if d.get("preset") == "fast" else

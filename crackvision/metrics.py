@@ -40,6 +40,7 @@ __all__ = [
     "cell_regularity",
     "cell_regularity_bound",
     "cell_roundness",
+    "cell_roundness_bias",
     "junction_types",
     "junction_angles",
     "junction_angle_histogram",
@@ -256,6 +257,56 @@ def cell_roundness(mosaic: Mosaic) -> np.ndarray:
     """(F,) λ_N = 4π A / l² of each cell's chord polygon (1 for a circle, π/4 for a square)."""
     _check_mosaic(mosaic, 'cell_roundness')
     return 4.0 * np.pi * mosaic.cell_areas / mosaic.cell_perimeters**2
+
+
+def cell_roundness_bias(mosaic: Mosaic, node_sigma: float) -> np.ndarray:
+    """(F,) the expected shift of each cell's λ_N from node errors of `node_sigma` per axis (second order; ≤ 0 mostly).
+
+    For independent errors of variance σ² in every node coordinate the mean shift of
+    a smooth function of the nodes is σ²/2 times its Laplacian, to second order in
+    σ over the edge lengths. For λ = 4πA/P² the area's Laplacian is 0 (the shoelace
+    sum is linear in each coordinate), the perimeter's is Σ 2/l over the edges, and
+
+        Δλ = 4π (−4 ∇A·∇P / P³ − 2 A ΔP / P³ + 6 A |∇P|² / P⁴),
+
+    with ∇ᵢP = u_{i−1} − u_i (the unit vectors of the edges into and out of node i)
+    and ∇ᵢA half the vector from its previous to its next node turned outwards. Node
+    errors lengthen the perimeter on average, so they lower λ: its error-free value
+    is expected at λ_N less this shift. σ = 0 gives 0.
+
+    Examples
+    --------
+    A unit square's λ = π/4 falls by σ²/2 · Δλ, with ∇A·∇P = 4 · (√2/2 · √2),
+    |∇P|² = 4 · 2 and ΔP = 4 · 2: Δλ = 4π (−4·4/64 − 2·8/64 + 6·8/256) = −5π/4.
+
+    >>> from crackvision.synth import square_lattice
+    >>> m = square_lattice(3, 3)
+    >>> bool(np.allclose(cell_roundness_bias(m, 0.01), 0.5 * 0.01**2 * -5 * np.pi / 4))
+    True
+    """
+    _check_mosaic(mosaic, 'cell_roundness_bias')
+    sigma = float(node_sigma)
+    if not (np.isfinite(sigma) and sigma >= 0):
+        raise ParameterError(f"node_sigma must be a finite length >= 0 (mosaic units), got {node_sigma!r}")
+    if sigma == 0:
+        return np.zeros(mosaic.n_cells)
+    nodes, ring, nxt = mosaic.nodes, mosaic.cell_nodes, mosaic.ring_next
+    prev = np.empty(len(nxt), np.int64)
+    prev[nxt] = np.arange(len(nxt))
+    offsets = mosaic.cell_offsets[:-1]
+    vec = mosaic.edge_vectors
+    length = np.maximum(np.hypot(vec[:, 0], vec[:, 1]), np.finfo(float).tiny)
+    unit = vec / length[:, None]
+    grad_p = unit[prev] - unit
+    after, before = nodes[ring[nxt]], nodes[ring[prev]]
+    turn = np.sign(mosaic.cell_signed_areas)[mosaic.corner_cell]
+    grad_a = 0.5 * turn[:, None] * np.column_stack([after[:, 1] - before[:, 1], before[:, 0] - after[:, 0]])
+    area, perim = mosaic.cell_areas, mosaic.cell_perimeters
+    dot = np.add.reduceat((grad_a * grad_p).sum(axis=1), offsets)
+    grad_p2 = np.add.reduceat((grad_p * grad_p).sum(axis=1), offsets)
+    lap_p = np.add.reduceat(2.0 / length, offsets)
+    lap = 4.0 * np.pi * (-4.0 * dot / perim**3 - 2.0 * area * lap_p / perim**3 + 6.0 * area * grad_p2 / perim**4)
+    return 0.5 * sigma**2 * lap
 
 
 def junction_types(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
@@ -883,6 +934,7 @@ class MosaicMetrics:
     d_H_window: str | None = None
     resolution: Resolved | None = None
     D_upper: float = float("nan")
+    lambda_upper: float = float("nan")
     node_sigma: float = 0.0
     extra: dict = field(default_factory=dict)
 
@@ -963,7 +1015,9 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
         The nodes' localisation error per axis, mosaic units (default 0: exact
         nodes; NaN: not known). It gives ``D_upper``, the mean of
         :func:`cell_regularity_bound`: node errors only lower D, so the error-free
-        D lies between D and D_upper (NaN when `node_sigma` is NaN).
+        D lies between D and D_upper; and ``lambda_upper``, λ less the mean of
+        :func:`cell_roundness_bias`, where the error-free λ is expected (both NaN
+        when `node_sigma` is NaN).
 
     Raises
     ------
@@ -997,7 +1051,10 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
     n = float(nk[inner_nodes].mean()) if inner_nodes.any() else float("nan")
     v, D, lam = float(vN[inner].mean()), float(DN[inner].mean()), float(lamN[inner].mean())
     sigma = float(node_sigma)
-    D_upper = float(cell_regularity_bound(mosaic, sigma, tau=tau)[inner].mean()) if np.isfinite(sigma) else float("nan")
+    D_upper = lam_upper = float("nan")
+    if np.isfinite(sigma):
+        D_upper = float(cell_regularity_bound(mosaic, sigma, tau=tau)[inner].mean())
+        lam_upper = lam - float(cell_roundness_bias(mosaic, sigma)[inner].mean())
     if inner_nodes.any():
         emptiness = delaunay_emptiness(mosaic, eps_p=eps_p)
         p, n_tri = emptiness.p, emptiness.n_triangles
@@ -1037,7 +1094,7 @@ def compute_metrics(mosaic: Mosaic, *, tau: float = DEFAULT_TAU, r_min: float = 
         epsilon=eps_in, epsilon_hat=eps_hat, angle_counts=counts, angle_bin_edges=edges,
         ci=ci, se=se, params=params, units=mosaic.units, total_cells=mosaic.n_cells, triangles=n_tri,
         d_M=d_M, d_M_rel=d_M_rel, d_H_at=d_H_at, d_H_window=window, resolution=resolved,
-        D_upper=D_upper, node_sigma=sigma,
+        D_upper=D_upper, lambda_upper=lam_upper, node_sigma=sigma,
     )
 
 

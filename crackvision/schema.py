@@ -127,6 +127,8 @@ MOSAIC = _fields(
           trajectory=False),
     Field("D_upper", "dimensionless", "the largest D the nodes' localisation error allows: the error-free D lies "
                                       "between D and D_upper", trajectory=False),
+    Field("lambda_upper", "dimensionless", "lambda less the expected shift from the nodes' localisation error "
+                                           "(second order): where the error-free lambda is expected", trajectory=False),
 )
 
 #: What a simulation records at every cycle beside :data:`MOSAIC` (``total_cells`` is in both: recorded
@@ -145,7 +147,7 @@ RUN = _fields(
 TRAJECTORY_KEYS = tuple(RUN) + tuple(k for k, f in MOSAIC.items() if f.trajectory and k not in RUN)
 #: The metrics of compare's observations.
 OBSERVATION_KEYS = ("n", "v", "D", "lambda", "p", "d_H", "d_H_rel", "d_M", "d_M_rel", "epsilon_hat", "cells",
-                    "node_sigma", "D_upper")
+                    "node_sigma", "D_upper", "lambda_upper")
 
 #: One row per cell (:func:`crackvision.metrics.cell_table`): the per-cell CSV and the GeoJSON cell properties.
 CELL = _fields(

@@ -201,7 +201,7 @@ def test_a_honeycomb_at_full_and_half_size_agrees_on_d_within_its_localisation(t
     """One rendered honeycomb (true D = 1; sides 24 px, 12 px at half size) at full and half size: the half
     size's nodes are placed less well, so its D is lower by more than the bootstrap interval of the
     difference allows; the difference's interval widened by each side's range D..D_upper (node errors only
-    lower D) holds 0."""
+    lower D) holds 0, and so does λ's, widened by its ranges λ..lambda_upper."""
     import cv2
 
     from crackvision.render import render_mosaic
@@ -212,7 +212,10 @@ def test_a_honeycomb_at_full_and_half_size_agrees_on_d_within_its_localisation(t
     full, half = tmp_path / "full.png", tmp_path / "half.png"
     cv2.imwrite(str(full), img)
     cv2.imwrite(str(half), cv2.resize(img, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA))
-    d = compare(half, full, measure_kwargs=KW).pairs[0]["differences"]["D"]
+    diffs = compare(half, full, measure_kwargs=KW).pairs[0]["differences"]
+    lam = diffs["lambda"]
+    assert abs(lam["z"]) > 1.96 and lam["ci"][0] <= 0 <= lam["ci"][1] and all(x > 0 for x in lam["localisation"])
+    d = diffs["D"]
     la, lb = d["localisation"]
     assert la > 0 and lb > 0                                # both sizes tell their nodes' error
     s = (d["ci"][1] - la - d["ci"][0] - lb) / 2            # z · sqrt(se_a² + se_b²)

@@ -533,13 +533,14 @@ def _comb_scene():
     centres = [((i + 0.5 * (j % 2)) * spacing, j * spacing * SQ3 / 2) for j in range(nx + 1) for i in range(-1, nx + 2)]
     nodes = np.array([(x + R * np.cos(a), y + R * np.sin(a)) for x, y in centres for a in ang])
     m, info = extract_mosaic(img, scene="packing")
-    return m, info, nodes, 1.0
+    return m, info, nodes, 1.0, np.pi * SQ3 / 6
 
 
 def _rendered_scene(mosaic, crack_width):
     img, truth = render_mosaic(mosaic, crack_width=crack_width)
     m, info = extract_mosaic(img)
-    return m, info, np.asarray(truth.nodes), compute_metrics(truth, r_min=info["r_min"], n_boot=0).D
+    t = compute_metrics(truth, r_min=info["r_min"], n_boot=0)
+    return m, info, np.asarray(truth.nodes), t.D, t.lambda_
 
 
 @pytest.mark.parametrize("scene", [
@@ -553,11 +554,13 @@ def test_node_localisation_is_told_and_bounds_d(scene):
     distance per axis of the interior nodes from the true ones (their mean offset removed). The true D (of
     the drawn mosaic at the photo's r_min) lies within [D − 2 se, D_upper + 2 se + 0.01] (the 0.01: the
     bound is exceeded by 1-3 % of the cells, test_metrics); on the honeycomb and the comb (true D = 1) the
-    bootstrap interval of D alone misses it.
+    bootstrap interval of D alone misses it. The true λ lies between λ and twice the stated shift of λ
+    above it (lambda_upper − λ, the second-order effect of the stated node error), within 2 se: the
+    bootstrap interval alone misses it on the honeycomb (λ 5e-6 low, se 2e-7).
     """
     from scipy.spatial import cKDTree
 
-    m, info, truth_nodes, true_D = scene()
+    m, info, truth_nodes, true_D, true_lambda = scene()
     nodes = np.asarray(m.nodes)[m.interior_nodes]
     _, k = cKDTree(truth_nodes).query(nodes)
     err = nodes - truth_nodes[k]
@@ -568,3 +571,6 @@ def test_node_localisation_is_told_and_bounds_d(scene):
     assert r.D - 2 * se <= true_D <= r.D_upper + 2 * se + 0.01
     if true_D == pytest.approx(1.0):
         assert r.D + 2 * se < true_D
+    # λ: the true value lies between λ and twice the stated shift above it (within 2 se)
+    se = r.se["lambda"]
+    assert r.lambda_ - 2 * se <= true_lambda <= 2 * r.lambda_upper - r.lambda_ + 2 * se

@@ -78,16 +78,18 @@ def test_summary_table(photos, capsys):
 
 
 def test_d_upper_is_stated_or_said_to_be_unknown(photos, capsys):
-    """Balanced refines the nodes and states their error and D_upper (≥ D; the hexagons' true D is 1); fast
-    does not refine them, and its JSON and summary say that D's bias is not told."""
+    """Balanced refines the nodes and states their error, D_upper (≥ D; the hexagons' true D is 1) and
+    lambda_upper (> λ: node errors lengthen the perimeter); fast does not refine them, and its JSON and
+    summary say that D's bias is not told."""
     assert run(["measure", str(photos / "hex.png"), "--json", "--n-boot", "0"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["node_sigma"] > 0 and d["D"] <= d["D_upper"] <= 1.0
+    assert d["node_sigma"] > 0 and d["D"] <= d["D_upper"] <= 1.0 and d["lambda_upper"] > d["lambda"]
     assert run(["measure", str(photos / "hex.png"), "--n-boot", "0"]) == 0
-    assert "the error-free D lies between D and this" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "the error-free D lies between D and this" in out and "lambda_up" in out
     assert run(["measure", str(photos / "hex.png"), "--json", "--n-boot", "0", "--preset", "fast"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["node_sigma"] is None and d["D_upper"] is None
+    assert d["node_sigma"] is None and d["D_upper"] is None and d["lambda_upper"] is None
     assert run(["measure", str(photos / "hex.png"), "--n-boot", "0", "--preset", "fast"]) == 0
     assert "not told (the fast preset does not refine them)" in capsys.readouterr().out
 

@@ -417,3 +417,32 @@ def test_d_upper_without_node_errors():
         M.compute_metrics(m, n_boot=0, node_sigma=-0.1)
     with pytest.raises(ParameterError, match="node_sigma"):
         M.cell_regularity_bound(m, float("inf"))
+
+
+@pytest.mark.parametrize("make", [lambda: synth.hexagon_lattice(12, 12), lambda: synth.square_lattice(12, 12),
+                                  lambda: synth.poisson_voronoi(300, size=17.0, rng=3)],
+                         ids=["hexagons", "squares", "poisson-voronoi"])
+@pytest.mark.parametrize("sigma", [0.02, 0.05])
+def test_lambda_shift_from_node_errors_is_predicted(make, sigma):
+    """Every node off the frame moved by a normal error of σ per axis (cells about 1 across), 20 draws: λ falls
+    by the mean of cell_roundness_bias to within 15 % (second order in σ over the edges: Poisson-Voronoi's
+    short edges take most of it), computed on the moved mosaic as a photo's must be, and on the lattices
+    also on the error-free one; lambda_upper adds it back."""
+    m = make()
+    inner = m.interior
+    free = ~np.asarray(m.node_on_boundary)
+    lam0 = M.cell_roundness(m)[inner].mean()
+    shifts, told = [], []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        nodes = np.array(m.nodes, float)
+        nodes[free] += rng.normal(0.0, sigma, (int(free.sum()), 2))
+        moved = m.with_nodes(nodes)
+        shifts.append(M.cell_roundness(moved)[inner].mean() - lam0)
+        told.append(M.cell_roundness_bias(moved, sigma)[inner].mean())
+    assert np.mean(shifts) < 0
+    if np.allclose(M.cell_regularity(m)[inner], 1.0):   # the lattices
+        assert M.cell_roundness_bias(m, sigma)[inner].mean() == pytest.approx(np.mean(shifts), rel=0.15)
+    assert np.mean(told) == pytest.approx(np.mean(shifts), rel=0.15)
+    r = M.compute_metrics(moved, n_boot=0, node_sigma=sigma)
+    assert r.lambda_upper == pytest.approx(r.lambda_ - told[-1])

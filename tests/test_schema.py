@@ -28,7 +28,7 @@ PX_UNITS = {
     "d_M_rel": "1", "cells": "count", "d_H_error_bound": "px", "interior_nodes": "count", "total_cells": "count",
     "triangles": "count", "T_junctions": "count", "Y_junctions": "count", "X_junctions": "count",
     "T_fraction": "1", "Y_fraction": "1", "X_fraction": "1", "crack_length": "px", "E": "px",
-    "epsilon": "px4", "epsilon_hat": "1", "node_sigma": "px", "D_upper": "1",
+    "epsilon": "px4", "epsilon_hat": "1", "node_sigma": "px", "D_upper": "1", "lambda_upper": "1",
 }
 RUN_PX_UNITS = {"cycle": "count", "T": "1", "max_displacement": "px", "max_change": "px", "residual": "1",
                 "total_cells": "count", "t2_events": "count"}
