@@ -342,7 +342,7 @@ def _num(x):
 
 
 #: The metrics that a photo's node localisation error shifts one way only (down), with the key of their
-#: error-free end: D (a bound) and λ (its second-order expectation); docs/metrics.md, "D_upper".
+#: error-free end: D (a bound) and λ (its second-order expectation); docs/metrics.md, "D_upper and lambda_upper".
 LOCALISED = {"D": "D_upper", "lambda": "lambda_upper"}
 
 
@@ -528,8 +528,8 @@ def place_on_trajectory(obs: Observation, traj: Trajectory, *, systematics: dict
     else 0). A photo's D and λ, which its nodes' localisation error lowers, are
     matched by their ranges D..D_upper and λ..lambda_upper: their terms are the
     band's distance from the range (``uncertainty.per_metric[k].localisation`` is
-    the range's width, and ``differences[k].difference`` that distance). For a single run the spread between seeds is unknown: the run's
-    own bootstrap standard error (of its final mosaic) stands in for it, and the
+    the range's width, and ``differences[k].difference`` that distance). For a
+    single run the spread between seeds is unknown: the run's own bootstrap standard error (of its final mosaic) stands in for it, and the
     result says so. The nearest T minimises χ²; the range is where
     χ²(T) ≤ χ²_min + 3.84. The position is ``before`` (the observation is at
     the band's first T and further back along the direction of travel there),
@@ -632,10 +632,10 @@ class _Placement:
 
     @property
     def x(self) -> np.ndarray:
-        return np.array([self.obs.values[k] for k in self.keys], dtype=float) + self.loc / 2
+        return np.array([self.obs.values[k] for k in self.keys], dtype=float)
 
     def residuals(self) -> np.ndarray:
-        """(G, K): the observation less the band; for D, the distance from the band to its range D..D_upper."""
+        """(G, K): the observation less the band; for D and λ, the distance from the band to their ranges."""
         r = self.x - self.M
         return np.where(r < 0, np.minimum(r + self.loc, 0.0), r)
 

@@ -244,3 +244,8 @@ def test_d_lowered_by_node_errors_is_matched_by_its_range(run_dir):
     assert p["differences"]["D"]["difference"] == 0.0
     assert p["uncertainty"]["per_metric"]["D"]["localisation"] == pytest.approx(0.06)
     assert any("D is matched by the range" in n for n in p["notes"])
+    short = dataclasses.replace(obs, values={**obs.values, "D": D - 0.05, "D_upper": D - 0.01, "node_sigma": 0.1})
+    d = place_on_trajectory(short, traj)["differences"]["D"]   # the range starts at D and ends at D_upper
+    assert d["observation"] == D - 0.05
+    assert d["difference"] == pytest.approx(D - 0.05 - d["run"] if d["run"] <= D - 0.05 else
+                                            min(D - 0.01 - d["run"], 0.0))
