@@ -188,6 +188,20 @@ def cell_regularity(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
     return 1.0 / (1.0 + np.add.reduceat(dev, mosaic.cell_offsets[:-1]))
 
 
+def _node_sigma(node_sigma) -> float:
+    """`node_sigma` as a float if it is a finite length >= 0; else a ParameterError."""
+    if not (_is_real(node_sigma) and np.isfinite(node_sigma) and node_sigma >= 0):
+        raise ParameterError(f"node_sigma must be a finite length >= 0 (mosaic units), got {node_sigma!r}")
+    return float(node_sigma)
+
+
+def _ring_prev(mosaic: Mosaic) -> np.ndarray:
+    """(K,) flat index of the previous entry of each ring entry's ring."""
+    prev = np.empty(len(mosaic.ring_next), np.int64)
+    prev[mosaic.ring_next] = np.arange(len(prev))
+    return prev
+
+
 #: Standard deviations of a cell's summed angle errors that :func:`cell_regularity_bound` allows beyond their mean.
 BOUND_SDS = 3.0
 
@@ -226,9 +240,7 @@ def cell_regularity_bound(mosaic: Mosaic, node_sigma: float, *, tau: float = DEF
     True
     """
     _check_mosaic(mosaic, 'cell_regularity_bound')
-    sigma = float(node_sigma)
-    if not (np.isfinite(sigma) and sigma >= 0):
-        raise ParameterError(f"node_sigma must be a finite length >= 0 (mosaic units), got {node_sigma!r}")
+    sigma = _node_sigma(node_sigma)
     if sigma == 0:
         return cell_regularity(mosaic, tau=tau)
     corner = corner_mask(mosaic, tau=tau)
@@ -237,8 +249,7 @@ def cell_regularity_bound(mosaic: Mosaic, node_sigma: float, *, tau: float = DEF
     theta = mosaic.corner_angles
     dev = np.where(corner, np.abs(theta - ideal[mosaic.corner_cell]), 0.0)
     vec = mosaic.edge_vectors
-    prev = np.empty(len(vec), np.int64)
-    prev[mosaic.ring_next] = np.arange(len(vec))
+    prev = _ring_prev(mosaic)
     tiny = np.finfo(float).tiny
     l1 = np.maximum(np.hypot(vec[:, 0], vec[:, 1]), tiny)
     l2 = l1[prev]
@@ -285,14 +296,11 @@ def cell_roundness_bias(mosaic: Mosaic, node_sigma: float) -> np.ndarray:
     True
     """
     _check_mosaic(mosaic, 'cell_roundness_bias')
-    sigma = float(node_sigma)
-    if not (np.isfinite(sigma) and sigma >= 0):
-        raise ParameterError(f"node_sigma must be a finite length >= 0 (mosaic units), got {node_sigma!r}")
+    sigma = _node_sigma(node_sigma)
     if sigma == 0:
         return np.zeros(mosaic.n_cells)
     nodes, ring, nxt = mosaic.nodes, mosaic.cell_nodes, mosaic.ring_next
-    prev = np.empty(len(nxt), np.int64)
-    prev[nxt] = np.arange(len(nxt))
+    prev = _ring_prev(mosaic)
     offsets = mosaic.cell_offsets[:-1]
     vec = mosaic.edge_vectors
     length = np.maximum(np.hypot(vec[:, 0], vec[:, 1]), np.finfo(float).tiny)

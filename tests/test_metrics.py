@@ -417,6 +417,10 @@ def test_d_upper_without_node_errors():
         M.compute_metrics(m, n_boot=0, node_sigma=-0.1)
     with pytest.raises(ParameterError, match="node_sigma"):
         M.cell_regularity_bound(m, float("inf"))
+    with pytest.raises(ParameterError, match="node_sigma"):
+        M.cell_roundness_bias(m, "0.1")
+    with pytest.raises(ParameterError, match="node_sigma"):
+        M.compute_metrics(m, n_boot=0, node_sigma="0.1")
 
 
 @pytest.mark.parametrize("make", [lambda: synth.hexagon_lattice(12, 12), lambda: synth.square_lattice(12, 12),
