@@ -86,8 +86,11 @@ def _em(x: np.ndarray, w: np.ndarray, split: float) -> tuple[float, np.ndarray, 
                 * np.exp(-0.5 * ((x - mean[:, None]) / spread[:, None]) ** 2))
         total = np.maximum(dens.sum(axis=0), 1e-300)
         r = dens / total
-        # EM never lowers the likelihood: stop when it no longer rises
-        new = float(w @ np.log(total))
+        # EM never lowers the likelihood: stop when it no longer rises. A sum, not `w @ ...`: OpenBLAS
+        # splits dot products of more than 10,000 values over threads, whose start-up took 1-8 ms per
+        # call on a busy 2-core machine (3 s for the 13,000 edges of a 12 MP scene) and whose
+        # rounding depends on the number of threads
+        new = float(np.sum(w * np.log(total)))
         if new - loglik < _TOLERANCE:
             loglik = new
             break
