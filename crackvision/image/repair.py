@@ -131,7 +131,10 @@ def drop_spikes(flat: np.ndarray, sizes: np.ndarray) -> tuple[np.ndarray, np.nda
     ([2, 0, 3], [3])
     """
     starts = np.concatenate([[0], np.cumsum(sizes)])
-    repeats = [k for k in range(len(sizes)) if len(np.unique(flat[starts[k]:starts[k + 1]])) < sizes[k]]
+    # the rings that visit a node twice: equal neighbours among their sorted (ring, node) keys
+    span = int(flat.max()) + 1 if len(flat) else 1
+    keys = np.sort(np.repeat(np.arange(len(sizes), dtype=np.int64), sizes) * span + flat)
+    repeats = np.unique(keys[1:][keys[1:] == keys[:-1]] // span).tolist()
     if not repeats:
         return flat, sizes
     rings = [flat[starts[k]:starts[k + 1]].tolist() for k in range(len(sizes))]
