@@ -53,7 +53,7 @@ def _touching_frame(labels: np.ndarray) -> np.ndarray:
     lp = np.pad(labels, 1)
     border = np.zeros(int(labels.max()) + 1, bool)
     edge0 = (lp[1:-1, :-2] == 0) | (lp[1:-1, 2:] == 0) | (lp[:-2, 1:-1] == 0) | (lp[2:, 1:-1] == 0)
-    border[np.unique(labels[edge0])] = True
+    border[labels[edge0]] = True
     return border
 
 

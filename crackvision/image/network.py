@@ -973,8 +973,7 @@ def merge_cells_across(labels: np.ndarray, cell_labels: np.ndarray, edge_cells: 
     g = sparse.coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
     _, comp = csgraph.connected_components(g, directed=False)
     # renumber 1..k in order of first appearance, keeping 0 outside
-    present = np.zeros(n, bool)
-    present[np.unique(labels)] = True
+    present = np.bincount(labels.ravel(), minlength=n) > 0
     present[0] = False
     roots = np.unique(comp[present])
     new_id = np.zeros(comp.max() + 1, np.int32)

@@ -182,7 +182,7 @@ def ridge_mask(strength: np.ndarray, *, low: float, high: float) -> np.ndarray:
     weak = (strength > low).astype(np.uint8)
     n, lab = cv2.connectedComponents(weak, connectivity=8)
     strong = np.zeros(n, bool)
-    strong[np.unique(lab[strength > high])] = True
+    strong[lab[strength > high]] = True
     strong[0] = False
     return strong[lab]
 

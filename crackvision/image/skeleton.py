@@ -252,7 +252,7 @@ def count_closed_cells(part: CellPartition) -> tuple[int, float]:
     lab = np.pad(part.labels, 1)
     near0 = (lab[1:-1, :-2] == 0) | (lab[1:-1, 2:] == 0) | (lab[:-2, 1:-1] == 0) | (lab[2:, 1:-1] == 0)
     touching = np.zeros(part.n_cells + 1, bool)
-    touching[np.unique(part.labels[near0])] = True
+    touching[part.labels[near0]] = True
     closed = ~touching[1:]
     area = float(part.ground_areas[closed].sum()) if part.ground_areas is not None else float("nan")
     return int(closed.sum()), area
