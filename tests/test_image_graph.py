@@ -388,6 +388,42 @@ def test_upper_decile_is_numpys_90th_percentile(n):
         assert got.dtype == want.dtype and np.array_equal(got, want)
 
 
+
+@pytest.mark.parametrize("n", [1, 7, 65536, 65537])
+def test_group_order_is_numpys_lexsort(n):
+    """The order by group then value is lexsort's, ties of equal values in their input order
+    (the 16-bit radix sort of the groups up to 65536 groups, a stable sort above)."""
+    from crackvision.image.network import _group_median, _group_order
+
+    rng = np.random.default_rng(n)
+    for ties in (False, True):
+        group = rng.integers(0, n, 5000)
+        values = rng.integers(0, 4, 5000).astype(float) if ties else rng.random(5000)
+        assert np.array_equal(_group_order(values, group, n), np.lexsort((values, group)))
+    # medians per group, against numpy's median of each group
+    group, values = rng.integers(0, min(n, 50), 2000), rng.random(2000)
+    values[::7] = np.nan
+    med = _group_median(values, group, min(n, 50))
+    for k in range(min(n, 50)):
+        v = values[(group == k) & np.isfinite(values)]
+        assert (np.isnan(med[k]) and len(v) == 0) or med[k] == np.median(v)
+
+
+def test_drop_spikes_changes_only_the_rings_that_visit_a_node_twice():
+    from crackvision.image.repair import drop_spikes
+
+    # rings: a square, a spike 0-1-0 at the base of ring 1, a ring visiting node 5 twice
+    # without a spike (5, 6, 5, 7, 8 -> the spike 6 goes), a triangle
+    rings = [[0, 1, 2, 3], [4, 0, 1, 0, 3], [5, 6, 5, 7, 8], [9, 10, 11]]
+    flat, sizes = np.concatenate(rings), np.array([len(r) for r in rings])
+    out, out_sizes = drop_spikes(flat, sizes)
+    assert out_sizes.tolist() == [4, 3, 3, 3]
+    assert out.tolist() == [0, 1, 2, 3, 4, 0, 3, 5, 7, 8, 9, 10, 11]
+    # no ring visits a node twice: the arrays come back as they are
+    same, same_sizes = drop_spikes(np.concatenate([rings[0], rings[3]]), np.array([4, 3]))
+    assert same.tolist() == [0, 1, 2, 3, 9, 10, 11] and same_sizes.tolist() == [4, 3]
+
+
 def test_through_pairs_at_an_x_a_t_a_y_and_two_bends():
     """Edges continuing each other straight through a node pair up; at a T the third edge is the stem."""
     from types import SimpleNamespace
