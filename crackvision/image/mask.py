@@ -411,7 +411,8 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
     m0 = u8 < t
     if roi is not None:
         m0 &= roi
-    m0, w0, _, _ = _despeckle(m0)
+    first = _despeckle(m0)
+    m0, w0 = first[0], first[1]
     # noise relative to the crack contrast
     hist_in = np.bincount(u8[m0], minlength=256)
     hist_out = hist_all - hist_in
@@ -444,15 +445,20 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
         stages["tophat"] = (f"run (Otsu effectiveness {eta:.3f}; black top-hat {k} px = 2w + 1, "
                             + ("hysteresis threshold at 0.7 and 1 x Otsu)" if grown <= 1.5 else
                                f"Otsu threshold: hysteresis would grow the mask {grown:.1f}x)"))
-    else:
-        if "run" in stages["denoise"]:
-            u8 = _to_u8(g)
-            t, eta = _otsu(u8, roi)
+    elif "run" in stages["denoise"]:
+        u8 = _to_u8(g)
+        t, eta = _otsu(u8, roi)
         mask = u8 < t
         stages["tophat"] = f"skipped: Otsu effectiveness {eta:.3f} (clean bimodal scene)"
-    if roi is not None:
-        mask &= roi
-    mask, w, n_specks, floor = _despeckle(mask)
+    else:
+        mask = None   # the first Otsu mask, despeckled above
+        stages["tophat"] = f"skipped: Otsu effectiveness {eta:.3f} (clean bimodal scene)"
+    if mask is None:
+        mask, w, n_specks, floor = first
+    else:
+        if roi is not None:
+            mask &= roi
+        mask, w, n_specks, floor = _despeckle(mask)
     stages["specks"] = f"run (removed {n_specks} specks < (2w)^2 = {floor:.0f} px)" if n_specks \
         else "skipped: no specks"
     if not mask.any():
