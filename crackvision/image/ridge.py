@@ -143,7 +143,9 @@ def ridge_response(dark: np.ndarray, crack_width: float, *, contrast: float,
         r, c2, s2 = _hessian_line(g, s, buf)
         better = cv2.compare(r, best, cv2.CMP_GT)   # 255 where this scale responds more
         cv2.copyTo(r, better, best)
-        at[better > 0] = s
+        level = buf[4]   # a work array free until the next scale: σ where this scale responds more
+        level.fill(s)
+        cv2.copyTo(level, better, at)
         cv2.copyTo(c2, better, cos2)
         cv2.copyTo(s2, better, sin2)
     c = float(contrast) if contrast > 0 else 1.0
