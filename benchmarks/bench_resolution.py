@@ -7,8 +7,11 @@ and synthetic) through the balanced preset as it is and downsampled by 2
 (cv2.INTER_AREA), and prints the differences, the interior cell counts and the crack
 widths measured (at half resolution, times 2), and whether each difference lies within
 the two measurements' confidence intervals (|Δ| ≤ 2 √(se₁² + se₂²), the standard
-errors from 300 bootstrap resamples). A photo that cannot be measured at both sizes
-says why.
+errors from 300 bootstrap resamples), and whether they agree with D's and λ's node
+localisation ranges (D to D_upper, the largest D the nodes' stated localisation error
+allows; λ to lambda_upper, where the error-free λ is expected): one error-free value
+can lie in both sizes' ranges, widened by the same 2 √(se₁² + se₂²). A photo that
+cannot be measured at both sizes says why.
 
 A second table runs every photo through each preset (fast, balanced, accurate) at
 its own size, with the working scale and whether the crack mask ran the black
@@ -57,11 +60,28 @@ def measured(img_or_path, **kw):
         m, info = extract_mosaic(img_or_path, **kw)
     except CrackvisionError as exc:
         return None, None, str(exc).split(": ", 1)[-1]
-    r = compute_metrics(m, r_min=info["r_min"], n_boot=300, rng=0)
+    r = compute_metrics(m, r_min=info["r_min"], n_boot=300, rng=0, node_sigma=info["node_sigma"])
     d = r.to_dict()
     se = {k: (None if k not in d.get("ci", {}) or d["ci"][k][0] is None
               else (d["ci"][k][1] - d["ci"][k][0]) / (2 * 1.96)) for k in KEYS}
+    info = {**info, "D_upper": d["D_upper"], "lambda_upper": d["lambda_upper"]}
     return metrics(m, info["r_min"]), se, info
+
+
+def with_ranges(d, a, sa, ia, b, sb, ib) -> str:
+    """Whether the two sizes agree with D's and λ's node localisation ranges: n and v within 2 √(se₁² + se₂²);
+    D and λ where one error-free value can lie in both ranges (D to D_upper, λ to lambda_upper) so widened."""
+    if any(x[k] is None for x in (sa, sb) for k in KEYS) or any(
+            i[u] is None for i in (ia, ib) for u in ("D_upper", "lambda_upper")):
+        return "– (a node error not told)"
+    ok = True
+    for k in KEYS:
+        s = 2 * np.hypot(sa[k], sb[k])
+        up = {"D": "D_upper", "lambda": "lambda_upper"}.get(k)
+        lo, hi = (d[k] - s, d[k] + s) if up is None else (b[k] - ia[up] - s, ib[up] - a[k] + s)
+        ok &= lo <= 0 <= hi
+    return (f"{'yes' if ok else 'no'} (D {a['D']:.3f}–{ia['D_upper']:.3f} / {b['D']:.3f}–{ib['D_upper']:.3f}; "
+            f"σ {ia['node_sigma_px']:.2f} / {2 * ib['node_sigma_px']:.2f} px)")
 
 
 def compared(path: str, half: np.ndarray) -> dict | None:
@@ -87,8 +107,10 @@ def main() -> None:
           "Balanced preset; half = cv2.resize(..., fx=0.5, fy=0.5, INTER_AREA).\n")
     print("| photo | pixels | Δn | Δv | ΔD | Δλ | interior cells 1x / 0.5x | crack width 1x / 0.5x (px of 1x) "
           "| within the issue's bounds | within the CIs (\\|Δ\\| ≤ 2 √(se₁² + se₂²)) "
+          "| within the CIs and D's and λ's node localisation ranges (D to D_upper, node error σ per axis in px of 1x; "
+          "1x / 0.5x) "
           "| at the common resolution: r_min / √(mean cell area) | Δn | Δv | ΔD | Δλ | within the CIs |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     files = sorted(sum((glob.glob(os.path.join(HERE, "..", "sample_images", f"*.{e}")) for e in ("jpg", "png", "tiff")),
                        []))
     for f in files:
@@ -102,7 +124,7 @@ def main() -> None:
         if a is None or b is None or any(v is None for v in (*a.values(), *b.values())):
             why = ia if a is None else ib if b is None else "too few cells for every metric"
             print(f"| {name} | {img.grey.shape[1]}×{img.grey.shape[0]} | not measured at both sizes: {why} "
-                  "| | | | | | | | | | | | | |", flush=True)
+                  "| | | | | | | | | | | | | | |", flush=True)
             continue
         d = {k: b[k] - a[k] for k in KEYS}
         ok = all(abs(d[k]) <= BOUNDS[k] for k in KEYS)
@@ -115,7 +137,8 @@ def main() -> None:
         print(f"| {name} | {img.grey.shape[1]}×{img.grey.shape[0]} | "
               + " | ".join(f"{d[k]:+.3f}" for k in KEYS)
               + f" | {a['cells']} / {b['cells']} | {ia['crack_width_px']:.1f} / {2 * ib['crack_width_px']:.1f} "
-                f"| {'yes' if ok else 'no'} | {'yes' if in_ci else 'no'} " + common, flush=True)
+                f"| {'yes' if ok else 'no'} | {'yes' if in_ci else 'no'} | {with_ranges(d, a, sa, ia, b, sb, ib)} "
+              + common, flush=True)
     print("\n| photo | preset | working scale | top-hat | n | v | D | λ | interior cells |")
     print("|---|---|---|---|---|---|---|---|---|")
     for f in files:
