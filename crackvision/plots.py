@@ -77,15 +77,18 @@ def figure_comparison(comparison):
     standard deviation between seeds shaded; every photo is a horizontal line at
     its value over its T range with a star at its nearest T and the placement's
     σ as error bar, or, when no maturity is placed (before, beyond, off), a
-    dashed line across the whole band. Middle row: the band's mean in the
+    dashed line across the whole band; a photo's D and λ also show, as a wide pale
+    bar (shaded band), their range up to D_upper and lambda_upper, which the
+    placement matches. Middle row: the band's mean in the
     paper's 3-D view (n, v, λ), coloured by T, and its projections (n, v) with
-    v = 2n, (n, λ), (λ, D), with every photo and its 95 % intervals. Bottom
+    v = 2n, (n, λ), (λ, D), with every photo, its 95 % intervals and (pale) the
+    reach of its D and λ ranges. Bottom
     row: the junction angles and λ_N of the first placed photo (the first photo
     when none is placed) against the saved mosaic of a member nearest to its T
     (which member, cycle and T are in the titles), and every photo's placement
     with its file name in full.
     """
-    from .compare import Observation
+    from .compare import LOCALISED, Observation
 
     obs = [s for s in comparison.sources if isinstance(s, Observation)]
     bands = list({b.name: b for b in comparison.bands}.values())
@@ -120,13 +123,19 @@ def figure_comparison(comparison):
             d = p["differences"].get(k)
             if d is None:
                 continue
+            width = p["uncertainty"]["per_metric"][k].get("localisation", 0.0)
             if p["position"] == "within":
                 lo, hi = p["T_range"]
                 ax.hlines(d["observation"], lo, hi, color=col, lw=2.0, zorder=4)
                 ax.errorbar([p["nearest_T"]], [d["observation"]], yerr=[d["sigma"]], color=col, marker="*", ms=10,
                             capsize=3, zorder=5)
+                if width > 0:   # the range of D or λ that the nodes' localisation error allows (docs/compare.md)
+                    ax.vlines(p["nearest_T"], d["observation"], d["observation"] + width, color=col, lw=6,
+                              alpha=0.3, zorder=4)
             else:
                 ax.axhline(d["observation"], color=col, ls="--", lw=1.0, zorder=4)
+                if width > 0:
+                    ax.axhspan(d["observation"], d["observation"] + width, color=col, alpha=0.12, lw=0, zorder=1)
     for o in obs:
         col = colors[o.name]
         v = o.values
@@ -136,6 +145,9 @@ def figure_comparison(comparison):
                 continue
             ax.errorbar([v[x]], [v[y]], xerr=_err(o, x), yerr=_err(o, y), color=col, marker="*", ms=10, capsize=3,
                         zorder=3, label=_label(o.name))
+            ends = [v.get(LOCALISED[k], v[k]) if k in LOCALISED else v[k] for k in (x, y)]
+            if all(np.isfinite(e) for e in ends) and ends != [v[x], v[y]]:   # to the error-free ends of D and λ
+                ax.plot([v[x], ends[0]], [v[y], ends[1]], color=col, lw=6, alpha=0.3, solid_capstyle="butt", zorder=2)
     ax3.set_xlabel("n")
     ax3.set_ylabel("v")
     ax3.set_zlabel("λ")
