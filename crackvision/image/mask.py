@@ -345,6 +345,25 @@ def remove_small(mask: np.ndarray, min_area: float) -> tuple[np.ndarray, int]:
     return mask, k
 
 
+def _tophat_mask(g: np.ndarray, w0: float, eta: float, roi) -> tuple[np.ndarray, str]:
+    """The mask of the black top-hat 2w + 1 wide (hysteresis at 0.7 and 1 x its Otsu level, or the Otsu level
+    alone where the weak level would grow the mask over 1.5x), and its stage note."""
+    k = 2 * int(np.ceil(w0)) + 1
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    closed = cv2.morphologyEx(g, cv2.MORPH_CLOSE, kernel)
+    ridge = (closed - g) / np.maximum(closed, np.float32(1e-6))
+    ru8 = _to_u8(ridge)
+    t2, _ = _otsu(ru8, roi)
+    strong = ru8 > t2
+    mask = ridge_mask(ru8, low=0.7 * t2, high=t2)
+    grown = float(mask.sum()) / max(float(strong.sum()), 1.0)
+    if grown > 1.5:  # the weak level floods texture: keep the Otsu mask
+        mask = strong
+    return mask, (f"run (Otsu effectiveness {eta:.3f}; black top-hat {k} px = 2w + 1, "
+                  + ("hysteresis threshold at 0.7 and 1 x Otsu)" if grown <= 1.5 else
+                     f"Otsu threshold: hysteresis would grow the mask {grown:.1f}x)"))
+
+
 def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None = None,
                tophat: bool | None = None) -> CrackMask:
     """Segment the cracks of a grey photo.
@@ -431,27 +450,14 @@ def crack_mask(grey: np.ndarray, *, cracks: str = "auto", roi: np.ndarray | None
         stages["denoise"] = f"skipped: noise {noise / contrast:.2f} of contrast"
     use_tophat = (eta < OTSU_CLEAN) if tophat is None else bool(tophat)
     if use_tophat:
-        k = 2 * int(np.ceil(w0)) + 1
-        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-        closed = cv2.morphologyEx(g, cv2.MORPH_CLOSE, kernel)
-        ridge = (closed - g) / np.maximum(closed, np.float32(1e-6))
-        ru8 = _to_u8(ridge)
-        t2, _ = _otsu(ru8, roi)
-        strong = ru8 > t2
-        mask = ridge_mask(ru8, low=0.7 * t2, high=t2)
-        grown = float(mask.sum()) / max(float(strong.sum()), 1.0)
-        if grown > 1.5:  # the weak level floods texture: keep the Otsu mask
-            mask = strong
-        stages["tophat"] = (f"run (Otsu effectiveness {eta:.3f}; black top-hat {k} px = 2w + 1, "
-                            + ("hysteresis threshold at 0.7 and 1 x Otsu)" if grown <= 1.5 else
-                               f"Otsu threshold: hysteresis would grow the mask {grown:.1f}x)"))
-    elif "run" in stages["denoise"]:
-        u8 = _to_u8(g)
-        t, eta = _otsu(u8, roi)
-        mask = u8 < t
-        stages["tophat"] = f"skipped: Otsu effectiveness {eta:.3f} (clean bimodal scene)"
+        mask, stages["tophat"] = _tophat_mask(g, w0, eta, roi)
     else:
-        mask = None   # the first Otsu mask, despeckled above
+        if "run" in stages["denoise"]:
+            u8 = _to_u8(g)
+            t, eta = _otsu(u8, roi)
+            mask = u8 < t
+        else:
+            mask = None   # the first Otsu mask, despeckled above
         stages["tophat"] = f"skipped: Otsu effectiveness {eta:.3f} (clean bimodal scene)"
     if mask is None:
         mask, w, n_specks, floor = first
