@@ -181,11 +181,16 @@ def cell_regularity(mosaic: Mosaic, *, tau: float = DEFAULT_TAU) -> np.ndarray:
     True
     """
     _check_mosaic(mosaic, 'cell_regularity')
+    _, dev = _corner_deviations(mosaic, tau)
+    return 1.0 / (1.0 + np.add.reduceat(dev, mosaic.cell_offsets[:-1]))
+
+
+def _corner_deviations(mosaic: Mosaic, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """(K,) bool corners and (K,) |θ − (v_N − 2)π / v_N| at each ring entry (0 where it is no corner)."""
     corner = corner_mask(mosaic, tau=tau)
     v = np.add.reduceat(corner.astype(np.int64), mosaic.cell_offsets[:-1])
     ideal = np.where(v > 0, (v - 2) * np.pi / np.maximum(v, 1), 0.0)
-    dev = np.where(corner, np.abs(mosaic.corner_angles - ideal[mosaic.corner_cell]), 0.0)
-    return 1.0 / (1.0 + np.add.reduceat(dev, mosaic.cell_offsets[:-1]))
+    return corner, np.where(corner, np.abs(mosaic.corner_angles - ideal[mosaic.corner_cell]), 0.0)
 
 
 def _node_sigma(node_sigma) -> float:
@@ -193,13 +198,6 @@ def _node_sigma(node_sigma) -> float:
     if not (_is_real(node_sigma) and np.isfinite(node_sigma) and node_sigma >= 0):
         raise ParameterError(f"node_sigma must be a finite length >= 0 (mosaic units), got {node_sigma!r}")
     return float(node_sigma)
-
-
-def _ring_prev(mosaic: Mosaic) -> np.ndarray:
-    """(K,) flat index of the previous entry of each ring entry's ring."""
-    prev = np.empty(len(mosaic.ring_next), np.int64)
-    prev[mosaic.ring_next] = np.arange(len(prev))
-    return prev
 
 
 #: Standard deviations of a cell's summed angle errors that :func:`cell_regularity_bound` allows beyond their mean.
@@ -243,13 +241,10 @@ def cell_regularity_bound(mosaic: Mosaic, node_sigma: float, *, tau: float = DEF
     sigma = _node_sigma(node_sigma)
     if sigma == 0:
         return cell_regularity(mosaic, tau=tau)
-    corner = corner_mask(mosaic, tau=tau)
-    v = np.add.reduceat(corner.astype(np.int64), mosaic.cell_offsets[:-1])
-    ideal = np.where(v > 0, (v - 2) * np.pi / np.maximum(v, 1), 0.0)
+    corner, dev = _corner_deviations(mosaic, tau)
     theta = mosaic.corner_angles
-    dev = np.where(corner, np.abs(theta - ideal[mosaic.corner_cell]), 0.0)
     vec = mosaic.edge_vectors
-    prev = _ring_prev(mosaic)
+    prev = mosaic.ring_prev
     tiny = np.finfo(float).tiny
     l1 = np.maximum(np.hypot(vec[:, 0], vec[:, 1]), tiny)
     l2 = l1[prev]
@@ -300,7 +295,7 @@ def cell_roundness_bias(mosaic: Mosaic, node_sigma: float) -> np.ndarray:
     if sigma == 0:
         return np.zeros(mosaic.n_cells)
     nodes, ring, nxt = mosaic.nodes, mosaic.cell_nodes, mosaic.ring_next
-    prev = _ring_prev(mosaic)
+    prev = mosaic.ring_prev
     offsets = mosaic.cell_offsets[:-1]
     vec = mosaic.edge_vectors
     length = np.maximum(np.hypot(vec[:, 0], vec[:, 1]), np.finfo(float).tiny)

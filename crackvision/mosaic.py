@@ -46,7 +46,7 @@ MAX_COORDINATE = 1e12
 MIN_EXTENT = 1e-100
 
 # Cached values that depend on the rings alone, not on node positions (shared by with_nodes).
-_TOPOLOGY_CACHE = ("cell_sizes", "corner_cell", "ring_next", "_ring_prev", "_ring_first", "_edge_index", "edges",
+_TOPOLOGY_CACHE = ("cell_sizes", "corner_cell", "ring_next", "ring_prev", "_ring_first", "_edge_index", "edges",
                    "corner_edge", "edge_cells", "node_cell_counts", "cell_adjacency", "_node_graph")
 
 
@@ -416,8 +416,15 @@ class Mosaic:
         return _readonly(nxt)
 
     @cached_property
-    def _ring_prev(self) -> np.ndarray:
-        """(K,) flat index of the previous entry of the same ring."""
+    def ring_prev(self) -> np.ndarray:
+        """(K,) flat index of the previous entry of the same ring (the inverse of :attr:`ring_next`).
+
+        Examples
+        --------
+        >>> from crackvision.synth import square_lattice
+        >>> square_lattice(2, 1).ring_prev.tolist()
+        [3, 0, 1, 2, 7, 4, 5, 6]
+        """
         prv = np.empty(len(self._cell_nodes), dtype=np.int64)
         prv[self.ring_next] = np.arange(len(self._cell_nodes))
         return _readonly(prv)
@@ -491,7 +498,7 @@ class Mosaic:
         neighbours are exactly collinear with it.
         """
         a = self.edge_vectors
-        b = -self.edge_vectors[self._ring_prev]
+        b = -self.edge_vectors[self.ring_prev]
         cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
         dot = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
         theta = np.arctan2(cross, dot)
