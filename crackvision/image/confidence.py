@@ -158,6 +158,11 @@ def evidence_coverage(centre_lines: np.ndarray, paths, crack_width: float, *, un
     return coverage, np.column_stack([cols + 0.5, rows + 0.5])
 
 
+def _ramp(x: float | None, zero: float, one: float) -> float | None:
+    """A score rising linearly from 0 at `zero` to 1 at `one` (either may be the larger), clipped; None for None."""
+    return None if x is None else float(np.clip((x - zero) / (one - zero), 0.0, 1.0))
+
+
 def _drift(mosaic) -> float:
     """The factor by which a plane fitted to the log cell areas changes across the cells' extent."""
     inner = np.flatnonzero(mosaic.interior)
@@ -231,16 +236,13 @@ def photo_confidence(mosaic, *, evidence_share: float | None, contrast_to_noise:
     drift = _drift(mosaic)
     scores = {
         "evidence": None if evidence_share is None else float(np.clip(evidence_share, 0.0, 1.0)),
-        "coverage": (None if coverage is None else
-                     float(np.clip((coverage - COVERAGE_LOW) / (COVERAGE_HIGH - COVERAGE_LOW), 0.0, 1.0))),
-        "contrast": (None if contrast_to_noise is None else
-                     float(np.clip((contrast_to_noise - CNR_LOW) / (CNR_HIGH - CNR_LOW), 0.0, 1.0))),
+        "coverage": _ramp(coverage, COVERAGE_LOW, COVERAGE_HIGH),
+        "contrast": _ramp(contrast_to_noise, CNR_LOW, CNR_HIGH),
         "resolution": float(np.clip(1.0 - near_limit_fraction, 0.0, 1.0)),
         "cells": float(min(1.0, n_cells / MIN_CELLS)),
         "lattice": None if lattice_share is None else float(np.clip(lattice_share, 0.0, 1.0)),
-        "packing": (None if packing_regularity is None else
-                    float(np.clip((packing_regularity - REGULARITY_LOW) / (REGULARITY_HIGH - REGULARITY_LOW), 0.0, 1.0))),
-        "perspective": float(np.clip((DRIFT_BAD - drift) / (DRIFT_BAD - DRIFT_OK), 0.0, 1.0)),
+        "packing": _ramp(packing_regularity, REGULARITY_LOW, REGULARITY_HIGH),
+        "perspective": _ramp(drift, DRIFT_BAD, DRIFT_OK),
     }
     known = {k: v for k, v in scores.items() if v is not None}
     conf = float(min(known.values())) if known else 1.0
