@@ -28,6 +28,7 @@ from ..planar import clean_flat_rings
 from .junctions import Rings, corner_xy, junction_corners, label_graph, label_sides
 from .refine import EdgeFitCache, refine_nodes
 from .repair import repair_refined
+from .skeleton import labels_touching_zero
 
 __all__ = ["corner_xy", "junction_corners", "label_sides", "mosaic_from_labels", "GraphInfo"]
 
@@ -49,22 +50,14 @@ class GraphInfo:
     sides: tuple | None = None              # label_sides(labels) when the refinement computed it, for the tracing
 
 
-def _touching_frame(labels: np.ndarray) -> np.ndarray:
-    """(labels.max() + 1,) bool: the labels of cells touching label 0 (the frame or the ROI edge)."""
-    lp = np.pad(labels, 1)
-    border = np.zeros(int(labels.max()) + 1, bool)
-    edge0 = (lp[1:-1, :-2] == 0) | (lp[1:-1, 2:] == 0) | (lp[:-2, 1:-1] == 0) | (lp[2:, 1:-1] == 0)
-    border[labels[edge0]] = True
-    return border
-
-
 def _assemble(pos, labels, rings: Rings, *, scale, roi_used, units):
     """The Mosaic of the rings at node positions `pos` (pixels): rings oriented, unused nodes dropped.
 
     Returns the mosaic, which rings were kept, and which of `pos` it uses.
     """
     H, W = labels.shape
-    interior = ~_touching_frame(labels)[rings.cell]   # cells touching label 0 are not interior
+    # cells touching label 0 (the frame or the ROI edge) are not interior
+    interior = ~labels_touching_zero(labels, int(labels.max()) + 1)[rings.cell]
     flat, offsets, good = clean_flat_rings(pos, rings.nodes, rings.sizes, return_kept=True)
     used = np.zeros(len(pos), bool)
     used[flat] = True

@@ -25,7 +25,7 @@ COMPACT_WIDTHS = 2.0
 # The closing's disk radius, in crack widths.
 CLOSE_WIDTHS = 0.75
 
-__all__ = ["CellPartition", "partition_cells", "count_closed_cells"]
+__all__ = ["CellPartition", "partition_cells", "count_closed_cells", "labels_touching_zero"]
 
 
 @dataclass
@@ -247,12 +247,24 @@ def _ground_cell_size(mask: np.ndarray, w: float, roi: np.ndarray | None) -> flo
     return float(min(np.sqrt(areas[np.searchsorted(c, 0.5 * c[-1])]), 50.0 * w))
 
 
+def labels_touching_zero(labels: np.ndarray, n_labels: int) -> np.ndarray:
+    """(n_labels,) bool: the labels with a pixel 4-adjacent to label 0 or to the image's frame.
+
+    Examples
+    --------
+    >>> lab = np.array([[1, 1, 2, 2], [1, 3, 3, 2], [1, 3, 3, 2], [0, 1, 2, 2]])
+    >>> labels_touching_zero(lab, 4).tolist()
+    [True, True, True, False]
+    """
+    lp = np.pad(labels, 1)
+    near0 = (lp[1:-1, :-2] == 0) | (lp[1:-1, 2:] == 0) | (lp[:-2, 1:-1] == 0) | (lp[2:, 1:-1] == 0)
+    touching = np.zeros(n_labels, bool)
+    touching[labels[near0]] = True
+    return touching
+
+
 def count_closed_cells(part: CellPartition) -> tuple[int, float]:
     """Cells that touch neither the frame nor the outside of the ROI: their number and ground area (pixels)."""
-    lab = np.pad(part.labels, 1)
-    near0 = (lab[1:-1, :-2] == 0) | (lab[1:-1, 2:] == 0) | (lab[:-2, 1:-1] == 0) | (lab[2:, 1:-1] == 0)
-    touching = np.zeros(part.n_cells + 1, bool)
-    touching[part.labels[near0]] = True
-    closed = ~touching[1:]
+    closed = ~labels_touching_zero(part.labels, part.n_cells + 1)[1:]
     area = float(part.ground_areas[closed].sum()) if part.ground_areas is not None else float("nan")
     return int(closed.sum()), area
