@@ -401,12 +401,11 @@ def _wall_lines(pos, edges: _Edges, w: float, photo: np.ndarray) -> list:
     db = np.hypot(*(p - pos[edges.eb[edge_id]]).T)
     sel = (da >= d0) & (db >= d0)                  # the whole wall, from where it leaves each junction
     gid, q0 = edge_id[sel], p[sel]
-    _, _, theta, good, spread = _fit_lines(gid, q0, m, spread=True)
-    straight = good & (np.sqrt(np.nan_to_num(spread, nan=np.inf)) <= CURVED_PX)
-    at_bound = np.zeros(len(q0), bool)
-    q, shape = q0, None
     if len(q0) == 0:
         return _fit_end_lines(pos, edges, w, None)
+    _, _, theta, good, spread = _fit_lines(gid, q0, m, spread=True)
+    straight = good & (np.sqrt(np.nan_to_num(spread, nan=np.inf)) <= CURVED_PX)
+    shape = None
     for _ in range(2):                             # the second time across the first fit's line
         normal = np.column_stack([-np.sin(theta), np.cos(theta)])[gid]
         if shape is None:
