@@ -611,8 +611,9 @@ class _Placement:
             notes.extend(systematics.get("notes", []))
         seed2 = np.where(np.isfinite(seed2), seed2, 0.0)
         # node errors only lower D and λ: any band value within their ranges fits as well as the values themselves
-        loc = np.array([_localisation(obs, k) or 0.0 for k in keys])
-        untold = [k for k in keys if _localisation(obs, k) is None]
+        widths = [_localisation(obs, k) for k in keys]
+        loc = np.array([x or 0.0 for x in widths])
+        untold = [k for k, x in zip(keys, widths) if x is None]
         if untold:
             notes.append(f"the node localisation error is not told (the fast preset, or too few nodes placed by "
                          f"three crack lines): node errors lower {' and '.join(untold)} by an amount not included in "

@@ -578,6 +578,22 @@ def output_path(template, source: str, several: bool) -> str:
     return f"{root}-{stem}{ext}"
 
 
+def _localisation_row(d: dict, key: str, kind: str) -> str | None:
+    """The summary row under D or λ: their error-free ends from the nodes' localisation error, or (a photo's D)
+    why that error is not told; None for the other metrics and for exact nodes."""
+    if key == "D" and d.get("D_upper") is not None and d.get("node_sigma"):
+        return (f"  {'D_upper':<10} {d['D_upper']:>10.4g}   the error-free D lies between D and this: "
+                f"the nodes' localisation error is {d['node_sigma']:.3g} {d['units']} per axis")
+    if key == "D" and kind == "photo" and d.get("D_upper") is None:
+        return (f"  {'D_upper':<10} {'n/a':>10}   the nodes' localisation error is not told "
+                + ("(the fast preset does not refine them)" if d.get("preset") == "fast" else
+                   "(too few nodes placed by three crack lines)") + ": node errors lower D by an unknown amount")
+    if key == "lambda" and d.get("lambda_upper") is not None and d.get("node_sigma"):
+        return (f"  {'lambda_up':<10} {d['lambda_upper']:>10.4g}   lambda less the expected shift from the "
+                "nodes' error: where the error-free lambda is expected")
+    return None
+
+
 def format_summary(result: MeasureResult) -> str:
     """A readable table of one result's core metrics and confidence intervals.
 
@@ -603,16 +619,9 @@ def format_summary(result: MeasureResult) -> str:
         sval = "n/a" if val is None else f"{val:.4g}"
         sci = f"[{ci[0]:.4g}, {ci[1]:.4g}]" if ci and ci[0] is not None else ""
         rows.append(f"  {label:<10} {sval:>10}   {sci}".rstrip())
-        if key == "D" and d.get("D_upper") is not None and d.get("node_sigma"):
-            rows.append(f"  {'D_upper':<10} {d['D_upper']:>10.4g}   the error-free D lies between D and this: "
-                        f"the nodes' localisation error is {d['node_sigma']:.3g} {d['units']} per axis")
-        if key == "lambda" and d.get("lambda_upper") is not None and d.get("node_sigma"):
-            rows.append(f"  {'lambda_up':<10} {d['lambda_upper']:>10.4g}   lambda less the expected shift from the "
-                        "nodes' error: where the error-free lambda is expected")
-        elif key == "D" and result.kind == "photo" and d.get("D_upper") is None:
-            rows.append(f"  {'D_upper':<10} {'n/a':>10}   the nodes' localisation error is not told "
-                        + ("(the fast preset does not refine them)" if d.get("preset") == "fast" else
-                           "(too few nodes placed by three crack lines)") + ": node errors lower D by an unknown amount")
+        row = _localisation_row(d, key, result.kind)
+        if row:
+            rows.append(row)
     j = d.get("junctions", {})
     rows.append(f"  {'cells':<10} {d['cells']:>10}   interior of {d['total_cells']}")
     res = d["resolution"]
