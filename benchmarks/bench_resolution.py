@@ -45,7 +45,7 @@ sys.path.insert(0, os.path.join(HERE, ".."))
 
 from _machine import cpu_model  # noqa: E402  (beside this script)
 from test_image_accuracy import BOUNDS, metrics  # noqa: E402
-from crackvision.compare import compare  # noqa: E402
+from crackvision.compare import LOCALISED, compare  # noqa: E402
 from crackvision.errors import CrackvisionError  # noqa: E402
 from crackvision.image import extract_mosaic  # noqa: E402
 from crackvision.image.load import load_image  # noqa: E402
@@ -64,7 +64,7 @@ def measured(img_or_path, **kw):
     d = r.to_dict()
     se = {k: (None if k not in d.get("ci", {}) or d["ci"][k][0] is None
               else (d["ci"][k][1] - d["ci"][k][0]) / (2 * 1.96)) for k in KEYS}
-    info = {**info, "D_upper": d["D_upper"], "lambda_upper": d["lambda_upper"]}
+    info = {**info, **{up: d[up] for up in LOCALISED.values()}}
     return metrics(m, info["r_min"]), se, info
 
 
@@ -72,12 +72,12 @@ def with_ranges(d, a, sa, ia, b, sb, ib) -> str:
     """Whether the two sizes agree with D's and λ's node localisation ranges: n and v within 2 √(se₁² + se₂²);
     D and λ where one error-free value can lie in both ranges (D to D_upper, λ to lambda_upper) so widened."""
     if any(x[k] is None for x in (sa, sb) for k in KEYS) or any(
-            i[u] is None for i in (ia, ib) for u in ("D_upper", "lambda_upper")):
+            i[u] is None for i in (ia, ib) for u in LOCALISED.values()):
         return "– (a node error not told)"
     ok = True
     for k in KEYS:
         s = 2 * np.hypot(sa[k], sb[k])
-        up = {"D": "D_upper", "lambda": "lambda_upper"}.get(k)
+        up = LOCALISED.get(k)
         lo, hi = (d[k] - s, d[k] + s) if up is None else (b[k] - ia[up] - s, ib[up] - a[k] + s)
         ok &= lo <= 0 <= hi
     return (f"{'yes' if ok else 'no'} (D {a['D']:.3f}–{ia['D_upper']:.3f} / {b['D']:.3f}–{ib['D_upper']:.3f}; "
