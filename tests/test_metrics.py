@@ -371,12 +371,12 @@ def test_histogram_covers_every_angle_for_any_bin_width():
         assert edges[-1] == 360.0 and counts.sum() == len(M.junction_angles(m))
 
 
-def _jittered(m, sigma, seed):
-    """`m` with each interior node moved by a normal error of `sigma` per axis."""
+def _jittered(m, sigma, seed, moved=None):
+    """`m` with each node of `moved` (default: the interior nodes) moved by a normal error of `sigma` per axis."""
     rng = np.random.default_rng(seed)
     nodes = np.array(m.nodes, float)
-    inner = m.interior_nodes
-    nodes[inner] += rng.normal(0.0, sigma, (int(inner.sum()), 2))
+    moved = m.interior_nodes if moved is None else moved
+    nodes[moved] += rng.normal(0.0, sigma, (int(moved.sum()), 2))
     return m.with_nodes(nodes)
 
 
@@ -438,10 +438,7 @@ def test_lambda_shift_from_node_errors_is_predicted(make, sigma):
     lam0 = M.cell_roundness(m)[inner].mean()
     shifts, told = [], []
     for seed in range(20):
-        rng = np.random.default_rng(seed)
-        nodes = np.array(m.nodes, float)
-        nodes[free] += rng.normal(0.0, sigma, (int(free.sum()), 2))
-        moved = m.with_nodes(nodes)
+        moved = _jittered(m, sigma, seed, free)
         shifts.append(M.cell_roundness(moved)[inner].mean() - lam0)
         told.append(M.cell_roundness_bias(moved, sigma)[inner].mean())
     assert np.mean(shifts) < 0
